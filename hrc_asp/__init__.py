@@ -1,0 +1,47 @@
+"""hrc-asp: assembly sequence planning with reinforcement learning and human-robot collaboration.
+
+Importing the package registers the Gymnasium environment ``hrc_asp/AssemblySequence-v0``.
+"""
+
+from hrc_asp.envs import register_envs
+from hrc_asp.generator import generate
+from hrc_asp.mdp import AssemblyMDP, InvalidActionError
+from hrc_asp.problem import (
+    AdjacentRule,
+    AssemblyProblem,
+    BeforeRule,
+    Correction,
+    PositionRule,
+    ProblemError,
+    ProblemWarning,
+    Task,
+)
+from hrc_asp.problem_io import builtin_problems, load_problem, parse_problem, problem_to_toml
+from hrc_asp.reward import RewardNormalizer
+from hrc_asp.solver import Solution, enumerate_sequences, solve
+
+__version__ = "0.1.0"
+
+register_envs()
+
+__all__ = [
+    "AdjacentRule",
+    "AssemblyMDP",
+    "AssemblyProblem",
+    "BeforeRule",
+    "Correction",
+    "InvalidActionError",
+    "PositionRule",
+    "ProblemError",
+    "ProblemWarning",
+    "RewardNormalizer",
+    "Solution",
+    "Task",
+    "builtin_problems",
+    "enumerate_sequences",
+    "generate",
+    "load_problem",
+    "parse_problem",
+    "problem_to_toml",
+    "solve",
+]

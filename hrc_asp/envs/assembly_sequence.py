@@ -1,0 +1,210 @@
+"""Gymnasium environment of the paper's assembly sequence planning MDP."""
+
+from __future__ import annotations
+
+import operator
+from typing import Any, ClassVar, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hrc_asp.mdp import AssemblyMDP, InvalidActionError
+from hrc_asp.problem import AssemblyProblem
+from hrc_asp.reward import RewardNormalizer
+
+InvalidActionMode = Literal["raise", "penalize", "terminate"]
+
+
+class AssemblySequenceEnv(gym.Env):
+    """Choose the order of an assembly's tasks to minimize its time and respect user preferences.
+
+    The environment of Neves & Neto (2022), section 4.2: one episode is one assembly, one step
+    does one task.
+
+    ## Action space
+    ``Discrete(N)``: action ``a`` does the ``a``-th task of the problem file. A task is valid
+    when it is not done and every task in its ``after`` list is done. The valid actions are in
+    ``info["action_mask"]`` and :meth:`action_masks` (sb3-contrib's ``MaskablePPO``
+    convention), and, with ``dict_observation=True``, in the observation.
+
+    ## Observation space
+    ``MultiDiscrete([2] * N + [n_tools + 1])``: one digit per task (1 = done), then the held
+    tool (0 = none yet). With ``dict_observation=True``:
+    ``Dict({"observation": <that>, "action_mask": MultiBinary(N)})``.
+
+    ## Rewards
+    Eq. 16, only at the end of an assembly: -1 if the finished sequence breaks a user
+    preference, else ``(maxT - T) / (maxT - minT)`` over the earlier episodes' times (0 for the
+    very first). The normalizer's history persists across episodes (and ``reset``), as in the
+    paper; pass ``normalizer=`` to share or inspect it. In ``"penalize"`` and ``"terminate"``
+    modes an invalid action is rewarded ``invalid_penalty`` (-1).
+
+    ## Episode end
+    Terminated when every task is done (after exactly N valid steps). ``invalid_action`` says
+    what an invalid action does: ``"penalize"`` (the default) leaves the state unchanged, and the
+    episode is truncated after ``max_steps`` steps (default ``10 * N``); ``"terminate"`` ends the
+    episode; ``"raise"`` raises :class:`~hrc_asp.InvalidActionError`, a guard for agents that
+    are meant to always follow the mask (Gymnasium's ``check_env`` sends random actions, so it
+    checks the other two modes). An action outside the action space always raises.
+
+    ## Info
+    Every step: ``action_mask``. When an episode ends, also ``finished`` (all tasks done),
+    ``sequence`` (task ids in order), ``assembly_time`` (experienced: drawn times when
+    stochastic), ``deterministic_time`` (eq. 17 deterministic for the same sequence) and
+    ``unwanted``; for an unfinished episode the times are those of the tasks done so far.
+
+    ## Arguments
+    ``problem`` (built-in name, TOML path or :class:`~hrc_asp.AssemblyProblem`, default
+    ``"airplane"``), ``stochastic`` (eq. 17's normal task times), ``invalid_action``,
+    ``max_steps``, ``invalid_penalty``, ``dict_observation``, ``normalizer``,
+    ``render_mode`` (``"ansi"`` or ``"human"``).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "human"], "render_fps": 4}
+
+    def __init__(
+        self,
+        problem: AssemblyProblem | str = "airplane",
+        *,
+        stochastic: bool = False,
+        invalid_action: InvalidActionMode = "penalize",
+        max_steps: int | None = None,
+        invalid_penalty: float = -1.0,
+        dict_observation: bool = False,
+        normalizer: RewardNormalizer | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if invalid_action not in ("raise", "penalize", "terminate"):
+            raise ValueError(f"invalid_action must be 'raise', 'penalize' or 'terminate', got "
+                             f"{invalid_action!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {render_mode!r}")
+        self.mdp = AssemblyMDP(problem, stochastic=stochastic, normalizer=normalizer)
+        self.problem = self.mdp.problem
+        n = self.problem.n_tasks
+        if max_steps is None:
+            max_steps = 10 * n
+        if not isinstance(max_steps, int) or max_steps < n:
+            raise ValueError(f"max_steps must be an integer >= the number of tasks ({n}), got "
+                             f"{max_steps!r}")
+        self.invalid_action = invalid_action
+        self.max_steps = max_steps
+        self.invalid_penalty = float(invalid_penalty)
+        self.dict_observation = bool(dict_observation)
+        self.render_mode = render_mode
+
+        self.action_space = spaces.Discrete(n)
+        state_space = spaces.MultiDiscrete([2] * n + [self.problem.n_tools + 1])
+        if self.dict_observation:
+            self.observation_space: spaces.Space = spaces.Dict(
+                {"observation": state_space, "action_mask": spaces.MultiBinary(n)})
+        else:
+            self.observation_space = state_space
+        self._state_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._mask_cache: dict[int, np.ndarray] = {}
+        self._steps = 0
+
+    @property
+    def normalizer(self) -> RewardNormalizer:
+        return self.mdp.normalizer
+
+    # ------------------------------------------------------------------ helpers
+    def _state(self) -> np.ndarray:
+        key = (self.mdp.done_mask, self.mdp.tool)
+        state = self._state_cache.get(key)
+        if state is None:
+            n = self.problem.n_tasks
+            state = np.array([key[0] >> k & 1 for k in range(n)] + [key[1]], dtype=np.int64)
+            state.setflags(write=False)
+            self._state_cache[key] = state
+        return state.copy()
+
+    def action_masks(self) -> np.ndarray:
+        """Valid actions now, as booleans (sb3-contrib's ``action_masks()`` convention)."""
+        valid = self.mdp.valid_mask
+        mask = self._mask_cache.get(valid)
+        if mask is None:
+            mask = np.array([valid >> a & 1 for a in range(self.problem.n_tasks)], dtype=bool)
+            mask.setflags(write=False)
+            self._mask_cache[valid] = mask
+        return mask.copy()
+
+    def _observation(self, mask: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
+        if self.dict_observation:
+            return {"observation": self._state(), "action_mask": mask.astype(np.int8)}
+        return self._state()
+
+    def _final_info(self, info: dict[str, Any]) -> dict[str, Any]:
+        mdp = self.mdp
+        info.update(finished=mdp.finished, sequence=mdp.sequence_ids,
+                    assembly_time=mdp.assembly_time, deterministic_time=mdp.deterministic_time,
+                    unwanted=mdp.unwanted)
+        return info
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray | dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        self.mdp.reset(rng=self.np_random)
+        self._steps = 0
+        mask = self.action_masks()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(mask), {"action_mask": mask}
+
+    def step(
+        self, action: int
+    ) -> tuple[np.ndarray | dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        try:
+            action = operator.index(action)
+        except TypeError:
+            raise InvalidActionError(f"action must be an integer in 0..{self.problem.n_tasks - 1}"
+                                     f", got {action!r}") from None
+        if not 0 <= action < self.problem.n_tasks:
+            raise InvalidActionError(self.mdp.why_invalid(action))
+        if self.mdp.finished:
+            raise InvalidActionError("the episode has ended; call reset() before step()")
+        self._steps += 1
+        if self.mdp.valid_mask >> action & 1:
+            reward, terminated = self.mdp.step(action)
+        elif self.invalid_action == "raise":
+            raise InvalidActionError(self.mdp.why_invalid(action) +
+                                     " (invalid_action='raise'; use the action mask, or "
+                                     "'penalize' or 'terminate' for unmasked agents)")
+        else:
+            reward, terminated = self.invalid_penalty, self.invalid_action == "terminate"
+        truncated = not terminated and self._steps >= self.max_steps
+        mask = self.action_masks()
+        info: dict[str, Any] = {"action_mask": mask}
+        if terminated or truncated:
+            self._final_info(info)
+            if not self.mdp.finished:
+                self.mdp.finished = True  # a cut-off episode takes no more steps
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(mask), float(reward), terminated, truncated, info
+
+    def render(self) -> str | None:
+        """A text picture of the assembly so far: sequence, held tool, clock, valid actions."""
+        mdp = self.mdp
+        n = self.problem.n_tasks
+        ids = mdp.sequence_ids
+        lines = [
+            f"{self.problem.name}: {len(ids)}/{n} tasks done, tool "
+            f"{mdp.tool if mdp.tool else '-'}, clock {mdp.assembly_time:.2f} t.u."
+            + (f" (deterministic {mdp.deterministic_time:.2f})" if mdp.stochastic else ""),
+            "sequence: " + (" -> ".join(map(str, ids)) if ids else "(none yet)"),
+        ]
+        if mdp.finished and len(ids) == n:
+            lines.append("finished: " + ("UNWANTED" if mdp.unwanted else "wanted"))
+        else:
+            valid = [self.problem.tasks[a].id for a in mdp.valid_actions()]
+            lines.append("next possible tasks: " + " ".join(map(str, valid)))
+        text = "\n".join(lines) + "\n"
+        if self.render_mode == "human":
+            print(text, end="")
+            return None
+        return text

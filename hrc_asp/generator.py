@@ -1,0 +1,111 @@
+"""Random assembly problems, for tests and scaling studies.
+
+The same arguments (seed included) always give the same problem: every draw comes from one
+``numpy.random.default_rng(seed)`` in a fixed order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hrc_asp.problem import (
+    AdjacentRule,
+    AssemblyProblem,
+    BeforeRule,
+    Correction,
+    PositionRule,
+    PreferenceRule,
+    Task,
+)
+from hrc_asp.solver import has_wanted_sequence
+
+_DELTAS = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0)
+
+
+def generate(
+    n_tasks: int,
+    seed: int = 0,
+    *,
+    n_tools: int | None = None,
+    edge_probability: float = 0.2,
+    correction_density: float = 0.15,
+    n_preferences: int = 2,
+    name: str | None = None,
+) -> AssemblyProblem:
+    """A random, valid problem: a precedence DAG, tools, times, corrections and preferences.
+
+    ``edge_probability`` is the chance that a task waits for any one task earlier in a hidden
+    random order (so the graph is acyclic); ``correction_density`` the chance of a correction
+    between two tasks that can be done in either order. Preferences that would leave no wanted
+    sequence are dropped.
+    """
+    if not isinstance(n_tasks, int) or n_tasks < 1:
+        raise ValueError(f"n_tasks must be a positive integer, got {n_tasks!r}")
+    for label, value in (("edge_probability", edge_probability),
+                         ("correction_density", correction_density)):
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"{label} must be between 0 and 1, got {value!r}")
+    if n_preferences < 0:
+        raise ValueError(f"n_preferences must be >= 0, got {n_preferences!r}")
+    rng = np.random.default_rng(seed)
+    if n_tools is None:
+        n_tools = max(1, min(4, n_tasks // 3))
+    if n_tools < 1:
+        raise ValueError(f"n_tools must be >= 1, got {n_tools!r}")
+
+    order = [int(i) + 1 for i in rng.permutation(n_tasks)]
+    after: dict[int, list[int]] = {i: [] for i in range(1, n_tasks + 1)}
+    for v in range(n_tasks):
+        for u in range(v):
+            if rng.random() < edge_probability:
+                after[order[v]].append(order[u])
+    ancestors: dict[int, set[int]] = {}
+    for tid in order:  # a topological order: ancestors are known before their children
+        ancestors[tid] = set(after[tid]).union(*(ancestors[p] for p in after[tid]))
+
+    base = {i: float(rng.integers(2, 16)) + float(rng.choice([0.0, 0.5]))
+            for i in range(1, n_tasks + 1)}
+    tasks = tuple(
+        Task(id=i, name=f"task {i}", base_time=base[i], tool=int(rng.integers(1, n_tools + 1)),
+             after=tuple(sorted(after[i])))
+        for i in range(1, n_tasks + 1)
+    )
+
+    corrections: list[Correction] = []
+    lowest = dict(base)
+    for k in range(1, n_tasks + 1):
+        for i in range(1, n_tasks + 1):
+            # Skip pairs where k can never be done before i (the correction would never apply).
+            if k == i or i in ancestors[k] or rng.random() >= correction_density:
+                continue
+            delta = float(rng.choice(_DELTAS))
+            if delta < 0 and lowest[i] + delta < 1.0:
+                continue  # keep every task time >= 1 t.u.
+            if delta < 0:
+                lowest[i] += delta
+            corrections.append(Correction(done=k, task=i, delta=delta))
+
+    problem = AssemblyProblem(
+        name=name or f"random-{n_tasks}-{seed}",
+        description=f"hrc_asp.generate({n_tasks}, seed={seed})",
+        tool_change_time=float(rng.choice([1.0, 1.5, 2.0, 3.0])),
+        tasks=tasks,
+        corrections=tuple(corrections),
+        source=f"generate({n_tasks}, seed={seed})",
+    )
+    rules: list[PreferenceRule] = []
+    for _ in range(n_preferences):
+        rule = _random_rule(rng, n_tasks)
+        candidate = problem.replace(preferences=(*rules, rule))
+        if has_wanted_sequence(candidate):
+            rules.append(rule)
+    return problem.replace(preferences=tuple(rules))
+
+
+def _random_rule(rng: np.random.Generator, n_tasks: int) -> PreferenceRule:
+    kind = rng.choice(["adjacent", "before", "position"]) if n_tasks > 1 else "position"
+    if kind == "position":
+        return PositionRule(task=int(rng.integers(1, n_tasks + 1)),
+                            position=int(rng.integers(1, n_tasks + 1)))
+    first, then = (int(x) + 1 for x in rng.choice(n_tasks, size=2, replace=False))
+    return AdjacentRule(first, then) if kind == "adjacent" else BeforeRule(first, then)

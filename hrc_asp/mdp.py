@@ -1,0 +1,171 @@
+"""The single-agent assembly MDP of the paper (section 4.2, SPEC §3), without Gymnasium.
+
+State: the set of done tasks and the held tool. Action ``a``: do task ``a`` (the ``a``-th task
+of the problem file); it is valid when not done and every task it waits for is done. A task
+takes ``t_i`` of eq. 18; the assembly time is their sum (eq. 17), or in the stochastic setting
+the sum of draws from ``N(t_i, (0.1 t_i)^2)``. The reward (eq. 16) comes only at the end, from
+a :class:`~hrc_asp.reward.RewardNormalizer` whose history spans episodes.
+
+The class is plain Python on ints and floats: the hot path (one step) does no NumPy work except
+the one normal draw of the stochastic setting, which is what keeps it several times faster than
+the Gymnasium wrapper around it.
+"""
+
+from __future__ import annotations
+
+import operator
+
+import numpy as np
+
+from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem_io import load_problem
+from hrc_asp.reward import RewardNormalizer
+
+#: Stochastic task times are clipped below at this fraction of the task's deterministic time.
+#: A draw that low is 9.9 standard deviations out, so the clip only guards against a
+#: non-positive duration; it never shapes the distribution in practice.
+MIN_TIME_FRACTION = 0.01
+
+
+class InvalidActionError(ValueError):
+    """An action that is out of range or not allowed in the current state."""
+
+
+class AssemblyMDP:
+    """One assembly episode after another: state, masks, eq. 17/18 times and eq. 16 reward.
+
+    Args:
+        problem: an :class:`AssemblyProblem`, a built-in name or a TOML path.
+        stochastic: draw each task's time from ``N(t_i, (std_fraction * t_i)^2)``.
+        normalizer: the eq. 16 reward normalizer; pass one object to several MDPs to share
+            the history. A new one is made by default.
+        std_fraction: standard deviation of a stochastic task time, relative to ``t_i``.
+    """
+
+    def __init__(
+        self,
+        problem: AssemblyProblem | str,
+        *,
+        stochastic: bool = False,
+        normalizer: RewardNormalizer | None = None,
+        std_fraction: float = 0.1,
+    ) -> None:
+        self.problem = load_problem(problem)
+        self.stochastic = bool(stochastic)
+        if not (std_fraction >= 0):
+            raise ValueError(f"std_fraction must be >= 0, got {std_fraction!r}")
+        self.std_fraction = float(std_fraction)
+        self.normalizer = RewardNormalizer() if normalizer is None else normalizer
+        p = self.problem
+        self.n_tasks = p.n_tasks
+        self._base = list(p.base_times)
+        self._tools = list(p.tools)
+        self._prereq = list(p.prerequisite_masks)
+        matrix = p.correction_matrix
+        # Row k: the (task, delta) pairs that change once task k is done.
+        self._corrections = [[(i, float(matrix[k, i])) for i in np.flatnonzero(matrix[k])]
+                             for k in range(self.n_tasks)]
+        self._tool_change = float(p.tool_change_time)
+        self._first_pickup = p.first_pickup_is_change
+        self._full = p.full_mask
+        self._valid_cache: dict[int, int] = {}
+        self.rng = np.random.default_rng()
+        self.reset()
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Start a new assembly (the normalizer's history is kept)."""
+        if rng is not None:
+            self.rng = rng
+        self.done_mask = 0
+        self.tool = 0
+        self.sequence: list[int] = []
+        self.assembly_time = 0.0
+        self.deterministic_time = 0.0
+        self.unwanted = False
+        self.finished = False
+        self._times = self._base.copy()  # base + corrections of done tasks, per task
+
+    @property
+    def valid_mask(self) -> int:
+        """Bit ``a`` is set when action ``a`` is valid now."""
+        done = self.done_mask
+        mask = self._valid_cache.get(done)
+        if mask is None:
+            mask = 0
+            for a in range(self.n_tasks):
+                if not done >> a & 1 and not self._prereq[a] & ~done:
+                    mask |= 1 << a
+            self._valid_cache[done] = mask
+        return mask
+
+    def valid_actions(self) -> list[int]:
+        """The valid actions now, in increasing order."""
+        mask = self.valid_mask
+        return [a for a in range(self.n_tasks) if mask >> a & 1]
+
+    def action_mask(self) -> np.ndarray:
+        """The valid actions now as a boolean array of length ``n_tasks``."""
+        mask = self.valid_mask
+        return np.array([mask >> a & 1 for a in range(self.n_tasks)], dtype=bool)
+
+    def is_valid(self, action: int) -> bool:
+        return 0 <= action < self.n_tasks and bool(self.valid_mask >> action & 1)
+
+    def why_invalid(self, action: int) -> str:
+        """A sentence saying why ``action`` cannot be taken now (empty if it can)."""
+        if not isinstance(action, int | np.integer) or not 0 <= action < self.n_tasks:
+            return f"action {action!r} is out of range: actions are 0..{self.n_tasks - 1}"
+        task = self.problem.tasks[action]
+        if self.done_mask >> action & 1:
+            return f"action {action} (task {task.id}) is already done"
+        missing = [self.problem.tasks[k].id for k in range(self.n_tasks)
+                   if self._prereq[action] >> k & 1 and not self.done_mask >> k & 1]
+        if missing:
+            return f"action {action} (task {task.id}) waits for tasks {missing}"
+        return ""
+
+    def task_time(self, action: int) -> float:
+        """Deterministic time of ``action`` now (eq. 18)."""
+        t = self._times[action]
+        needs = self._tools[action]
+        if self.tool != needs and (self.tool != 0 or self._first_pickup):
+            t += self._tool_change
+        return t
+
+    def step(self, action: int) -> tuple[float, bool]:
+        """Do task ``action``; return ``(reward, finished)``.
+
+        The action must be valid (see :meth:`is_valid`); an invalid one raises
+        :class:`InvalidActionError` and changes nothing. Penalizing or ending the episode
+        instead is the Gymnasium wrapper's choice.
+        """
+        try:
+            action = operator.index(action)
+        except TypeError:
+            raise InvalidActionError(f"action must be an integer, got {action!r}") from None
+        if self.finished or not (0 <= action < self.n_tasks) or not self.valid_mask >> action & 1:
+            if self.finished:
+                raise InvalidActionError("the assembly is finished; call reset()")
+            raise InvalidActionError(self.why_invalid(action))
+        t = self.task_time(action)
+        self.deterministic_time += t
+        if self.stochastic:
+            drawn = self.rng.normal(t, self.std_fraction * t)
+            t = max(float(drawn), MIN_TIME_FRACTION * t)
+        self.assembly_time += t
+        for i, delta in self._corrections[action]:
+            self._times[i] += delta
+        self.done_mask |= 1 << action
+        self.tool = self._tools[action]
+        self.sequence.append(action)
+        if self.done_mask != self._full:
+            return 0.0, False
+        self.finished = True
+        self.unwanted = self.problem.is_unwanted(self.problem.ids_of(self.sequence))
+        return self.normalizer(self.assembly_time, self.unwanted), True
+
+    @property
+    def sequence_ids(self) -> list[int]:
+        """Task ids of the actions taken so far."""
+        return self.problem.ids_of(self.sequence)

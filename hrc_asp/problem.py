@@ -1,0 +1,219 @@
+"""The assembly problem: tasks, precedence, tools, time corrections and user preferences.
+
+An :class:`AssemblyProblem` is immutable. Tasks keep the order of the problem file, and that
+order is the action order everywhere (action ``a`` is ``problem.tasks[a]``). Index-based
+views (bit masks, matrices) are derived once and cached for the MDP and the solver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+
+
+class ProblemError(ValueError):
+    """An assembly problem (file or object) is malformed; the message says where and why."""
+
+
+class ProblemWarning(UserWarning):
+    """An assembly problem is valid but probably not what its author meant."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One assembly task: its id and name, mean base time, tool and prerequisite task ids."""
+
+    id: int
+    name: str
+    base_time: float
+    tool: int
+    after: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Correction:
+    """Time correction ``t_c[done][task]``: added to ``task``'s time once ``done`` is done."""
+
+    done: int
+    task: int
+    delta: float
+
+
+@dataclass(frozen=True)
+class AdjacentRule:
+    """Unwanted: task ``then`` directly follows task ``first``."""
+
+    first: int
+    then: int
+    kind: ClassVar[str] = "adjacent"
+
+    def is_broken_by(self, ids: Sequence[int]) -> bool:
+        """Whether the sequence of task ids matches this rule."""
+        return any(a == self.first and b == self.then for a, b in itertools.pairwise(ids))
+
+    def describe(self) -> str:
+        return f"task {self.then} directly after task {self.first}"
+
+
+@dataclass(frozen=True)
+class BeforeRule:
+    """Unwanted: task ``first`` is done (anywhere) before task ``then``."""
+
+    first: int
+    then: int
+    kind: ClassVar[str] = "before"
+
+    def is_broken_by(self, ids: Sequence[int]) -> bool:
+        """Whether the sequence of task ids matches this rule."""
+        seq = list(ids)
+        return (
+            self.first in seq and self.then in seq and seq.index(self.first) < seq.index(self.then)
+        )
+
+    def describe(self) -> str:
+        return f"task {self.first} before task {self.then}"
+
+
+@dataclass(frozen=True)
+class PositionRule:
+    """Unwanted: task ``task`` is done at the 1-based ``position`` of the sequence."""
+
+    task: int
+    position: int
+    kind: ClassVar[str] = "position"
+
+    def is_broken_by(self, ids: Sequence[int]) -> bool:
+        """Whether the sequence of task ids matches this rule."""
+        return len(ids) >= self.position and ids[self.position - 1] == self.task
+
+    def describe(self) -> str:
+        return f"task {self.task} at position {self.position}"
+
+
+PreferenceRule = AdjacentRule | BeforeRule | PositionRule
+
+
+@dataclass(frozen=True)
+class AssemblyProblem:
+    """An assembly sequence planning problem (SPEC §2).
+
+    ``first_pickup_is_change`` decides whether picking up the very first tool costs a tool
+    change (``x_i = 1`` in eq. 18). The default, ``False``, follows the paper's reading:
+    with no tool held yet there is nothing to change.
+    """
+
+    name: str
+    tasks: tuple[Task, ...]
+    tool_change_time: float
+    corrections: tuple[Correction, ...] = ()
+    preferences: tuple[PreferenceRule, ...] = ()
+    description: str = ""
+    first_pickup_is_change: bool = False
+    source: str = field(default="<memory>", compare=False)
+
+    def __post_init__(self) -> None:
+        # Imported here: validation needs the dataclasses above, and every problem, however
+        # it was built, goes through the same checks.
+        from hrc_asp.validation import check_problem
+
+        check_problem(self)
+
+    def replace(self, **changes: object) -> AssemblyProblem:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ index views
+    @property
+    def n_tasks(self) -> int:
+        return len(self.tasks)
+
+    @cached_property
+    def task_ids(self) -> tuple[int, ...]:
+        """Task ids in action order."""
+        return tuple(t.id for t in self.tasks)
+
+    @cached_property
+    def index_of(self) -> dict[int, int]:
+        """Task id -> action index."""
+        return {t.id: i for i, t in enumerate(self.tasks)}
+
+    @cached_property
+    def n_tools(self) -> int:
+        """Largest tool id; the observation's tool digit ranges over ``0..n_tools``."""
+        return max(t.tool for t in self.tasks)
+
+    @cached_property
+    def base_times(self) -> tuple[float, ...]:
+        return tuple(float(t.base_time) for t in self.tasks)
+
+    @cached_property
+    def tools(self) -> tuple[int, ...]:
+        return tuple(t.tool for t in self.tasks)
+
+    @cached_property
+    def prerequisite_masks(self) -> tuple[int, ...]:
+        """For each task, the bit mask (over action indices) of the tasks it waits for."""
+        idx = self.index_of
+        return tuple(sum(1 << idx[p] for p in t.after) for t in self.tasks)
+
+    @cached_property
+    def correction_matrix(self) -> np.ndarray:
+        """``C[k, i]``: added to task ``i``'s time when task ``k`` is done (action indices)."""
+        n = self.n_tasks
+        matrix = np.zeros((n, n), dtype=np.float64)
+        for c in self.corrections:
+            matrix[self.index_of[c.done], self.index_of[c.task]] += c.delta
+        matrix.setflags(write=False)
+        return matrix
+
+    @cached_property
+    def full_mask(self) -> int:
+        return (1 << self.n_tasks) - 1
+
+    def ids_of(self, actions: Sequence[int]) -> list[int]:
+        """Task ids of a sequence of action indices."""
+        return [self.tasks[a].id for a in actions]
+
+    def is_unwanted(self, ids: Sequence[int]) -> bool:
+        """Whether a (finished) sequence of task ids breaks any user preference rule."""
+        return any(rule.is_broken_by(ids) for rule in self.preferences)
+
+    def task_time(self, action: int, done_mask: int, tool: int) -> float:
+        """Deterministic time of task ``action`` (eq. 18) given the done set and held tool."""
+        t = self.base_times[action]
+        column = self.correction_matrix[:, action]
+        rest = done_mask
+        while rest:
+            low = rest & -rest
+            t += column[low.bit_length() - 1]
+            rest ^= low
+        needs = self.tools[action]
+        if tool != needs and (tool != 0 or self.first_pickup_is_change):
+            t += self.tool_change_time
+        return float(t)
+
+    def sequence_time(self, actions: Sequence[int]) -> float:
+        """Deterministic assembly time (eq. 17) of a sequence of action indices."""
+        done, tool, total = 0, 0, 0.0
+        for a in actions:
+            total += self.task_time(a, done, tool)
+            done |= 1 << a
+            tool = self.tools[a]
+        return total
+
+    def is_feasible(self, actions: Sequence[int]) -> bool:
+        """Whether a sequence of action indices does every task once, respecting precedence."""
+        done = 0
+        for a in actions:
+            if not 0 <= a < self.n_tasks or done >> a & 1:
+                return False
+            if self.prerequisite_masks[a] & ~done:
+                return False
+            done |= 1 << a
+        return done == self.full_mask

@@ -1,0 +1,230 @@
+"""Checks that make an :class:`~hrc_asp.problem.AssemblyProblem` trustworthy.
+
+Every problem goes through :func:`check_problem` when it is built, whether it came from a file,
+the generator or user code. Messages start with the problem's source and name the field:
+``airplane.toml: tasks[3] (id 4).base_time: must be > 0, got -1.0``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hrc_asp.problem import AssemblyProblem
+
+MAX_TASKS = 256
+MAX_ID = 2**31 - 1
+MAX_TOOL = 1024
+MAX_MAGNITUDE = 1e9  # times and corrections, in time units
+MAX_TEXT = 10_000
+
+
+def _fail(problem: AssemblyProblem, where: str, what: str) -> None:
+    from hrc_asp.problem import ProblemError
+
+    raise ProblemError(f"{problem.source}: {where}: {what}")
+
+
+def _warn(problem: AssemblyProblem, where: str, what: str) -> None:
+    from hrc_asp.problem import ProblemWarning
+
+    warnings.warn(f"{problem.source}: {where}: {what}", ProblemWarning, stacklevel=4)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_int(problem: AssemblyProblem, where: str, value: Any, low: int, high: int) -> None:
+    if not _is_int(value):
+        _fail(problem, where, f"must be an integer, got {_show(value)}")
+    if not low <= value <= high:
+        _fail(problem, where, f"must be between {low} and {high}, got {_show(value)}")
+
+
+def _check_number(
+    problem: AssemblyProblem, where: str, value: Any, *, positive: bool = False,
+    non_negative: bool = False,
+) -> None:
+    if not (_is_int(value) or isinstance(value, float)):
+        _fail(problem, where, f"must be a number, got {_show(value)}")
+    try:
+        as_float = float(value)
+    except OverflowError:
+        _fail(problem, where, f"is too large ({_show(value)})")
+    if not math.isfinite(as_float):
+        _fail(problem, where, f"must be finite, got {value}")
+    if abs(as_float) > MAX_MAGNITUDE:
+        _fail(problem, where, f"must be at most {MAX_MAGNITUDE:g} in size, got {_show(value)}")
+    if positive and as_float <= 0:
+        _fail(problem, where, f"must be > 0, got {value}")
+    if non_negative and as_float < 0:
+        _fail(problem, where, f"must be >= 0, got {value}")
+
+
+def _check_text(problem: AssemblyProblem, where: str, value: Any) -> None:
+    if not isinstance(value, str):
+        _fail(problem, where, f"must be a string, got {_show(value)}")
+    if len(value) > MAX_TEXT:
+        _fail(problem, where, f"is longer than {MAX_TEXT} characters")
+
+
+def _show(value: Any) -> str:
+    """A short, safe rendering of a bad value for an error message."""
+    kind = type(value).__name__
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        text = repr(value)
+        if len(text) > 20:
+            return f"a {len(str(int(abs(value))))}-digit number" if _is_int(value) else text[:20]
+        return text
+    text = repr(value)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{text} ({kind})"
+
+
+def _check_task_ref(problem: AssemblyProblem, where: str, value: Any, ids: dict[int, int]) -> None:
+    if not _is_int(value):
+        _fail(problem, where, f"must be a task id (integer), got {_show(value)}")
+    if value not in ids:
+        _fail(problem, where, f"refers to unknown task id {_show(value)}")
+
+
+def check_problem(problem: AssemblyProblem) -> None:
+    """Raise :class:`~hrc_asp.ProblemError` for the first thing wrong with ``problem``."""
+    _check_text(problem, "problem.name", problem.name)
+    _check_text(problem, "problem.description", problem.description)
+    _check_number(problem, "problem.tool_change_time", problem.tool_change_time, non_negative=True)
+    if not isinstance(problem.first_pickup_is_change, bool):
+        _fail(problem, "problem.first_pickup_is_change", "must be true or false")
+    if not isinstance(problem.tasks, tuple) or not problem.tasks:
+        _fail(problem, "tasks", "there must be at least one task")
+    if len(problem.tasks) > MAX_TASKS:
+        _fail(problem, "tasks",
+              f"at most {MAX_TASKS} tasks are supported, got {len(problem.tasks)}")
+
+    ids: dict[int, int] = {}
+    for n, task in enumerate(problem.tasks):
+        where = f"tasks[{n}]"
+        _check_int(problem, f"{where}.id", task.id, 1, MAX_ID)
+        where = f"tasks[{n}] (id {task.id})"
+        if task.id in ids:
+            _fail(problem, f"{where}.id",
+                  f"duplicate task id {task.id} (also tasks[{ids[task.id]}])")
+        ids[task.id] = n
+        _check_text(problem, f"{where}.name", task.name)
+        _check_number(problem, f"{where}.base_time", task.base_time, positive=True)
+        _check_int(problem, f"{where}.tool", task.tool, 1, MAX_TOOL)
+        if not isinstance(task.after, tuple):
+            _fail(problem, f"{where}.after", f"must be a list of task ids, got {_show(task.after)}")
+    for n, task in enumerate(problem.tasks):
+        where = f"tasks[{n}] (id {task.id}).after"
+        seen: set[int] = set()
+        for p in task.after:
+            if not _is_int(p):
+                _fail(problem, where, f"must hold task ids (integers), got {_show(p)}")
+            if p not in ids:
+                _fail(problem, where, f"refers to unknown task id {_show(p)}")
+            if p == task.id:
+                _fail(problem, where, "a task cannot wait for itself")
+            if p in seen:
+                _fail(problem, where, f"lists task {p} twice")
+            seen.add(p)
+    _check_acyclic(problem)
+
+    pairs: dict[tuple[int, int], int] = {}
+    for n, c in enumerate(problem.corrections):
+        where = f"corrections[{n}]"
+        for name in ("done", "task"):
+            _check_task_ref(problem, f"{where}.{name}", getattr(c, name), ids)
+        if c.done == c.task:
+            _fail(problem, where, f"a task cannot correct its own time (done = task = {c.task})")
+        if (c.done, c.task) in pairs:
+            _fail(problem, where, f"duplicates corrections[{pairs[c.done, c.task]}] "
+                  f"(done = {c.done}, task = {c.task})")
+        pairs[c.done, c.task] = n
+        _check_number(problem, f"{where}.delta", c.delta)
+
+    _check_task_times_positive(problem)
+
+    for n, rule in enumerate(problem.preferences):
+        where = f"preferences[{n}] ({rule.kind})"
+        fields = ("task",) if rule.kind == "position" else ("first", "then")
+        for name in fields:
+            _check_task_ref(problem, f"{where}.{name}", getattr(rule, name), ids)
+        if rule.kind == "position":
+            _check_int(problem, f"{where}.position", rule.position, 1, len(problem.tasks))
+        elif rule.first == rule.then:
+            _fail(problem, where, f"first and then are the same task ({rule.first})")
+
+
+def _check_acyclic(problem: AssemblyProblem) -> None:
+    """Fail naming one precedence cycle, if there is any."""
+    after = {t.id: t.after for t in problem.tasks}
+    state: dict[int, int] = {}  # 1 = on the current path, 2 = finished
+    for root in after:
+        if root in state:
+            continue
+        path: list[int] = [root]
+        iters = [iter(after[root])]
+        state[root] = 1
+        while iters:
+            nxt = next(iters[-1], None)
+            if nxt is None:
+                state[path.pop()] = 2
+                iters.pop()
+            elif state.get(nxt) == 1:
+                cycle = [*path[path.index(nxt):], nxt]
+                chain = " -> ".join(f"task {i}" for i in reversed(cycle))
+                _fail(problem, "tasks.after",
+                      f"precedence cycle: {chain} (each must be done before the next)")
+            elif nxt not in state:
+                state[nxt] = 1
+                path.append(nxt)
+                iters.append(iter(after[nxt]))
+
+
+def descendants(problem: AssemblyProblem) -> dict[int, set[int]]:
+    """For each task id, the ids of the tasks that (transitively) wait for it."""
+    children: dict[int, list[int]] = {t.id: [] for t in problem.tasks}
+    for t in problem.tasks:
+        for p in t.after:
+            children[p].append(t.id)
+    result: dict[int, set[int]] = {}
+    for tid in children:
+        seen: set[int] = set()
+        stack = list(children[tid])
+        while stack:
+            c = stack.pop()
+            if c not in seen:
+                seen.add(c)
+                stack.extend(children[c])
+        result[tid] = seen
+    return result
+
+
+def _check_task_times_positive(problem: AssemblyProblem) -> None:
+    """Fail when some task's time (eq. 18) could reach zero or less.
+
+    A task's time is lowest when every task that may precede it with a negative correction is
+    done; tasks that wait for it never can be. The bound is conservative (it ignores that those
+    tasks might not all fit before it together), and the tool change term only adds time.
+    """
+    desc = descendants(problem)
+    lowest = {t.id: float(t.base_time) for t in problem.tasks}
+    contributors: dict[int, list[int]] = {t.id: [] for t in problem.tasks}
+    for n, c in enumerate(problem.corrections):
+        if c.done in desc[c.task]:
+            _warn(problem, f"corrections[{n}]", f"never applies: task {c.done} always comes "
+                  f"after task {c.task}")
+        elif c.delta < 0:
+            lowest[c.task] += float(c.delta)
+            contributors[c.task].append(c.done)
+    for n, task in enumerate(problem.tasks):
+        if lowest[task.id] <= 0:
+            _fail(problem, f"tasks[{n}] (id {task.id})", (
+                f"its time can drop to {lowest[task.id]:g} (base {task.base_time:g} plus the "
+                f"negative corrections from tasks {sorted(contributors[task.id])}); task times "
+                "must stay > 0"))
