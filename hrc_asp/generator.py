@@ -17,7 +17,7 @@ from hrc_asp.problem import (
     PreferenceRule,
     Task,
 )
-from hrc_asp.solver import has_wanted_sequence
+from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
 
 _DELTAS = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0)
 
@@ -97,7 +97,7 @@ def generate(
     for _ in range(n_preferences):
         rule = _random_rule(rng, n_tasks)
         candidate = problem.replace(preferences=(*rules, rule))
-        if has_wanted_sequence(candidate):
+        if has_wanted_sequence(candidate, max_work=WANTED_SEARCH_WORK):
             rules.append(rule)
     return problem.replace(preferences=tuple(rules))
 

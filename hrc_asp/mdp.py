@@ -69,6 +69,8 @@ class AssemblyMDP:
         self._first_pickup = p.first_pickup_is_change
         self._full = p.full_mask
         self._valid_cache: dict[int, int] = {}
+        self._actions_cache: dict[int, tuple[int, ...]] = {}
+        self._rules = p.constraints
         self.rng = np.random.default_rng()
         self.reset()
 
@@ -84,6 +86,7 @@ class AssemblyMDP:
         self.deterministic_time = 0.0
         self.unwanted = False
         self.finished = False
+        self._broken = False  # some preference rule is already broken by the sequence so far
         self._times = self._base.copy()  # base + corrections of done tasks, per task
 
     @property
@@ -101,8 +104,12 @@ class AssemblyMDP:
 
     def valid_actions(self) -> list[int]:
         """The valid actions now, in increasing order."""
-        mask = self.valid_mask
-        return [a for a in range(self.n_tasks) if mask >> a & 1]
+        actions = self._actions_cache.get(self.done_mask)
+        if actions is None:
+            mask = self.valid_mask
+            actions = tuple(a for a in range(self.n_tasks) if mask >> a & 1)
+            self._actions_cache[self.done_mask] = actions
+        return list(actions)
 
     def action_mask(self) -> np.ndarray:
         """The valid actions now as a boolean array of length ``n_tasks``."""
@@ -144,28 +151,39 @@ class AssemblyMDP:
             action = operator.index(action)
         except TypeError:
             raise InvalidActionError(f"action must be an integer, got {action!r}") from None
-        if self.finished or not (0 <= action < self.n_tasks) or not self.valid_mask >> action & 1:
+        done = self.done_mask
+        valid = self._valid_cache.get(done)
+        if valid is None:
+            valid = self.valid_mask
+        if self.finished or not (0 <= action < self.n_tasks) or not valid >> action & 1:
             if self.finished:
                 raise InvalidActionError("the assembly is finished; call reset()")
             raise InvalidActionError(self.why_invalid(action))
+        # Preferences are judged step by step (see PreferenceConstraints), not at the end.
+        sequence = self.sequence
+        if not self._broken and action in self._rules.concerned:
+            self._broken = self._rules.breaks(action, done, sequence[-1] if sequence else -1)
         t = self.task_time(action)
         self.deterministic_time += t
         if self.stochastic:
             drawn = self.rng.normal(t, self.std_fraction * t)
             t = max(float(drawn), MIN_TIME_FRACTION * t)
         self.assembly_time += t
+        times = self._times
         for i, delta in self._corrections[action]:
-            self._times[i] += delta
-        self.done_mask |= 1 << action
+            times[i] += delta
+        done |= 1 << action
+        self.done_mask = done
         self.tool = self._tools[action]
-        self.sequence.append(action)
-        if self.done_mask != self._full:
+        sequence.append(action)
+        if done != self._full:
             return 0.0, False
         self.finished = True
-        self.unwanted = self.problem.is_unwanted(self.problem.ids_of(self.sequence))
+        self.unwanted = self._broken
         return self.normalizer(self.assembly_time, self.unwanted), True
 
     @property
     def sequence_ids(self) -> list[int]:
         """Task ids of the actions taken so far."""
         return self.problem.ids_of(self.sequence)
+

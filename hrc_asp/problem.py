@@ -99,6 +99,45 @@ class PositionRule:
 PreferenceRule = AdjacentRule | BeforeRule | PositionRule
 
 
+class PreferenceConstraints:
+    """The preference rules as checks on the next action, over action indices.
+
+    Doing action ``a`` next breaks a rule exactly when the number of tasks already done is in
+    ``forbidden_positions[a]``, the previous action is in ``forbidden_after[a]``, or some task
+    of the bit mask ``must_be_done[a]`` is still to do ("first before then" is unwanted, so
+    ``first`` may only follow ``then``). A finished sequence is unwanted exactly when one of
+    its steps broke a rule, which lets the MDP, the solver and the wanted-sequence search judge
+    step by step what :meth:`AssemblyProblem.is_unwanted` judges at the end.
+    """
+
+    def __init__(self, problem: AssemblyProblem) -> None:
+        idx = problem.index_of
+        n = problem.n_tasks
+        self.forbidden_positions: list[frozenset[int]] = [frozenset()] * n  # 0-based
+        self.forbidden_after: list[frozenset[int]] = [frozenset()] * n
+        self.must_be_done: list[int] = [0] * n
+        for rule in problem.preferences:
+            if isinstance(rule, PositionRule):
+                a = idx[rule.task]
+                self.forbidden_positions[a] |= {rule.position - 1}
+            elif isinstance(rule, BeforeRule):
+                self.must_be_done[idx[rule.first]] |= 1 << idx[rule.then]
+            else:
+                a = idx[rule.then]
+                self.forbidden_after[a] |= {idx[rule.first]}
+        #: Whether judging a step needs the previous action (adjacency rules exist).
+        self.track_last = any(self.forbidden_after)
+        #: Actions that some rule concerns; steps with other actions never break a rule.
+        self.concerned = frozenset(a for a in range(n) if self.forbidden_positions[a]
+                                   or self.forbidden_after[a] or self.must_be_done[a])
+
+    def breaks(self, action: int, done_mask: int, last: int) -> bool:
+        """Whether doing ``action`` next (after ``last``, -1 for none) breaks a rule."""
+        return (done_mask.bit_count() in self.forbidden_positions[action]
+                or last in self.forbidden_after[action]
+                or bool(self.must_be_done[action] & ~done_mask))
+
+
 @dataclass(frozen=True)
 class AssemblyProblem:
     """An assembly sequence planning problem (SPEC §2).
@@ -175,6 +214,11 @@ class AssemblyProblem:
     @cached_property
     def full_mask(self) -> int:
         return (1 << self.n_tasks) - 1
+
+    @cached_property
+    def constraints(self) -> PreferenceConstraints:
+        """The preference rules compiled into per-action checks."""
+        return PreferenceConstraints(self)
 
     def ids_of(self, actions: Sequence[int]) -> list[int]:
         """Task ids of a sequence of action indices."""

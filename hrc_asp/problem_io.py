@@ -7,6 +7,8 @@ file and the field. It never lets a parser exception or a traceback through.
 
 from __future__ import annotations
 
+import re
+import sys
 import tomllib
 import warnings
 from importlib import resources
@@ -26,6 +28,7 @@ from hrc_asp.problem import (
     ProblemWarning,
     Task,
 )
+from hrc_asp.validation import MAX_ID, show_value
 
 MAX_FILE_BYTES = 1 << 20  # a problem file is a few kB; anything near this is not one
 
@@ -60,14 +63,19 @@ def load_problem(name_or_path: str | Path | AssemblyProblem) -> AssemblyProblem:
     if not isinstance(name_or_path, str | Path):
         raise TypeError(f"expected a problem name, path or AssemblyProblem, got {name_or_path!r}")
     path = Path(name_or_path)
-    if isinstance(name_or_path, str) and name_or_path in builtin_problems() and not path.exists():
+    try:  # exists() and is_file() raise for e.g. a name too long or a folder we may not enter
+        exists = path.exists()
+        is_file = exists and path.is_file()
+    except OSError as exc:
+        raise ProblemError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if isinstance(name_or_path, str) and name_or_path in builtin_problems() and not exists:
         resource = resources.files("hrc_asp") / "data" / f"{name_or_path}.toml"
         return _warn_if_all_unwanted(
             parse_problem(resource.read_bytes(), source=f"{name_or_path}.toml"))
-    if not path.exists():
+    if not exists:
         raise ProblemError(f"{path}: no such file, and not a built-in problem "
                            f"(built-ins: {', '.join(builtin_problems())})")
-    if not path.is_file():
+    if not is_file:
         raise ProblemError(f"{path}: not a regular file")
     try:
         size = path.stat().st_size
@@ -81,12 +89,23 @@ def load_problem(name_or_path: str | Path | AssemblyProblem) -> AssemblyProblem:
 
 
 def _warn_if_all_unwanted(problem: AssemblyProblem) -> AssemblyProblem:
-    """Warn (SPEC §2: allowed, but warned about) when the preferences leave no wanted sequence."""
-    from hrc_asp.solver import has_wanted_sequence
+    """Warn (SPEC §2: allowed, but warned about) when the preferences leave no wanted sequence.
 
-    if problem.preferences and not has_wanted_sequence(problem):
+    The check is bounded (a hostile file must not make ``validate`` run for hours); when it
+    cannot decide, that is said in a warning too.
+    """
+    from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
+
+    if not problem.preferences:
+        return problem
+    found = has_wanted_sequence(problem, max_work=WANTED_SEARCH_WORK)
+    if found is False:
         warnings.warn(f"{problem.source}: preferences: every feasible sequence is unwanted, so "
                       "every finished episode is rewarded -1", ProblemWarning, stacklevel=3)
+    elif found is None:
+        warnings.warn(f"{problem.source}: preferences: could not check within "
+                      f"{WANTED_SEARCH_WORK} steps whether any feasible sequence is wanted",
+                      ProblemWarning, stacklevel=3)
     return problem
 
 
@@ -103,6 +122,9 @@ def parse_problem(data: bytes | str, source: str = "<string>") -> AssemblyProble
                                f"offset {exc.start})") from None
     else:
         text = data
+        if len(text) > MAX_FILE_BYTES:
+            raise ProblemError(f"{source}: {len(text)} characters; problem files are limited to "
+                               f"{MAX_FILE_BYTES} bytes")
     if not text.strip():
         raise ProblemError(f"{source}: file is empty")
     try:
@@ -111,7 +133,28 @@ def parse_problem(data: bytes | str, source: str = "<string>") -> AssemblyProble
         raise ProblemError(f"{source}: not valid TOML: {exc}") from None
     except RecursionError:
         raise ProblemError(f"{source}: not valid TOML: nested too deeply") from None
+    except ValueError as exc:
+        # tomllib lets int()'s digit limit through (a decimal literal over 4300 digits).
+        raise ProblemError(f"{source}: {_too_long_integer(text, exc)}") from None
     return problem_from_dict(document, source=source)
+
+
+def _too_long_integer(text: str, exc: ValueError) -> str:
+    """Where the decimal literal too long for ``int()`` is, as precisely as can be told."""
+    limit = sys.get_int_max_str_digits()
+    found = re.search(rf"[0-9][0-9_]{{{limit},}}", text)
+    if found is None:
+        return f"not valid TOML: {' '.join(str(exc).split())[:200]}"
+    start = text.rfind("\n", 0, found.start()) + 1
+    line = text.count("\n", 0, start) + 1
+    key = text[start:found.start()].split("=")[0].strip()
+    field = f" ({key[:40]})" if key and "=" in text[start:found.start()] else ""
+    return f"line {line}{field}: an integer has more than {limit} digits"
+
+
+def _key(key: str) -> str:
+    text = repr(key)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _table(value: Any, source: str, where: str) -> dict[str, Any]:
@@ -131,7 +174,7 @@ def _array_of_tables(document: dict[str, Any], key: str, source: str) -> list[di
 def _check_keys(table: dict[str, Any], spec: dict[str, bool], source: str, where: str) -> None:
     unknown = sorted(set(table) - set(spec))
     if unknown:
-        raise ProblemError(f"{source}: {where}: unknown key {unknown[0]!r} "
+        raise ProblemError(f"{source}: {where}: unknown key {_key(unknown[0])} "
                            f"(allowed: {', '.join(spec)})")
     missing = [k for k, required in spec.items() if required and k not in table]
     if missing:
@@ -143,7 +186,7 @@ def problem_from_dict(document: dict[str, Any], source: str = "<dict>") -> Assem
     document = _table(document, source, "document")
     unknown = sorted(set(document) - _TOP_KEYS)
     if unknown:
-        raise ProblemError(f"{source}: unknown top-level key {unknown[0]!r} "
+        raise ProblemError(f"{source}: unknown top-level key {_key(unknown[0])} "
                            f"(allowed: {', '.join(sorted(_TOP_KEYS))})")
     if "problem" not in document:
         raise ProblemError(f"{source}: missing the [problem] table")
@@ -156,9 +199,13 @@ def problem_from_dict(document: dict[str, Any], source: str = "<dict>") -> Assem
     for n, raw in enumerate(_array_of_tables(document, "tasks", source)):
         _check_keys(raw, _TASK_KEYS, source, f"tasks[{n}]")
         after = raw.get("after", [])
+        tid = raw["id"]
+        # The default name only for a plausible id: str() of a huge one raises ValueError,
+        # and check_problem rejects the id anyway.
+        plausible = isinstance(tid, int) and not isinstance(tid, bool) and 0 < tid <= MAX_ID
         tasks.append(Task(
-            id=raw["id"],
-            name=raw.get("name", f"task {raw['id']}"),
+            id=tid,
+            name=raw.get("name", f"task {tid}" if plausible else "task"),
             base_time=raw["base_time"],
             tool=raw["tool"],
             after=tuple(after) if isinstance(after, list) else after,
@@ -169,10 +216,13 @@ def problem_from_dict(document: dict[str, Any], source: str = "<dict>") -> Assem
         corrections.append(Correction(done=raw["done"], task=raw["task"], delta=raw["delta"]))
     preferences: list[PreferenceRule] = []
     for n, raw in enumerate(_array_of_tables(document, "preferences", source)):
-        kind = raw.get("kind")
-        if kind not in _RULE_KEYS:
+        if "kind" not in raw:
+            raise ProblemError(f"{source}: preferences[{n}]: missing required key 'kind' "
+                               f"(one of {', '.join(map(repr, _RULE_KEYS))})")
+        kind = raw["kind"]
+        if not isinstance(kind, str) or kind not in _RULE_KEYS:  # a list kind is unhashable
             raise ProblemError(f"{source}: preferences[{n}].kind: must be one of "
-                               f"{', '.join(map(repr, _RULE_KEYS))}, got {kind!r}"[:300])
+                               f"{', '.join(map(repr, _RULE_KEYS))}, got {show_value(kind)}")
         _check_keys(raw, _RULE_KEYS[kind], source, f"preferences[{n}] ({kind})")
         fields = {k: v for k, v in raw.items() if k != "kind"}
         preferences.append(_RULE_TYPES[kind](**fields))

@@ -18,10 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrc_asp.problem import AdjacentRule, AssemblyProblem, BeforeRule, PositionRule
+from hrc_asp.problem import AssemblyProblem, PreferenceConstraints
 
 MAX_SOLVER_TASKS = 60
 MAX_LAYER_STATES = 20_000_000
+
+
+def _tolerance(time: float | np.ndarray) -> float | np.ndarray:
+    """How far apart two sums of task times may be and still count as equal (rounding)."""
+    return 1e-9 * np.maximum(1.0, np.abs(time))
 
 
 class SolverLimitError(ValueError):
@@ -70,50 +75,82 @@ class Solution:
         return {"time": self.best_wanted_time, "sequence": sequence}
 
 
-class _Rules:
-    """The preference rules as constraints on the next task (for wanted sequences only)."""
-
-    def __init__(self, problem: AssemblyProblem) -> None:
-        idx = problem.index_of
-        n = problem.n_tasks
-        self.forbidden_positions: list[set[int]] = [set() for _ in range(n)]  # 0-based
-        self.must_be_done: list[int] = [0] * n  # mask of tasks that must precede
-        self.forbidden_after: list[set[int]] = [set() for _ in range(n)]  # previous tasks
-        for rule in problem.preferences:
-            if isinstance(rule, PositionRule):
-                self.forbidden_positions[idx[rule.task]].add(rule.position - 1)
-            elif isinstance(rule, BeforeRule):
-                # Unwanted if `first` comes before `then`: `first` may start only after `then`.
-                self.must_be_done[idx[rule.first]] |= 1 << idx[rule.then]
-            elif isinstance(rule, AdjacentRule):
-                self.forbidden_after[idx[rule.then]].add(idx[rule.first])
-        self.track_last = any(self.forbidden_after)
+#: Default budget of :func:`has_wanted_sequence` when called on files a user hands us.
+WANTED_SEARCH_WORK = 2_000_000
 
 
-def has_wanted_sequence(problem: AssemblyProblem) -> bool:
-    """Whether at least one feasible sequence breaks no preference rule (depth-first search)."""
-    rules = _Rules(problem)
-    prereq = problem.prerequisite_masks
+def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -> bool | None:
+    """Whether some feasible sequence breaks no preference rule.
+
+    Two exact shortcuts prove "no" cheaply: a "before" rule acts, for wanted sequences, as an
+    extra precedence, so a cycle through real and extra precedences leaves no wanted sequence;
+    and a task forbidden at every position it can take leaves none. Otherwise a depth-first
+    search over (done-set, last task) decides, skipping states known to be dead ends. That
+    search is exponential at worst; with ``max_work`` it gives up (returns ``None``) after
+    that many task checks, so validating a hostile file stays fast.
+    """
+    rules = problem.constraints
+    n = problem.n_tasks
+    prereq = [p | need for p, need in zip(problem.prerequisite_masks, rules.must_be_done,
+                                          strict=True)]
     full = problem.full_mask
-    dead: set[tuple[int, int]] = set()
 
-    def search(done: int, last: int, position: int) -> bool:
-        if done == full:
-            return True
-        key = (done, last if rules.track_last else -1)
-        if key in dead:
-            return False
-        for i in range(problem.n_tasks):
-            if done >> i & 1 or prereq[i] & ~done or rules.must_be_done[i] & ~done:
-                continue
-            if position in rules.forbidden_positions[i] or last in rules.forbidden_after[i]:
-                continue
-            if search(done | 1 << i, i, position + 1):
-                return True
-        dead.add(key)
+    # Shortcut 1: the precedences of wanted sequences must be acyclic (Kahn's algorithm).
+    order: list[int] = []
+    done, progress = 0, True
+    while progress:
+        progress = False
+        for i in range(n):
+            if not done >> i & 1 and not prereq[i] & ~done:
+                done |= 1 << i
+                order.append(i)
+                progress = True
+    if done != full:
         return False
 
-    return search(0, -1, 0)
+    # Shortcut 2: the positions a task can take follow from its ancestors and descendants.
+    ancestors = [0] * n
+    for i in order:  # topological: ancestors' closures are known first
+        closure = rest = prereq[i]
+        while rest:
+            low = rest & -rest
+            closure |= ancestors[low.bit_length() - 1]
+            rest ^= low
+        ancestors[i] = closure
+    for i in range(n):
+        if rules.forbidden_positions[i]:
+            n_descendants = sum(1 for j in range(n) if ancestors[j] >> i & 1)
+            earliest, latest = ancestors[i].bit_count(), n - 1 - n_descendants
+            if all(p in rules.forbidden_positions[i] for p in range(earliest, latest + 1)):
+                return False
+
+    def options(done: int, last: int) -> list[int]:
+        position = done.bit_count()
+        return [i for i in range(n)
+                if not done >> i & 1 and not prereq[i] & ~done
+                and position not in rules.forbidden_positions[i]
+                and last not in rules.forbidden_after[i]]
+
+    dead: set[tuple[int, int]] = set()
+    work = 0
+    stack = [(0, -1, iter(options(0, -1)))]
+    while stack:
+        done, last, choices = stack[-1]
+        i = next(choices, None)
+        if i is None:
+            dead.add((done, last if rules.track_last else -1))
+            stack.pop()
+            continue
+        now = done | 1 << i
+        if now == full:
+            return True
+        if (now, i if rules.track_last else -1) in dead:
+            continue
+        work += n
+        if max_work is not None and work > max_work:
+            return None
+        stack.append((now, i, iter(options(now, i))))
+    return False
 
 
 @dataclass
@@ -131,7 +168,8 @@ class _Layer:
 class _DynamicProgram:
     """The forward DP, over (done, tool) or, for adjacency rules, (done, last task)."""
 
-    def __init__(self, problem: AssemblyProblem, rules: _Rules | None) -> None:
+    def __init__(self, problem: AssemblyProblem, rules: PreferenceConstraints | None,
+                 ) -> None:
         n = problem.n_tasks
         if n > MAX_SOLVER_TASKS:
             raise SolverLimitError(f"the exact solver handles at most {MAX_SOLVER_TASKS} tasks, "
@@ -214,7 +252,7 @@ class _DynamicProgram:
         group_best = np.minimum.reduceat(best, starts)
         group_of = np.repeat(np.arange(starts.size), np.diff(np.append(starts, keys.size)))
         target = group_best[group_of]
-        is_best = best <= target + 1e-9 * np.maximum(1.0, np.abs(target))
+        is_best = best <= target + _tolerance(target)
         return _Layer(
             keys=keys[starts],
             best=group_best,
@@ -231,7 +269,7 @@ class _DynamicProgram:
         final = layers[n]
         target = float(final.best.min())
         found: list[tuple[int, ...]] = []
-        tol = 1e-9 * max(1.0, abs(target))
+        tol = float(_tolerance(target))
 
         def walk(position: int, key: int, value: float, suffix: tuple[int, ...]) -> None:
             if len(found) >= limit:
@@ -286,7 +324,7 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
     optimal = everything.backtrack(layers, max_sequences)
 
     if problem.preferences:
-        wanted = _DynamicProgram(problem, _Rules(problem))
+        wanted = _DynamicProgram(problem, problem.constraints)
         wanted_layers = wanted.run()
         if len(wanted_layers) == n + 1:
             wanted_final = wanted_layers[n]
@@ -306,8 +344,8 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
         max_time=float(final.worst.max()),
         mean_time=float(sum(final.total) / total_count),
         optimal_time=optimal_time,
-        optimal_count=int(sum(final.best_count[final.best <= optimal_time + 1e-9 * max(
-            1.0, abs(optimal_time))])),
+        optimal_count=int(sum(final.best_count[final.best <= optimal_time
+                                               + _tolerance(optimal_time)])),
         optimal_sequences=tuple(optimal),
         wanted_sequences=wanted_count,
         best_wanted_time=best_wanted_time,

@@ -8,6 +8,7 @@ the generator or user code. Messages start with the problem's source and name th
 from __future__ import annotations
 
 import math
+import sys
 import warnings
 from typing import TYPE_CHECKING, Any
 
@@ -39,9 +40,9 @@ def _is_int(value: Any) -> bool:
 
 def _check_int(problem: AssemblyProblem, where: str, value: Any, low: int, high: int) -> None:
     if not _is_int(value):
-        _fail(problem, where, f"must be an integer, got {_show(value)}")
+        _fail(problem, where, f"must be an integer, got {show_value(value)}")
     if not low <= value <= high:
-        _fail(problem, where, f"must be between {low} and {high}, got {_show(value)}")
+        _fail(problem, where, f"must be between {low} and {high}, got {show_value(value)}")
 
 
 def _check_number(
@@ -49,15 +50,15 @@ def _check_number(
     non_negative: bool = False,
 ) -> None:
     if not (_is_int(value) or isinstance(value, float)):
-        _fail(problem, where, f"must be a number, got {_show(value)}")
+        _fail(problem, where, f"must be a number, got {show_value(value)}")
     try:
         as_float = float(value)
     except OverflowError:
-        _fail(problem, where, f"is too large ({_show(value)})")
+        _fail(problem, where, f"is too large ({show_value(value)})")
     if not math.isfinite(as_float):
         _fail(problem, where, f"must be finite, got {value}")
     if abs(as_float) > MAX_MAGNITUDE:
-        _fail(problem, where, f"must be at most {MAX_MAGNITUDE:g} in size, got {_show(value)}")
+        _fail(problem, where, f"must be at most {MAX_MAGNITUDE:g} in size, got {show_value(value)}")
     if positive and as_float <= 0:
         _fail(problem, where, f"must be > 0, got {value}")
     if non_negative and as_float < 0:
@@ -66,20 +67,34 @@ def _check_number(
 
 def _check_text(problem: AssemblyProblem, where: str, value: Any) -> None:
     if not isinstance(value, str):
-        _fail(problem, where, f"must be a string, got {_show(value)}")
+        _fail(problem, where, f"must be a string, got {show_value(value)}")
     if len(value) > MAX_TEXT:
         _fail(problem, where, f"is longer than {MAX_TEXT} characters")
 
 
-def _show(value: Any) -> str:
-    """A short, safe rendering of a bad value for an error message."""
+def show_value(value: Any) -> str:
+    """A short, safe rendering of a bad value for an error message.
+
+    Never raises: an integer too long for ``str()`` (Python's 4300-digit limit, reachable with
+    a hexadecimal TOML literal) or a container too deeply nested for ``repr()`` is described
+    rather than printed.
+    """
     kind = type(value).__name__
-    if isinstance(value, int | float) and not isinstance(value, bool):
+    if _is_int(value):
+        if -(10**20) < value < 10**20:
+            return repr(value)
+        try:
+            digits = str(len(str(abs(value))))
+        except ValueError:
+            digits = f"more-than-{sys.get_int_max_str_digits()}"
+        sign = "negative " if value < 0 else ""
+        return f"a {sign}{digits}-digit number"
+    if isinstance(value, float):
+        return repr(value)  # at most 24 characters; cutting it would misquote the value
+    try:
         text = repr(value)
-        if len(text) > 20:
-            return f"a {len(str(int(abs(value))))}-digit number" if _is_int(value) else text[:20]
-        return text
-    text = repr(value)
+    except (ValueError, RecursionError, MemoryError):
+        return f"a {kind} too large to show"
     if len(text) > 40:
         text = text[:37] + "..."
     return f"{text} ({kind})"
@@ -87,9 +102,9 @@ def _show(value: Any) -> str:
 
 def _check_task_ref(problem: AssemblyProblem, where: str, value: Any, ids: dict[int, int]) -> None:
     if not _is_int(value):
-        _fail(problem, where, f"must be a task id (integer), got {_show(value)}")
+        _fail(problem, where, f"must be a task id (integer), got {show_value(value)}")
     if value not in ids:
-        _fail(problem, where, f"refers to unknown task id {_show(value)}")
+        _fail(problem, where, f"refers to unknown task id {show_value(value)}")
 
 
 def check_problem(problem: AssemblyProblem) -> None:
@@ -118,15 +133,16 @@ def check_problem(problem: AssemblyProblem) -> None:
         _check_number(problem, f"{where}.base_time", task.base_time, positive=True)
         _check_int(problem, f"{where}.tool", task.tool, 1, MAX_TOOL)
         if not isinstance(task.after, tuple):
-            _fail(problem, f"{where}.after", f"must be a list of task ids, got {_show(task.after)}")
+            _fail(problem, f"{where}.after",
+                  f"must be a list of task ids, got {show_value(task.after)}")
     for n, task in enumerate(problem.tasks):
         where = f"tasks[{n}] (id {task.id}).after"
         seen: set[int] = set()
         for p in task.after:
             if not _is_int(p):
-                _fail(problem, where, f"must hold task ids (integers), got {_show(p)}")
+                _fail(problem, where, f"must hold task ids (integers), got {show_value(p)}")
             if p not in ids:
-                _fail(problem, where, f"refers to unknown task id {_show(p)}")
+                _fail(problem, where, f"refers to unknown task id {show_value(p)}")
             if p == task.id:
                 _fail(problem, where, "a task cannot wait for itself")
             if p in seen:

@@ -102,8 +102,8 @@ class AssemblySequenceEnv(gym.Env):
                 {"observation": state_space, "action_mask": spaces.MultiBinary(n)})
         else:
             self.observation_space = state_space
-        self._state_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._mask_cache: dict[int, np.ndarray] = {}
+        # (done, tool) -> read-only (state, mask); callers get copies. One look-up per step.
+        self._arrays: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self._steps = 0
 
     @property
@@ -111,30 +111,32 @@ class AssemblySequenceEnv(gym.Env):
         return self.mdp.normalizer
 
     # ------------------------------------------------------------------ helpers
-    def _state(self) -> np.ndarray:
-        key = (self.mdp.done_mask, self.mdp.tool)
-        state = self._state_cache.get(key)
-        if state is None:
+    def _current_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Read-only state digits and action mask of the current state (cached)."""
+        mdp = self.mdp
+        key = (mdp.done_mask, mdp.tool)
+        entry = self._arrays.get(key)
+        if entry is None:
             n = self.problem.n_tasks
             state = np.array([key[0] >> k & 1 for k in range(n)] + [key[1]], dtype=np.int64)
+            valid = mdp.valid_mask
+            mask = np.array([valid >> a & 1 for a in range(n)], dtype=bool)
             state.setflags(write=False)
-            self._state_cache[key] = state
-        return state.copy()
+            mask.setflags(write=False)
+            entry = self._arrays[key] = (state, mask)
+        return entry
 
     def action_masks(self) -> np.ndarray:
         """Valid actions now, as booleans (sb3-contrib's ``action_masks()`` convention)."""
-        valid = self.mdp.valid_mask
-        mask = self._mask_cache.get(valid)
-        if mask is None:
-            mask = np.array([valid >> a & 1 for a in range(self.problem.n_tasks)], dtype=bool)
-            mask.setflags(write=False)
-            self._mask_cache[valid] = mask
-        return mask.copy()
+        return self._current_arrays()[1].copy()
 
-    def _observation(self, mask: np.ndarray) -> np.ndarray | dict[str, np.ndarray]:
+    def _observation_and_mask(self) -> tuple[np.ndarray | dict[str, np.ndarray], np.ndarray]:
+        """Fresh copies, which the caller may keep or change."""
+        state, mask = self._current_arrays()
+        mask = mask.copy()
         if self.dict_observation:
-            return {"observation": self._state(), "action_mask": mask.astype(np.int8)}
-        return self._state()
+            return {"observation": state.copy(), "action_mask": mask.astype(np.int8)}, mask
+        return state.copy(), mask
 
     def _final_info(self, info: dict[str, Any]) -> dict[str, Any]:
         mdp = self.mdp
@@ -150,10 +152,10 @@ class AssemblySequenceEnv(gym.Env):
         super().reset(seed=seed)
         self.mdp.reset(rng=self.np_random)
         self._steps = 0
-        mask = self.action_masks()
+        observation, mask = self._observation_and_mask()
         if self.render_mode == "human":
             self.render()
-        return self._observation(mask), {"action_mask": mask}
+        return observation, {"action_mask": mask}
 
     def step(
         self, action: int
@@ -163,29 +165,30 @@ class AssemblySequenceEnv(gym.Env):
         except TypeError:
             raise InvalidActionError(f"action must be an integer in 0..{self.problem.n_tasks - 1}"
                                      f", got {action!r}") from None
-        if not 0 <= action < self.problem.n_tasks:
-            raise InvalidActionError(self.mdp.why_invalid(action))
-        if self.mdp.finished:
+        mdp = self.mdp
+        if not 0 <= action < mdp.n_tasks:
+            raise InvalidActionError(mdp.why_invalid(action))
+        if mdp.finished:
             raise InvalidActionError("the episode has ended; call reset() before step()")
         self._steps += 1
-        if self.mdp.valid_mask >> action & 1:
-            reward, terminated = self.mdp.step(action)
+        if mdp.valid_mask >> action & 1:
+            reward, terminated = mdp.step(action)
         elif self.invalid_action == "raise":
-            raise InvalidActionError(self.mdp.why_invalid(action) +
+            raise InvalidActionError(mdp.why_invalid(action) +
                                      " (invalid_action='raise'; use the action mask, or "
                                      "'penalize' or 'terminate' for unmasked agents)")
         else:
             reward, terminated = self.invalid_penalty, self.invalid_action == "terminate"
         truncated = not terminated and self._steps >= self.max_steps
-        mask = self.action_masks()
+        observation, mask = self._observation_and_mask()
         info: dict[str, Any] = {"action_mask": mask}
         if terminated or truncated:
             self._final_info(info)
-            if not self.mdp.finished:
-                self.mdp.finished = True  # a cut-off episode takes no more steps
+            if not mdp.finished:
+                mdp.finished = True  # a cut-off episode takes no more steps
         if self.render_mode == "human":
             self.render()
-        return self._observation(mask), float(reward), terminated, truncated, info
+        return observation, float(reward), terminated, truncated, info
 
     def render(self) -> str | None:
         """A text picture of the assembly so far: sequence, held tool, clock, valid actions."""

@@ -1,0 +1,183 @@
+"""The Gymnasium environment: API checkers, masks, invalid-action modes, info, seeding."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import hrc_asp
+from hrc_asp import InvalidActionError
+from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv
+
+AIRPLANE = hrc_asp.load_problem("airplane")
+
+
+def play(env: gym.Env, ids: list[int], seed: int | None = None):
+    """Step through a sequence of task ids; return the last step's result."""
+    env.reset(seed=seed)
+    result = None
+    for tid in ids:
+        result = env.step(AIRPLANE.index_of[tid])
+    return result
+
+
+@pytest.mark.parametrize("invalid_action", ["penalize", "terminate"])
+@pytest.mark.parametrize("dict_observation", [False, True])
+@pytest.mark.parametrize("stochastic", [False, True])
+def test_gymnasium_and_sb3_checkers(invalid_action, dict_observation, stochastic):
+    kwargs = dict(invalid_action=invalid_action, dict_observation=dict_observation,
+                  stochastic=stochastic)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checkers' warnings count as failures
+        gym_check_env(gym.make(ASSEMBLY_SEQUENCE_ID, **kwargs).unwrapped, skip_render_check=False)
+        sb3_check_env(AssemblySequenceEnv(**kwargs), warn=True)
+
+
+def test_make_with_problem_name_path_or_object(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text(hrc_asp.problem_to_toml(hrc_asp.generate(5, seed=2)))
+    for problem in ("airplane", str(path), hrc_asp.generate(4, seed=1)):
+        env = gym.make(ASSEMBLY_SEQUENCE_ID, problem=problem)
+        n = env.unwrapped.problem.n_tasks
+        assert env.action_space == gym.spaces.Discrete(n)
+        assert env.observation_space == gym.spaces.MultiDiscrete(
+            [2] * n + [env.unwrapped.problem.n_tools + 1])
+
+
+def test_observation_encodes_done_tasks_and_tool():
+    env = AssemblySequenceEnv()
+    obs, info = env.reset(seed=0)
+    assert obs.tolist() == [0] * 8 + [0]
+    assert info["action_mask"].tolist() == [True, False, False, False, False, False, True, True]
+    obs, *_ = env.step(AIRPLANE.index_of[7])
+    assert obs.tolist() == [0, 0, 0, 0, 0, 0, 1, 0, 2]
+    obs, *_, info = env.step(AIRPLANE.index_of[1])
+    assert obs.tolist() == [1, 0, 0, 0, 0, 0, 1, 0, 1]
+    # After 1: tasks 2, 3, 4, 6 and 8 open; 5 still waits for 4.
+    assert info["action_mask"].tolist() == [False, True, True, True, False, True, False, True]
+    assert np.array_equal(env.action_masks(), info["action_mask"])
+    obs[0] = 7  # observations are the caller's to keep or change
+    assert env.step(AIRPLANE.index_of[4])[0][0] == 1
+
+
+def test_dict_observation_carries_the_mask():
+    env = AssemblySequenceEnv(dict_observation=True)
+    obs, info = env.reset(seed=0)
+    assert set(obs) == {"observation", "action_mask"}
+    assert obs["action_mask"].dtype == np.int8
+    assert obs["action_mask"].astype(bool).tolist() == info["action_mask"].tolist()
+    assert env.observation_space.contains(obs)
+
+
+def test_final_info_of_a_finished_episode():
+    env = AssemblySequenceEnv()
+    _, reward, terminated, truncated, info = play(env, [7, 1, 8, 4, 5, 2, 6, 3], seed=0)
+    assert terminated and not truncated
+    assert info["finished"] is True
+    assert info["sequence"] == [7, 1, 8, 4, 5, 2, 6, 3]
+    assert info["assembly_time"] == pytest.approx(67.0)
+    assert info["deterministic_time"] == pytest.approx(67.0)
+    assert info["unwanted"] is False
+    assert reward == 0.0  # the very first finished assembly
+    *_, info = play(env, [1, 2, 3, 4, 5, 6, 7, 8])
+    assert info["unwanted"] is True and info["assembly_time"] == pytest.approx(71.5)
+
+
+def test_stochastic_info_separates_experienced_and_deterministic_time():
+    env = AssemblySequenceEnv(stochastic=True)
+    *_, info = play(env, [7, 1, 8, 4, 5, 2, 6, 3], seed=3)
+    assert info["deterministic_time"] == pytest.approx(67.0)
+    assert info["assembly_time"] != pytest.approx(67.0)
+    assert abs(info["assembly_time"] - 67.0) < 15
+
+
+def test_penalize_mode_keeps_the_state_and_truncates():
+    env = AssemblySequenceEnv(invalid_action="penalize", max_steps=10)
+    obs, _ = env.reset(seed=0)
+    blocked = AIRPLANE.index_of[5]  # waits for 1 and 4
+    for step in range(1, 11):
+        new_obs, reward, terminated, truncated, info = env.step(blocked)
+        assert reward == -1.0 and not terminated
+        assert np.array_equal(new_obs, obs)
+        assert truncated == (step == 10)
+    assert info["finished"] is False and info["sequence"] == []
+    with pytest.raises(InvalidActionError, match="reset"):
+        env.step(0)
+
+
+def test_terminate_mode_ends_the_episode():
+    env = AssemblySequenceEnv(invalid_action="terminate")
+    env.reset(seed=0)
+    env.step(AIRPLANE.index_of[1])
+    _, reward, terminated, truncated, info = env.step(AIRPLANE.index_of[1])  # done already
+    assert (reward, terminated, truncated) == (-1.0, True, False)
+    assert info["finished"] is False and info["sequence"] == [1]
+
+
+def test_raise_mode_names_the_action_and_the_reason():
+    env = AssemblySequenceEnv(invalid_action="raise")
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError, match=r"action 4 \(task 5\) waits for tasks \[1, 4\]"):
+        env.step(AIRPLANE.index_of[5])
+    env.step(AIRPLANE.index_of[1])
+    with pytest.raises(InvalidActionError, match="already done"):
+        env.step(AIRPLANE.index_of[1])
+
+
+@pytest.mark.parametrize("bad", [8, -1, 1.5, "2", None])
+def test_actions_outside_the_space_always_raise(bad):
+    env = AssemblySequenceEnv(invalid_action="penalize")
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("kwargs", [{"invalid_action": "ignore"}, {"max_steps": 3},
+                                    {"render_mode": "rgb_array"}, {"problem": "no-such"}])
+def test_bad_constructor_arguments(kwargs):
+    with pytest.raises(ValueError):
+        AssemblySequenceEnv(**kwargs)
+
+
+def test_ansi_render_shows_sequence_tool_and_clock():
+    env = gym.make(ASSEMBLY_SEQUENCE_ID, render_mode="ansi")
+    env.reset(seed=0)
+    text = env.render()
+    assert "0/8 tasks done" in text and "next possible tasks: 1 7 8" in text
+    for tid in (7, 1, 8):
+        env.step(AIRPLANE.index_of[tid])
+    text = env.render()
+    assert "sequence: 7 -> 1 -> 8" in text
+    assert "tool 1" in text and "clock 32.00 t.u." in text  # 11 + 12 + 9
+
+
+def test_same_seed_same_episodes_different_seed_different_times():
+    def times(seed):
+        env = AssemblySequenceEnv(stochastic=True)
+        env.reset(seed=seed)
+        out = []
+        for _ in range(5):
+            _, info = env.reset()
+            done = False
+            while not done:
+                action = int(np.flatnonzero(info["action_mask"])[-1])
+                _, reward, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+            out.append((info["assembly_time"], reward))
+        return out
+
+    assert times(7) == times(7)
+    assert times(7) != times(8)
+
+
+def test_normalizer_persists_across_resets_and_can_be_shared():
+    shared = hrc_asp.RewardNormalizer()
+    envs = [AssemblySequenceEnv(normalizer=shared) for _ in range(2)]
+    for env in envs:
+        play(env, [7, 1, 8, 4, 5, 2, 6, 3], seed=0)
+    assert shared.episodes == 2 and envs[0].normalizer is shared

@@ -1,0 +1,40 @@
+"""Random problem generator: determinism, validity, arguments."""
+
+from __future__ import annotations
+
+import pytest
+
+import hrc_asp
+from hrc_asp.solver import has_wanted_sequence
+
+
+def test_same_seed_same_problem_and_file():
+    a, b = hrc_asp.generate(15, seed=9), hrc_asp.generate(15, seed=9)
+    assert a == b and hrc_asp.problem_to_toml(a) == hrc_asp.problem_to_toml(b)
+    assert a != hrc_asp.generate(15, seed=10)
+
+
+@pytest.mark.parametrize("n", [1, 2, 8, 20, 40])
+def test_generated_problems_are_valid_and_satisfiable(n):
+    for seed in range(5):
+        problem = hrc_asp.generate(n, seed, n_preferences=4)
+        assert problem.n_tasks == n
+        assert hrc_asp.parse_problem(hrc_asp.problem_to_toml(problem)) == problem
+        assert not problem.preferences or has_wanted_sequence(problem)
+
+
+def test_generator_options_shape_the_problem():
+    chain = hrc_asp.generate(6, seed=0, edge_probability=1.0, correction_density=0.0,
+                             n_tools=1, n_preferences=0)
+    assert hrc_asp.solve(chain).sequences == 1  # a total order
+    assert chain.corrections == () and chain.preferences == () and set(chain.tools) == {1}
+    free = hrc_asp.generate(5, seed=0, edge_probability=0.0)
+    assert hrc_asp.solve(free).sequences == 120
+
+
+@pytest.mark.parametrize("kwargs", [{"n_tasks": 0}, {"n_tasks": 3, "edge_probability": 1.5},
+                                    {"n_tasks": 3, "n_tools": 0},
+                                    {"n_tasks": 3, "n_preferences": -1}])
+def test_bad_generator_arguments(kwargs):
+    with pytest.raises(ValueError):
+        hrc_asp.generate(**kwargs)
