@@ -35,6 +35,10 @@ class Task:
     tool: int
     after: tuple[int, ...] = ()
 
+    def __post_init__(self) -> None:
+        if isinstance(self.after, list):  # accept the natural spelling, store it immutably
+            object.__setattr__(self, "after", tuple(self.after))
+
 
 @dataclass(frozen=True)
 class Correction:
@@ -157,6 +161,9 @@ class AssemblyProblem:
     source: str = field(default="<memory>", compare=False)
 
     def __post_init__(self) -> None:
+        for name in ("tasks", "corrections", "preferences"):
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
         # Imported here: validation needs the dataclasses above, and every problem, however
         # it was built, goes through the same checks.
         from hrc_asp.validation import check_problem

@@ -126,3 +126,15 @@ def test_solver_handles_twenty_tasks():
     s = hrc_asp.solve(problem, max_sequences=5)
     assert s.sequences > 0 and s.min_time <= s.mean_time <= s.max_time
     assert sequence_time(problem, s.optimal_sequences[0]) == pytest.approx(s.optimal_time)
+
+
+def test_problem_built_in_python_with_lists():
+    problem = hrc_asp.AssemblyProblem(
+        name="two", tool_change_time=1.0,
+        tasks=[hrc_asp.Task(1, "a", 1.0, 1, []), hrc_asp.Task(2, "b", 2.0, 2, [1])])
+    assert problem.tasks[1].after == (1,)
+    s = hrc_asp.solve(problem)
+    # 1 then 2: 1.0 + (2.0 + change of tool 1 -> 2: 1.0) = 4.0, the only sequence.
+    assert (s.sequences, s.optimal_time, s.optimal_sequences) == (1, 4.0, ((1, 2),))
+    with pytest.raises(hrc_asp.ProblemError, match=r"<memory>: tasks\[1\] \(id 2\).after"):
+        problem.replace(tasks=(problem.tasks[0], hrc_asp.Task(2, "b", 2.0, 2, (3,))))
