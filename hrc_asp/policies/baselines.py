@@ -1,0 +1,92 @@
+"""Floors for every learning curve: a uniformly random and a greedy (shortest next task) policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
+from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem_io import load_problem, problem_to_toml
+
+
+def _state_of(observation: Any, n_tasks: int) -> tuple[int, int]:
+    digits = observation["observation"] if isinstance(observation, dict) else observation
+    done = 0
+    for k in range(n_tasks):
+        if digits[k]:
+            done |= 1 << k
+    return done, int(digits[n_tasks])
+
+
+class RandomPolicy(Policy):
+    """A uniformly random valid action."""
+
+    algorithm: ClassVar[str] = "random"
+
+    def __init__(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation: Any, action_mask: np.ndarray) -> int:
+        return int(self.rng.choice(np.flatnonzero(action_mask)))
+
+    @classmethod
+    def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
+        return cls()
+
+
+class GreedyPolicy(Policy):
+    """The valid task that is quickest now (eq. 18, tool change included); ties: lowest index."""
+
+    algorithm: ClassVar[str] = "greedy"
+
+    def __init__(self, problem: AssemblyProblem) -> None:
+        self.problem = problem
+
+    def act(self, observation: Any, action_mask: np.ndarray) -> int:
+        done, tool = _state_of(observation, self.problem.n_tasks)
+        valid = np.flatnonzero(action_mask)
+        times = [self.problem.task_time(int(a), done, tool) for a in valid]
+        return int(valid[int(np.argmin(times))])
+
+    def _save_model(self, folder: Path) -> dict[str, Any]:
+        (folder / "problem.toml").write_text(problem_to_toml(self.problem))
+        return {"problem": "problem.toml"}
+
+    @classmethod
+    def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
+        return cls(load_problem(folder / meta["problem"]))
+
+
+def _play(policy: Policy, env_factory: EnvFactory, seed: int, episodes: int,
+          progress: Progress | None) -> TrainResult:
+    env = logged_env(env_factory, episodes)
+    reset_seed: int | None = seed  # seed the first reset only; later ones continue the stream
+    while not env.exhausted:
+        observation, info = env.reset(seed=reset_seed)
+        reset_seed = None
+        while True:
+            observation, _, terminated, truncated, info = env.step(
+                policy.act(observation, info["action_mask"]))
+            if terminated or truncated:
+                break
+        if progress is not None:
+            progress.update(1)
+    return TrainResult(policy.algorithm, policy, env.records, {})
+
+
+def train_random(env_factory: EnvFactory, seed: int, episodes: int,
+                 hyperparameters: dict[str, Any] | None = None,
+                 progress: Progress | None = None) -> TrainResult:
+    """Play ``episodes`` episodes with uniformly random valid actions (nothing to learn)."""
+    return _play(RandomPolicy(seed), env_factory, seed, episodes, progress)
+
+
+def train_greedy(env_factory: EnvFactory, seed: int, episodes: int,
+                 hyperparameters: dict[str, Any] | None = None,
+                 progress: Progress | None = None) -> TrainResult:
+    """Play ``episodes`` episodes with the greedy heuristic (nothing to learn)."""
+    problem = env_factory().unwrapped.problem
+    return _play(GreedyPolicy(problem), env_factory, seed, episodes, progress)

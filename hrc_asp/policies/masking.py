@@ -1,0 +1,58 @@
+"""Valid-action masks computed from observations, for learners whose buffers store no masks.
+
+In the assembly MDP the observation fixes the mask: task ``i`` is valid when its digit is 0
+and every task it waits for has digit 1. Computing the mask from the (batched) observation
+inside the network lets DQN-style learners mask greedy selection, exploration *and* the
+target's max over next actions without changing Stable-Baselines3's replay buffers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+
+from hrc_asp.problem import AssemblyProblem
+
+#: Q-value given to invalid actions: low enough never to be chosen, finite so that a terminal
+#: next state (no valid action) times ``1 - done`` is 0, not NaN.
+INVALID_Q = -1e8
+
+
+def prerequisite_matrix(problem: AssemblyProblem) -> np.ndarray:
+    """``P[i, k] = 1`` when task ``i`` waits for task ``k`` (action indices), float32."""
+    n = problem.n_tasks
+    matrix = np.zeros((n, n), dtype=np.float32)
+    for i, mask in enumerate(problem.prerequisite_masks):
+        for k in range(n):
+            if mask >> k & 1:
+                matrix[i, k] = 1.0
+    return matrix
+
+
+class ObservationMask(th.nn.Module):
+    """Maps a batch of observations (``[done digits..., tool]``) to boolean valid-action masks."""
+
+    def __init__(self, prerequisites: np.ndarray | list[list[float]]) -> None:
+        super().__init__()
+        matrix = th.as_tensor(np.asarray(prerequisites, dtype=np.float32))
+        self.n_tasks = matrix.shape[0]
+        self.register_buffer("prerequisites", matrix)
+
+    def forward(self, observation: th.Tensor) -> th.Tensor:
+        done = observation[..., : self.n_tasks].float()
+        missing = (1.0 - done) @ self.prerequisites.T  # prerequisites not yet done, per task
+        return (done < 0.5) & (missing < 0.5)
+
+
+def mask_q_values(q_values: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """Q-values with invalid actions set to :data:`INVALID_Q`."""
+    return th.where(mask, q_values, th.full_like(q_values, INVALID_Q))
+
+
+def sample_valid_actions(mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One uniformly random valid action per row of a boolean mask (all-false rows give 0)."""
+    mask = np.atleast_2d(mask)
+    counts = mask.sum(axis=1)
+    picks = np.floor(rng.random(mask.shape[0]) * np.maximum(counts, 1)).astype(np.int64)
+    cumulative = np.cumsum(mask, axis=1)
+    return np.argmax(cumulative > picks[:, None], axis=1)
