@@ -1,0 +1,102 @@
+"""The study's figures (paper Figs. 3 and 5-8) as PNG files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from hrc_asp.problem import AssemblyProblem
+from hrc_asp.results import WINDOW, TrialLog
+from hrc_asp.solver import SolverLimitError, enumerate_sequences
+
+MAX_PLOTTED_SEQUENCES = 2_000_000
+
+
+def _masked_moving_average(values: np.ndarray, valid: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over the valid entries of the last ``window`` episodes (NaN if none)."""
+    sums = np.concatenate(([0.0], np.cumsum(np.where(valid, values, 0.0))))
+    counts = np.concatenate(([0], np.cumsum(valid)))
+    ends = np.arange(1, values.size + 1)
+    starts = np.maximum(0, ends - window)
+    n = counts[ends] - counts[starts]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (sums[ends] - sums[starts]) / n, np.nan)
+
+
+def _band(ax: plt.Axes, curves: list[np.ndarray], label: str) -> None:
+    length = min(c.size for c in curves)
+    stack = np.vstack([c[:length] for c in curves])
+    mean = np.nanmean(stack, axis=0)
+    std = np.nanstd(stack, axis=0)
+    x = np.arange(1, length + 1)
+    (line,) = ax.plot(x, mean, label=label, linewidth=1.2)
+    ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+
+
+def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
+    """Histogram of every feasible sequence's deterministic time (Fig. 3), wanted vs unwanted."""
+    try:
+        listed = list(enumerate_sequences(problem, limit=MAX_PLOTTED_SEQUENCES))
+    except SolverLimitError:
+        return None
+    times = np.array([t for _, t, _ in listed])
+    unwanted = np.array([u for *_, u in listed])
+    bins = np.arange(np.floor(times.min()) - 0.25, np.ceil(times.max()) + 0.75, 0.5)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.hist([times[~unwanted], times[unwanted]], bins=bins, stacked=True,
+            label=["wanted", "unwanted"], color=["tab:blue", "tab:red"])
+    ax.set_xlabel("assembly time [t.u.]")
+    ax.set_ylabel("number of sequences")
+    ax.set_title(f"{problem.name}: {times.size} feasible sequences")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
+                 optimum: float) -> dict[str, Path]:
+    """All figures of a study into ``folder``; returns name -> file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, Path] = {}
+    dist = distribution_figure(folder / "sequence_times.png", problem)
+    if dist is not None:
+        figures["distribution of all sequences' times"] = dist
+    settings = sorted({log.setting for log in logs})
+    algorithms = list(dict.fromkeys(log.algorithm for log in logs))
+    for setting in settings:
+        time_fig, time_ax = plt.subplots(figsize=(8, 4.5))
+        unw_fig, unw_ax = plt.subplots(figsize=(8, 4.5))
+        for algorithm in algorithms:
+            group = [g for g in logs if g.algorithm == algorithm and g.setting == setting]
+            if not group:
+                continue
+            _band(time_ax, [_masked_moving_average(g.deterministic_time, g.finished, WINDOW)
+                            for g in group], algorithm)
+            _band(unw_ax, [np.cumsum(g.unwanted & g.finished) for g in group], algorithm)
+        time_ax.axhline(optimum, color="black", linestyle=":", linewidth=1,
+                        label=f"optimum {optimum:g}")
+        time_ax.set_xlabel("episode")
+        time_ax.set_ylabel(f"assembly time [t.u.], {WINDOW}-episode mean")
+        time_ax.set_title(f"Assembly time ({setting}; deterministic-equivalent; "
+                          "mean ± std over seeds)")
+        time_ax.legend()
+        unw_ax.set_xlabel("episode")
+        unw_ax.set_ylabel("cumulative unwanted assemblies")
+        unw_ax.set_title(f"Cumulative unwanted sequences ({setting}; mean ± std over seeds)")
+        unw_ax.legend()
+        for fig, kind, name in ((time_fig, "time", "assembly time"),
+                                (unw_fig, "unwanted", "cumulative unwanted")):
+            path = folder / f"{kind}_{setting}.png"
+            fig.tight_layout()
+            fig.savefig(path, dpi=120)
+            plt.close(fig)
+            figures[f"{name}, {setting}"] = path
+    return figures

@@ -1,0 +1,115 @@
+"""The study report: a Markdown table beside the paper's numbers, a summary CSV and figures."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+from hrc_asp.figures import draw_figures
+from hrc_asp.fileio import write_atomically
+from hrc_asp.problem_io import load_problem
+from hrc_asp.results import NEAR, WINDOW, Summary, read_trials, summarize
+from hrc_asp.solver import solve
+
+#: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
+#: (mean ± std over 20 seeds). The paper's own optimum is 64.0 t.u.
+PAPER_OPTIMUM = 64.0
+PAPER: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
+    ("qlearning", "deterministic"): {"time": (64.3, 0.5), "unwanted": (56, 17)},
+    ("dqn", "deterministic"): {"time": (67.6, 2.0), "unwanted": (154, 32)},
+    ("a2c", "deterministic"): {"time": (64.3, 0.7), "unwanted": (39, 15)},
+    ("rainbow", "deterministic"): {"time": (64.5, 0.7), "unwanted": (31, 14)},
+    ("qlearning", "stochastic"): {"time": (64.4, 0.7), "unwanted": (54, 20)},
+    ("dqn", "stochastic"): {"time": (67.7, 2.7), "unwanted": (192, 75)},
+    ("a2c", "stochastic"): {"time": (64.4, 0.9), "unwanted": (77, 14)},
+    ("rainbow", "stochastic"): {"time": (64.5, 0.7), "unwanted": (31, 14)},
+}
+
+
+def _pm(value: tuple[float, float] | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
+
+
+def _paper_cells(summary: Summary) -> list[str]:
+    paper = PAPER.get((summary.algorithm, summary.setting))
+    if paper is None:
+        return ["-", "-", "-"]
+    time = paper["time"]
+    gap = 100 * (time[0] - PAPER_OPTIMUM) / PAPER_OPTIMUM
+    return [_pm(time, 1), f"{gap:.2f}", _pm(paper["unwanted"], 0)]
+
+
+def markdown_table(summaries: list[Summary]) -> str:
+    """The results table, ours beside the paper's."""
+    header = ["algorithm", "setting", "seeds", "final time [t.u.]", "gap [%]", "unwanted",
+              f"episodes to {100 * NEAR:g} %", "cut off", "paper: time", "paper: gap [%]",
+              "paper: unwanted"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for s in summaries:
+        reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
+                 if s.episodes_to_near else f"never (0/{s.seeds})")
+        cells = [s.algorithm, s.setting, str(s.seeds), _pm(s.final_time), _pm(s.gap_percent),
+                 _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1), *_paper_cells(s)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary_csv(summaries: list[Summary]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
+                     "gap_percent_mean", "gap_percent_std", "unwanted_mean", "unwanted_std",
+                     "unfinished_mean", "episodes_to_near_mean", "episodes_to_near_std",
+                     "reached_near", "invalid_actions"])
+    for s in summaries:
+        near = s.episodes_to_near or (float("nan"), float("nan"))
+        writer.writerow([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
+                         *s.unwanted, s.unfinished[0], *near, s.reached_near, s.invalid_actions])
+    return buffer.getvalue()
+
+
+def write_report(run_dir: Path, problem: str | None = None) -> Path:
+    """Summarize the trials in ``run_dir``: ``report.md``, ``summary.csv`` and ``figures/``."""
+    facts: dict[str, Any] = {}
+    if (run_dir / "study.json").is_file():
+        facts = json.loads((run_dir / "study.json").read_text())
+    problem = problem or facts.get("config", {}).get("problem", "airplane")
+    solution = solve(load_problem(problem))
+    optimum = solution.best_wanted_time if solution.best_wanted_time is not None \
+        else solution.optimal_time
+    logs = read_trials(run_dir)
+    if not logs:
+        raise ValueError(f"{run_dir}: no trial results in {run_dir / 'trials'}")
+    summaries = summarize(logs, optimum)
+    figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
+
+    wall = facts.get("wall_time_s")
+    lines = [
+        f"# Study report: {solution.problem}",
+        "",
+        f"Exact optimum (best wanted sequence, deterministic): **{optimum:g} t.u.** "
+        f"({solution.sequences} feasible sequences, {solution.min_time:g}-"
+        f"{solution.max_time:g} t.u., mean {solution.mean_time:.2f} t.u.). The paper's text "
+        f"gives an optimum of {PAPER_OPTIMUM:g} t.u. that its printed tables do not produce; "
+        "gaps are measured against each one's own optimum.",
+        "",
+        f"Final time: mean deterministic time of the last {WINDOW} finished episodes (mean ± "
+        f"std over seeds). Unwanted: cumulative unwanted assemblies over the run. Episodes to "
+        f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average is "
+        f"within {100 * NEAR:g} % of the optimum (mean over the seeds that got there). Cut off: "
+        "episodes truncated before the assembly was finished (unmasked agents only).",
+        "",
+        markdown_table(summaries),
+    ]
+    if wall is not None:
+        lines += [f"Wall time: {wall / 60:.1f} min for {facts.get('ran')} of "
+                  f"{facts.get('trials')} trials on {facts.get('jobs')} worker(s).", ""]
+    lines += ["## Figures", ""]
+    lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
+    text = "\n".join(lines) + "\n"
+    write_atomically(run_dir / "report.md", text)
+    write_atomically(run_dir / "summary.csv", summary_csv(summaries))
+    return run_dir / "report.md"

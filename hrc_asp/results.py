@@ -1,0 +1,135 @@
+"""Study results: reading trial logs and the summary metrics of SPEC §5."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: Episodes averaged for the "final" assembly time and for the moving average.
+WINDOW = 100
+#: "Near optimal": the moving average within this fraction of the optimum.
+NEAR = 0.01
+
+
+@dataclass
+class TrialLog:
+    """One trial's per-episode columns as arrays (episode order)."""
+
+    algorithm: str
+    setting: str
+    seed: int
+    assembly_time: np.ndarray
+    deterministic_time: np.ndarray
+    unwanted: np.ndarray
+    finished: np.ndarray
+    invalid_actions: np.ndarray
+
+
+def read_trial(path: Path) -> TrialLog:
+    """Read one trial CSV written by :func:`hrc_asp.study.run_trial`."""
+    with path.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        raise ValueError(f"{path}: no episodes")
+
+    def column(name: str, kind: type) -> np.ndarray:
+        if kind is bool:
+            return np.array([r[name] == "True" for r in rows])
+        return np.array([kind(r[name]) for r in rows])
+
+    return TrialLog(rows[0]["algorithm"], rows[0]["setting"], int(rows[0]["seed"]),
+                    column("assembly_time", float), column("deterministic_time", float),
+                    column("unwanted", bool), column("finished", bool),
+                    column("invalid_actions", int))
+
+
+def read_trials(folder: Path) -> list[TrialLog]:
+    """Every trial log in ``folder/trials`` (sorted by file name)."""
+    return [read_trial(p) for p in sorted((folder / "trials").glob("*.csv"))]
+
+
+def finished_times(log: TrialLog) -> np.ndarray:
+    """Deterministic times of the finished episodes (cut-off ones have no full time)."""
+    return log.deterministic_time[log.finished]
+
+
+def moving_average(values: np.ndarray, window: int = WINDOW) -> np.ndarray:
+    """Trailing mean over up to ``window`` values (shorter at the start)."""
+    cumulative = np.concatenate(([0.0], np.cumsum(values, dtype=np.float64)))
+    ends = np.arange(1, values.size + 1)
+    starts = np.maximum(0, ends - window)
+    return (cumulative[ends] - cumulative[starts]) / (ends - starts)
+
+
+@dataclass(frozen=True)
+class TrialMetrics:
+    final_time: float  # mean deterministic time of the last WINDOW finished episodes
+    gap_percent: float
+    unwanted: int  # cumulative unwanted (finished) assemblies
+    unfinished: int  # episodes cut off before the assembly was finished
+    episodes_to_near: int | None  # first episode whose moving average is within NEAR
+    invalid_actions: int
+
+
+def trial_metrics(log: TrialLog, optimum: float) -> TrialMetrics:
+    """SPEC §5's numbers for one trial, against the exact optimum ``optimum``."""
+    times = finished_times(log)
+    final = float(times[-WINDOW:].mean()) if times.size else math.nan
+    average = moving_average(times) if times.size else times
+    full = np.arange(average.size) >= WINDOW - 1  # a full window only
+    near = np.flatnonzero(full & (average <= optimum * (1 + NEAR)))
+    episode_of_finished = np.flatnonzero(log.finished)
+    return TrialMetrics(
+        final_time=final,
+        gap_percent=100.0 * (final - optimum) / optimum,
+        unwanted=int((log.unwanted & log.finished).sum()),
+        unfinished=int((~log.finished).sum()),
+        episodes_to_near=int(episode_of_finished[near[0]]) + 1 if near.size else None,
+        invalid_actions=int(log.invalid_actions.sum()),
+    )
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Mean and standard deviation over seeds of one algorithm in one setting."""
+
+    algorithm: str
+    setting: str
+    seeds: int
+    final_time: tuple[float, float]
+    gap_percent: tuple[float, float]
+    unwanted: tuple[float, float]
+    unfinished: tuple[float, float]
+    episodes_to_near: tuple[float, float] | None  # over the seeds that got there
+    reached_near: int
+    invalid_actions: int
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    array = np.asarray(values, dtype=np.float64)
+    return float(array.mean()), float(array.std(ddof=0))
+
+
+def summarize(logs: list[TrialLog], optimum: float) -> list[Summary]:
+    """One :class:`Summary` per (algorithm, setting), in first-seen order."""
+    groups: dict[tuple[str, str], list[TrialMetrics]] = {}
+    for log in logs:
+        groups.setdefault((log.algorithm, log.setting), []).append(trial_metrics(log, optimum))
+    summaries = []
+    for (algorithm, setting), metrics in groups.items():
+        reached = [m.episodes_to_near for m in metrics if m.episodes_to_near is not None]
+        summaries.append(Summary(
+            algorithm, setting, len(metrics),
+            _mean_std([m.final_time for m in metrics]),
+            _mean_std([m.gap_percent for m in metrics]),
+            _mean_std([m.unwanted for m in metrics]),
+            _mean_std([m.unfinished for m in metrics]),
+            _mean_std(reached) if reached else None,
+            len(reached),
+            sum(m.invalid_actions for m in metrics),
+        ))
+    return summaries

@@ -1,0 +1,197 @@
+"""The paper's study: algorithms x settings x seeds x episodes, in parallel, resumable.
+
+Each trial (one algorithm, one setting, one seed) writes its episode log as CSV and then a
+small JSON file that marks it complete; both are written atomically (temporary file, then
+rename). A rerun skips every trial whose JSON matches the requested configuration, so an
+interrupted study resumes, and since a trial's numbers depend only on its own seed, the final
+results equal an uninterrupted run's byte for byte.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import hashlib
+import io
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hrc_asp.fileio import write_atomically
+from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
+from hrc_asp.problem_io import load_problem, problem_to_toml
+
+SETTINGS = ("deterministic", "stochastic")
+LOG_COLUMNS = ("algorithm", "setting", "seed", "episode", "sequence", "assembly_time",
+               "deterministic_time", "unwanted", "finished", "steps", "invalid_actions",
+               "reward")
+#: Slowest first, so the pool's last trials are short ones.
+_COST_ORDER = ("rainbow", "rainbow-masked", "a2c", "ppo", "dqn", "qlearning", "greedy", "random")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One training run of the study."""
+
+    algorithm: str
+    setting: str
+    seed: int
+    episodes: int
+    problem: str
+    hyperparameters: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def name(self) -> str:
+        return f"{self.algorithm}-{self.setting}-seed{self.seed:02d}"
+
+    def signature(self) -> str:
+        """Hash of everything that decides the trial's numbers (a stale result is rerun)."""
+        problem_text = problem_to_toml(load_problem(self.problem))
+        payload = json.dumps({"algorithm": self.algorithm, "setting": self.setting,
+                              "seed": self.seed, "episodes": self.episodes,
+                              "problem": problem_text, "hyperparameters": self.hyperparameters},
+                             sort_keys=True)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Which part of the study to run."""
+
+    algorithms: tuple[str, ...] = PAPER_ALGORITHMS
+    settings: tuple[str, ...] = SETTINGS
+    seeds: tuple[int, ...] = tuple(range(20))
+    episodes: int = 10_000
+    problem: str = "airplane"
+
+    def __post_init__(self) -> None:
+        for name in self.algorithms:
+            get_algorithm(name)
+        for setting in self.settings:
+            if setting not in SETTINGS:
+                raise ValueError(f"unknown setting {setting!r} (known: {', '.join(SETTINGS)})")
+        if not self.seeds:
+            raise ValueError("at least one seed is needed")
+        if self.episodes < 100:
+            raise ValueError(f"episodes must be at least 100 (the report averages the last 100),"
+                             f" got {self.episodes}")
+
+    def trials(self) -> list[Trial]:
+        order = {name: n for n, name in enumerate(_COST_ORDER)}
+        algorithms = sorted(self.algorithms, key=lambda a: order.get(a, -1))
+        return [Trial(a, s, seed, self.episodes, self.problem, get_algorithm(a).hyperparameters())
+                for a in algorithms for s in self.settings for seed in self.seeds]
+
+
+#: ``hrc-asp reproduce --quick``: every algorithm of the paper, 3 seeds, 1000 episodes.
+QUICK = StudyConfig(seeds=(0, 1, 2), episodes=1000)
+
+
+def trial_paths(out: Path, trial: Trial) -> tuple[Path, Path]:
+    folder = out / "trials"
+    return folder / f"{trial.name}.csv", folder / f"{trial.name}.json"
+
+
+def is_complete(out: Path, trial: Trial) -> bool:
+    """Whether the trial's result is on disk and was made with the same configuration."""
+    log, meta = trial_paths(out, trial)
+    if not (log.is_file() and meta.is_file()):
+        return False
+    try:
+        return json.loads(meta.read_text()).get("signature") == trial.signature()
+    except (OSError, ValueError):
+        return False
+
+
+def _make_env(problem: str, stochastic: bool, invalid_action: str) -> Any:
+    from hrc_asp.envs import AssemblySequenceEnv
+
+    return AssemblySequenceEnv(problem, stochastic=stochastic, invalid_action=invalid_action)
+
+
+def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
+    """Train one trial and write its log and completion record; return the record."""
+    import torch
+
+    torch.set_num_threads(1)  # one worker per core; more threads only fight each other
+    algorithm = get_algorithm(trial.algorithm)
+    factory = functools.partial(_make_env, trial.problem, trial.setting == "stochastic",
+                                algorithm.invalid_action)
+    start = time.perf_counter()
+    result = algorithm.load_trainer()(factory, trial.seed, trial.episodes,
+                                      dict(trial.hyperparameters), progress)
+    wall = time.perf_counter() - start
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=LOG_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for record in result.records:
+        writer.writerow({"algorithm": trial.algorithm, "setting": trial.setting,
+                         "seed": trial.seed, **record.as_row()})
+    log, meta = trial_paths(out, trial)
+    write_atomically(log, buffer.getvalue())
+    summary = {"trial": asdict(trial), "signature": trial.signature(), "wall_time_s": wall,
+               "episodes": len(result.records), "hyperparameters": result.hyperparameters}
+    write_atomically(meta, json.dumps(summary, indent=2, default=str) + "\n")
+    return summary
+
+
+def _worker_init() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
+              on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
+              ) -> dict[str, Any]:
+    """Run every trial of ``config`` not already complete in ``out``; return timing facts.
+
+    ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
+    that was already complete), e.g. to advance a progress bar.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    trials = config.trials()
+    pending = [t for t in trials if not is_complete(out, t)]
+    for t in trials:
+        if t not in pending and on_done is not None:
+            on_done(t, None)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending) or 1))
+    start = time.perf_counter()
+    if pending:
+        if jobs == 1:
+            for trial in pending:
+                summary = run_trial(trial, out)
+                if on_done is not None:
+                    on_done(trial, summary)
+        else:
+            _run_parallel(pending, out, jobs, on_done)
+    wall = time.perf_counter() - start
+    facts = {"config": asdict(config), "trials": len(trials), "ran": len(pending),
+             "jobs": jobs, "wall_time_s": wall}
+    write_atomically(out / "study.json", json.dumps(facts, indent=2) + "\n")
+    return facts
+
+
+def _run_parallel(pending: Iterable[Trial], out: Path, jobs: int,
+                  on_done: Callable[[Trial, dict[str, Any] | None], None] | None) -> None:
+    # "spawn": workers start clean (no inherited torch thread pools), at a one-off import cost.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context,
+                             initializer=_worker_init) as pool:
+        futures = {pool.submit(run_trial, t, out): t for t in pending}
+        try:
+            while futures:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    trial = futures.pop(future)
+                    summary = future.result()  # re-raises a worker's error here
+                    if on_done is not None:
+                        on_done(trial, summary)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
