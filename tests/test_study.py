@@ -1,0 +1,175 @@
+"""The study runner, its resumption, the report and the figures (on tiny studies)."""
+
+from __future__ import annotations
+
+import functools
+import json
+
+import numpy as np
+import pytest
+
+from hrc_asp.cli import main
+from hrc_asp.envs import AssemblySequenceEnv
+from hrc_asp.policies import get_algorithm, load_policy, rollout
+from hrc_asp.policies.baselines import train_greedy, train_random
+from hrc_asp.policies.qlearning import train_qlearning
+from hrc_asp.report import write_report
+from hrc_asp.results import moving_average, summarize, trial_metrics
+from hrc_asp.study import StudyConfig, run_study, trial_paths
+
+TINY = StudyConfig(algorithms=("qlearning", "random"), seeds=(0, 1), episodes=150)
+
+
+def airplane_env(invalid_action: str = "raise", stochastic: bool = False):
+    return functools.partial(AssemblySequenceEnv, "airplane", invalid_action=invalid_action,
+                             stochastic=stochastic)
+
+
+def logs_of(folder):
+    return {p.name: p.read_bytes() for p in sorted((folder / "trials").glob("*.csv"))}
+
+
+def test_same_seed_gives_byte_identical_logs(tmp_path):
+    run_study(TINY, tmp_path / "a", jobs=1)
+    run_study(TINY, tmp_path / "b", jobs=2)
+    assert logs_of(tmp_path / "a") == logs_of(tmp_path / "b")
+    assert len(logs_of(tmp_path / "a")) == 2 * 2 * 2
+
+
+def test_interrupted_study_resumes_to_the_same_result(tmp_path):
+    full = tmp_path / "full"
+    run_study(TINY, full, jobs=1)
+    part = tmp_path / "part"
+    # "Interrupted": only some trials done, and one trial's log written without its record.
+    first = StudyConfig(algorithms=("qlearning",), seeds=(0,), episodes=150)
+    run_study(first, part, jobs=1)
+    orphan = TINY.trials()[-1]
+    log, _ = trial_paths(part, orphan)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    log.write_text("half a file")
+    facts = run_study(TINY, part, jobs=1)
+    assert facts["ran"] == len(TINY.trials()) - 2  # both settings of qlearning seed 0 kept
+    assert logs_of(part) == logs_of(full)
+    assert run_study(TINY, part, jobs=1)["ran"] == 0  # nothing left to do
+
+
+def test_changed_configuration_reruns_stale_trials(tmp_path):
+    run_study(TINY, tmp_path, jobs=1)
+    longer = StudyConfig(algorithms=TINY.algorithms, seeds=TINY.seeds, episodes=200)
+    assert run_study(longer, tmp_path, jobs=1)["ran"] == len(longer.trials())
+
+
+def test_report_and_figures_from_a_tiny_study(tmp_path):
+    run_study(TINY, tmp_path, jobs=1)
+    report = write_report(tmp_path)
+    text = report.read_text()
+    assert "| qlearning | deterministic | 2 |" in text and "64.3 ± 0.5" in text
+    assert "Wall time:" in text
+    for name in ("sequence_times", "time_deterministic", "time_stochastic",
+                 "unwanted_deterministic", "unwanted_stochastic"):
+        png = tmp_path / "figures" / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = (tmp_path / "summary.csv").read_text().splitlines()
+    assert rows[0].startswith("algorithm,setting,seeds,final_time_mean")
+    assert len(rows) == 1 + 4
+
+
+def test_metrics_by_hand():
+    from hrc_asp.results import TrialLog
+
+    times = np.array([70.0] * 100 + [67.5] * 100 + [67.0] * 50)
+    finished = np.ones(times.size, dtype=bool)
+    finished[:3] = False  # three cut-off episodes, not counted in times
+    unwanted = np.zeros(times.size, dtype=bool)
+    unwanted[[5, 6, 120]] = True
+    log = TrialLog("x", "deterministic", 0, times, times, unwanted, finished,
+                   np.zeros(times.size, dtype=int))
+    m = trial_metrics(log, optimum=67.0)
+    # Last 100 finished: 50 x 67.5 and 50 x 67.0 -> 67.25; gap 0.25 / 67 = 0.373 %.
+    assert m.final_time == pytest.approx(67.25)
+    assert m.gap_percent == pytest.approx(100 * 0.25 / 67)
+    assert (m.unwanted, m.unfinished) == (3, 3)
+    # Moving average <= 67.67 first when the window holds at most 6 of the 97 finished
+    # 70.0s... (70 k + 67.5 (100 - k)) / 100 <= 67.67 -> k <= 6.8: the window ending at the
+    # 191st finished episode (episode index 193, 1-based 194).
+    assert m.episodes_to_near == 194
+    assert moving_average(np.array([1.0, 2.0, 3.0]), window=2).tolist() == [1.0, 1.5, 2.5]
+    summary = summarize([log, log], 67.0)[0]
+    assert summary.final_time == (pytest.approx(67.25), 0.0) and summary.reached_near == 2
+
+
+def test_qlearning_learns_beyond_random():
+    # Over three seeds (single short runs may trade time for avoiding unwanted sequences).
+    episodes, late = 1500, slice(-300, None)
+    learned_times, random_times, learned_unwanted, random_unwanted = [], [], 0, 0
+    for seed in range(3):
+        learned = train_qlearning(airplane_env(), seed, episodes,
+                                  {"epsilon_decay_episodes": 800, "learning_rate": 0.3})
+        floor = train_random(airplane_env(), seed, episodes)
+        assert len(learned.records) == episodes
+        assert all(r.invalid_actions == 0 for r in learned.records)
+        learned_times += [r.deterministic_time for r in learned.records[late]]
+        random_times += [r.deterministic_time for r in floor.records[late]]
+        learned_unwanted += sum(r.unwanted for r in learned.records[late])
+        random_unwanted += sum(r.unwanted for r in floor.records[late])
+    assert np.mean(learned_times) < np.mean(random_times) - 0.5
+    assert learned_unwanted < random_unwanted / 10
+
+
+def test_baselines_and_policy_round_trip(tmp_path):
+    greedy = train_greedy(airplane_env(), 0, 5)
+    # Quickest task first: 8 (9) < 1 (10) < 7 (11); then 1 (10); 4 (6); 2 (7 - 0.5 = 6.5);
+    # 3 and 6 tie at 7 (lowest index first); 6 (7); 5 (12) < 7 (11 + 1 + change 2 = 14); 7.
+    # 9 + 10 + 6 + 6.5 + 7 + 7 + 12 + 14 = 71.5.
+    assert {r.sequence for r in greedy.records} == {(8, 1, 4, 2, 3, 6, 5, 7)}
+    assert greedy.records[0].deterministic_time == 71.5
+    learned = train_qlearning(airplane_env(), 3, 300)
+    for result in (greedy, learned):
+        folder = result.policy.save(tmp_path / result.algorithm)
+        loaded = load_policy(folder)
+        env = airplane_env()()
+        again, first = rollout(loaded, env, seed=0), rollout(result.policy, env, seed=0)
+        assert again["sequence"] == first["sequence"] and again["finished"]
+
+
+def test_unknown_hyperparameter_is_an_error():
+    with pytest.raises(ValueError, match="learning_rat"):
+        train_qlearning(airplane_env(), 0, 10, {"learning_rat": 0.1})
+
+
+def test_cli_reproduce_train_sequence_plot(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["reproduce", "--algorithms", "random,greedy", "--seeds", "2",
+                 "--episodes", "120", "--settings", "deterministic", "--out", str(out),
+                 "--jobs", "1"])
+    assert code == 0 and (out / "report.md").is_file()
+    (out / "report.md").unlink()
+    assert main(["plot", str(out)]) == 0 and (out / "report.md").is_file()
+    policy = tmp_path / "policy"
+    assert main(["train", "qlearning", "--episodes", "200", "--out", str(policy)]) == 0
+    capsys.readouterr()
+    assert main(["sequence", str(policy), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert sorted(doc["sequence"]) == list(range(1, 9))
+
+
+@pytest.mark.parametrize("argv", [
+    ["reproduce", "--algorithms", "nope"], ["reproduce", "--settings", "windy"],
+    ["reproduce", "--seeds", "x"], ["reproduce", "--episodes", "10"],
+    ["plot", "/no/such/run"], ["sequence", "/no/such/policy"],
+])
+def test_cli_study_commands_reject_bad_input(argv, capsys):
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.strip()
+
+
+def test_registry_knows_every_algorithm_and_its_mask_mode():
+    assert get_algorithm("rainbow").invalid_action == "penalize"
+    assert get_algorithm("rainbow-masked").invalid_action == "raise"
+    with pytest.raises(ValueError, match="known"):
+        get_algorithm("sarsa")
