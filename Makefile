@@ -12,8 +12,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/hrc-asp stats airplane
-	$(BIN)/hrc-asp solve airplane
+	$(BIN)/hrc-asp reproduce --quick
 
 test: $(STAMP)
 	$(BIN)/ruff check hrc_asp tests benchmarks
@@ -22,6 +21,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py
 	$(BIN)/python benchmarks/bench_solver.py
+	$(BIN)/python benchmarks/bench_overhead.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -104,7 +104,7 @@ def test_qlearning_learns_beyond_random():
     learned_times, random_times, learned_unwanted, random_unwanted = [], [], 0, 0
     for seed in range(3):
         learned = train_qlearning(airplane_env(), seed, episodes,
-                                  {"epsilon_decay_episodes": 800, "learning_rate": 0.3})
+                                  {"epsilon_decay_fraction": 0.53, "learning_rate": 0.3})
         floor = train_random(airplane_env(), seed, episodes)
         assert len(learned.records) == episodes
         assert all(r.invalid_actions == 0 for r in learned.records)

@@ -36,7 +36,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
 from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
-from hrc_asp.policies.episode_log import EpisodeBudgetCallback, EpisodeLogger
+from hrc_asp.policies.callbacks import EpisodeBudgetCallback
+from hrc_asp.policies.episode_log import EpisodeLogger
 from hrc_asp.policies.sb3_policy import SB3Policy
 
 _HUGE_NEG = -1e8  # sb3-contrib's MaskableCategorical logit for a masked action

@@ -38,7 +38,7 @@ from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
 from hrc_asp.policies.a2c import ACTIVATIONS, NumpyMirror, OneHotMultiDiscrete, run_chain
 from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
-from hrc_asp.policies.episode_log import EpisodeBudgetCallback
+from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.masking import (
     ObservationMask,
     mask_q_values,

@@ -3,8 +3,9 @@
 All algorithms are measured by :class:`EpisodeLogger`, never by themselves, so their numbers
 are comparable: it sits directly on the assembly environment and writes one
 :class:`EpisodeRecord` per finished or cut-off episode. It also counts the episode budget:
-``exhausted`` turns true after the last budgeted episode, and :class:`EpisodeBudgetCallback`
-stops a Stable-Baselines3 learner there.
+``exhausted`` turns true after the last budgeted episode, and
+:class:`~hrc_asp.policies.callbacks.EpisodeBudgetCallback` stops a Stable-Baselines3 learner
+there.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
 
 
 @dataclass(frozen=True)
@@ -96,20 +96,3 @@ def find_logger(env: gym.Env | Any) -> EpisodeLogger:
             return current
         current = getattr(current, "env", None)
     raise ValueError("the environment has no EpisodeLogger wrapper")
-
-
-class EpisodeBudgetCallback(BaseCallback):
-    """Stops Stable-Baselines3 training when the logger's episode budget is used up."""
-
-    def __init__(self, logger: EpisodeLogger, progress: Any = None) -> None:
-        super().__init__()
-        self.episode_logger = logger
-        self.progress = progress  # anything with update(n), e.g. a tqdm bar
-        self._seen = 0
-
-    def _on_step(self) -> bool:
-        done = len(self.episode_logger.records)
-        if self.progress is not None and done > self._seen:
-            self.progress.update(done - self._seen)
-        self._seen = done
-        return not self.episode_logger.exhausted

@@ -20,7 +20,9 @@ DEFAULTS: dict[str, Any] = {
     "gamma": 1.0,  # episodic, undiscounted: the reward comes only at the end
     "epsilon_start": 1.0,
     "epsilon_end": 0.01,
-    "epsilon_decay_episodes": 2000,  # linear decay over this many episodes
+    # Linear decay over this fraction of the episode budget (then epsilon_end), so a short run
+    # explores in proportion, like the other learners' schedules.
+    "epsilon_decay_fraction": 0.2,
     "initial_q": 0.0,
 }
 
@@ -75,7 +77,7 @@ def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
     rng = np.random.default_rng(seed)
     alpha, gamma = float(hp["learning_rate"]), float(hp["gamma"])
     start, end = float(hp["epsilon_start"]), float(hp["epsilon_end"])
-    decay = max(1, int(hp["epsilon_decay_episodes"]))
+    decay = max(1, round(float(hp["epsilon_decay_fraction"]) * episodes))
     reset_seed: int | None = seed
     for episode in range(episodes):
         epsilon = end + (start - end) * max(0.0, 1.0 - episode / decay)

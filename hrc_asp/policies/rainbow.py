@@ -73,7 +73,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
-from hrc_asp.policies.episode_log import EpisodeBudgetCallback
+from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.masking import (
     INVALID_Q,
     ObservationMask,

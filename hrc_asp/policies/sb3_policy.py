@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ class SB3Policy(Policy):
     def __init__(self, model: BaseAlgorithm, algorithm: str) -> None:
         self.model = model
         self.algorithm = algorithm  # type: ignore[misc]
-        self._takes_masks = "action_masks" in model.predict.__code__.co_varnames
+        self._takes_masks = "action_masks" in inspect.signature(model.predict).parameters
 
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
         if self._takes_masks:
