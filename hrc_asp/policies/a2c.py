@@ -35,7 +35,13 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
-from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Progress,
+    TrainResult,
+    logged_env,
+    merge_hyperparameters,
+)
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.episode_log import EpisodeLogger
 from hrc_asp.policies.sb3_policy import SB3Policy
@@ -272,11 +278,7 @@ class EntropySchedule(BaseCallback):
 
 def _merge(name: str, defaults: dict[str, Any], hyperparameters: dict[str, Any] | None
            ) -> dict[str, Any]:
-    hp = {**defaults, **(hyperparameters or {})}
-    unknown = sorted(set(hp) - set(defaults))
-    if unknown:
-        raise ValueError(f"unknown {name} hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(defaults)})")
+    hp = merge_hyperparameters(name, defaults, hyperparameters)
     if hp["activation_fn"] not in ACTIVATIONS:
         raise ValueError(f"{name} activation_fn must be one of {', '.join(ACTIVATIONS)}, got "
                          f"{hp['activation_fn']!r}")

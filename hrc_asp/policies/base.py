@@ -67,6 +67,17 @@ class TrainResult:
 Trainer = Callable[..., TrainResult]
 
 
+def merge_hyperparameters(name: str, defaults: dict[str, Any],
+                          given: dict[str, Any] | None) -> dict[str, Any]:
+    """``defaults`` with ``given`` merged over them; an unknown key raises, naming it."""
+    merged = {**defaults, **(given or {})}
+    unknown = sorted(set(merged) - set(defaults))
+    if unknown:
+        raise ValueError(f"unknown {name} hyperparameter {unknown[0]!r} "
+                         f"(known: {', '.join(defaults)})")
+    return merged
+
+
 def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
     """The environment every trainer uses: the factory's, inside the shared logger."""
     if not isinstance(episodes, int) or episodes < 1:

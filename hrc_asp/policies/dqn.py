@@ -37,7 +37,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
 from hrc_asp.policies.a2c import ACTIVATIONS, NumpyMirror, OneHotMultiDiscrete, run_chain
-from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Progress,
+    TrainResult,
+    logged_env,
+    merge_hyperparameters,
+)
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.masking import (
     ObservationMask,
@@ -186,11 +192,7 @@ def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
               hyperparameters: dict[str, Any] | None = None,
               progress: Progress | None = None) -> TrainResult:
     """SB3 DQN with masked greedy selection, exploration and target max."""
-    hp = {**DEFAULTS, **(hyperparameters or {})}
-    unknown = sorted(set(hp) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"unknown DQN hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(DEFAULTS)})")
+    hp = merge_hyperparameters("DQN", DEFAULTS, hyperparameters)
     if hp["activation_fn"] not in ACTIVATIONS:
         raise ValueError(f"DQN activation_fn must be one of {', '.join(ACTIVATIONS)}, got "
                          f"{hp['activation_fn']!r}")

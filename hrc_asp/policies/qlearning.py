@@ -12,7 +12,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Policy,
+    Progress,
+    TrainResult,
+    logged_env,
+    merge_hyperparameters,
+)
 from hrc_asp.policies.baselines import _state_of
 
 DEFAULTS: dict[str, Any] = {
@@ -66,11 +73,7 @@ def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
                     hyperparameters: dict[str, Any] | None = None,
                     progress: Progress | None = None) -> TrainResult:
     """Tabular Q-Learning: masked epsilon-greedy behaviour, eq. 5 update with a masked max."""
-    hp = {**DEFAULTS, **(hyperparameters or {})}
-    unknown = sorted(set(hp) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"unknown Q-Learning hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(DEFAULTS)})")
+    hp = merge_hyperparameters("Q-Learning", DEFAULTS, hyperparameters)
     env = logged_env(env_factory, episodes)
     n = env.unwrapped.problem.n_tasks
     policy = QTablePolicy(n, hp["initial_q"])

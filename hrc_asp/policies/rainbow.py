@@ -72,7 +72,13 @@ from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 from torch.nn import functional as F
 
-from hrc_asp.policies.base import EnvFactory, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Progress,
+    TrainResult,
+    logged_env,
+    merge_hyperparameters,
+)
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.masking import (
     INVALID_Q,
@@ -668,12 +674,7 @@ DEFAULTS: dict[str, Any] = {
 
 def rainbow_hyperparameters(hyperparameters: dict[str, Any] | None = None) -> dict[str, Any]:
     """:data:`DEFAULTS` with ``hyperparameters`` merged over them; unknown keys raise."""
-    hp = {**DEFAULTS, **(hyperparameters or {})}
-    unknown = sorted(set(hp) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"unknown Rainbow hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(DEFAULTS)})")
-    return hp
+    return merge_hyperparameters("Rainbow", DEFAULTS, hyperparameters)
 
 
 def build_rainbow(env: Any, hp: dict[str, Any], seed: int | None,
