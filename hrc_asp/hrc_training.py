@@ -15,6 +15,12 @@ How the action masks reach each learner:
 
 Both environments run with ``invalid_action="raise"``: a masked learner that ever picked an
 invalid action would stop training with an error.
+
+Seeding: the trial seed is split (:func:`hrc_asp.seeding.trial_seeds`) into the environment's
+seed and MaskablePPO's own ``seed=`` (torch, NumPy, action space). SB3 re-seeds the vector
+environment with its own seed when it builds the model, so the trainers seed the environment
+again afterwards; each copy of the pair's environment gets a seed of its own, derived from the
+environment seed, so no two seeds (or copies) share a stream.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from hrc_asp.problem import AssemblyProblem
+from hrc_asp.seeding import spawn_seeds, trial_seeds
 
 #: sb3-contrib's MaskablePPO defaults, except shorter rollouts (an episode is about 10 steps),
 #: an undiscounted episodic return and a small entropy bonus; not tuned further.
@@ -59,10 +66,14 @@ class VecActionMaskFromObservation(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv) -> None:
+        from supersuit.vector.concat_vec_env import ConcatVecEnv
         from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-        if not isinstance(venv, SB3VecEnvWrapper):  # seed() below relies on its layout
-            raise TypeError(f"expected SuperSuit's SB3VecEnvWrapper, got {type(venv).__name__}")
+        # reset() below relies on this layout: one vector env (the agents' slots) per copy
+        if not isinstance(venv, SB3VecEnvWrapper) or not isinstance(venv.venv, ConcatVecEnv):
+            inner = type(getattr(venv, "venv", None)).__name__
+            raise TypeError("expected SuperSuit's SB3VecEnvWrapper around a ConcatVecEnv, got "
+                            f"{type(venv).__name__} around {inner}")
         space = venv.observation_space
         if not isinstance(space, spaces.Dict) or set(space.spaces) != {"observation",
                                                                         "action_mask"}:
@@ -70,26 +81,34 @@ class VecActionMaskFromObservation(VecEnvWrapper):
                              f"got {space}")
         super().__init__(venv, observation_space=space["observation"])
         self._masks = np.ones((venv.num_envs, venv.action_space.n), dtype=bool)
-        self._seed: int | None = None
+        self._copies = venv.venv.vec_envs
+        self._seeds: tuple[int, ...] | None = None
 
     def _split(self, observations: dict[str, np.ndarray]) -> np.ndarray:
         self._masks = np.asarray(observations["action_mask"], dtype=bool)
         return np.asarray(observations["observation"])
 
     def seed(self, seed: int | None = None) -> list[int | None]:
-        """Seed the next reset (SB3's convention; SuperSuit's SB3 wrapper cannot seed)."""
-        self._seed = seed
-        return [seed] * self.num_envs
+        """Seed the next reset (SB3's convention; SuperSuit's SB3 wrapper cannot seed).
+
+        Copy ``i`` gets the ``i``-th seed spawned from ``seed`` (not ``seed + i``, which
+        would give seeds ``s`` and ``s + 1`` common copies); returns each slot's seed.
+        """
+        self._seeds = None if seed is None else spawn_seeds(seed, len(self._copies), bits=63)
+        if self._seeds is None:
+            return [None] * self.num_envs
+        return [s for s, copy in zip(self._seeds, self._copies, strict=True)
+                for _ in range(copy.num_envs)]
 
     def reset(self) -> np.ndarray:
-        if self._seed is None:
+        if self._seeds is None:
             return self._split(self.venv.reset())
-        # SuperSuit's SB3VecEnvWrapper.reset(seed) calls a seed() its vector env lacks; the
-        # vector env's own reset takes the seed (copy i gets seed + i).
-        observations, infos = self.venv.venv.reset(seed=self._seed)
-        self.venv.reset_infos = infos
-        self._seed = None
-        return self._split(observations)
+        # SuperSuit's SB3VecEnvWrapper.reset(seed) calls a seed() its vector env lacks, and
+        # ConcatVecEnv.reset(seed) gives copy i seed + i: reset each copy with its own seed.
+        results = [copy.reset(seed=s) for copy, s in zip(self._copies, self._seeds, strict=True)]
+        self.venv.reset_infos = [info for _, infos in results for info in infos]
+        self._seeds = None
+        return self._split(self.venv.venv.concat_obs([obs for obs, _ in results]))
 
     def step_wait(self):
         observations, rewards, dones, infos = self.venv.step_wait()
@@ -131,19 +150,21 @@ def _env_kwargs(human_model: Any, human_options: dict[str, Any] | None,
 def robot_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
                   human_options: dict[str, Any] | None = None, stochastic: bool = False,
                   seed: int = 0) -> VecEnv:
-    """``RobotAssist-v0`` as a one-environment SB3 vector environment."""
+    """``RobotAssist-v0`` as a one-environment SB3 vector environment, seeded with the
+    environment's seed of trial seed ``seed``."""
     from hrc_asp.envs.robot_assist import RobotAssistEnv
 
     venv = DummyVecEnv([lambda: RobotAssistEnv(problem, **_env_kwargs(
         human_model, human_options, stochastic))])
-    venv.seed(seed)
+    venv.seed(trial_seeds(seed).env)
     return venv
 
 
 def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
                   human_options: dict[str, Any] | None = None, stochastic: bool = False,
                   copies: int = PAIR_COPIES, seed: int = 0) -> VecEnv:
-    """The PettingZoo team environment as ``2 x copies`` SB3 slots (SuperSuit), masks split."""
+    """The PettingZoo team environment as ``2 x copies`` SB3 slots (SuperSuit), masks split;
+    each copy seeded from the environment's seed of trial seed ``seed``."""
     import supersuit as ss
 
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
@@ -152,19 +173,24 @@ def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
     venv = ss.pettingzoo_env_to_vec_env_v1(team)
     venv = ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
     masked = VecActionMaskFromObservation(venv)
-    masked.seed(seed * copies)  # copy i gets seed * copies + i: no stream shared across seeds
+    masked.seed(trial_seeds(seed).env)
     return masked
 
 
 def _ppo(venv: VecEnv, seed: int, hyperparameters: dict[str, Any] | None) -> MaskablePPO:
+    """MaskablePPO on ``venv`` with the learner's seed of trial seed ``seed``; ``venv`` keeps
+    the environment's seed."""
     hp = {**PPO_DEFAULTS, **(hyperparameters or {})}
     unknown = sorted(set(hp) - set(PPO_DEFAULTS))
     if unknown:
         raise ValueError(f"unknown PPO hyperparameter {unknown[0]!r} "
                          f"(known: {', '.join(PPO_DEFAULTS)})")
     arch = list(hp.pop("net_arch"))
-    return MaskablePPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
-                       policy_kwargs={"net_arch": arch}, **hp)
+    seeds = trial_seeds(seed)
+    model = MaskablePPO("MlpPolicy", venv, seed=seeds.learner, device="cpu", verbose=0,
+                        policy_kwargs={"net_arch": arch}, **hp)
+    venv.seed(seeds.env)  # SB3 re-seeded the environment with its own seed
+    return model
 
 
 def train_robot(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,

@@ -33,19 +33,24 @@ def one_thread():
     th.set_num_threads(threads)
 
 
-def factory(stochastic: bool = False):
-    return lambda: AssemblySequenceEnv("airplane", stochastic=stochastic, invalid_action="raise")
+def factory(stochastic: bool = False, invalid_action: str = "raise"):
+    return lambda: AssemblySequenceEnv("airplane", stochastic=stochastic,
+                                       invalid_action=invalid_action)
 
 
-def train(name: str, episodes: int, seed: int = 0, **overrides):
+def train(name: str, episodes: int, seed: int = 0, invalid_action: str = "raise", **overrides):
     algorithm = get_algorithm(name)
     hyperparameters = {**algorithm.hyperparameters(), **overrides}
-    return algorithm.load_trainer()(factory(), seed, episodes, hyperparameters)
+    return algorithm.load_trainer()(factory(invalid_action=invalid_action), seed, episodes,
+                                    hyperparameters)
 
 
 @pytest.fixture(scope="module")
 def runs():
-    return {name: train(name, EPISODES[name], **SHORT_RUN.get(name, {})) for name in ALGORITHMS}
+    # "penalize": an invalid action would be counted in the log (and cost -1), not raised, so
+    # the masks are checked by counting; with valid actions only it is the "raise" run.
+    return {name: train(name, EPISODES[name], invalid_action="penalize",
+                        **SHORT_RUN.get(name, {})) for name in ALGORITHMS}
 
 
 def summary(records):

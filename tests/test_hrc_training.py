@@ -58,7 +58,8 @@ def test_trained_robot_beats_random_and_greedy_robots():
 def test_joint_training_learns_a_team_that_finishes_without_invalid_actions():
     before = train_joint("airplane", 500, seed=1)  # one rollout
     after = train_joint("airplane", 8_000, seed=1)
-    env = hrc_assembly_v0.parallel_env(invalid_action="raise")
+    # "penalize": an invalid action is counted (and taken as a wait), not raised
+    env = hrc_assembly_v0.parallel_env(invalid_action="penalize")
     makespans = {}
     for name, model in (("before", before), ("after", after)):
         policy = policy_controller(model)
@@ -68,6 +69,7 @@ def test_joint_training_learns_a_team_that_finishes_without_invalid_actions():
     random_pair = np.mean([play_team_episode(env, random_controller(np.random.default_rng(s)),
                                              random_controller(np.random.default_rng(s + 9)),
                                              seed=s)["makespan"] for s in range(8)])
+    assert makespans["after"] < makespans["before"], makespans  # training improved the team
     assert makespans["after"] < random_pair
 
 

@@ -334,7 +334,9 @@ def trained():
     return {
         "rainbow": train_rainbow(penalize_env, 0, EPISODES, get_algorithm("rainbow")
                                  .hyperparameters()),
-        "rainbow-masked": train_rainbow_masked(raise_env, 0, EPISODES,
+        # "penalize": an invalid action would be counted in the log, not raised (the masked
+        # agent's actions are all valid, so this is the "raise" run)
+        "rainbow-masked": train_rainbow_masked(penalize_env, 0, EPISODES,
                                                get_algorithm("rainbow-masked").hyperparameters()),
     }
 

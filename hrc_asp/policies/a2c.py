@@ -44,11 +44,11 @@ from hrc_asp.policies.base import (
 )
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.episode_log import EpisodeLogger
-from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.seeding import trial_seeds
 
 _HUGE_NEG = -1e8  # sb3-contrib's MaskableCategorical logit for a masked action
 
-ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 # Defaults (SB3's A2C and sb3-contrib's MaskablePPO), overridden by hyperparameters/<name>.toml
 # (the study's choice) and then by the caller's dict.
@@ -253,6 +253,9 @@ class MaskedActorCriticPolicy(MaskableActorCriticPolicy):
         return th.from_numpy(actions), th.from_numpy(values), th.from_numpy(log_prob)
 
 
+register_policy_class("MaskedActorCriticPolicy", MaskedActorCriticPolicy)
+
+
 class EntropySchedule(BaseCallback):
     """Sets the entropy coefficient before each rollout: linear from ``start`` to ``end`` over
     the first ``fraction`` of the episode budget, then ``end`` (like RLlib's
@@ -296,8 +299,10 @@ def _learn(name: str, model_kwargs: dict[str, Any], hp: dict[str, Any], env_fact
         "ortho_init": bool(hp["ortho_init"]),
         **model_kwargs.pop("policy_kwargs", {}),
     }
-    model = MaskablePPO(MaskedActorCriticPolicy, vec_env, policy_kwargs=policy_kwargs, seed=seed,
-                        device="cpu", verbose=0, **model_kwargs)
+    seeds = trial_seeds(seed)
+    model = MaskablePPO(MaskedActorCriticPolicy, vec_env, policy_kwargs=policy_kwargs,
+                        seed=seeds.learner, device="cpu", verbose=0, **model_kwargs)
+    vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
     # Masked learners take exactly n_tasks steps an episode; one rollout more than the budget
     # lets the episode budget, not the step limit, end training.
     n_tasks = env.unwrapped.problem.n_tasks

@@ -36,7 +36,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
-from hrc_asp.policies.a2c import ACTIVATIONS, NumpyMirror, OneHotMultiDiscrete, run_chain
+from hrc_asp.policies.a2c import NumpyMirror, OneHotMultiDiscrete, run_chain
 from hrc_asp.policies.base import (
     EnvFactory,
     Progress,
@@ -51,7 +51,8 @@ from hrc_asp.policies.masking import (
     prerequisite_matrix,
     sample_valid_actions,
 )
-from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.seeding import trial_seeds
 
 DEFAULTS: dict[str, Any] = {  # SB3 DQN's; hyperparameters/dqn.toml holds the study's
     "learning_rate": 1e-4,
@@ -146,6 +147,9 @@ class MaskedDQNPolicy(DQNPolicy):
         return np.where(mask, q_values, -np.inf).argmax(axis=1)
 
 
+register_policy_class("MaskedDQNPolicy", MaskedDQNPolicy)
+
+
 class MaskedDQN(DQN):
     """SB3 ``DQN`` whose exploration draws uniformly among the valid actions.
 
@@ -203,8 +207,10 @@ def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
         "activation_fn": ACTIVATIONS[hp["activation_fn"]],
         "prerequisites": prerequisite_matrix(problem).tolist(),
     }
+    seeds = trial_seeds(seed)
+    vec_env = DummyVecEnv([lambda: env])  # our VecEnv: SB3 adds no Monitor
     model = MaskedDQN(
-        "MlpPolicy", DummyVecEnv([lambda: env]),  # our VecEnv: SB3 adds no Monitor
+        "MlpPolicy", vec_env,
         learning_rate=float(hp["learning_rate"]), buffer_size=int(hp["buffer_size"]),
         learning_starts=int(hp["learning_starts"]), batch_size=int(hp["batch_size"]),
         tau=float(hp["tau"]), gamma=float(hp["gamma"]), train_freq=int(hp["train_freq"]),
@@ -214,7 +220,8 @@ def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
         exploration_initial_eps=float(hp["exploration_initial_eps"]),
         exploration_final_eps=float(hp["exploration_final_eps"]),
         max_grad_norm=float(hp["max_grad_norm"]), policy_kwargs=policy_kwargs,
-        seed=seed, device="cpu", verbose=0)
+        seed=seeds.learner, device="cpu", verbose=0)
+    vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
     # Masked learners take exactly n_tasks steps an episode; a little more than the budget lets
     # the episode budget, not the step limit, end training (the schedules hardly notice).
     model.learn(total_timesteps=episodes * problem.n_tasks + int(hp["train_freq"]),

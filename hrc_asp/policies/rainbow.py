@@ -89,7 +89,8 @@ from hrc_asp.policies.masking import (
 )
 from hrc_asp.policies.noisy import NoisyLinear, scaled_noise
 from hrc_asp.policies.prioritized_replay import PrioritizedReplayBuffer
-from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.sb3_policy import SB3Policy, register_policy_class
+from hrc_asp.seeding import spawn_seeds, trial_seeds
 
 # ---------------------------------------------------------------------------- building blocks
 
@@ -412,6 +413,9 @@ class RainbowPolicy(DQNPolicy):
         return {**super()._get_constructor_parameters(), **self.rainbow_args}
 
 
+register_policy_class("RainbowPolicy", RainbowPolicy)
+
+
 # ---------------------------------------------------------------------------- the algorithm
 
 
@@ -462,7 +466,10 @@ class RainbowDQN(DQN):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._rng = np.random.default_rng(self.seed)
+        # Its own stream: SB3 seeds the action space (Gymnasium's np_random, the generator
+        # default_rng gives) with self.seed itself.
+        self._rng = np.random.default_rng(None if self.seed is None
+                                          else spawn_seeds(self.seed, 1)[0])
         self._parameters = list(self.q_net.parameters())  # the trained ones (not the target's)
         self._actor = NumpyActor(self.q_net) if NumpyActor.supports(self.q_net) else None
         self._noise: np.ndarray | None = None
@@ -643,9 +650,11 @@ DEFAULTS: dict[str, Any] = {
     "alpha": 0.5,
     "beta0": 0.4,  # annealed linearly to 1 over the run's episodes
     "priority_epsilon": 1e-6,
-    # C51: returns lie in [-1, 1] (masked) or [-2, 1] (an invalid action costs -1)
+    # C51: wide enough for the unmasked agent's n-step returns (n_step_return_bounds: 8
+    # invalid actions in a window give -7.73; rainbow.toml says why 21 atoms); the masked
+    # agent's lie in [-1, 1]
     "atoms": 21,
-    "v_min": -2.0,
+    "v_min": -8.0,
     "v_max": 2.0,
     # noisy nets
     "sigma0": 0.5,
@@ -670,6 +679,36 @@ DEFAULTS: dict[str, Any] = {
     "target_update_interval": 500,
     "tau": 1.0,
 }
+
+
+def n_step_return_bounds(n_steps: int, gamma: float,
+                         invalid_penalty: float | None = None) -> tuple[float, float]:
+    """The range of the ``n_steps``-step returns of the assembly MDP, for sizing C51's support.
+
+    The assembly's own reward (eq. 16) comes once, when it ends, and lies in [-1, 1] (only a
+    new record time scores above 1, or a new worst below 0, while the normalizer's range is
+    still growing). With ``invalid_penalty`` (an unmasked agent, invalid actions penalized
+    and the episode going on) every step of the window can be an invalid action, so the
+    return reaches ``min(invalid_penalty, -1) * sum_{k<n} gamma^k``.
+    """
+    if invalid_penalty is None:
+        return -1.0, 1.0
+    horizon = sum(gamma**k for k in range(n_steps))
+    return min(invalid_penalty, -1.0) * horizon, max(invalid_penalty, 0.0) * horizon + 1.0
+
+
+def check_support(name: str, hp: dict[str, Any], invalid_penalty: float | None,
+                  n_steps: int) -> None:
+    """Refuse a C51 support that cannot hold the n-step returns: C51 clips every target to it,
+    and returns below ``v_min`` would all look alike."""
+    low, high = n_step_return_bounds(n_steps, float(hp["gamma"]), invalid_penalty)
+    v_min, v_max = float(hp["v_min"]), float(hp["v_max"])
+    if v_min > low or v_max < high:
+        penalty = "" if invalid_penalty is None else f", invalid_penalty {invalid_penalty:g}"
+        raise ValueError(f"{name}: the C51 support v_min = {v_min!r}, v_max = {v_max!r} cannot "
+                         f"hold the n-step returns, which reach {low:.4g} .. {high:.4g} "
+                         f"(n_steps {n_steps}, gamma {float(hp['gamma']):g}{penalty}); set "
+                         f"v_min <= {low:.4g} and v_max >= {high:.4g}")
 
 
 def rainbow_hyperparameters(hyperparameters: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -715,8 +754,15 @@ def _train(name: str, masked: bool, env_factory: EnvFactory, seed: int, episodes
     if not masked and getattr(base, "invalid_action", None) == "raise":
         raise ValueError(f"{name} is unmasked: build its environment with "
                          "invalid_action='penalize' (or 'terminate'), not 'raise'")
+    if hp["distributional"]:
+        # "terminate" ends the episode at an invalid action: a window holds one reward at most.
+        mode = getattr(base, "invalid_action", "penalize")
+        penalty = None if masked else float(getattr(base, "invalid_penalty", -1.0))
+        check_support(name, hp, penalty, int(hp["n_steps"]) if mode == "penalize" else 1)
     prerequisites = prerequisite_matrix(base.problem).tolist() if masked else None
-    model = build_rainbow(env, hp, seed, prerequisites, episodes)
+    seeds = trial_seeds(seed)
+    model = build_rainbow(env, hp, seeds.learner, prerequisites, episodes)
+    model.get_env().seed(seeds.env)  # SB3 seeded the env with its own seed: give it its own
     # An upper bound on the steps; the callback stops training after exactly `episodes`.
     max_steps = int(getattr(base, "max_steps", 10 * base.problem.n_tasks))
     model.learn(total_timesteps=(episodes + 1) * max_steps,

@@ -1,0 +1,58 @@
+"""Independent random streams derived from one trial seed.
+
+Gymnasium seeds an environment's ``np_random`` on ``reset(seed=s)`` with the same generator
+``numpy.random.default_rng(s)`` returns, and Stable-Baselines3's ``seed=s`` seeds the action
+space (again that generator) and re-seeds the environment with ``s``. So a learner must never
+use the trial seed both for itself and for the environment: it would draw the environment's
+numbers. :func:`trial_seeds` splits one trial seed into one seed per role with NumPy's
+``SeedSequence.spawn``; every trainer and every vector environment takes its seeds from here.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+#: The largest trial seed: the widest range every seeded library here accepts (NumPy's legacy
+#: ``np.random.seed``, which Stable-Baselines3 calls).
+MAX_SEED = 2**32 - 1
+
+
+def check_seeds(seeds: tuple[int, ...] | list[int]) -> None:
+    """Raise ``ValueError`` naming the first seed that is not an integer in 0..MAX_SEED."""
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
+                0 <= seed <= MAX_SEED):
+            raise ValueError(f"seed must be an integer from 0 to {MAX_SEED}, got {seed!r}")
+
+
+def spawn_seeds(seed: int, n: int, *, bits: int = 32) -> tuple[int, ...]:
+    """``n`` independent seeds derived from ``seed``: the children of ``SeedSequence(seed)``.
+
+    Each is a non-negative integer below ``2**bits``. The default 32 bits suit every consumer
+    (``reset(seed=)``, ``default_rng``, and SB3's ``seed=``, which calls ``np.random.seed``);
+    up to 64 bits make chance collisions rarer where only ``reset(seed=)`` takes them. The
+    first ``k`` children do not depend on ``n``, so asking for more seeds keeps the earlier ones.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if not 1 <= bits <= 64:
+        raise ValueError(f"bits must be in 1..64, got {bits!r}")
+    seeds = []
+    for child in np.random.SeedSequence(int(seed)).spawn(n):
+        word = int(child.generate_state(1, np.uint64)[0])
+        seeds.append(word >> (64 - bits))
+    return tuple(seeds)
+
+
+class TrialSeeds(NamedTuple):
+    """The seeds of one trial's random streams."""
+
+    env: int  #: the environment's first ``reset(seed=)`` (task times, the simulated human)
+    learner: int  #: the learner's own generator, or SB3's ``seed=`` (torch, NumPy, action space)
+
+
+def trial_seeds(seed: int) -> TrialSeeds:
+    """The environment's and the learner's seeds of trial seed ``seed`` (never equal streams)."""
+    return TrialSeeds(*spawn_seeds(seed, len(TrialSeeds._fields)))
