@@ -1,7 +1,13 @@
-"""Robot controllers for the team assembly, saved HRC policies, and evaluation episodes."""
+"""Robot controllers for the team assembly, saved HRC policies, and evaluation episodes.
+
+A saved HRC policy is a folder with ``hrc_policy.json`` (what it was trained on, and a
+plain-data description of the policy network) and ``policy.pt`` (the network's tensors), read
+back without unpickling anything (:mod:`hrc_asp.policies.sb3_policy`).
+"""
 
 from __future__ import annotations
 
+import inspect
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -10,12 +16,14 @@ from typing import Any
 import numpy as np
 
 from hrc_asp.fileio import write_atomically
+from hrc_asp.seeding import trial_seeds
 from hrc_asp.team import HUMAN, ROBOT, TeamAssembly, human_alone
 
 #: ``controller(team, observation_vector, mask) -> action`` for one agent of the team.
 Controller = Callable[[TeamAssembly, np.ndarray, np.ndarray], int]
 POLICY_META = "hrc_policy.json"
-POLICY_ZIP = "policy.zip"
+POLICY_WEIGHTS = "policy.pt"
+POLICY_ZIP = "policy.zip"  # the old format (a Stable-Baselines3 zip, which unpickles code)
 ROBOT_CONTROLLERS = ("random", "greedy")
 
 
@@ -59,7 +67,8 @@ def greedy_robot(problem: Any) -> Controller:
 
 
 def policy_controller(model: Any) -> Controller:
-    """A trained ``MaskablePPO`` acting greedily on the agent's observation and mask."""
+    """A trained ``MaskablePPO``, or a loaded policy network, acting greedily on the agent's
+    observation and mask."""
     from hrc_asp.hrc_training import masked_action
 
     def choose(team: TeamAssembly, observation: np.ndarray, mask: np.ndarray) -> int:
@@ -68,44 +77,64 @@ def policy_controller(model: Any) -> Controller:
 
 
 def save_hrc_policy(model: Any, folder: Path, facts: dict[str, Any]) -> Path:
-    """Write a trained HRC policy (SB3 zip) and what it was trained on."""
+    """Write a trained HRC policy (its network's tensors and description) and the ``facts``
+    of what it was trained on."""
+    from hrc_asp.policies.sb3_policy import describe_policy, policy_weights
+
     folder.mkdir(parents=True, exist_ok=True)
-    model.save(folder / POLICY_ZIP)
-    facts = {**facts, "observation_shape": list(model.observation_space.shape)}
+    description = describe_policy(model.policy)
+    write_atomically(folder / POLICY_WEIGHTS, policy_weights(model.policy))
+    facts = {**facts, "observation_shape": list(model.observation_space.shape),
+             "policy": description}
     write_atomically(folder / POLICY_META, json.dumps(facts, indent=2) + "\n")
     return folder
 
 
-def load_hrc_policy(folder: Path) -> tuple[Any, dict[str, Any]]:
-    """The model and facts written by :func:`save_hrc_policy` (``ValueError`` if absent)."""
-    from sb3_contrib import MaskablePPO
+def load_hrc_policy(folder: Path, *, observation_space: Any = None, action_space: Any = None,
+                    ) -> tuple[Any, dict[str, Any]]:
+    """The policy network and facts written by :func:`save_hrc_policy`.
 
-    meta, archive = folder / POLICY_META, folder / POLICY_ZIP
-    if not (meta.is_file() and archive.is_file()):
-        raise ValueError(f"{folder}: not a saved HRC policy (needs {POLICY_META} and "
-                         f"{POLICY_ZIP}; write one with 'hrc-asp train-hrc')")
-    try:
-        facts = json.loads(meta.read_text())
-    except ValueError as exc:
-        raise ValueError(f"{meta}: not valid JSON ({exc})") from None
-    if not isinstance(facts, dict):
-        raise ValueError(f"{meta}: expected a JSON object, got {type(facts).__name__}")
-    try:
-        model = MaskablePPO.load(archive, device="cpu")
-    except Exception as exc:  # SB3 raises many kinds (zip, pickle, shape) for a foreign file
-        raise ValueError(f"{archive}: not a MaskablePPO policy ({type(exc).__name__}: {exc})"
-                         ) from None
-    return model, facts
+    The network acts like the trained model (``predict(observation, action_masks=...,
+    deterministic=True)``). With spaces given, it is checked to fit them. A missing, broken or
+    foreign folder raises ``ValueError`` naming it; nothing in it is unpickled or imported.
+    """
+    from hrc_asp.policies.base import PolicyFileError, read_json_object
+    from hrc_asp.policies.sb3_policy import check_network_spaces, load_network
+
+    folder = Path(folder)
+    meta, weights = folder / POLICY_META, folder / POLICY_WEIGHTS
+    if not (meta.is_file() and (weights.is_file() or (folder / POLICY_ZIP).is_file())):
+        raise PolicyFileError(f"{folder}: not a saved HRC policy (needs {POLICY_META} and "
+                              f"{POLICY_WEIGHTS}; write one with 'hrc-asp train-hrc')")
+    facts = read_json_object(meta)
+    description = facts.pop("policy", None)
+    if description is None:
+        if (folder / POLICY_ZIP).is_file():
+            raise PolicyFileError(
+                f"{folder}: not a MaskablePPO policy that can be loaded safely: {POLICY_ZIP} is "
+                "the old format, whose loading runs code stored in the file; train the policy "
+                "again with 'hrc-asp train-hrc'")
+        raise PolicyFileError(f"{meta}: not a MaskablePPO policy (no 'policy' description of "
+                              "the network)")
+    network = load_network(folder, description, weights)
+    if "action_masks" not in inspect.signature(network.predict).parameters:
+        raise PolicyFileError(f"{folder}: not a MaskablePPO policy ({type(network).__name__} "
+                              "takes no action masks)")
+    check_network_spaces(network, observation_space, action_space, str(folder))
+    return network, facts
 
 
-def robot_controller(spec: str, problem: Any, seed: int = 0,
-                     ) -> tuple[Controller, dict[str, Any]]:
-    """``random``, ``greedy`` or the folder of a saved policy; with the policy's facts."""
+def robot_controller(spec: str, problem: Any, seed: int = 0, *, observation_space: Any = None,
+                     action_space: Any = None) -> tuple[Controller, dict[str, Any]]:
+    """``random``, ``greedy`` or the folder of a saved policy (checked against the spaces when
+    given); with the policy's facts."""
     if spec == "random":
-        return random_controller(np.random.default_rng(seed)), {}
+        # The environment is reset with ``seed``: the robot draws from its own stream.
+        return random_controller(np.random.default_rng(trial_seeds(seed).learner)), {}
     if spec == "greedy":
         return greedy_robot(problem), {}
-    model, facts = load_hrc_policy(Path(spec))
+    model, facts = load_hrc_policy(Path(spec), observation_space=observation_space,
+                                   action_space=action_space)
     return policy_controller(model), facts
 
 

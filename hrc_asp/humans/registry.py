@@ -7,6 +7,10 @@ Third-party packages expose models in the ``hrc_asp.human_models`` entry-point g
 
 or a model is named directly as ``my_package.models:TiredOperator``. Code can also call
 :func:`register_human_model`.
+
+``module:Class`` imports (runs) that module, so it is accepted only where the user chose it:
+the command line's ``--human-model`` and the Python API. A problem file's ``[human] model``
+may name only registered models and installed entry points.
 """
 
 from __future__ import annotations
@@ -35,8 +39,13 @@ def human_model_names() -> list[str]:
     return sorted(set(_REGISTRY) | {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
 
 
-def get_human_model(spec: str | type[HumanModel]) -> type[HumanModel]:
-    """The model class for a registered name, an entry-point name or ``module:Class``."""
+def get_human_model(spec: str | type[HumanModel], *,
+                    named_in: str | None = None) -> type[HumanModel]:
+    """The model class for a registered name, an entry-point name or ``module:Class``.
+
+    ``named_in`` says where ``spec`` was read from a file (e.g. ``"team.toml: [human] model"``):
+    then ``module:Class``, which would import and run that module, is refused.
+    """
     if isinstance(spec, type):
         return _checked(spec, spec.__name__)
     if spec in _REGISTRY:
@@ -44,6 +53,15 @@ def get_human_model(spec: str | type[HumanModel]) -> type[HumanModel]:
     found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == spec]
     if found:
         return _checked(found[0].load(), f"entry point {spec!r}")
+    if named_in is not None:
+        if ":" in spec:
+            raise ValueError(f"{named_in} {spec!r}: a problem file may name only a registered "
+                             f"human model ({', '.join(human_model_names())}), not a "
+                             "module:Class, which would import and run that module; to use it, "
+                             "pass it on the command line (--human-model) or to the Python API "
+                             "(human_model=)")
+        raise ValueError(f"{named_in}: unknown human model {spec!r} (known: "
+                         f"{', '.join(human_model_names())})")
     if ":" in spec:
         module_name, _, attribute = spec.partition(":")
         try:
@@ -67,13 +85,16 @@ def _checked(model: Any, what: str) -> type[HumanModel]:
 
 def make_human(spec: str | type[HumanModel] | None, problem: AssemblyProblem,
                **options: Any) -> HumanModel:
-    """Build a human model for ``problem``; ``None`` takes the problem's ``[human] model``.
+    """Build a human model for ``problem``; ``None`` takes the problem's ``[human] model``
+    (a registered model: a file cannot make the library import a module).
 
     The problem file's ``[human]`` parameters apply only to the model that table names.
     """
-    if spec is None:
+    if spec is None:  # the problem file's choice: registered models only
         spec = str(problem.human_options.get("model", PreferenceHuman.name))
-    model = get_human_model(spec)
+        model = get_human_model(spec, named_in=f"{problem.source}: [human] model")
+    else:
+        model = get_human_model(spec)
     try:
         return model(problem, **options)
     except TypeError as exc:  # e.g. an abstract class, or a constructor with other arguments

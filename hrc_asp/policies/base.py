@@ -18,10 +18,95 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 
+from hrc_asp.fileio import write_atomically
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
+from hrc_asp.validation import show_value
 
 EnvFactory = Callable[[], gym.Env]
 POLICY_FILE = "policy.json"
+
+
+class PolicyFileError(ValueError):
+    """A saved policy that cannot be loaded, or cannot act in the environment it is given."""
+
+
+def one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (library messages may run over many)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def file_in_folder(folder: Path, meta: dict[str, Any], key: str) -> Path:
+    """The file that ``policy.json``'s ``key`` names: a plain file name in ``folder`` itself.
+
+    A path (``../x``, ``/x``, ``sub/x``) or a link that leads out of the folder raises
+    :class:`PolicyFileError`, so that a policy folder reads nothing but its own files.
+    """
+    where = folder / POLICY_FILE
+    name = meta.get(key)
+    if (not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name
+            or any(c in name for c in "/\\\0")):
+        raise PolicyFileError(f"{where}: {key!r} must be the name of a file in the policy's "
+                              f"folder (no path), got {show_value(name)}")
+    path = folder / name
+    try:
+        outside = path.resolve().parent != folder.resolve()
+        is_file = path.is_file()
+    except (OSError, RuntimeError) as exc:  # e.g. a loop of links
+        raise PolicyFileError(f"{where}: {key!r}: cannot resolve {name!r} ({exc})") from None
+    if outside:
+        raise PolicyFileError(f"{where}: {key!r} names {name!r}, a link to a file outside the "
+                              "policy's folder")
+    if not is_file:
+        raise PolicyFileError(f"{where}: {key!r} names {name!r}, which is not a file in the "
+                              "policy's folder")
+    return path
+
+
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path`` (NaN and Infinity refused); :class:`PolicyFileError` else."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PolicyFileError(f"{path}: cannot be read ({one_line(exc)})") from None
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, NaN/Infinity, deep nesting
+        raise PolicyFileError(f"{path}: not valid JSON ({one_line(exc)})") from None
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
+def describe_space(space: gym.Space | None) -> str:
+    """A short name of a space for messages: ``Discrete(9)``, ``Box of shape (47,)``."""
+    if isinstance(space, gym.spaces.Discrete):
+        return f"Discrete({int(space.n)})"
+    if space is None or space.shape is None:
+        return type(space).__name__
+    return f"{type(space).__name__} of shape {tuple(space.shape)}"
+
+
+def space_mismatch(expected: gym.Space | None, given: gym.Space | None, what: str
+                   ) -> str | None:
+    """Why a policy made for ``expected`` cannot take ``given`` (None: it can, or unknown)."""
+    if expected is None or given is None or expected == given:
+        return None
+    detail = "" if describe_space(expected) != describe_space(given) else \
+        " (same shape, other values)"
+    return (f"made for {what}s {describe_space(expected)}, the environment has "
+            f"{describe_space(given)}{detail}")
+
+
+def check_fit(where: str, mismatch: str | None) -> None:
+    """Raise :class:`PolicyFileError` for a :func:`space_mismatch` (nothing for None)."""
+    if mismatch:
+        raise PolicyFileError(f"{where}: the policy does not fit this environment ({mismatch}; "
+                              "a policy for another problem or other environment options?)")
 
 
 class Progress(Protocol):
@@ -32,17 +117,31 @@ class Policy(ABC):
     """A trained (or fixed) policy: picks an action for an observation and its action mask."""
 
     algorithm: ClassVar[str]  # the registry name (SB3Policy sets it per instance)
+    #: The folder it was loaded from (set by ``load_policy``), for messages.
+    source: Path | None = None
 
     @abstractmethod
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
         """The action to take (greedy: no exploration)."""
+
+    def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
+        """The observation and action spaces the policy was made for (None: not known)."""
+        return None, None
+
+    def check_spaces(self, observation_space: gym.Space | None,
+                     action_space: gym.Space | None) -> None:
+        """Raise :class:`PolicyFileError` if the policy cannot act in spaces like these."""
+        observation, action = self.expected_spaces()
+        where = str(self.source) if self.source is not None else f"{self.algorithm} policy"
+        check_fit(where, space_mismatch(observation, observation_space, "observation")
+                  or space_mismatch(action, action_space, "action"))
 
     def save(self, folder: str | Path) -> Path:
         """Write the policy to ``folder`` (created); return the folder."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         meta = {"algorithm": self.algorithm, **self._save_model(folder)}
-        (folder / POLICY_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+        write_atomically(folder / POLICY_FILE, json.dumps(meta, indent=2) + "\n")
         return folder
 
     def _save_model(self, folder: Path) -> dict[str, Any]:
@@ -51,6 +150,8 @@ class Policy(ABC):
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
+        """The policy saved in ``folder``; ``meta`` is its ``policy.json``, untrusted: read
+        only data from the folder (no pickles, no imports named in a file)."""
         raise NotImplementedError
 
 

@@ -5,11 +5,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, ClassVar
 
+import gymnasium as gym
 import numpy as np
 
-from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Policy,
+    Progress,
+    TrainResult,
+    file_in_folder,
+    logged_env,
+)
 from hrc_asp.problem import AssemblyProblem
 from hrc_asp.problem_io import load_problem, problem_to_toml
+from hrc_asp.seeding import trial_seeds
 
 
 def state_key(observation: Any, n_tasks: int) -> tuple[int, ...]:
@@ -58,19 +67,23 @@ class GreedyPolicy(Policy):
         times = [self.problem.task_time(int(a), done, tool) for a in valid]
         return int(valid[int(np.argmin(times))])
 
+    def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
+        """Any observation that starts with the problem's digits; one action per task."""
+        return None, gym.spaces.Discrete(self.problem.n_tasks)
+
     def _save_model(self, folder: Path) -> dict[str, Any]:
         (folder / "problem.toml").write_text(problem_to_toml(self.problem))
         return {"problem": "problem.toml"}
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        return cls(load_problem(folder / meta["problem"]))
+        return cls(load_problem(file_in_folder(folder, meta, "problem")))
 
 
-def _play(policy: Policy, env_factory: EnvFactory, seed: int, episodes: int,
+def _play(policy: Policy, env_factory: EnvFactory, env_seed: int, episodes: int,
           progress: Progress | None) -> TrainResult:
     env = logged_env(env_factory, episodes)
-    reset_seed: int | None = seed  # seed the first reset only; later ones continue the stream
+    reset_seed: int | None = env_seed  # the first reset only; later ones continue the stream
     while not env.exhausted:
         observation, info = env.reset(seed=reset_seed)
         reset_seed = None
@@ -88,7 +101,8 @@ def train_random(env_factory: EnvFactory, seed: int, episodes: int,
                  hyperparameters: dict[str, Any] | None = None,
                  progress: Progress | None = None) -> TrainResult:
     """Play ``episodes`` episodes with uniformly random valid actions (nothing to learn)."""
-    return _play(RandomPolicy(seed), env_factory, seed, episodes, progress)
+    seeds = trial_seeds(seed)  # the policy's draws are not the environment's
+    return _play(RandomPolicy(seeds.learner), env_factory, seeds.env, episodes, progress)
 
 
 def train_greedy(env_factory: EnvFactory, seed: int, episodes: int,
@@ -96,4 +110,4 @@ def train_greedy(env_factory: EnvFactory, seed: int, episodes: int,
                  progress: Progress | None = None) -> TrainResult:
     """Play ``episodes`` episodes with the greedy heuristic (nothing to learn)."""
     problem = env_factory().unwrapped.problem
-    return _play(GreedyPolicy(problem), env_factory, seed, episodes, progress)
+    return _play(GreedyPolicy(problem), env_factory, trial_seeds(seed).env, episodes, progress)

@@ -8,20 +8,30 @@ states are visited.
 
 from __future__ import annotations
 
+import tokenize
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any, ClassVar
 
+import gymnasium as gym
 import numpy as np
 
 from hrc_asp.policies.base import (
+    POLICY_FILE,
     EnvFactory,
     Policy,
+    PolicyFileError,
     Progress,
     TrainResult,
+    file_in_folder,
     logged_env,
     merge_hyperparameters,
+    one_line,
 )
 from hrc_asp.policies.baselines import state_key
+from hrc_asp.seeding import trial_seeds
+from hrc_asp.validation import MAX_TASKS, MAX_TOOL, show_value
 
 DEFAULTS: dict[str, Any] = {
     "learning_rate": 0.1,  # alpha of eq. 5
@@ -34,41 +44,204 @@ DEFAULTS: dict[str, Any] = {
     "initial_q": 0.0,
 }
 
+TABLE_FILE = "qtable.npz"
+#: The most Q-values a saved table may hold (512 MiB of float64), however many states its
+#: problem has: a file's header cannot make the loader allocate more.
+MAX_TABLE_VALUES = 2**26
+#: The largest magnitude of a saved ``initial_q`` (finite, and a float without overflow).
+MAX_INITIAL_Q = 1e300
+#: What reading an npz member may raise on a broken or hostile file.
+_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError,
+                NotImplementedError, SyntaxError, tokenize.TokenError, MemoryError)
+
 
 class QTablePolicy(Policy):
-    """Greedy policy of a Q-table over observed states; unseen ones take the first valid action."""
+    """Greedy policy of a Q-table over observed states; unseen ones take the first valid action.
+
+    ``n_tools`` and ``observe_history`` describe the observations it was trained on (see
+    :class:`~hrc_asp.envs.AssemblySequenceEnv`); None where not known.
+    """
 
     algorithm: ClassVar[str] = "qlearning"
 
-    def __init__(self, n_tasks: int, initial_q: float = 0.0) -> None:
+    def __init__(self, n_tasks: int, initial_q: float = 0.0, *, n_tools: int | None = None,
+                 observe_history: bool | None = None) -> None:
         self.n_tasks = n_tasks
         self.initial_q = float(initial_q)
+        self.n_tools = n_tools
+        self.observe_history = observe_history
         self.table: dict[tuple[int, ...], np.ndarray] = {}
 
     def values(self, state: tuple[int, ...]) -> np.ndarray:
+        """The Q-values of ``state`` (a new row of ``initial_q`` is added for an unseen one)."""
         row = self.table.get(state)
         if row is None:
             row = self.table[state] = np.full(self.n_tasks, self.initial_q)
         return row
 
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
-        q = self.values(state_key(observation, self.n_tasks))
+        q = self.table.get(state_key(observation, self.n_tasks))
+        if q is None:  # unseen: every value is initial_q; the table does not grow while acting
+            q = np.full(self.n_tasks, self.initial_q)
         return int(np.flatnonzero(action_mask)[np.argmax(q[action_mask])])
 
+    def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
+        """The environment's observation digits for these tools and history; one action a task."""
+        action = gym.spaces.Discrete(self.n_tasks)
+        if self.n_tools is None or self.observe_history is None:
+            return None, action
+        n = self.n_tasks
+        digits = [2] * n + [self.n_tools + 1] + ([n + 1, 2] if self.observe_history else [])
+        return gym.spaces.MultiDiscrete(digits), action
+
+    def check_spaces(self, observation_space: gym.Space | None,
+                     action_space: gym.Space | None) -> None:
+        """As :meth:`Policy.check_spaces`; of a ``Dict`` observation only the digits count."""
+        if isinstance(observation_space, gym.spaces.Dict) and \
+                "observation" in observation_space.spaces:
+            observation_space = observation_space["observation"]
+        super().check_spaces(observation_space, action_space)
+
     def _save_model(self, folder: Path) -> dict[str, Any]:
-        width = len(next(iter(self.table))) if self.table else 2
+        width = len(next(iter(self.table))) if self.table else 4 if self.observe_history else 2
         keys = np.array(sorted(self.table), dtype=np.int64).reshape(-1, width)
         values = np.array([self.table[tuple(k)] for k in keys.tolist()]).reshape(-1, self.n_tasks)
-        np.savez(folder / "qtable.npz", keys=keys, values=values)
-        return {"n_tasks": self.n_tasks, "initial_q": self.initial_q, "table": "qtable.npz"}
+        np.savez(folder / TABLE_FILE, keys=keys, values=values)
+        meta: dict[str, Any] = {"n_tasks": self.n_tasks, "initial_q": self.initial_q,
+                                "table": TABLE_FILE}
+        if self.n_tools is not None:
+            meta["n_tools"] = self.n_tools
+        if self.observe_history is not None:
+            meta["observe_history"] = self.observe_history
+        return meta
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        policy = cls(meta["n_tasks"], meta["initial_q"])
-        with np.load(folder / meta["table"]) as data:
-            for key, row in zip(data["keys"].tolist(), data["values"], strict=True):
-                policy.table[tuple(int(k) for k in key)] = row.astype(np.float64)
+        where = folder / POLICY_FILE
+        n = _integer(meta, "n_tasks", 1, MAX_TASKS, where)
+        initial_q = meta.get("initial_q")
+        if isinstance(initial_q, bool) or not isinstance(initial_q, int | float) or \
+                not -MAX_INITIAL_Q <= initial_q <= MAX_INITIAL_Q:  # NaN fails the test too
+            raise PolicyFileError(f"{where}: 'initial_q' must be a number within "
+                                  f"±{MAX_INITIAL_Q:g}, got "
+                                  f"{show_value(initial_q)}")
+        n_tools = None if "n_tools" not in meta else _integer(meta, "n_tools", 1, MAX_TOOL, where)
+        history = meta.get("observe_history")
+        if history is not None and not isinstance(history, bool):
+            raise PolicyFileError(f"{where}: 'observe_history' must be true or false, got "
+                                  f"{show_value(history)}")
+        policy = cls(n, initial_q, n_tools=n_tools, observe_history=history)
+        keys, values = _read_table(file_in_folder(folder, meta, "table"), policy)
+        for key, row in zip(keys.tolist(), values, strict=True):
+            policy.table[tuple(key)] = row
         return policy
+
+
+def _integer(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
+    """``meta[key]`` if it is an integer in ``low..high``; :class:`PolicyFileError` else."""
+    value = meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
+                              f"{show_value(value)}")
+    return value
+
+
+def _header(archive: zipfile.ZipFile, path: Path, name: str) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype an npz member declares, read without reading its data."""
+    try:
+        member = archive.open(f"{name}.npy")
+    except KeyError:
+        raise PolicyFileError(f"{path}: {name}: no such array in the file") from None
+    except _READ_ERRORS as exc:
+        raise PolicyFileError(f"{path}: {name}: cannot be read ({one_line(exc)})") from None
+    try:
+        with member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"unsupported .npy format version {version}")
+    except (*_READ_ERRORS, TypeError, KeyError) as exc:  # NumPy parses the header as a literal
+        raise PolicyFileError(f"{path}: {name}: not a NumPy array "
+                              f"({type(exc).__name__}: {one_line(exc)})") from None
+    return shape, dtype
+
+
+def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarray]:
+    """The keys and values in ``path``, checked against ``policy``'s tasks, tools and history.
+
+    Shapes and dtypes are checked in the arrays' headers first, so that no more rows are read
+    than the problem has states (and never more than ``MAX_TABLE_VALUES`` values).
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            key_shape, key_dtype = _header(archive, path, "keys")
+            value_shape, value_dtype = _header(archive, path, "values")
+            _check_headers(path, policy, key_shape, key_dtype, value_shape, value_dtype)
+            arrays = []
+            for name in ("keys", "values"):
+                try:
+                    with archive.open(f"{name}.npy") as member:
+                        arrays.append(np.lib.format.read_array(member, allow_pickle=False))
+                except _READ_ERRORS as exc:
+                    raise PolicyFileError(f"{path}: {name}: cannot be read "
+                                          f"({one_line(exc)})") from None
+    except PolicyFileError:
+        raise
+    except _READ_ERRORS as exc:  # not a zip archive at all
+        raise PolicyFileError(f"{path}: not a NumPy .npz file ({one_line(exc)})") from None
+    keys, values = arrays
+    _check_keys(path, policy, keys)
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if bad.size:
+        raise PolicyFileError(f"{path}: values: row {bad[0]} holds a value that is not finite")
+    return keys, values.astype(np.float64)
+
+
+def _check_headers(path: Path, policy: QTablePolicy, key_shape: tuple[int, ...],
+                   key_dtype: np.dtype, value_shape: tuple[int, ...],
+                   value_dtype: np.dtype) -> None:
+    """Refuse arrays that cannot be this policy's table, before their data is read."""
+    n, history = policy.n_tasks, policy.observe_history
+    widths = (2,) if history is False else (4,) if history else (2, 4)
+    if key_dtype.kind not in "iu":
+        raise PolicyFileError(f"{path}: keys: must hold integers, got dtype {key_dtype}")
+    if len(key_shape) != 2 or key_shape[1] not in widths or key_shape[0] < 0:
+        expected = " or ".join(f"(rows, {w})" for w in widths)
+        given = "" if history is None else f" (observe_history is {str(history).lower()})"
+        raise PolicyFileError(f"{path}: keys: shape must be {expected}{given}, got {key_shape}")
+    if value_dtype.kind != "f":
+        raise PolicyFileError(f"{path}: values: must hold floats, got dtype {value_dtype}")
+    if len(value_shape) != 2 or value_shape[1] != n:
+        raise PolicyFileError(f"{path}: values: shape must be (rows, {n}), one value per task "
+                              f"for n_tasks = {n}, got {value_shape}")
+    rows = key_shape[0]
+    if value_shape[0] != rows:
+        raise PolicyFileError(f"{path}: values: {value_shape[0]} rows for {rows} keys")
+    tools = MAX_TOOL if policy.n_tools is None else policy.n_tools
+    states = 2**n * (tools + 1) * ((n + 1) * 2 if key_shape[1] == 4 else 1)
+    limit = min(states, MAX_TABLE_VALUES // n)
+    if rows > limit:
+        raise PolicyFileError(f"{path}: keys: {rows} rows, more than a table of {n} tasks may "
+                              f"hold ({limit})")
+
+
+def _check_keys(path: Path, policy: QTablePolicy, keys: np.ndarray) -> None:
+    """Refuse keys that are no state of the problem, or that repeat."""
+    n = policy.n_tasks
+    tools = MAX_TOOL if policy.n_tools is None else policy.n_tools
+    columns = [("done-set", 2**n - 1), ("tool", tools), ("last task", n), ("broken rule", 1)]
+    for column, (what, high) in enumerate(columns[: keys.shape[1]]):
+        digits = keys[:, column]
+        bad = np.flatnonzero((digits < 0) | (digits > high)) if high < 2**63 else \
+            np.flatnonzero(digits < 0)
+        if bad.size:
+            raise PolicyFileError(f"{path}: keys: row {bad[0]} holds {what} {digits[bad[0]]}, "
+                                  f"outside 0..{high}")
+    if len(np.unique(keys, axis=0)) != len(keys):
+        raise PolicyFileError(f"{path}: keys: a state appears more than once")
 
 
 def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
@@ -78,12 +251,15 @@ def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
     hp = merge_hyperparameters("Q-Learning", DEFAULTS, hyperparameters)
     env = logged_env(env_factory, episodes)
     n = env.unwrapped.problem.n_tasks
-    policy = QTablePolicy(n, hp["initial_q"])
-    rng = np.random.default_rng(seed)
+    unwrapped = env.unwrapped
+    policy = QTablePolicy(n, hp["initial_q"], n_tools=unwrapped.problem.n_tools,
+                          observe_history=getattr(unwrapped, "observe_history", None))
+    seeds = trial_seeds(seed)
+    rng = np.random.default_rng(seeds.learner)  # exploration: not the environment's stream
     alpha, gamma = float(hp["learning_rate"]), float(hp["gamma"])
     start, end = float(hp["epsilon_start"]), float(hp["epsilon_end"])
     decay = max(1, round(float(hp["epsilon_decay_fraction"]) * episodes))
-    reset_seed: int | None = seed
+    reset_seed: int | None = seeds.env
     for episode in range(episodes):
         epsilon = end + (start - end) * max(0.0, 1.0 - episode / decay)
         observation, info = env.reset(seed=reset_seed)
