@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +12,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
+from hrc_asp.fileio import terminal_safe
 from hrc_asp.problem import AssemblyProblem
 from hrc_asp.results import WINDOW, TrialLog
 from hrc_asp.solver import SolverLimitError, enumerate_sequences
@@ -29,6 +31,15 @@ def _masked_moving_average(values: np.ndarray, valid: np.ndarray, window: int) -
         return np.where(n > 0, (sums[ends] - sums[starts]) / n, np.nan)
 
 
+def plain_title(text: str, limit: int = 60) -> str:
+    """``text`` shown literally in a figure: one printable line of at most ``limit`` characters
+    (longer ones end in "..."), no mathtext (``$``)."""
+    line = terminal_safe(text)
+    if len(line) > limit:
+        line = line[:limit - 3] + "..."
+    return line.replace("$", r"\$")
+
+
 def _band(ax: plt.Axes, curves: list[np.ndarray], label: str) -> None:
     length = min(c.size for c in curves)
     stack = np.vstack([c[:length] for c in curves])
@@ -39,6 +50,30 @@ def _band(ax: plt.Axes, curves: list[np.ndarray], label: str) -> None:
     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
 
 
+#: Most bins :func:`sequence_time_bins` gives (a wide time range gets wider bins).
+MAX_HISTOGRAM_BINS = 200
+
+
+def sequence_time_bins(times: np.ndarray, max_bins: int = MAX_HISTOGRAM_BINS) -> np.ndarray:
+    """Bin edges for a histogram of sequence times (the distribution plot).
+
+    Bins are 0.5 t.u. wide, centred on multiples of 0.5. When that needs more than
+    ``max_bins`` bins (a wide range of times), the bins widen to a whole multiple of 0.5 t.u.
+    so that at most ``max_bins`` remain: the array stays small whatever the times, and the
+    edges stay a quarter past a multiple of 0.5, so times in steps of 0.5 never sit on one.
+    """
+    times = np.asarray(times, dtype=np.float64)
+    if times.size == 0 or max_bins < 1:
+        raise ValueError(f"sequence_time_bins needs times and max_bins >= 1, got "
+                         f"{times.size} times and max_bins={max_bins}")
+    low, high = math.floor(times.min()) - 0.25, math.ceil(times.max()) + 0.75
+    if math.ceil((high - low) / 0.5) - 1 <= max_bins:  # the size np.arange would give
+        return np.arange(low, high, 0.5)
+    top = float(times.max())
+    width = 0.5 * math.ceil((top - low) / 0.5 / max_bins)
+    return low + width * np.arange(math.ceil((top - low) / width) + 1)
+
+
 def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
     """Histogram of every feasible sequence's deterministic time (Fig. 3), wanted vs unwanted."""
     try:
@@ -47,13 +82,13 @@ def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
         return None
     times = np.array([t for _, t, _ in listed])
     unwanted = np.array([u for *_, u in listed])
-    bins = np.arange(np.floor(times.min()) - 0.25, np.ceil(times.max()) + 0.75, 0.5)
+    bins = sequence_time_bins(times)
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.hist([times[~unwanted], times[unwanted]], bins=bins, stacked=True,
             label=["wanted", "unwanted"], color=["tab:blue", "tab:red"])
     ax.set_xlabel("assembly time [t.u.]")
     ax.set_ylabel("number of sequences")
-    ax.set_title(f"{problem.name}: {times.size} feasible sequences")
+    ax.set_title(f"{plain_title(problem.name)}: {times.size} feasible sequences")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -18,6 +18,7 @@ import io
 import json
 import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,14 +26,19 @@ from typing import Any
 
 import numpy as np
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
 from hrc_asp.pool import run_parallel
-from hrc_asp.problem_io import load_problem, problem_to_toml
+from hrc_asp.problem_io import load_problem, problem_to_dict
+from hrc_asp.results import ignored_note, log_matches_record
+from hrc_asp.seeding import check_seeds, trial_seeds
 from hrc_asp.solver import solve
 
 METHODS = ("human alone", "random robot", "greedy robot", "trained robot", "trained pair")
 COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
-           "invalid_actions", "sequence")
+           "invalid_actions", "conflicts", "sequence")
+#: Part of every seed's signature: bump when a change alters the numbers of the robot's or the
+#: pair's training, the team environment or the human models, so that older trials are rerun.
+VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,7 @@ class HRCStudyConfig:
     def __post_init__(self) -> None:
         if not self.seeds:
             raise ValueError("at least one seed is needed")
+        check_seeds(self.seeds)
         for name in ("robot_steps", "joint_steps", "episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -59,8 +66,8 @@ class HRCStudyConfig:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
         from hrc_asp.hrc_training import PAIR_COPIES, PPO_DEFAULTS
 
-        facts = {**asdict(self), "seeds": None, "seed": seed,
-                 "problem": problem_to_toml(load_problem(self.problem)),
+        facts = {**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
+                 "problem": problem_to_dict(load_problem(self.problem)),
                  "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES}
         return hashlib.sha256(json.dumps(facts, sort_keys=True, default=str).encode()
                               ).hexdigest()[:16]
@@ -70,13 +77,23 @@ def _paths(out: Path, seed: int) -> tuple[Path, Path]:
     return out / "trials" / f"seed{seed:02d}.csv", out / "trials" / f"seed{seed:02d}.json"
 
 
-def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:
+def _record(out: Path, seed: int) -> dict[str, Any] | None:
+    """The seed's trial record if its log is the one recorded (length, checksum), else None."""
     log, meta = _paths(out, seed)
     try:
-        return log.is_file() and json.loads(meta.read_text())["signature"] == \
-            config.signature(seed)
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
+        record = json.loads(meta.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or not log_matches_record(log, record):
+        return None
+    return record
+
+
+def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:
+    """Whether the seed's trial is on disk, made with ``config``, with the log it recorded."""
+    record = _record(out, seed)
+    return (record is not None and record.get("signature") == config.signature(seed)
+            and record.get("rows") == len(METHODS) * config.episodes)
 
 
 def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
@@ -120,7 +137,7 @@ def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
                                                      config.stochastic),
         # The robot's generator is not the environment's (seeded with s too).
         "random robot": lambda s: play_team_episode(
-            env, random_controller(np.random.default_rng([s, 1])), None, s),
+            env, random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
         "greedy robot": lambda s: play_team_episode(env, greedy, None, s),
         "trained robot": lambda s: play_team_episode(env, robot_policy, None, s),
         "trained pair": lambda s: play_team_episode(env, pair_policy, pair_policy, s),
@@ -137,15 +154,18 @@ def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
                          "unwanted": int(summary["unwanted"]),
                          "peak_fatigue": repr(float(summary["peak_fatigue"])),
                          "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
+                         "conflicts": int(summary["conflicts"]),
                          "sequence": " ".join(map(str, summary["sequence"]))})
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
     log, meta = _paths(out, seed)
-    write_atomically(log, buffer.getvalue())
+    data = buffer.getvalue().encode("utf-8")
+    write_atomically(log, data)
     record = {"seed": seed, "signature": config.signature(seed), "train_time_s": train_time,
-              "wall_time_s": time.perf_counter() - start, "gantt_episode_0": gantt}
+              "wall_time_s": time.perf_counter() - start, "rows": len(rows),
+              "sha256": hashlib.sha256(data).hexdigest(), "gantt_episode_0": gantt}
     write_atomically(meta, json.dumps(record, indent=2) + "\n")
     return record
 
@@ -174,13 +194,38 @@ def run_hrc_study(config: HRCStudyConfig, out: Path, jobs: int | None = None,
     return facts
 
 
-def read_results(out: Path, seeds: tuple[int, ...]) -> list[dict[str, Any]]:
-    rows = []
+def _recorded_rows(out: Path, seed: int) -> list[dict[str, Any]] | None:
+    """The seed's episode rows if its record vouches for its log, else None."""
+    if _record(out, seed) is None:
+        return None
+    log, _ = _paths(out, seed)
+    try:
+        with log.open(newline="", encoding="utf-8") as handle:
+            reader = csv.DictReader(handle)
+            rows = list(reader)
+    except (OSError, ValueError, csv.Error):
+        return None
+    return rows if tuple(reader.fieldnames or ()) == COLUMNS else None
+
+
+def recorded_results(out: Path, seeds: tuple[int, ...]) -> tuple[list[dict[str, Any]], list[str]]:
+    """The episode rows of every seed whose trial is recorded, and the names of the seeds'
+    logs that are not (no record, another file than recorded, unreadable)."""
+    rows, ignored = [], []
     for seed in seeds:
-        log, _ = _paths(out, seed)
-        if log.is_file():
-            with log.open(newline="") as handle:
-                rows += list(csv.DictReader(handle))
+        seed_rows = _recorded_rows(out, seed)
+        if seed_rows is not None:
+            rows += seed_rows
+        elif _paths(out, seed)[0].exists():
+            ignored.append(_paths(out, seed)[0].name)
+    return rows, ignored
+
+
+def read_results(out: Path, seeds: tuple[int, ...]) -> list[dict[str, Any]]:
+    """:func:`recorded_results`' rows; one warning names the logs left out, if any."""
+    rows, ignored = recorded_results(out, seeds)
+    if ignored:
+        warnings.warn(f"{terminal_safe(out / 'trials')}: {ignored_note(ignored)}", stacklevel=2)
     return rows
 
 
@@ -191,10 +236,11 @@ def summarize_hrc(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         per_seed: dict[str, list[list[float]]] = {}
         for row in rows:
             if row["method"] == method:
-                values = per_seed.setdefault(row["seed"], [[], [], []])
+                values = per_seed.setdefault(row["seed"], [[], [], [], []])
                 values[0].append(float(row["makespan"]))
                 values[1].append(float(row["unwanted"]))
                 values[2].append(float(row["peak_fatigue"]))
+                values[3].append(float(row["conflicts"]))
         if not per_seed:
             continue
         means = np.array([[np.mean(v) for v in values] for values in per_seed.values()])
@@ -203,7 +249,8 @@ def summarize_hrc(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                       "makespan": means[:, 0].mean(), "makespan_std": means[:, 0].std(),
                       "unwanted": means[:, 1].mean(), "unwanted_std": means[:, 1].std(),
                       "peak_fatigue": means[:, 2].mean(), "peak_fatigue_std": means[:, 2].std(),
-                      "invalid_actions": invalid})
+                      "invalid_actions": invalid,
+                      "conflicts": means[:, 3].mean(), "conflicts_std": means[:, 3].std()})
     return table
 
 
@@ -214,14 +261,18 @@ def write_hrc_report(out: Path) -> Path:
     facts = json.loads((out / "hrc_study.json").read_text())
     config = facts["config"]
     seeds = tuple(config["seeds"])
-    rows = read_results(out, seeds)
+    rows, ignored = recorded_results(out, seeds)
+    trials = terminal_safe(str(out / "trials"))
     if not rows:
-        raise ValueError(f"{out}: no HRC trial results in {out / 'trials'}")
+        raise ValueError(f"{terminal_safe(str(out))}: no HRC trial results in {trials}"
+                         + (f" ({ignored_note(ignored)})" if ignored else ""))
+    if ignored:
+        warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
     table = summarize_hrc(rows)
     problem = load_problem(config["problem"])
     human = config["human_model"] or problem.human_options.get("model", "preference")
     lines = [
-        f"# Human-robot study: {problem.name}, {human} human",
+        f"# Human-robot study: {markdown_text(problem.name)}, {markdown_text(str(human))} human",
         "",
         f"{len(seeds)} seeds; per seed the robot trained for {config['robot_steps']} steps on "
         f"`RobotAssist-v0` and the shared pair policy for {config['joint_steps']} steps "
@@ -229,20 +280,22 @@ def write_hrc_report(out: Path) -> Path:
         f"{config['episodes']} evaluation episodes per team and "
         f"seed ({'stochastic' if config['stochastic'] else 'deterministic'} task times). "
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
-        "the human judged unwanted.",
+        "the human judged unwanted; conflicts: times per episode both picked the same task.",
         "",
-        "| team | makespan [t.u.] | unwanted rate | peak fatigue | invalid actions |",
-        "|---|---|---|---|---|",
+        "| team | makespan [t.u.] | unwanted rate | peak fatigue | conflicts | invalid actions |",
+        "|---|---|---|---|---|---|",
     ]
     for r in table:
         lines.append(f"| {r['method']} | {r['makespan']:.2f} ± {r['makespan_std']:.2f} | "
                      f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
                      f"{r['peak_fatigue']:.3f} ± {r['peak_fatigue_std']:.3f} | "
+                     f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
                      f"{r['invalid_actions']} |")
+    # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
+    shown, record = next((s, r) for s in seeds if (r := _record(out, s)) is not None)
     lines += ["", f"Wall time: {facts['wall_time_s'] / 60:.1f} min for {facts['ran']} seed(s) "
               f"on {facts['jobs']} worker(s).", "", "## Gantt charts (seed "
-              f"{seeds[0]}, first evaluation episode)", ""]
-    record = json.loads(_paths(out, seeds[0])[1].read_text())
+              f"{shown}, first evaluation episode)", ""]
     for method in ("trained pair", "trained robot", "human alone"):
         schedule = record["gantt_episode_0"].get(method)
         if schedule is None:

@@ -5,14 +5,24 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
+import warnings
 from pathlib import Path
 from typing import Any
 
 from hrc_asp.figures import draw_figures
-from hrc_asp.fileio import write_atomically
+from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem_io import load_problem
-from hrc_asp.results import NEAR, WINDOW, Summary, read_trials, summarize
-from hrc_asp.solver import solve
+from hrc_asp.results import (
+    NEAR,
+    WINDOW,
+    Summary,
+    ignored_note,
+    recorded_trials,
+    reference_optimum,
+    reference_solution,
+    summarize,
+)
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
 #: (mean ± std over 20 seeds). The paper's own optimum is 64.0 t.u.
@@ -30,7 +40,9 @@ PAPER: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
 
 
 def _pm(value: tuple[float, float] | None, digits: int = 2) -> str:
-    return "-" if value is None else f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
+    if value is None or not math.isfinite(value[0]):
+        return "-"
+    return f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
 
 
 def _paper_cells(summary: Summary) -> list[str]:
@@ -44,14 +56,15 @@ def _paper_cells(summary: Summary) -> list[str]:
 
 def markdown_table(summaries: list[Summary]) -> str:
     """The results table, ours beside the paper's."""
-    header = ["algorithm", "setting", "seeds", "final time [t.u.]", "gap [%]", "unwanted",
-              f"episodes to {100 * NEAR:g} %", "cut off", "paper: time", "paper: gap [%]",
-              "paper: unwanted"]
+    header = ["algorithm", "setting", "seeds", "final time [t.u.]", f"unwanted in last {WINDOW}",
+              "final time, wanted [t.u.]", "gap [%]", "unwanted", f"episodes to {100 * NEAR:g} %",
+              "cut off", "paper: time", "paper: gap [%]", "paper: unwanted"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for s in summaries:
         reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
                  if s.episodes_to_near else f"never (0/{s.seeds})")
-        cells = [s.algorithm, s.setting, str(s.seeds), _pm(s.final_time), _pm(s.gap_percent),
+        cells = [s.algorithm, s.setting, str(s.seeds), _pm(s.final_time),
+                 _pm(s.final_unwanted, 1), _pm(s.final_wanted_time), _pm(s.gap_percent),
                  _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1), *_paper_cells(s)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -63,32 +76,52 @@ def summary_csv(summaries: list[Summary]) -> str:
     writer.writerow(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
                      "gap_percent_mean", "gap_percent_std", "unwanted_mean", "unwanted_std",
                      "unfinished_mean", "episodes_to_near_mean", "episodes_to_near_std",
-                     "reached_near", "invalid_actions"])
+                     "reached_near", "invalid_actions", "final_unwanted_mean",
+                     "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"])
     for s in summaries:
         near = s.episodes_to_near or (float("nan"), float("nan"))
         writer.writerow([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
-                         *s.unwanted, s.unfinished[0], *near, s.reached_near, s.invalid_actions])
+                         *s.unwanted, s.unfinished[0], *near, s.reached_near, s.invalid_actions,
+                         *s.final_unwanted, *s.final_wanted_time])
     return buffer.getvalue()
+
+
+def _study_facts(run_dir: Path) -> dict[str, Any]:
+    """The run's ``study.json`` ({} without one); a malformed one raises a ValueError naming it."""
+    path = run_dir / "study.json"
+    if not path.is_file():
+        return {}
+    try:
+        facts = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a study record ({type(exc).__name__})") from None
+    config = facts.get("config") if isinstance(facts, dict) else None
+    if not isinstance(config, dict) or not isinstance(config.get("problem", ""), str) or not \
+            isinstance(facts.get("wall_time_s", 0.0), int | float):
+        raise ValueError(f"{path}: not a study record (expected an object with a 'config' "
+                         "object naming the problem)")
+    return facts
 
 
 def write_report(run_dir: Path, problem: str | None = None) -> Path:
     """Summarize the trials in ``run_dir``: ``report.md``, ``summary.csv`` and ``figures/``."""
-    facts: dict[str, Any] = {}
-    if (run_dir / "study.json").is_file():
-        facts = json.loads((run_dir / "study.json").read_text())
+    facts = _study_facts(run_dir)
     problem = problem or facts.get("config", {}).get("problem", "airplane")
-    solution = solve(load_problem(problem))
-    optimum = solution.best_wanted_time if solution.best_wanted_time is not None \
-        else solution.optimal_time
-    logs = read_trials(run_dir)
+    solution = reference_solution(problem)
+    optimum = reference_optimum(solution)
+    logs, ignored = recorded_trials(run_dir)
+    trials = terminal_safe(str(run_dir / "trials"))
     if not logs:
-        raise ValueError(f"{run_dir}: no trial results in {run_dir / 'trials'}")
+        raise ValueError(f"{terminal_safe(str(run_dir))}: no trial results in {trials}"
+                         + (f" ({ignored_note(ignored)})" if ignored else ""))
+    if ignored:
+        warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
     summaries = summarize(logs, optimum)
     figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
 
     wall = facts.get("wall_time_s")
     lines = [
-        f"# Study report: {solution.problem}",
+        f"# Study report: {markdown_text(solution.problem)}",
         "",
         f"Exact optimum (best wanted sequence, deterministic): **{optimum:g} t.u.** "
         f"({solution.sequences} feasible sequences, {solution.min_time:g}-"
@@ -96,8 +129,13 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
         f"gives an optimum of {PAPER_OPTIMUM:g} t.u. that its printed tables do not produce; "
         "gaps are measured against each one's own optimum.",
         "",
-        f"Final time: mean deterministic time of the last {WINDOW} finished episodes (mean ± "
-        f"std over seeds). Unwanted: cumulative unwanted assemblies over the run. Episodes to "
+        f"Final time: mean deterministic time of the last {WINDOW} finished episodes, wanted "
+        f"and unwanted alike, as the paper's (mean ± std over seeds); unwanted in last {WINDOW}:"
+        f" how many of them were unwanted; final time, wanted: the mean over the wanted ones "
+        f"among them. **The gap is of the wanted final time** to the optimum, itself the best "
+        "wanted time, since an unwanted sequence may be quicker than it (-: a seed had no "
+        "wanted episode among its last ones); the paper's gap is of its own final time. "
+        f"Unwanted: cumulative unwanted assemblies over the run. Episodes to "
         f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average is "
         f"within {100 * NEAR:g} % of the optimum (mean over the seeds that got there). Cut off: "
         "episodes truncated before the assembly was finished (unmasked agents only).",

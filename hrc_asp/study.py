@@ -1,8 +1,9 @@
 """The paper's study: algorithms x settings x seeds x episodes, in parallel, resumable.
 
 Each trial (one algorithm, one setting, one seed) writes its episode log as CSV and then a
-small JSON file that marks it complete; both are written atomically (temporary file, then
-rename). A rerun skips every trial whose JSON matches the requested configuration, so an
+small JSON file that marks it complete, with the log's length and SHA-256; both are written
+atomically (temporary file, then rename). A rerun skips every trial whose JSON matches the
+requested configuration and whose log is the one recorded (any other is trained again), so an
 interrupted study resumes, and since a trial's numbers depend only on its own seed, the final
 results equal an uninterrupted run's byte for byte.
 """
@@ -24,7 +25,9 @@ from typing import Any
 from hrc_asp.fileio import write_atomically
 from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
 from hrc_asp.pool import run_parallel
-from hrc_asp.problem_io import load_problem, problem_to_toml
+from hrc_asp.problem_io import load_problem, problem_to_dict
+from hrc_asp.results import log_matches_record, reference_solution
+from hrc_asp.seeding import check_seeds
 
 SETTINGS = ("deterministic", "stochastic")
 LOG_COLUMNS = ("algorithm", "setting", "seed", "episode", "sequence", "assembly_time",
@@ -51,17 +54,35 @@ class Trial:
         suffix = "-history" if self.observe_history else ""
         return f"{self.algorithm}{suffix}-{self.setting}-seed{self.seed:02d}"
 
-    def signature(self) -> str:
-        """Hash of everything that decides the trial's numbers (a stale result is rerun)."""
+    def signature_facts(self) -> dict[str, Any]:
+        """Everything that decides the trial's numbers, as JSON-ready data.
+
+        The hyperparameters are the trainer's defaults with the study's over them, so changing
+        a default makes a result stale too; the trainer's code counts through its registry
+        ``version``. The package's own version is left out on purpose: it changes with every
+        release, also those that change no number, and stays the same while the code changes
+        between releases, so it would rerun good results and keep stale ones.
+        """
+        algorithm = get_algorithm(self.algorithm)
         # Robot, human and ergonomic data do not change single-agent numbers.
-        problem_text = problem_to_toml(load_problem(self.problem).without_team_data())
-        facts = {"algorithm": self.algorithm, "setting": self.setting, "seed": self.seed,
-                 "episodes": self.episodes, "problem": problem_text,
-                 "hyperparameters": self.hyperparameters}
-        if self.observe_history:  # only then, so results of the paper's observation stay valid
+        problem = problem_to_dict(load_problem(self.problem).without_team_data())
+        facts: dict[str, Any] = {
+            "algorithm": self.algorithm, "version": algorithm.version, "setting": self.setting,
+            "seed": self.seed, "episodes": self.episodes, "problem": problem,
+            "hyperparameters": algorithm.merged_hyperparameters(self.hyperparameters)}
+        if self.observe_history:
             facts["observe_history"] = True
-        payload = json.dumps(facts, sort_keys=True)
-        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+        return facts
+
+    def signature(self) -> str:
+        """Hash of :meth:`signature_facts` (a result with another signature is rerun)."""
+        return signature_of(self.signature_facts())
+
+
+def signature_of(facts: dict[str, Any]) -> str:
+    """16 hex digits of the SHA-256 of ``facts`` as JSON with sorted keys."""
+    payload = json.dumps(facts, sort_keys=True, default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -83,6 +104,7 @@ class StudyConfig:
                 raise ValueError(f"unknown setting {setting!r} (known: {', '.join(SETTINGS)})")
         if not self.seeds:
             raise ValueError("at least one seed is needed")
+        check_seeds(self.seeds)
         if self.episodes < 100:
             raise ValueError(f"episodes must be at least 100 (the report averages the last 100),"
                              f" got {self.episodes}")
@@ -105,14 +127,16 @@ def trial_paths(out: Path, trial: Trial) -> tuple[Path, Path]:
 
 
 def is_complete(out: Path, trial: Trial) -> bool:
-    """Whether the trial's result is on disk and was made with the same configuration."""
+    """Whether the trial's result is on disk, made with the same configuration, and its log is
+    the one recorded (length and checksum)."""
     log, meta = trial_paths(out, trial)
-    if not (log.is_file() and meta.is_file()):
-        return False
     try:
-        return json.loads(meta.read_text()).get("signature") == trial.signature()
+        record = json.loads(meta.read_text())
     except (OSError, ValueError):
         return False
+    return (isinstance(record, dict)
+            and record.get("signature") == trial.signature()
+            and record.get("rows") == trial.episodes and log_matches_record(log, record))
 
 
 def _make_env(problem: str, stochastic: bool, invalid_action: str,
@@ -121,6 +145,19 @@ def _make_env(problem: str, stochastic: bool, invalid_action: str,
 
     return AssemblySequenceEnv(problem, stochastic=stochastic, invalid_action=invalid_action,
                                observe_history=observe_history)
+
+
+def _versions() -> dict[str, str]:
+    """Versions of this package and the libraries behind the trainers (for the record only)."""
+    from importlib import metadata
+
+    versions = {}
+    for name in ("hrc-asp", "numpy", "torch", "stable-baselines3", "sb3-contrib", "gymnasium"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
 
 
 def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
@@ -142,9 +179,12 @@ def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
         writer.writerow({"algorithm": trial.algorithm, "setting": trial.setting,
                          "seed": trial.seed, **record.as_row()})
     log, meta = trial_paths(out, trial)
-    write_atomically(log, buffer.getvalue())
+    data = buffer.getvalue().encode("utf-8")
+    write_atomically(log, data)
     summary = {"trial": asdict(trial), "signature": trial.signature(), "wall_time_s": wall,
-               "episodes": len(result.records), "hyperparameters": result.hyperparameters}
+               "episodes": len(result.records), "hyperparameters": result.hyperparameters,
+               "rows": len(result.records), "sha256": hashlib.sha256(data).hexdigest(),
+               "versions": _versions()}
     write_atomically(meta, json.dumps(summary, indent=2, default=str) + "\n")
     return summary
 
@@ -157,6 +197,9 @@ def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
     ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
     that was already complete), e.g. to advance a progress bar.
     """
+    # The report measures against the exact optimum: a problem the solver refuses fails here,
+    # in one line, before any training.
+    reference_solution(config.problem)
     out.mkdir(parents=True, exist_ok=True)
     trials = config.trials()
     pending = [t for t in trials if not is_complete(out, t)]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 
 import numpy as np
@@ -15,7 +16,7 @@ from hrc_asp.policies.baselines import train_greedy, train_random
 from hrc_asp.policies.qlearning import train_qlearning
 from hrc_asp.report import write_report
 from hrc_asp.results import moving_average, summarize, trial_metrics
-from hrc_asp.study import StudyConfig, run_study, trial_paths
+from hrc_asp.study import StudyConfig, run_study, signature_of, trial_paths
 
 TINY = StudyConfig(algorithms=("qlearning", "random"), seeds=(0, 1), episodes=150)
 
@@ -103,11 +104,12 @@ def test_qlearning_learns_beyond_random():
     episodes, late = 1500, slice(-300, None)
     learned_times, random_times, learned_unwanted, random_unwanted = [], [], 0, 0
     for seed in range(3):
-        learned = train_qlearning(airplane_env(), seed, episodes,
+        # "penalize": an invalid action would be counted (under "raise" it would stop the run).
+        learned = train_qlearning(airplane_env("penalize"), seed, episodes,
                                   {"epsilon_decay_fraction": 0.53, "learning_rate": 0.3})
         floor = train_random(airplane_env(), seed, episodes)
         assert len(learned.records) == episodes
-        assert all(r.invalid_actions == 0 for r in learned.records)
+        assert sum(r.invalid_actions for r in learned.records) == 0
         learned_times += [r.deterministic_time for r in learned.records[late]]
         random_times += [r.deterministic_time for r in floor.records[late]]
         learned_unwanted += sum(r.unwanted for r in learned.records[late])
@@ -143,14 +145,31 @@ def test_qlearning_with_history_keys_its_table_on_the_full_state(tmp_path):
         rollout(result.policy, factory(), seed=0)["sequence"]
 
 
-def test_history_trials_are_separate_and_paper_signatures_unchanged():
+def test_history_trials_are_separate_and_the_signature_hashes_the_trials_facts():
+    from hrc_asp.policies.qlearning import DEFAULTS
+
     paper = StudyConfig(algorithms=("qlearning",), seeds=(0,), episodes=150).trials()[0]
     history = StudyConfig(algorithms=("qlearning",), seeds=(0,), episodes=150,
                           observe_history=True).trials()[0]
     assert history.name == "qlearning-history-deterministic-seed00" != paper.name
     assert history.signature() != paper.signature()
-    # Results written before the option existed keep matching their configuration.
-    assert paper.signature() == "21ab30b66c80ef8e"  # changes with the airplane or the TOML
+    facts = paper.signature_facts()
+    assert "observe_history" not in facts and history.signature_facts()["observe_history"]
+    assert {k: facts[k] for k in ("algorithm", "version", "setting", "seed", "episodes")} == {
+        "algorithm": "qlearning", "version": get_algorithm("qlearning").version,
+        "setting": "deterministic", "seed": 0, "episodes": 150}
+    # The trainer's defaults, the study's TOML over them.
+    assert facts["hyperparameters"].keys() == DEFAULTS.keys()
+    assert facts["hyperparameters"]["learning_rate"] == 0.3 != DEFAULTS["learning_rate"]
+    # The problem as data (no TOML writer's bytes), without the team data.
+    assert facts["problem"]["problem"]["name"] == "airplane"
+    assert [t["id"] for t in facts["problem"]["tasks"]] == list(range(1, 9))
+    assert not {"robot", "human"} & facts["problem"].keys()
+    assert paper.signature() == signature_of(facts)
+    # The hash of pinned facts is pinned: JSON with sorted keys, SHA-256, 16 hex digits.
+    assert signature_of({"seed": 0, "algorithm": "qlearning", "x": [1.5, None]}) == \
+        hashlib.sha256(b'{"algorithm": "qlearning", "seed": 0, "x": [1.5, null]}'
+                       ).hexdigest()[:16] == "720997507df1cf69"
 
 
 def test_unknown_hyperparameter_is_an_error():

@@ -9,14 +9,21 @@ would stop the run), and its saved-policy class. Trainers are imported on first 
 from __future__ import annotations
 
 import importlib
-import json
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.policies.base import POLICY_FILE, Policy, TrainResult, rollout
+from hrc_asp.policies.base import (
+    POLICY_FILE,
+    Policy,
+    PolicyFileError,
+    TrainResult,
+    one_line,
+    read_json_object,
+    rollout,
+)
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 
 
@@ -30,6 +37,10 @@ class Algorithm:
     policy_class: str
     invalid_action: str  # the environment's invalid_action mode for this learner
     description: str
+    #: The trainer's code version, part of every trial signature: bump when a change alters the
+    #: trainer's numbers, so that results made before it are rerun.
+    version: int
+    defaults: str | None = None  # the trainer module's dict of default hyperparameters
 
     def load_trainer(self) -> Any:
         return getattr(importlib.import_module(self.module), self.trainer)
@@ -44,25 +55,37 @@ class Algorithm:
             return {}
         return dict(tomllib.loads(path.read_text(encoding="utf-8")).get("params", {}))
 
+    def merged_hyperparameters(self, given: dict[str, Any] | None = None) -> dict[str, Any]:
+        """What the trainer runs with: its defaults, ``given`` over them (unknown keys raise)."""
+        from hrc_asp.policies.base import merge_hyperparameters
+
+        if self.defaults is None:  # a trainer without hyperparameters
+            return dict(given or {})
+        defaults = getattr(importlib.import_module(self.module), self.defaults)
+        return merge_hyperparameters(self.name, defaults, given)
+
 
 _P = "hrc_asp.policies."
 ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
     Algorithm("qlearning", _P + "qlearning", "train_qlearning", "QTablePolicy", "raise",
-              "tabular Q-Learning (eq. 5), masked"),
+              "tabular Q-Learning (eq. 5), masked", version=2, defaults="DEFAULTS"),
     Algorithm("dqn", _P + "dqn", "train_dqn", "SB3Policy", "raise",
-              "Stable-Baselines3 DQN, masked selection, exploration and target max"),
+              "Stable-Baselines3 DQN, masked selection, exploration and target max",
+              version=2, defaults="DEFAULTS"),
     Algorithm("a2c", _P + "a2c", "train_a2c", "SB3Policy", "raise",
-              "A2C with action masks (sb3-contrib MaskablePPO configured as A2C)"),
+              "A2C with action masks (sb3-contrib MaskablePPO configured as A2C)",
+              version=2, defaults="A2C_DEFAULTS"),
     Algorithm("ppo", _P + "a2c", "train_ppo", "SB3Policy", "raise",
-              "sb3-contrib MaskablePPO"),
+              "sb3-contrib MaskablePPO", version=2, defaults="PPO_DEFAULTS"),
     Algorithm("rainbow", _P + "rainbow", "train_rainbow", "SB3Policy", "penalize",
-              "Rainbow (all six parts), unmasked, invalid actions penalized, as in the paper"),
+              "Rainbow (all six parts), unmasked, invalid actions penalized, as in the paper",
+              version=2, defaults="DEFAULTS"),
     Algorithm("rainbow-masked", _P + "rainbow", "train_rainbow_masked", "SB3Policy", "raise",
-              "Rainbow with action masks"),
+              "Rainbow with action masks", version=2, defaults="DEFAULTS"),
     Algorithm("random", _P + "baselines", "train_random", "RandomPolicy", "raise",
-              "uniformly random valid action"),
+              "uniformly random valid action", version=2),
     Algorithm("greedy", _P + "baselines", "train_greedy", "GreedyPolicy", "raise",
-              "quickest valid task next"),
+              "quickest valid task next", version=2),
 )}
 
 PAPER_ALGORITHMS = ("qlearning", "dqn", "a2c", "rainbow")
@@ -76,15 +99,37 @@ def get_algorithm(name: str) -> Algorithm:
         raise ValueError(f"unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})") from None
 
 
-def load_policy(folder: str | Path) -> Policy:
-    """Load a policy saved with :meth:`Policy.save`."""
+def load_policy(folder: str | Path, *, observation_space: Any = None,
+                action_space: Any = None) -> Policy:
+    """Load a policy saved with :meth:`Policy.save`; with spaces given, check it can act there.
+
+    A policy folder is data: only JSON, tensors (``weights_only``) and NumPy arrays are read,
+    and only registered classes are built. A broken or foreign folder, or one made for other
+    spaces, raises :class:`~hrc_asp.policies.base.PolicyFileError` (a ``ValueError``) naming it.
+    """
     folder = Path(folder)
     meta_path = folder / POLICY_FILE
     if not meta_path.is_file():
-        raise ValueError(f"{folder}: not a saved policy (no {POLICY_FILE})")
-    meta = json.loads(meta_path.read_text())
-    algorithm = get_algorithm(meta.get("algorithm", "?"))
-    return algorithm.load_policy_class()._load_model(folder, meta)
+        raise PolicyFileError(f"{folder}: not a saved policy (no {POLICY_FILE})")
+    meta = read_json_object(meta_path)
+    name = meta.get("algorithm")
+    if not isinstance(name, str):
+        raise PolicyFileError(f"{meta_path}: 'algorithm' must be the name of an algorithm, got "
+                              f"{'nothing' if name is None else type(name).__name__}")
+    try:
+        algorithm = get_algorithm(name)
+    except ValueError as exc:
+        raise PolicyFileError(f"{meta_path}: {exc}") from None
+    try:
+        policy = algorithm.load_policy_class()._load_model(folder, meta)
+    except PolicyFileError:
+        raise
+    except Exception as exc:  # a policy class's reader meeting a malformed file
+        raise PolicyFileError(f"{folder}: cannot load the {name} policy "
+                              f"({type(exc).__name__}: {one_line(exc)})") from None
+    policy.source = folder
+    policy.check_spaces(observation_space, action_space)
+    return policy
 
 
 __all__ = [
