@@ -84,7 +84,7 @@ def counting_states() -> Iterator[list[int | None]]:
     def run(self, *args, **kwargs):
         layers = original(self, *args, **kwargs)
         try:
-            counts.append(sum(int(layer.keys.size) for layer in layers))
+            counts.append(sum(int(layer.best.size) for layer in layers))
         except (AttributeError, TypeError):
             counts.append(None)
         return layers

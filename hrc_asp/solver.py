@@ -7,14 +7,20 @@ sequences. For the optimum among *wanted* sequences the state also remembers the
 when a preference rule is about adjacency; "before" and "position" rules are decided by the
 done-set and its size. The layers (done-sets of equal size) are processed as NumPy arrays.
 
+Times are summed exactly, as integers (see :class:`_IntegerTimes`), so "equally fast" means
+equal, whatever the times' magnitude.
+
 Full enumeration (:func:`enumerate_sequences`) is only for small problems, e.g. to plot the
 distribution of all sequences' times.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from decimal import Decimal
+from fractions import Fraction
 
 import numpy as np
 
@@ -22,11 +28,80 @@ from hrc_asp.problem import AssemblyProblem, PreferenceConstraints
 
 MAX_SOLVER_TASKS = 60
 MAX_LAYER_STATES = 20_000_000
+#: Sequences reaching a state with k tasks done number at most k!, and 20! < 2**63: layers up
+#: to this size count in int64, larger ones in Python ints (object arrays, slower).
+INT64_COUNT_LAYERS = 20
+#: Largest |sum of times| allowed in the integer units of :class:`_IntegerTimes`.
+_MAX_EXACT_SUM = 2**62
 
 
-def _tolerance(time: float | np.ndarray) -> float | np.ndarray:
-    """How far apart two sums of task times may be and still count as equal (rounding)."""
-    return 1e-9 * np.maximum(1.0, np.abs(time))
+def _decimals(value: float) -> int:
+    """How many decimals the decimal a float stands for has (its shortest repr; 0 for ints)."""
+    mantissa, _, exponent = repr(float(value)).partition("e")
+    fraction = mantissa.partition(".")[2].rstrip("0")
+    return max(0, len(fraction) - int(exponent or 0))
+
+
+def _scaled(value: float, digits: int) -> int:
+    """``value`` (as the decimal of its shortest repr) times ``10**digits``, rounded."""
+    if 0 <= digits <= 22 and abs(value) < 2.0**50 / 10**digits:
+        # The float is within a relative 2**-53 of the decimal, so the float product is
+        # within 0.25 of the scaled decimal: its integer whenever ``digits`` covers it.
+        return round(value * 10**digits)
+    return round(Fraction(Decimal(repr(float(value)))) * Fraction(10) ** digits)
+
+
+class _IntegerTimes:
+    """The problem's times as int64 integers in units of ``10**-digits`` time units.
+
+    Times in problem files are decimals (``12.5``, ``0.1``); a float holds such a decimal only
+    approximately and float sums depend on the order of the terms, so comparing float sums
+    needs a tolerance, and a relative one would, near 1e9 t.u., call sequences 0.9 t.u. apart
+    equally fast. Instead every time is taken as the decimal it was written as (its shortest
+    repr) and scaled by ``10**digits``, with ``digits`` the most decimals any time has: then
+    every sum of times is an exact integer, and equal means equal. If a sequence's time could
+    then pass 2**62 (many significant digits at a large magnitude), ``digits`` is lowered
+    until it fits and the times are rounded to that resolution, which is still finer than
+    float64 can resolve sums of that size (at most about 2e-18 of the largest possible sum,
+    against float64's spacing of about 2e-16 of it).
+    """
+
+    def __init__(self, problem: AssemblyProblem) -> None:
+        n = problem.n_tasks
+        base = [float(t) for t in problem.base_times]
+        pairs = [(problem.index_of[c.done], problem.index_of[c.task], float(c.delta))
+                 for c in problem.corrections]
+        change = float(problem.tool_change_time)
+        digits = max(_decimals(v) for v in [*base, change, *(d for *_, d in pairs)])
+        magnitude = sum(map(abs, base)) + n * abs(change) + sum(abs(d) for *_, d in pairs)
+        digits = min(digits, math.floor(math.log10(_MAX_EXACT_SUM) - math.log10(magnitude)))
+        while True:
+            self.base = [_scaled(b, digits) for b in base]
+            self.change = _scaled(change, digits)
+            matrix: dict[tuple[int, int], int] = {}
+            for k, i, delta in pairs:
+                matrix[k, i] = matrix.get((k, i), 0) + _scaled(delta, digits)
+            # Largest |time| of any sequence, term by term.
+            bound = sum(map(abs, self.base)) + n * abs(self.change) + sum(map(abs,
+                                                                              matrix.values()))
+            if bound <= _MAX_EXACT_SUM:
+                break
+            digits -= 1  # rounding to integers added a little
+        self.digits = digits
+        self.corrections = np.zeros((n, n), dtype=np.int64)
+        for (k, i), delta in matrix.items():
+            self.corrections[k, i] = delta
+
+    def to_time(self, value: int | np.integer) -> float:
+        """A sum in integer units as a time (the float nearest to the exact decimal)."""
+        value = int(value)
+        if self.digits >= 0:
+            return value / 10**self.digits  # int / int rounds correctly
+        return float(value * 10**-self.digits)
+
+    def float_to_time(self, value: float) -> float:
+        """A float sum (e.g. a total for the mean) in integer units as a time."""
+        return float(Fraction(value) / Fraction(10) ** self.digits)
 
 
 class SolverLimitError(ValueError):
@@ -153,11 +228,103 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
     return False
 
 
+def _maximum_antichain(problem: AssemblyProblem) -> list[int]:
+    """A largest set of tasks no two of which are ordered by precedence (action indices).
+
+    Dilworth/König: a maximum matching between "u before v" pairs gives a minimum chain
+    cover, and the vertex cover found from it leaves a maximum antichain (n <= 60, so the
+    augmenting-path search on bit masks is instant). Written here rather than taken from
+    networkx (``hopcroft_karp_matching`` + ``to_vertex_cover``), whose import alone costs about
+    as much as the whole command line's start-up, paid on every ``solve``.
+    """
+    n = problem.n_tasks
+    prereq = problem.prerequisite_masks
+    ancestors = [0] * n
+    changed = True
+    while changed:  # transitive closure; at most n rounds
+        changed = False
+        for i in range(n):
+            closure = prereq[i]
+            rest = prereq[i]
+            while rest:
+                low = rest & -rest
+                closure |= ancestors[low.bit_length() - 1]
+                rest ^= low
+            if closure != ancestors[i]:
+                ancestors[i], changed = closure, True
+    later = [0] * n  # later[u]: the tasks that must come after u
+    for v in range(n):
+        for u in range(n):
+            if ancestors[v] >> u & 1:
+                later[u] |= 1 << v
+    match_of_right = [-1] * n
+
+    def augment(u: int, seen: list[bool]) -> bool:
+        rest = later[u]
+        while rest:
+            low = rest & -rest
+            v = low.bit_length() - 1
+            rest ^= low
+            if not seen[v]:
+                seen[v] = True
+                if match_of_right[v] < 0 or augment(match_of_right[v], seen):
+                    match_of_right[v] = u
+                    return True
+        return False
+
+    matched_left = [False] * n
+    for u in range(n):
+        matched_left[u] = augment(u, [False] * n)
+    # König: alternate from the unmatched left vertices (free edges right, matched edges back).
+    left_reached, right_reached = [False] * n, [False] * n
+    stack = [u for u in range(n) if not matched_left[u]]
+    for u in stack:
+        left_reached[u] = True
+    while stack:
+        u = stack.pop()
+        rest = later[u]
+        while rest:
+            low = rest & -rest
+            v = low.bit_length() - 1
+            rest ^= low
+            if not right_reached[v]:
+                right_reached[v] = True
+                w = match_of_right[v]
+                if w >= 0 and not left_reached[w]:
+                    left_reached[w] = True
+                    stack.append(w)
+    return [x for x in range(n) if left_reached[x] and not right_reached[x]]
+
+
+def check_solver_limits(problem: AssemblyProblem) -> None:
+    """Raise :class:`SolverLimitError` now if the exact solver surely cannot handle ``problem``.
+
+    Cheap (no DP): more than :data:`MAX_SOLVER_TASKS` tasks, or so many tasks that can be
+    done in any order that some DP layer must exceed :data:`MAX_LAYER_STATES`. With ``a``
+    such tasks (a maximum antichain) and ``B`` the tasks below them, every ``B`` plus ``j`` of
+    them is a done-set, and each can go on with any of the other ``a - j``: building the next
+    layer needs at least ``C(a, j) * (a - j)`` candidate states. Passing this check does not
+    promise that the solve fits; the DP still checks every layer before building it.
+    """
+    n = problem.n_tasks
+    if n > MAX_SOLVER_TASKS:
+        raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
+                               f"{MAX_SOLVER_TASKS} tasks, got {n}")
+    a = len(_maximum_antichain(problem))
+    needed = max(math.comb(a, j) * (a - j) for j in range(a))
+    if needed > MAX_LAYER_STATES:
+        raise SolverLimitError(
+            f"{problem.source}: {a} tasks can be done in any order, so a DP layer would be "
+            f"built from at least {needed:,} candidate states (limit {MAX_LAYER_STATES:,}); "
+            f"the exact solver cannot handle this problem")
+
+
 @dataclass
 class _Layer:
-    """States with the same number of done tasks, sorted by key = done * width + memory."""
+    """States with the same number of done tasks, sorted by (done, memory)."""
 
-    keys: np.ndarray
+    done: np.ndarray
+    memory: np.ndarray
     best: np.ndarray
     worst: np.ndarray
     count: np.ndarray
@@ -169,36 +336,40 @@ class _DynamicProgram:
     """The forward DP, over (done, tool) or, for adjacency rules, (done, last task)."""
 
     def __init__(self, problem: AssemblyProblem, rules: PreferenceConstraints | None,
-                 ) -> None:
+                 times: _IntegerTimes | None = None) -> None:
         n = problem.n_tasks
         if n > MAX_SOLVER_TASKS:
-            raise SolverLimitError(f"the exact solver handles at most {MAX_SOLVER_TASKS} tasks, "
-                                   f"got {n}")
+            raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
+                                   f"{MAX_SOLVER_TASKS} tasks, got {n}")
         self.problem = problem
         self.rules = rules
         self.track_last = rules is not None and rules.track_last
-        self.tools = np.array(problem.tools, dtype=np.int64)
-        # Memory value m: the held tool (0 = none), or 1 + the last task's index (0 = none).
-        self.width = n + 1 if self.track_last else problem.n_tools + 1
-        self.tool_of_memory = (np.concatenate(([0], self.tools)) if self.track_last
+        self.times = _IntegerTimes(problem) if times is None else times
+        # Tools as dense indices 1..T (0 = none held), whatever their ids.
+        tool_ids = sorted(set(problem.tools))
+        self.task_tool = np.array([1 + tool_ids.index(tool) for tool in problem.tools],
+                                  dtype=np.int64)
+        # Memory value m: the held tool's index, or 1 + the last task's index (0 = none).
+        self.width = n + 1 if self.track_last else len(tool_ids) + 1
+        self.tool_of_memory = (np.concatenate(([0], self.task_tool)) if self.track_last
                                else np.arange(self.width, dtype=np.int64))
-        matrix = problem.correction_matrix
-        self.column_terms = [[(k, float(matrix[k, i])) for k in np.flatnonzero(matrix[:, i])]
+        # Sort keys done * width + memory fit int64 unless 2**n * width passes 2**63; then
+        # the layers are sorted on the two columns (slower, only near the 60-task limit).
+        self.packed = self.width << n <= 1 << 63
+        matrix = self.times.corrections
+        self.column_terms = [[(int(k), int(matrix[k, i])) for k in np.flatnonzero(matrix[:, i])]
                              for i in range(n)]
-        # Counts can pass 2**63 only for > 20 unconstrained tasks; Python ints never overflow.
-        self.count_dtype = np.int64 if n <= 20 else object
 
     def step_times(self, i: int, done: np.ndarray, memory: np.ndarray) -> np.ndarray:
-        """Eq. 18 for task ``i`` over arrays of states."""
-        p = self.problem
-        t = np.full(done.shape, p.base_times[i], dtype=np.float64)
+        """Eq. 18 for task ``i`` over arrays of states, in integer time units."""
+        t = np.full(done.shape, self.times.base[i], dtype=np.int64)
         for k, delta in self.column_terms[i]:
             t += delta * ((done >> k) & 1)
         held = self.tool_of_memory[memory]
-        change = held != p.tools[i]
-        if not p.first_pickup_is_change:
+        change = held != self.task_tool[i]
+        if not self.problem.first_pickup_is_change:
             change &= held != 0
-        return t + change * p.tool_change_time
+        return t + change * self.times.change
 
     def allowed(self, i: int, done: np.ndarray, memory: np.ndarray, position: int) -> np.ndarray:
         """Which states may do task ``i`` next (precedence, and the rules for wanted ones)."""
@@ -215,46 +386,89 @@ class _DynamicProgram:
         return ok
 
     def next_memory(self, i: int) -> int:
-        return i + 1 if self.track_last else int(self.tools[i])
+        return i + 1 if self.track_last else int(self.task_tool[i])
+
+    def _moves(self, layer: _Layer, position: int) -> list[tuple[int, np.ndarray]]:
+        """Per task, the states of ``layer`` that may do it next; refuses a layer too large.
+
+        The candidate states are counted before any array for them is allocated (past the
+        limit, the remaining tasks' states are only counted, for the message).
+        """
+        n = self.problem.n_tasks
+        moves: list[tuple[int, np.ndarray]] = []
+        if layer.done.size * (n - position) <= MAX_LAYER_STATES:  # cannot pass the limit
+            for i in range(n):
+                ok = np.flatnonzero(self.allowed(i, layer.done, layer.memory, position))
+                if ok.size:
+                    moves.append((i, ok))
+            return moves
+        candidates = 0
+        for i in range(n):
+            mask = self.allowed(i, layer.done, layer.memory, position)
+            size = int(np.count_nonzero(mask))
+            candidates += size
+            if size and candidates <= MAX_LAYER_STATES:
+                moves.append((i, np.flatnonzero(mask)))
+        if candidates > MAX_LAYER_STATES:
+            raise SolverLimitError(
+                f"{self.problem.source}: DP layer {position + 1} would be built from "
+                f"{candidates:,} candidate states (limit {MAX_LAYER_STATES:,}); the exact "
+                f"solver cannot handle this problem")
+        return moves
 
     def run(self) -> list[_Layer]:
-        one = np.ones(1, dtype=self.count_dtype)
-        layers = [_Layer(np.zeros(1, np.int64), np.zeros(1), np.zeros(1), one, np.zeros(1),
+        one = np.ones(1, dtype=np.int64)
+        zero = np.zeros(1, dtype=np.int64)
+        layers = [_Layer(zero, zero.copy(), zero.copy(), zero.copy(), one, np.zeros(1),
                          one.copy())]
         for position in range(self.problem.n_tasks):
             layer = layers[-1]
-            done, memory = np.divmod(layer.keys, self.width)
+            count, best_count = layer.count, layer.best_count
+            if position + 1 > INT64_COUNT_LAYERS and count.dtype != object:
+                count, best_count = count.astype(object), best_count.astype(object)
             parts = []
-            for i in range(self.problem.n_tasks):
-                ok = np.flatnonzero(self.allowed(i, done, memory, position))
-                if ok.size == 0:
-                    continue
-                t = self.step_times(i, done[ok], memory[ok])
-                keys = (done[ok] | (1 << i)) * self.width + self.next_memory(i)
-                parts.append((keys, layer.best[ok] + t, layer.worst[ok] + t, layer.count[ok],
-                              layer.total[ok] + layer.count[ok] * t, layer.best_count[ok]))
+            for i, ok in self._moves(layer, position):
+                done, memory = layer.done[ok], layer.memory[ok]
+                t = self.step_times(i, done, memory)
+                m = self.next_memory(i)
+                done |= 1 << i
+                if self.packed:
+                    done *= self.width
+                    done += m
+                reaching = count[ok]
+                weight = reaching.astype(np.float64) if reaching.dtype == object else reaching
+                parts.append((done, m, layer.best[ok] + t, layer.worst[ok] + t, reaching,
+                              layer.total[ok] + np.multiply(weight, t, dtype=np.float64),
+                              best_count[ok]))
             if not parts:
                 return layers  # no (wanted) sequence reaches a full assembly
             layers.append(self._merge(parts))
         return layers
 
-    @staticmethod
-    def _merge(parts: list[tuple[np.ndarray, ...]]) -> _Layer:
-        columns = zip(*parts, strict=True)
-        keys, best, worst, count, total, best_count = (np.concatenate(c) for c in columns)
-        if keys.size > MAX_LAYER_STATES:
-            raise SolverLimitError(f"a DP layer has {keys.size} states; the exact solver stops at "
-                                   f"{MAX_LAYER_STATES}")
-        order = np.argsort(keys, kind="stable")
+    def _merge(self, parts: list[tuple]) -> _Layer:
+        """One layer from the candidate states: one state per (done, memory), sorted."""
+        sizes = [p[0].size for p in parts]
         keys, best, worst, count, total, best_count = (
-            a[order] for a in (keys, best, worst, count, total, best_count))
-        starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
+            np.concatenate(c) for c in zip(*(p[:1] + p[2:] for p in parts), strict=True))
+        if self.packed:
+            order = np.argsort(keys, kind="stable")
+            keys = keys[order]
+            new = np.concatenate(([True], keys[1:] != keys[:-1]))
+            done, memory = np.divmod(keys[new], self.width)
+        else:
+            memory = np.repeat(np.array([p[1] for p in parts], dtype=np.int64), sizes)
+            order = np.lexsort((memory, keys))
+            keys, memory = keys[order], memory[order]
+            new = np.concatenate(([True], (keys[1:] != keys[:-1]) | (memory[1:] != memory[:-1])))
+            done, memory = keys[new], memory[new]
+        best, worst, count, total, best_count = (
+            a[order] for a in (best, worst, count, total, best_count))
+        starts = np.flatnonzero(new)
         group_best = np.minimum.reduceat(best, starts)
-        group_of = np.repeat(np.arange(starts.size), np.diff(np.append(starts, keys.size)))
-        target = group_best[group_of]
-        is_best = best <= target + _tolerance(target)
+        is_best = best == np.repeat(group_best, np.diff(np.append(starts, best.size)))
         return _Layer(
-            keys=keys[starts],
+            done=done,
+            memory=memory,
             best=group_best,
             worst=np.maximum.reduceat(worst, starts),
             count=np.add.reduceat(count, starts),
@@ -267,41 +481,39 @@ class _DynamicProgram:
         """Up to ``limit`` optimal sequences (action indices), in lexicographic order of ids."""
         n = self.problem.n_tasks
         final = layers[n]
-        target = float(final.best.min())
+        target = int(final.best.min())
         found: list[tuple[int, ...]] = []
-        tol = float(_tolerance(target))
 
-        def walk(position: int, key: int, value: float, suffix: tuple[int, ...]) -> None:
+        def walk(position: int, done: int, memory: int, value: int,
+                 suffix: tuple[int, ...]) -> None:
             if len(found) >= limit:
                 return
             if position == 0:
                 found.append(suffix)
                 return
-            done, memory = divmod(key, self.width)
             prev = layers[position - 1]
             candidates = []
             for i in range(n):
                 if not done >> i & 1 or (memory != self.next_memory(i)):
                     continue
                 prev_done = done ^ (1 << i)
-                lo, hi = np.searchsorted(prev.keys, [prev_done * self.width,
-                                                     (prev_done + 1) * self.width])
+                lo = int(np.searchsorted(prev.done, prev_done, side="left"))
+                hi = int(np.searchsorted(prev.done, prev_done, side="right"))
                 if lo == hi:
                     continue
-                prev_keys = prev.keys[lo:hi]
-                prev_done_arr, prev_memory = np.divmod(prev_keys, self.width)
+                prev_done_arr, prev_memory = prev.done[lo:hi], prev.memory[lo:hi]
                 ok = self.allowed(i, prev_done_arr, prev_memory, position - 1)
                 t = self.step_times(i, prev_done_arr, prev_memory)
-                hit = ok & (np.abs(prev.best[lo:hi] + t - value) <= tol)
+                hit = ok & (prev.best[lo:hi] + t == value)
                 for j in np.flatnonzero(hit):
-                    candidates.append((self.problem.tasks[i].id, i, int(prev_keys[j]),
-                                       float(prev.best[lo + j])))
+                    candidates.append((self.problem.tasks[i].id, i, int(prev_memory[j]),
+                                       int(prev.best[lo + j])))
             # The sequences are built from the end; sort so the output order is reproducible.
-            for _, i, prev_key, prev_value in sorted(candidates):
-                walk(position - 1, prev_key, prev_value, (i, *suffix))
+            for _, i, prev_memory_value, prev_value in sorted(candidates):
+                walk(position - 1, done ^ (1 << i), prev_memory_value, prev_value, (i, *suffix))
 
-        for j in np.flatnonzero(final.best <= target + tol):
-            walk(n, int(final.keys[j]), float(final.best[j]), ())
+        for j in np.flatnonzero(final.best == target):
+            walk(n, int(final.done[j]), int(final.memory[j]), target, ())
         ids = sorted(tuple(self.problem.ids_of(s)) for s in found)
         return ids[:limit]
 
@@ -310,26 +522,29 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
     """Exact statistics, optimum and best wanted sequence of a problem (deterministic times).
 
     ``max_sequences`` caps how many optimal sequences are listed; ``optimal_count`` is exact.
+    Raises :class:`SolverLimitError` for a problem too large (before spending the memory).
     """
     from hrc_asp.problem_io import load_problem
 
     problem = load_problem(problem)
+    check_solver_limits(problem)
     n = problem.n_tasks
-    everything = _DynamicProgram(problem, None)
+    times = _IntegerTimes(problem)
+    everything = _DynamicProgram(problem, None, times)
     layers = everything.run()
     final = layers[n]
-    best_index = int(np.argmin(final.best))
+    target = int(final.best.min())
     total_count = int(final.count.sum())
-    optimal_time = float(final.best[best_index])
+    optimal_time = times.to_time(target)
     optimal = everything.backtrack(layers, max_sequences)
 
     if problem.preferences:
-        wanted = _DynamicProgram(problem, problem.constraints)
+        wanted = _DynamicProgram(problem, problem.constraints, times)
         wanted_layers = wanted.run()
         if len(wanted_layers) == n + 1:
             wanted_final = wanted_layers[n]
             wanted_count = int(wanted_final.count.sum())
-            best_wanted_time: float | None = float(wanted_final.best.min())
+            best_wanted_time: float | None = times.to_time(wanted_final.best.min())
             best_wanted: tuple[int, ...] | None = wanted.backtrack(wanted_layers, 1)[0]
         else:
             wanted_count, best_wanted_time, best_wanted = 0, None, None
@@ -341,11 +556,10 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
         tasks=n,
         sequences=total_count,
         min_time=optimal_time,
-        max_time=float(final.worst.max()),
-        mean_time=float(sum(final.total) / total_count),
+        max_time=times.to_time(final.worst.max()),
+        mean_time=times.float_to_time(math.fsum(final.total.tolist()) / total_count),
         optimal_time=optimal_time,
-        optimal_count=int(sum(final.best_count[final.best <= optimal_time
-                                               + _tolerance(optimal_time)])),
+        optimal_count=int(sum(final.best_count[final.best == target])),
         optimal_sequences=tuple(optimal),
         wanted_sequences=wanted_count,
         best_wanted_time=best_wanted_time,
