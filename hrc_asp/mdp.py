@@ -13,7 +13,11 @@ the Gymnasium wrapper around it.
 
 from __future__ import annotations
 
+import math
+import numbers
 import operator
+from collections.abc import Hashable
+from typing import TypeVar
 
 import numpy as np
 
@@ -26,9 +30,65 @@ from hrc_asp.reward import RewardNormalizer
 #: non-positive duration; it never shapes the distribution in practice.
 MIN_TIME_FRACTION = 0.01
 
+#: The most entries one per-state cache (valid masks, observation arrays) keeps; a full cache
+#: is emptied and refilled. Far above the airplane's 256 sets of done tasks, while a random
+#: policy on a large problem, which rarely sees a state twice, no longer fills the memory.
+STATE_CACHE_SIZE = 1 << 14
+
+K = TypeVar("K", bound=Hashable)
+V = TypeVar("V")
+
 
 class InvalidActionError(ValueError):
     """An action that is out of range or not allowed in the current state."""
+
+
+def action_index(action: object, n_actions: int | None = None, agent: str = "") -> int:
+    """``action`` as a Python int, if it is an integer; else :class:`InvalidActionError`.
+
+    The one rule of every environment: a Python or NumPy integer, or a 0-d integer array
+    (what :func:`operator.index` takes), but not a bool; floats, strings, ``None`` and
+    sequences are never rounded or converted. The range is the caller's to check;
+    ``n_actions`` and ``agent`` only complete the message.
+    """
+    if type(action) is not bool:  # bool has no subclasses
+        try:
+            return operator.index(action)  # NumPy bools, floats and arrays of them refuse
+        except TypeError:
+            pass
+    among = "" if n_actions is None else f" in 0..{n_actions - 1}"
+    raise InvalidActionError(f"{agent + ': ' if agent else ''}action must be an integer{among}, "
+                             f"got {action!r}")
+
+
+def finite_number(value: object, name: str, minimum: float | None = None) -> float:
+    """``value`` as a float if it is a finite real number (not a bool), at least ``minimum``
+    when given; else a ``ValueError`` naming ``name``."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
+            and math.isfinite(value) and (minimum is None or value >= minimum):
+        return float(value)
+    bound = "" if minimum is None else f" >= {minimum:g}"
+    raise ValueError(f"{name} must be a finite number{bound}, got {value!r}")
+
+
+def integer_at_least(value: object, minimum: int, name: str, what: str = "") -> int:
+    """``value`` as an int if it is an integer (not a bool) >= ``minimum``; else ``ValueError``.
+
+    ``what`` names the minimum in the message (``"the number of tasks (8)"``).
+    """
+    if isinstance(value, int | np.integer) and not isinstance(value, bool) \
+            and value >= minimum:
+        return int(value)
+    raise ValueError(f"{name} must be an integer >= {what or minimum}, got {value!r}")
+
+
+def remember(cache: dict[K, V], key: K, value: V) -> V:
+    """Store ``value`` under ``key`` in a per-state cache and return it; a cache that holds
+    :data:`STATE_CACHE_SIZE` entries is emptied first (reads stay plain ``dict.get``)."""
+    if len(cache) >= STATE_CACHE_SIZE:
+        cache.clear()
+    cache[key] = value
+    return value
 
 
 class AssemblyMDP:
@@ -52,9 +112,7 @@ class AssemblyMDP:
     ) -> None:
         self.problem = load_problem(problem)
         self.stochastic = bool(stochastic)
-        if not (std_fraction >= 0):
-            raise ValueError(f"std_fraction must be >= 0, got {std_fraction!r}")
-        self.std_fraction = float(std_fraction)
+        self.std_fraction = finite_number(std_fraction, "std_fraction", 0.0)
         self.normalizer = RewardNormalizer() if normalizer is None else normalizer
         p = self.problem
         self.n_tasks = p.n_tasks
@@ -68,8 +126,8 @@ class AssemblyMDP:
         self._tool_change = float(p.tool_change_time)
         self._first_pickup = p.first_pickup_is_change
         self._full = p.full_mask
-        self._valid_cache: dict[int, int] = {}
-        self._actions_cache: dict[int, tuple[int, ...]] = {}
+        self._valid_cache: dict[int, int] = {}  # done set -> valid mask (see remember())
+        self._actions_cache: dict[int, tuple[int, ...]] = {}  # done set -> valid actions
         self._rules = p.constraints
         self.rng = np.random.default_rng()
         self.reset()
@@ -104,7 +162,7 @@ class AssemblyMDP:
             for a in range(self.n_tasks):
                 if not done >> a & 1 and not self._prereq[a] & ~done:
                     mask |= 1 << a
-            self._valid_cache[done] = mask
+            remember(self._valid_cache, done, mask)
         return mask
 
     def valid_actions(self) -> list[int]:
@@ -113,7 +171,7 @@ class AssemblyMDP:
         if actions is None:
             mask = self.valid_mask
             actions = tuple(a for a in range(self.n_tasks) if mask >> a & 1)
-            self._actions_cache[self.done_mask] = actions
+            remember(self._actions_cache, self.done_mask, actions)
         return list(actions)
 
     def action_mask(self) -> np.ndarray:
@@ -152,10 +210,8 @@ class AssemblyMDP:
         :class:`InvalidActionError` and changes nothing. Penalizing or ending the episode
         instead is the Gymnasium wrapper's choice.
         """
-        try:
-            action = operator.index(action)
-        except TypeError:
-            raise InvalidActionError(f"action must be an integer, got {action!r}") from None
+        if type(action) is not int:  # the common case needs no call
+            action = action_index(action, self.n_tasks)
         done = self.done_mask
         valid = self._valid_cache.get(done)
         if valid is None:

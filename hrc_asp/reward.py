@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from typing import Any
 
@@ -27,9 +28,10 @@ class RewardNormalizer:
     """
 
     def __init__(self, window: int = 100, n_std: float = 2.0) -> None:
-        if not isinstance(window, int) or window < 1:
+        if not isinstance(window, int) or isinstance(window, bool) or window < 1:
             raise ValueError(f"window must be a positive integer, got {window!r}")
-        if not math.isfinite(n_std) or n_std < 0:
+        if isinstance(n_std, bool) or not isinstance(n_std, numbers.Real) \
+                or not 0 <= n_std < math.inf:
             raise ValueError(f"n_std must be a finite number >= 0, got {n_std!r}")
         self.window = window
         self.n_std = float(n_std)

@@ -28,7 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
-from hrc_asp.mdp import MIN_TIME_FRACTION, InvalidActionError
+from hrc_asp.mdp import (
+    MIN_TIME_FRACTION,
+    InvalidActionError,
+    action_index,
+    finite_number,
+    remember,
+)
 from hrc_asp.problem import AssemblyProblem, RobotSpec
 from hrc_asp.reward import RewardNormalizer
 
@@ -62,7 +68,7 @@ class TeamAssembly:
         self.problem = problem
         self.human = human
         self.stochastic = bool(stochastic)
-        self.std_fraction = float(std_fraction)
+        self.std_fraction = finite_number(std_fraction, "std_fraction", 0.0)
         self.normalizer = RewardNormalizer() if normalizer is None else normalizer
         n = problem.n_tasks
         self.n_tasks = n
@@ -76,7 +82,8 @@ class TeamAssembly:
         self._capable = {HUMAN: (1 << n) - 1, ROBOT: capable}
         self._tools = list(problem.tools)
         self._prereq = list(problem.prerequisite_masks)
-        self._open: dict[int, int] = {}  # done set -> tasks not done whose prerequisites are
+        # Done set -> the tasks open then (not done, prerequisites done); bounded by remember().
+        self._open: dict[int, int] = {}
         self.rng = np.random.default_rng()
         self.reset()
 
@@ -120,7 +127,7 @@ class TeamAssembly:
             for a in range(self.n_tasks):
                 if not done >> a & 1 and not self._prereq[a] & ~done:
                     open_tasks |= 1 << a
-            self._open[done] = open_tasks
+            remember(self._open, done, open_tasks)
         return open_tasks & ~self.busy_mask & self._capable[agent]
 
     def can_wait(self, agent: str) -> bool:
@@ -181,17 +188,21 @@ class TeamAssembly:
     def step(self, actions: dict[str, int], *, penalize: bool = False) -> tuple[float, bool]:
         """Apply both agents' actions, advance to the next completion; ``(reward, finished)``.
 
-        A missing agent is taken as WAIT. An invalid action raises
-        :class:`~hrc_asp.InvalidActionError` naming the agent, before anything changes; with
+        A missing agent is taken as WAIT. An action that is not an integer (see
+        :func:`~hrc_asp.mdp.action_index`) always raises :class:`~hrc_asp.InvalidActionError`;
+        an invalid one raises it too, naming the agent, before anything changes; with
         ``penalize`` it is taken as WAIT instead and the agent is listed in
         :attr:`invalid_agents` (the clock stays put if then nothing is in progress).
         """
         if self.finished:
             raise InvalidActionError("the assembly is finished; call reset()")
+        given = {agent: actions.get(agent, self.wait) for agent in AGENTS}
+        for agent, action in given.items():  # every type first: a refusal changes nothing
+            if type(action) is not int:
+                given[agent] = action_index(action, self.wait + 1, agent)
         chosen: dict[str, int] = {}
         self.invalid_agents: tuple[str, ...] = ()
-        for agent in AGENTS:
-            action = int(actions.get(agent, self.wait))
+        for agent, action in given.items():
             if not self.is_valid(agent, action):
                 if not penalize:
                     raise InvalidActionError(self.why_invalid(agent, action))

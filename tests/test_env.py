@@ -200,3 +200,42 @@ def test_normalizer_persists_across_resets_and_can_be_shared():
     for env in envs:
         play(env, [7, 1, 8, 4, 5, 2, 6, 3], seed=0)
     assert shared.episodes == 2 and envs[0].normalizer is shared
+
+
+def test_state_caches_stay_within_their_bound(monkeypatch):
+    problem = hrc_asp.generate(40, seed=3)
+
+    def run(env, record=None):
+        """20 random masked episodes (or those of ``record``): observations, rewards, actions."""
+        rng = np.random.default_rng(0)
+        out, sizes = [], []
+        for episode in range(20):
+            obs, info = env.reset(seed=episode)
+            done = False
+            while not done:
+                action = int(rng.choice(np.flatnonzero(info["action_mask"])))
+                env.mdp.valid_actions()
+                obs, reward, terminated, truncated, info = env.step(action)
+                out.append((obs.tolist(), reward, action))
+                done = terminated or truncated
+            sizes.append((len(env.mdp._valid_cache), len(env.mdp._actions_cache),
+                          len(env._arrays)))
+        return out, sizes
+
+    unbounded, unbounded_sizes = run(AssemblySequenceEnv(problem, observe_history=True))
+    assert min(unbounded_sizes[-1]) > 250  # many more states than the bound below
+    monkeypatch.setattr(hrc_asp.mdp, "STATE_CACHE_SIZE", 50)
+    bounded, sizes = run(AssemblySequenceEnv(problem, observe_history=True))
+    assert bounded == unbounded, "the bound changes nothing but memory"
+    assert all(0 < size <= 50 for episode in sizes for size in episode), sizes
+
+
+def test_a_refused_action_is_not_a_step():
+    env = AssemblySequenceEnv(invalid_action="raise", max_steps=AIRPLANE.n_tasks)
+    env.reset(seed=0)
+    for _ in range(3):
+        with pytest.raises(InvalidActionError, match="waits for"):
+            env.step(AIRPLANE.index_of[5])
+    results = [env.step(AIRPLANE.index_of[tid]) for tid in [7, 1, 8, 4, 5, 2, 6, 3]]
+    assert [r[2] for r in results] == [False] * 7 + [True]  # terminated at the end
+    assert not any(r[3] for r in results), "the refused actions did not count towards max_steps"

@@ -247,3 +247,20 @@ def test_team_invariants_on_random_problems(problem, seed, stochastic, model):
             "an agent does one task at a time"
     assert info["makespan"] == pytest.approx(max(end_of.values()))
     assert 0.0 <= info["peak_fatigue"] < 1.0
+
+
+def test_team_state_cache_stays_within_its_bound(monkeypatch):
+    monkeypatch.setattr(hrc_asp.mdp, "STATE_CACHE_SIZE", 50)
+    problem = hrc_asp.generate(40, seed=3)
+    env = hrc_assembly_v0.parallel_env(problem=problem, human_model="preference")
+    rng = np.random.default_rng(0)
+    seen = set()
+    for episode in range(10):
+        observations, _ = env.reset(seed=episode)
+        while env.agents:
+            seen.add(env.team.done_mask)
+            actions = {a: int(rng.choice(np.flatnonzero(observations[a]["action_mask"])))
+                       for a in env.agents}
+            observations, *_ = env.step(actions)
+            assert len(env.team._open) <= 50
+    assert len(seen) > 150 and env.team._open  # many more states than the bound, still cached

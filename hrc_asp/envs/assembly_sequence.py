@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-import operator
 from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hrc_asp.mdp import AssemblyMDP, InvalidActionError
+from hrc_asp.mdp import (
+    AssemblyMDP,
+    InvalidActionError,
+    action_index,
+    finite_number,
+    integer_at_least,
+    remember,
+)
 from hrc_asp.problem import AssemblyProblem
 from hrc_asp.reward import RewardNormalizer
 
@@ -49,7 +55,11 @@ class AssemblySequenceEnv(gym.Env):
     episode is truncated after ``max_steps`` steps (default ``10 * N``); ``"terminate"`` ends the
     episode; ``"raise"`` raises :class:`~hrc_asp.InvalidActionError`, a guard for agents that
     are meant to always follow the mask (Gymnasium's ``check_env`` sends random actions, so it
-    checks the other two modes). An action outside the action space always raises.
+    checks the other two modes). An action outside the action space always raises, in every
+    mode: an integer out of range, or a value that is not an integer (a float, string,
+    ``None``, bool or array; Python and NumPy integers and 0-d integer arrays are integers).
+    A refused action is not a step: it changes nothing and does not count towards
+    ``max_steps``.
 
     ## Info
     Every step: ``action_mask``. When an episode ends, also ``finished`` (all tasks done),
@@ -90,12 +100,9 @@ class AssemblySequenceEnv(gym.Env):
         n = self.problem.n_tasks
         if max_steps is None:
             max_steps = 10 * n
-        if not isinstance(max_steps, int) or max_steps < n:
-            raise ValueError(f"max_steps must be an integer >= the number of tasks ({n}), got "
-                             f"{max_steps!r}")
         self.invalid_action = invalid_action
-        self.max_steps = max_steps
-        self.invalid_penalty = float(invalid_penalty)
+        self.max_steps = integer_at_least(max_steps, n, "max_steps", f"the number of tasks ({n})")
+        self.invalid_penalty = finite_number(invalid_penalty, "invalid_penalty")
         self.observe_history = bool(observe_history)
         self.dict_observation = bool(dict_observation)
         self.render_mode = render_mode
@@ -109,7 +116,7 @@ class AssemblySequenceEnv(gym.Env):
         else:
             self.observation_space = state_space
         # State key -> read-only (state, mask); callers get copies. One look-up per step.
-        self._arrays: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._arrays: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}  # remember()
         self._steps = 0
 
     @property
@@ -133,7 +140,7 @@ class AssemblySequenceEnv(gym.Env):
             mask = np.array([valid >> a & 1 for a in range(n)], dtype=bool)
             state.setflags(write=False)
             mask.setflags(write=False)
-            entry = self._arrays[key] = (state, mask)
+            entry = remember(self._arrays, key, (state, mask))
         return entry
 
     def action_masks(self) -> np.ndarray:
@@ -170,24 +177,22 @@ class AssemblySequenceEnv(gym.Env):
     def step(
         self, action: int
     ) -> tuple[np.ndarray | dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        try:
-            action = operator.index(action)
-        except TypeError:
-            raise InvalidActionError(f"action must be an integer in 0..{self.problem.n_tasks - 1}"
-                                     f", got {action!r}") from None
         mdp = self.mdp
+        if type(action) is not int:  # the common case needs no call
+            action = action_index(action, mdp.n_tasks)
         if not 0 <= action < mdp.n_tasks:
             raise InvalidActionError(mdp.why_invalid(action))
         if mdp.finished:
             raise InvalidActionError("the episode has ended; call reset() before step()")
-        self._steps += 1
         if mdp.valid_mask >> action & 1:
+            self._steps += 1
             reward, terminated = mdp.step(action)
-        elif self.invalid_action == "raise":
+        elif self.invalid_action == "raise":  # refused, so not a step
             raise InvalidActionError(mdp.why_invalid(action) +
                                      " (invalid_action='raise'; use the action mask, or "
                                      "'penalize' or 'terminate' for unmasked agents)")
         else:
+            self._steps += 1
             reward, terminated = self.invalid_penalty, self.invalid_action == "terminate"
         truncated = not terminated and self._steps >= self.max_steps
         observation, mask = self._observation_and_mask()

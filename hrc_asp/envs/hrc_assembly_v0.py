@@ -14,7 +14,10 @@ so the team never stalls. If both pick the same task the human gets it and the r
 What an invalid action does is ``invalid_action``: ``"penalize"`` (the default: the agent
 waits this step and is rewarded ``invalid_penalty``, -1; PettingZoo's seed tests send
 unmasked random actions) or ``"raise"`` (:class:`~hrc_asp.InvalidActionError` naming the
-agent and the reason, a guard for masked learners). An action outside the space raises.
+agent and the reason, a guard for masked learners). An action outside the space raises
+in both modes, before anything changes: an integer out of range, or a value that is not
+an integer (a float, string, ``None``, bool or array; Python and NumPy integers and 0-d
+integer arrays are integers). ``step`` takes a dict; a missing agent waits.
 
 ## Observation space
 ``Dict({"observation": Box(0, 1, (3N + 2T + 7,)), "action_mask": Box(0, 1, (N + 1,), int8)})``
@@ -53,6 +56,7 @@ model's parameters), ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -61,7 +65,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from hrc_asp.humans import HumanModel, make_human
-from hrc_asp.mdp import InvalidActionError
+from hrc_asp.mdp import InvalidActionError, action_index, finite_number, integer_at_least
 from hrc_asp.problem import AssemblyProblem
 from hrc_asp.problem_io import load_problem
 from hrc_asp.reward import RewardNormalizer
@@ -108,7 +112,7 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
             raise ValueError(f"invalid_action must be 'penalize' or 'raise', got "
                              f"{invalid_action!r}")
         self.invalid_action = invalid_action
-        self.invalid_penalty = float(invalid_penalty)
+        self.invalid_penalty = finite_number(invalid_penalty, "invalid_penalty")
         self.problem = load_problem(problem)
         if isinstance(human_model, HumanModel):
             if human_options:
@@ -124,10 +128,7 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         n, tools = self.problem.n_tasks, self.problem.n_tools
         if max_steps is None:
             max_steps = 10 * n
-        if not isinstance(max_steps, int) or max_steps < n:
-            raise ValueError(f"max_steps must be an integer >= the number of tasks ({n}), got "
-                             f"{max_steps!r}")
-        self.max_steps = max_steps
+        self.max_steps = integer_at_least(max_steps, n, "max_steps", f"the number of tasks ({n})")
         self.render_mode = render_mode
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
@@ -199,15 +200,20 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
-            raise RuntimeError("the episode has ended; call reset() before step()")
+            raise InvalidActionError("the episode has ended; call reset() before step()")
+        if type(actions) is not dict and not isinstance(actions, Mapping):
+            raise InvalidActionError(f"actions must be a dict of agent -> action, got "
+                                     f"{actions!r}")
         n = self.problem.n_tasks
+        checked: dict[str, int] = {}
         for agent, action in actions.items():
             if agent not in self.possible_agents:
                 raise ValueError(f"unknown agent {agent!r} (agents: {', '.join(self.agents)})")
-            if not 0 <= int(action) <= n:
-                raise InvalidActionError(f"{agent}: action {action!r} is outside Discrete({n + 1})")
-        reward, finished = self.team.step({agent: int(a) for agent, a in actions.items()},
-                                          penalize=self.invalid_action == "penalize")
+            index = action if type(action) is int else action_index(action, n + 1, agent)
+            if not 0 <= index <= n:
+                raise InvalidActionError(f"{agent}: action {index} is outside Discrete({n + 1})")
+            checked[agent] = index
+        reward, finished = self.team.step(checked, penalize=self.invalid_action == "penalize")
         self._steps += 1
         truncated = not finished and self._steps >= self.max_steps
         observations = self._observations()

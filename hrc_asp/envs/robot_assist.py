@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
 from hrc_asp.humans import HumanModel
-from hrc_asp.mdp import InvalidActionError
+from hrc_asp.mdp import InvalidActionError, action_index
 from hrc_asp.problem import AssemblyProblem
 from hrc_asp.reward import RewardNormalizer
 from hrc_asp.team import HUMAN, ROBOT
@@ -27,7 +27,10 @@ class RobotAssistEnv(gym.Env):
     ## Action space
     ``Discrete(N + 1)``: start task ``a`` (``a < N``) or WAIT (``N``). The valid actions are in
     ``info["action_mask"]`` and :meth:`action_masks` (sb3-contrib's convention), and, with
-    ``dict_observation=True``, in the observation.
+    ``dict_observation=True``, in the observation. An action outside the space (an integer
+    out of range, or not an integer: see the PettingZoo environment) raises
+    :class:`~hrc_asp.InvalidActionError` in both modes, as does an invalid one in ``"raise"``
+    mode, before the simulated human moves.
 
     ## Observation space
     The robot's observation vector of the PettingZoo environment, ``Box(0, 1, (3N + 2T + 7,))``
@@ -131,8 +134,14 @@ class RobotAssistEnv(gym.Env):
         env = self.team_env
         if not env.agents:
             raise InvalidActionError("the episode has ended; call reset() before step()")
+        n = self.problem.n_tasks
+        action = action_index(action, n + 1, ROBOT)  # checked before the human moves
+        if not 0 <= action <= n:
+            raise InvalidActionError(f"{ROBOT}: action {action} is outside Discrete({n + 1})")
+        if env.invalid_action == "raise" and not self.team.is_valid(ROBOT, action):
+            raise InvalidActionError(self.team.why_invalid(ROBOT, action))
         human_action = self.human.choose(self.team.decision())
-        observations, rewards, terms, truncs, infos = env.step({ROBOT: int(action),
+        observations, rewards, terms, truncs, infos = env.step({ROBOT: action,
                                                                HUMAN: human_action})
         reward, terminated, truncated = rewards[ROBOT], terms[ROBOT], truncs[ROBOT]
         info = infos[ROBOT]
