@@ -3,28 +3,70 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TextIO
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.fileio import terminal_safe, write_atomically
+from hrc_asp.generator import MAX_PREFERENCES
 from hrc_asp.problem import ProblemError
 from hrc_asp.problem_io import builtin_problems, load_problem, problem_to_toml, validate_file
-from hrc_asp.solver import SolverLimitError, solve
+from hrc_asp.seeding import MAX_SEED
+from hrc_asp.solver import MAX_SOLVER_TASKS, SolverLimitError, solve
+from hrc_asp.validation import MAX_TASKS, MAX_TOOL
 
 EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argparse uses 2 too)
 ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
+MAX_SEEDS = 10_000  # seeds in one --seeds list
+SEED_HELP = f"random seed, 0 to {MAX_SEED} (default: 0)"
 
 
-def _positive_int(text: str) -> int:
+def _shown(text: str) -> str:
+    """A piece of a command-line argument quoted for an error message (short, escaped)."""
+    quoted = repr(text)
+    return quoted if len(quoted) <= 40 else quoted[:37] + "..."
+
+
+def _number(text: str) -> str:
+    """An integer argument as typed, cut short if it is very long."""
+    text = text.strip()
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _int_in(text: str, low: int, high: int, what: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {_shown(text)}") from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {_number(text)}")
     return value
+
+
+def _bounded_int(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer from ``low`` to ``high`` (no upper bound if ``None``)."""
+    if high is None:
+        what = "a positive integer" if low == 1 else f"an integer >= {low}"
+    else:
+        what = f"an integer between {low} and {high}"
+
+    def parse(text: str) -> int:
+        return _int_in(text, low, sys.maxsize if high is None else high, what)
+
+    parse.__name__ = "integer"  # argparse names the type in some messages
+    return parse
+
+
+_positive_int = _bounded_int(1)
+
+
+def _seed(text: str) -> int:
+    """A random seed: an integer from 0 to :data:`MAX_SEED`."""
+    return _int_in(text, 0, MAX_SEED, f"a seed between 0 and {MAX_SEED}")
 
 
 def _probability(text: str) -> float:
@@ -38,11 +80,11 @@ def _probability(text: str) -> float:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    problem, warnings = validate_file(args.file)
-    for message in warnings:
-        print(f"warning: {message}", file=sys.stderr)
-    print(f"{problem.source}: valid ({problem.n_tasks} tasks, {len(problem.corrections)} "
-          f"corrections, {len(problem.preferences)} preference rules)")
+    problem, messages = validate_file(args.file)
+    for message in messages:
+        print(f"warning: {_one_line(message)}", file=sys.stderr)
+    print(f"{terminal_safe(problem.source)}: valid ({problem.n_tasks} tasks, "
+          f"{len(problem.corrections)} corrections, {len(problem.preferences)} preference rules)")
     return 0
 
 
@@ -52,7 +94,7 @@ def _cmd_stats(args: argparse.Namespace) -> int:
         print(json.dumps(solution.stats_dict()))
         return 0
     s = solution
-    print(f"problem            {s.problem} ({s.tasks} tasks)")
+    print(f"problem            {terminal_safe(s.problem)} ({s.tasks} tasks)")
     print(f"sequences          {s.sequences}")
     print(f"time min/mean/max  {s.min_time:g} / {s.mean_time:.4g} / {s.max_time:g} t.u.")
     print(f"optimal            {s.optimal_time:g} t.u. by {s.optimal_count} sequence(s)")
@@ -85,10 +127,13 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 def _cmd_generate(args: argparse.Namespace) -> int:
     from hrc_asp.generator import generate
 
-    problem = generate(args.tasks, args.seed, n_tools=args.tools,
-                       edge_probability=args.edge_probability,
-                       correction_density=args.correction_density,
-                       n_preferences=args.preferences)
+    try:
+        problem = generate(args.tasks, args.seed, n_tools=args.tools,
+                           edge_probability=args.edge_probability,
+                           correction_density=args.correction_density,
+                           n_preferences=args.preferences)
+    except ValueError as exc:  # the arguments are checked above; this is a last guard
+        return _error(exc)
     text = problem_to_toml(problem)
     if args.out is None:
         sys.stdout.write(text)
@@ -105,22 +150,39 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _seeds(text: str) -> tuple[int, ...]:
-    """``5`` means seeds 0..4; ``1,3,7`` and ``2-6`` name seeds."""
-    try:
-        if "," not in text and "-" not in text:
+    """``5`` means seeds 0..4; ``1,3,7``, ``2-6`` and ``1,4-6`` name seeds.
+
+    At most :data:`MAX_SEEDS` seeds, each from 0 to :data:`MAX_SEED`; sizes are checked before
+    any list is built.
+    """
+    usage = "a count (5), a list (1,3,7) or a range (2-6) of seeds"
+    too_many = f"at most {MAX_SEEDS} seeds, got"
+    if "," not in text and "-" not in text:
+        try:
             count = int(text)
-            if count < 1:
-                raise ValueError
-            return tuple(range(count))
-        seeds: list[int] = []
-        for part in text.split(","):
-            low, _, high = part.partition("-")
-            seeds.extend(range(int(low), int(high) + 1) if high else [int(low)])
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a count (5), a list (1,3,7) or a range (2-6) of seeds, got {text!r}"
-        ) from None
-    return tuple(dict.fromkeys(seeds))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(text)}") from None
+        if count < 1:
+            raise argparse.ArgumentTypeError(f"expected {usage}: at least one seed, got {count}")
+        if count > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"{too_many} {_number(text)}")
+        return tuple(range(count))
+    ranges: list[range] = []
+    for part in text.split(","):
+        low, dash, high = part.partition("-")
+        if not low.strip() or (dash and not high.strip()):
+            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(part)}")
+        first = _int_in(low, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
+                        f"{_shown(part)}")
+        last = _int_in(high, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
+                       f"{_shown(part)}") if dash else first
+        if last < first:
+            raise argparse.ArgumentTypeError(f"the range {first}-{last} is empty (write "
+                                             f"{last}-{first})")
+        ranges.append(range(first, last + 1))
+        if sum(map(len, ranges)) > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"{too_many} more in {_shown(text)}")
+    return tuple(dict.fromkeys(seed for r in ranges for seed in r))
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -140,13 +202,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             observe_history=args.observe_history,
         )
     except ValueError as exc:
-        print(f"hrc-asp: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return _error(exc)
     load_problem(config.problem)
     out = args.out or Path("runs") / ("quick" if args.quick else "study")
     trials = config.trials()
     print(f"{len(trials)} trials ({len(config.algorithms)} algorithms x {len(config.settings)} "
-          f"settings x {len(config.seeds)} seeds x {config.episodes} episodes) -> {out}")
+          f"settings x {len(config.seeds)} seeds x {config.episodes} episodes) -> "
+          f"{terminal_safe(out)}")
     with tqdm(total=len(trials), unit="trial", dynamic_ncols=True) as bar:
         def done(trial, summary):
             bar.set_postfix_str(trial.name + ("" if summary else " (done before)"))
@@ -154,7 +216,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
         facts = run_study(config, out, jobs=args.jobs, on_done=done)
     report = write_report(out, config.problem)
-    print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: {report}")
+    print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
+          f"{terminal_safe(report)}")
     return 0
 
 
@@ -182,8 +245,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     last = result.records[-100:]
     finished = [r.deterministic_time for r in last if r.finished]
     mean = sum(finished) / len(finished) if finished else float("nan")
-    print(f"saved {args.algorithm} policy to {folder}; last {len(last)} episodes: mean "
-          f"deterministic time {mean:.2f} t.u., {sum(r.unwanted for r in last)} unwanted")
+    print(f"saved {args.algorithm} policy to {terminal_safe(folder)}; last {len(last)} "
+          f"episodes: mean deterministic time {mean:.2f} t.u., "
+          f"{sum(r.unwanted for r in last)} unwanted")
     return 0
 
 
@@ -191,22 +255,35 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
     from hrc_asp.envs import AssemblySequenceEnv
     from hrc_asp.policies import load_policy, rollout
 
+    folder = args.policy
     try:
-        policy = load_policy(args.policy)
-    except ValueError as exc:
-        print(f"hrc-asp: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    problem = load_problem(args.problem or args.policy / "problem.toml")
-    environment = args.policy / ENVIRONMENT_FILE
+        policy = load_policy(folder)
+    except (ValueError, OSError) as exc:  # a broken or foreign folder is bad input
+        return _error(exc, folder)
+    problem = load_problem(args.problem or folder / "problem.toml")
+    environment = folder / ENVIRONMENT_FILE
     try:
         options = json.loads(environment.read_text()) if environment.is_file() else {}
         history = bool(options.get("observe_history", False))
     except (ValueError, AttributeError):
-        print(f"hrc-asp: error: {environment}: not a JSON object of environment options",
-              file=sys.stderr)
-        return EXIT_USAGE
+        return _error(f"{environment}: not a JSON object of environment options")
     env = AssemblySequenceEnv(problem, invalid_action="penalize", observe_history=history)
-    info = rollout(policy, env, seed=0)
+    unfit = f"{folder}: the policy does not fit {problem.source}"
+    saved = folder / "problem.toml"  # what 'train' saved: the problem the policy learned on
+    if args.problem is not None and saved.is_file():
+        trained = AssemblySequenceEnv(load_problem(saved), observe_history=history)
+        for kind in ("observation", "action"):
+            want, got = getattr(trained, f"{kind}_space"), getattr(env, f"{kind}_space")
+            if want != got:
+                return _error(f"{unfit}: it was trained with the {kind} space {want}, the "
+                              f"problem has {got}")
+    try:
+        check = getattr(policy, "check_spaces", None)
+        if check is not None:
+            check(env.observation_space, env.action_space)
+        info = rollout(policy, env, seed=0)
+    except ValueError as exc:
+        return _error(f"{unfit}: {_one_line(exc).removeprefix(f'{terminal_safe(folder)}: ')}")
     if not info["finished"]:
         print(f"the policy did not finish the assembly (did {info['sequence']})")
         return 1
@@ -223,11 +300,18 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from hrc_asp.report import write_report
 
-    if not (args.run_dir / "trials").is_dir():
-        print(f"hrc-asp: error: {args.run_dir}: no trials/ folder (not a study run)",
-              file=sys.stderr)
-        return EXIT_USAGE
-    print(f"report: {write_report(args.run_dir, args.problem)}")
+    run_dir = args.run_dir
+    if not (run_dir / "trials").is_dir():
+        return _error(f"{run_dir}: no trials/ folder (not a study run)")
+    if args.problem is not None:
+        load_problem(args.problem)  # a bad --problem is named as such, before any reading
+    try:
+        report = write_report(run_dir, args.problem)
+    except (ProblemError, SolverLimitError):
+        raise
+    except ValueError as exc:  # a log or study.json that is not what 'reproduce' writes
+        return _error(exc, run_dir, what="not a readable study run")
+    print(f"report: {terminal_safe(report)}")
     return 0
 
 
@@ -241,7 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "collaboration.")
     parser.add_argument("--version", action="version", version=f"hrc-asp {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    problem_help = f"a built-in problem ({', '.join(builtin_problems())}) or a TOML file"
+    builtins = builtin_problems()
+    problem_help = (f"a built-in problem ({', '.join(builtins)}) or a TOML file; a built-in "
+                    f"name always means the built-in (write ./{builtins[0]} for a file of that "
+                    "name)")
     history_help = ("also observe the last task and whether a preference rule is already broken "
                     "(not in the paper; makes the state Markov)")
 
@@ -271,16 +358,20 @@ def build_parser() -> argparse.ArgumentParser:
     gen = commands.add_parser(
         "generate", help="a random problem as TOML",
         description="Print a random, valid problem file; the same seed gives the same file.")
-    gen.add_argument("--tasks", type=_positive_int, required=True, help="number of tasks")
-    gen.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    gen.add_argument("--tools", type=_positive_int, default=None,
-                     help="number of tools (default: tasks // 3, between 1 and 4)")
+    gen.add_argument("--tasks", type=_bounded_int(1, MAX_TASKS), required=True,
+                     help=f"number of tasks (1 to {MAX_TASKS}; 'stats' and 'solve' take up to "
+                          f"{MAX_SOLVER_TASKS})")
+    gen.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
+    gen.add_argument("--tools", type=_bounded_int(1, MAX_TOOL), default=None,
+                     help=f"number of tools, 1 to {MAX_TOOL} (default: tasks // 3, between 1 "
+                          "and 4)")
     gen.add_argument("--edge-probability", type=_probability, default=0.2,
                      help="chance of each precedence edge (default: 0.2)")
     gen.add_argument("--correction-density", type=_probability, default=0.15,
                      help="chance of each time correction (default: 0.15)")
-    gen.add_argument("--preferences", type=int, default=2,
-                     help="number of preference rules to try (default: 2)")
+    gen.add_argument("--preferences", type=_bounded_int(0, MAX_PREFERENCES), default=2,
+                     help=f"number of preference rules to try, 0 to {MAX_PREFERENCES} "
+                          "(default: 2)")
     gen.add_argument("--out", type=Path, default=None, help="write here instead of stdout")
     gen.set_defaults(run=_cmd_generate)
 
@@ -300,7 +391,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--settings", type=_names, default=None,
                      help="comma-separated, from: deterministic, stochastic")
     rep.add_argument("--seeds", type=_seeds, default=None,
-                     help="a count (20), a list (1,3,7) or a range (0-9)")
+                     help=f"a count (20), a list (1,3,7) or a range (0-9); at most {MAX_SEEDS} "
+                          f"seeds, each 0 to {MAX_SEED}")
     rep.add_argument("--episodes", type=_positive_int, default=None,
                      help="episodes per trial")
     rep.add_argument("--problem", default="airplane", help=problem_help)
@@ -318,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"one of: {algorithms}")
     train.add_argument("--problem", default="airplane", help=problem_help)
     train.add_argument("--stochastic", action="store_true", help="stochastic task times")
-    train.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     train.add_argument("--episodes", type=_positive_int, default=10_000,
                        help="training episodes (default: 10000)")
     train.add_argument("--observe-history", action="store_true", help=history_help)
@@ -347,24 +439,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+def _one_line(exc: BaseException | str) -> str:
+    """A message as one terminal-safe line (whitespace folded, control characters escaped)."""
+    return terminal_safe(" ".join(str(exc).split()))
+
+
+def _error(exc: BaseException | str, where: Path | str | None = None, what: str = "") -> int:
+    """Print ``hrc-asp: error: ...`` (one line, naming ``where`` if the message does not)."""
+    message = _one_line(exc)
+    if where is not None and terminal_safe(where) not in message:
+        message = f"{terminal_safe(where)}: {what + ' (' + message + ')' if what else message}"
+    print(f"hrc-asp: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
+    """Print a warning as ``warning: message`` on one line, without Python's source line."""
+    stream = sys.stderr if file is None else file
+    with contextlib.suppress(OSError):  # a closed stream, as warnings itself tolerates
+        stream.write(f"warning: {_one_line(str(message))}\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hrc-asp``; return the exit status (0 ok, 1 no result, 2 bad input)."""
     args = build_parser().parse_args(argv)
-    try:
-        return args.run(args)
-    except (ProblemError, SolverLimitError) as exc:
-        print(f"hrc-asp: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as exc:
-        print(f"hrc-asp: error: {_one_line(exc)}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("hrc-asp: interrupted", file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return args.run(args)
+        except (ProblemError, SolverLimitError) as exc:
+            return _error(exc)
+        except OSError as exc:
+            print(f"hrc-asp: error: {_one_line(exc)}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print("hrc-asp: interrupted", file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":

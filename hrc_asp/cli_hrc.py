@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.cli import EXIT_USAGE, _one_line, _seeds
+from hrc_asp.cli import MAX_SEED, MAX_SEEDS, SEED_HELP, _error, _seed, _seeds
 from hrc_asp.cli import _positive_int as _positive
+from hrc_asp.fileio import terminal_safe
 
 
 def _option(text: str) -> tuple[str, Any]:
@@ -25,11 +25,6 @@ def _option(text: str) -> tuple[str, Any]:
         except ValueError:
             pass
     return key, value
-
-
-def _error(exc: BaseException) -> int:
-    print(f"hrc-asp: error: {_one_line(exc)}", file=sys.stderr)
-    return EXIT_USAGE
 
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -60,7 +55,7 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
     facts = {"problem": args.problem, "mode": args.mode,
              "timesteps": args.steps, "seed": args.seed, **kwargs}
     folder = save_hrc_policy(model, args.out, facts)
-    print(f"saved the {args.mode} policy to {folder}")
+    print(f"saved the {args.mode} policy to {terminal_safe(folder)}")
     return 0
 
 
@@ -80,7 +75,8 @@ def _cmd_hrc_study(args: argparse.Namespace) -> int:
         facts = run_hrc_study(config, args.out, jobs=args.jobs,
                               on_done=lambda seed, record: bar.update(1))
     report = write_hrc_report(args.out)
-    print(f"ran {facts['ran']} seed(s) in {facts['wall_time_s'] / 60:.1f} min; report: {report}")
+    print(f"ran {facts['ran']} seed(s) in {facts['wall_time_s'] / 60:.1f} min; report: "
+          f"{terminal_safe(report)}")
     return 0
 
 
@@ -125,7 +121,7 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     human_arguments(train)
     train.add_argument("--steps", type=_positive, default=50_000,
                        help="environment steps (default: 50000)")
-    train.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     train.add_argument("--threads", type=_positive, default=1, help="torch threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
     train.set_defaults(run=_cmd_train_hrc)
@@ -137,8 +133,8 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                     "summary.csv and Gantt charts. An interrupted study resumes.")
     human_arguments(study)
     study.add_argument("--seeds", type=_seeds, default=(0, 1, 2, 3, 4),
-                       help="a count (5), a list (1,3,7) or a range (2-6) of seeds "
-                            "(default: 5)")
+                       help=f"a count (5), a list (1,3,7) or a range (2-6) of seeds; at "
+                            f"most {MAX_SEEDS} seeds, each 0 to {MAX_SEED} (default: 5)")
     study.add_argument("--robot-steps", type=_positive, default=50_000,
                        help="training steps of the robot (default: 50000)")
     study.add_argument("--joint-steps", type=_positive, default=100_000,
@@ -159,5 +155,5 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     play_cmd.add_argument("--robot", default="greedy", metavar="ROBOT",
                           help="random, greedy, or a folder written by 'hrc-asp train-hrc' "
                                "(default: greedy)")
-    play_cmd.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    play_cmd.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     play_cmd.set_defaults(run=_cmd_play)

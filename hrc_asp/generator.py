@@ -18,6 +18,10 @@ from hrc_asp.problem import (
     Task,
 )
 from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
+from hrc_asp.validation import MAX_TASKS, MAX_TOOL
+
+#: Preference rules tried at most (each try is a bounded search for a wanted sequence).
+MAX_PREFERENCES = 1000
 
 _DELTAS = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0)
 
@@ -37,21 +41,21 @@ def generate(
     ``edge_probability`` is the chance that a task waits for any one task earlier in a hidden
     random order (so the graph is acyclic); ``correction_density`` the chance of a correction
     between two tasks that can be done in either order. Preferences that would leave no wanted
-    sequence are dropped.
+    sequence are dropped. Counts beyond what a problem may hold (``MAX_TASKS`` tasks,
+    ``MAX_TOOL`` tools) raise ``ValueError`` before any work.
     """
-    if not isinstance(n_tasks, int) or n_tasks < 1:
-        raise ValueError(f"n_tasks must be a positive integer, got {n_tasks!r}")
-    for label, value in (("edge_probability", edge_probability),
-                         ("correction_density", correction_density)):
-        if not 0.0 <= value <= 1.0:
-            raise ValueError(f"{label} must be between 0 and 1, got {value!r}")
-    if n_preferences < 0:
-        raise ValueError(f"n_preferences must be >= 0, got {n_preferences!r}")
-    rng = np.random.default_rng(seed)
+    _check_count("n_tasks", n_tasks, 1, MAX_TASKS)
     if n_tools is None:
         n_tools = max(1, min(4, n_tasks // 3))
-    if n_tools < 1:
-        raise ValueError(f"n_tools must be >= 1, got {n_tools!r}")
+    _check_count("n_tools", n_tools, 1, MAX_TOOL)
+    _check_count("n_preferences", n_preferences, 0, MAX_PREFERENCES)
+    for label, value in (("edge_probability", edge_probability),
+                         ("correction_density", correction_density)):
+        if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+            raise ValueError(f"{label} must be between 0 and 1, got {value!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    rng = np.random.default_rng(seed)
 
     order = [int(i) + 1 for i in rng.permutation(n_tasks)]
     after: dict[int, list[int]] = {i: [] for i in range(1, n_tasks + 1)}
@@ -100,6 +104,12 @@ def generate(
         if has_wanted_sequence(candidate, max_work=WANTED_SEARCH_WORK):
             rules.append(rule)
     return problem.replace(preferences=tuple(rules))
+
+
+def _check_count(label: str, value: object, low: int, high: int) -> None:
+    """Refuse a count outside ``low..high`` before any work (the problem's own limits)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{label} must be between {low} and {high}, got {value!r}")
 
 
 def _random_rule(rng: np.random.Generator, n_tasks: int) -> PreferenceRule:

@@ -7,8 +7,14 @@ from typing import Any
 
 import numpy as np
 
+from hrc_asp.fileio import terminal_safe
 from hrc_asp.hrc_agents import Controller
 from hrc_asp.team import HUMAN, ROBOT
+
+
+def _screen(text: str) -> str:
+    """A rendered screen with every line made terminal-safe (its line breaks kept)."""
+    return "\n".join(terminal_safe(line) for line in text.split("\n"))
 
 
 def _prompt(env: Any, mask: np.ndarray) -> str:
@@ -35,7 +41,7 @@ def parse_choice(text: str, env: Any, mask: np.ndarray) -> int | str:
     if index is None:
         return f"there is no task {tid}"
     if not mask[index]:
-        return env.team.why_invalid(HUMAN, index).removeprefix("human: ")
+        return terminal_safe(env.team.why_invalid(HUMAN, index).removeprefix("human: "))
     return index
 
 
@@ -54,7 +60,7 @@ def play(env: Any, robot: Controller, seed: int | None = None,
     while env.agents:
         mask = observations[HUMAN]["action_mask"].astype(bool)
         if mask[:-1].any():
-            write(env.render())
+            write(_screen(env.render()))
             while True:
                 try:
                     choice = parse_choice(read(_prompt(env, mask)), env, mask)
@@ -73,7 +79,7 @@ def play(env: Any, robot: Controller, seed: int | None = None,
                              robot_obs["action_mask"].astype(bool))
         observations, _, _, _, infos = env.step({HUMAN: choice, ROBOT: robot_action})
     summary = infos[HUMAN]
-    write(env.render())
+    write(_screen(env.render()))
     verdict = "UNWANTED" if summary["unwanted"] else "wanted"
     write(f"finished in {summary['makespan']:.1f} t.u.; peak fatigue "
           f"{summary['peak_fatigue']:.2f}; the assembly is {verdict}")

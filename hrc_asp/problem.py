@@ -189,8 +189,16 @@ class AssemblyProblem:
     source: str = field(default="<memory>", compare=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.human, dict):
-            object.__setattr__(self, "human", tuple(sorted(self.human.items())))
+        human = self.human
+        if isinstance(human, dict):
+            human = tuple(human.items())
+        elif isinstance(human, list | tuple):
+            human = tuple(tuple(item) if isinstance(item, list) else item for item in human)
+        if isinstance(human, tuple) and all(  # else validation says what is wrong
+                isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str)
+                for item in human):
+            human = tuple(sorted(human, key=lambda item: item[0]))
+        object.__setattr__(self, "human", human)
         for name in ("tasks", "corrections", "preferences"):
             if isinstance(getattr(self, name), list):
                 object.__setattr__(self, name, tuple(getattr(self, name)))

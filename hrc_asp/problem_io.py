@@ -59,36 +59,39 @@ def builtin_problems() -> list[str]:
 def load_problem(name_or_path: str | Path | AssemblyProblem) -> AssemblyProblem:
     """Load a problem from a built-in name (``"airplane"``) or a TOML file path.
 
-    An :class:`AssemblyProblem` passes through unchanged, so APIs can take any of the three.
+    A string that is exactly a built-in name always means the built-in problem, whatever the
+    working folder holds; ``"./airplane"`` or ``Path("airplane")`` names a file. An
+    :class:`AssemblyProblem` passes through unchanged, so APIs can take any of the three.
     """
     if isinstance(name_or_path, AssemblyProblem):
         return name_or_path
     if not isinstance(name_or_path, str | Path):
         raise TypeError(f"expected a problem name, path or AssemblyProblem, got {name_or_path!r}")
+    if isinstance(name_or_path, str) and name_or_path in builtin_problems():
+        resource = resources.files("hrc_asp") / "data" / f"{name_or_path}.toml"
+        return _warn_if_all_unwanted(
+            parse_problem(resource.read_bytes(), source=f"{name_or_path}.toml"))
     path = Path(name_or_path)
+    shown = str(name_or_path) or str(path)  # as the caller spelled it ("./airplane" stays)
     try:  # exists() and is_file() raise for e.g. a name too long or a folder we may not enter
         exists = path.exists()
         is_file = exists and path.is_file()
     except OSError as exc:
-        raise ProblemError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if isinstance(name_or_path, str) and name_or_path in builtin_problems() and not exists:
-        resource = resources.files("hrc_asp") / "data" / f"{name_or_path}.toml"
-        return _warn_if_all_unwanted(
-            parse_problem(resource.read_bytes(), source=f"{name_or_path}.toml"))
+        raise ProblemError(f"{shown}: cannot read: {exc.strerror or exc}") from None
     if not exists:
-        raise ProblemError(f"{path}: no such file, and not a built-in problem "
+        raise ProblemError(f"{shown}: no such file, and not a built-in problem "
                            f"(built-ins: {', '.join(builtin_problems())})")
     if not is_file:
-        raise ProblemError(f"{path}: not a regular file")
+        raise ProblemError(f"{shown}: not a regular file")
     try:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise ProblemError(f"{path}: file is {size} bytes; problem files are limited to "
+            raise ProblemError(f"{shown}: file is {size} bytes; problem files are limited to "
                                f"{MAX_FILE_BYTES} bytes")
         data = path.read_bytes()
     except OSError as exc:
-        raise ProblemError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    return _warn_if_all_unwanted(parse_problem(data, source=str(path)))
+        raise ProblemError(f"{shown}: cannot read: {exc.strerror or exc}") from None
+    return _warn_if_all_unwanted(parse_problem(data, source=shown))
 
 
 def _warn_if_all_unwanted(problem: AssemblyProblem) -> AssemblyProblem:
@@ -128,6 +131,7 @@ def parse_problem(data: bytes | str, source: str = "<string>") -> AssemblyProble
         if len(text) > MAX_FILE_BYTES:
             raise ProblemError(f"{source}: {len(text)} characters; problem files are limited to "
                                f"{MAX_FILE_BYTES} bytes")
+    text = text.removeprefix("\ufeff")  # a byte order mark, as some editors write
     if not text.strip():
         raise ProblemError(f"{source}: file is empty")
     try:

@@ -8,6 +8,7 @@ the generator or user code. Messages start with the problem's source and name th
 from __future__ import annotations
 
 import math
+import re
 import sys
 import warnings
 from typing import TYPE_CHECKING, Any
@@ -20,8 +21,13 @@ MAX_ID = 2**31 - 1
 MAX_TOOL = 1024
 MAX_MAGNITUDE = 1e9  # times and corrections, in time units
 MAX_TEXT = 10_000
+MAX_OPTION_NAME = 100
 
-
+# Control characters (C0, DEL, C1), lone surrogates and the Unicode line and paragraph
+# separators: never in a name, an option or a one-line value; a description may hold tabs and
+# line breaks.
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
+_CONTROL_MULTILINE = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
 def _fail(problem: AssemblyProblem, where: str, what: str) -> None:
     from hrc_asp.problem import ProblemError
 
@@ -65,11 +71,17 @@ def _check_number(
         _fail(problem, where, f"must be >= 0, got {value}")
 
 
-def _check_text(problem: AssemblyProblem, where: str, value: Any) -> None:
+def _check_text(problem: AssemblyProblem, where: str, value: Any, *, multiline: bool = False,
+                limit: int = MAX_TEXT) -> None:
     if not isinstance(value, str):
         _fail(problem, where, f"must be a string, got {show_value(value)}")
-    if len(value) > MAX_TEXT:
-        _fail(problem, where, f"is longer than {MAX_TEXT} characters")
+    if len(value) > limit:
+        _fail(problem, where, f"is longer than {limit} characters")
+    found = (_CONTROL_MULTILINE if multiline else _CONTROL).search(value)
+    if found is not None:
+        allowed = " other than tab and line break" if multiline else ""
+        _fail(problem, where, f"must not contain control characters{allowed}, got "
+              f"{found.group()!r} at character {found.start() + 1}")
 
 
 def show_value(value: Any) -> str:
@@ -107,14 +119,31 @@ def _check_task_ref(problem: AssemblyProblem, where: str, value: Any, ids: dict[
         _fail(problem, where, f"refers to unknown task id {show_value(value)}")
 
 
+def _check_items(problem: AssemblyProblem, where: str, value: Any, kinds: tuple[type, ...],
+                 what: str) -> None:
+    """Fail unless ``value`` is a tuple whose items are all instances of ``kinds``."""
+    if not isinstance(value, tuple):
+        _fail(problem, where, f"must be a tuple or list of {what}, got {show_value(value)}")
+    for n, item in enumerate(value):
+        if not isinstance(item, kinds):
+            _fail(problem, f"{where}[{n}]", f"must be a {what}, got {show_value(item)}")
+
+
 def check_problem(problem: AssemblyProblem) -> None:
     """Raise :class:`~hrc_asp.ProblemError` for the first thing wrong with ``problem``."""
+    from hrc_asp.problem import AdjacentRule, BeforeRule, Correction, PositionRule, Task
+
     _check_text(problem, "problem.name", problem.name)
-    _check_text(problem, "problem.description", problem.description)
+    _check_text(problem, "problem.description", problem.description, multiline=True)
     _check_number(problem, "problem.tool_change_time", problem.tool_change_time, non_negative=True)
     if not isinstance(problem.first_pickup_is_change, bool):
         _fail(problem, "problem.first_pickup_is_change", "must be true or false")
-    if not isinstance(problem.tasks, tuple) or not problem.tasks:
+    _check_items(problem, "tasks", problem.tasks, (Task,), "Task")
+    _check_items(problem, "corrections", problem.corrections, (Correction,), "Correction")
+    _check_items(problem, "preferences", problem.preferences,
+                 (AdjacentRule, BeforeRule, PositionRule),
+                 "preference rule (AdjacentRule, BeforeRule or PositionRule)")
+    if not problem.tasks:
         _fail(problem, "tasks", "there must be at least one task")
     if len(problem.tasks) > MAX_TASKS:
         _fail(problem, "tasks",
@@ -213,9 +242,18 @@ def _check_robot(problem: AssemblyProblem, ids: dict[int, int]) -> None:
 
 
 def _check_human(problem: AssemblyProblem) -> None:
+    if not isinstance(problem.human, tuple) or not all(
+            isinstance(item, tuple) and len(item) == 2 for item in problem.human):
+        _fail(problem, "human", "must be a table (dict) of option names and values, got "
+              f"{show_value(problem.human)}")
+    seen: set[str] = set()
     for key, value in problem.human:
         if not isinstance(key, str) or not key:
             _fail(problem, "human", f"option names must be strings, got {show_value(key)}")
+        _check_text(problem, "human (option name)", key, limit=MAX_OPTION_NAME)
+        if key in seen:
+            _fail(problem, f"human.{key}", "is given twice")
+        seen.add(key)
         if not isinstance(value, str | int | float | bool):
             _fail(problem, f"human.{key}",
                   f"must be a string, number or true/false, got {show_value(value)}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 import hrc_asp
@@ -38,3 +40,23 @@ def test_generator_options_shape_the_problem():
 def test_bad_generator_arguments(kwargs):
     with pytest.raises(ValueError):
         hrc_asp.generate(**kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"n_tasks": 4000}, "n_tasks must be between 1 and 256, got 4000"),
+    ({"n_tasks": 10**9}, "n_tasks must be between 1 and 256"),
+    ({"n_tasks": 3, "n_tools": 1025}, "n_tools must be between 1 and 1024, got 1025"),
+    ({"n_tasks": 3, "n_preferences": 10**9}, "n_preferences must be between 0 and 1000"),
+    ({"n_tasks": 3, "seed": -1}, "seed must be a non-negative integer, got -1"),
+    ({"n_tasks": 3, "seed": 1.5}, "seed must be a non-negative integer, got 1.5"),
+    ({"n_tasks": 3, "edge_probability": "x"}, "edge_probability must be between 0 and 1"),
+    ({"n_tasks": 3, "correction_density": float("nan")}, "correction_density must be between"),
+])
+def test_out_of_range_arguments_are_refused_at_once(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        hrc_asp.generate(**kwargs)
+
+
+def test_largest_problem_generates():
+    problem = hrc_asp.generate(256, seed=1, n_tools=1024, n_preferences=0)
+    assert problem.n_tasks == 256

@@ -294,6 +294,28 @@ MALFORMED = [
     pytest.param(valid(rest="\n[preferences]\nkind = 'adjacent'\n"),
                  ["preferences: must be an array of tables ([[preferences]]), got dict"],
                  id="preferences-table"),
+    # --- control characters in text (they would reach a terminal or a report raw)
+    pytest.param(valid(header='[problem]\nname = "\\u001b[2Jx"\ntool_change_time = 1.0\n'),
+                 ["problem.name: must not contain control characters, got '\\x1b' at "
+                  "character 1"], id="escape-in-name"),
+    pytest.param(valid(header='[problem]\nname = "a\\nb"\ntool_change_time = 1.0\n'),
+                 ["problem.name: must not contain control characters, got '\\n' at character 2"],
+                 id="newline-in-name"),
+    pytest.param(valid(header='[problem]\nname = "a\\u2028b"\ntool_change_time = 1.0\n'),
+                 ["problem.name: must not contain control characters, got '\\u2028'"],
+                 id="line-separator-in-name"),
+    pytest.param(valid(tasks=task(1, extra='name = "bell\\u0007"\n')),
+                 ["tasks[0] (id 1).name: must not contain control characters, got '\\x07' at "
+                  "character 5"], id="bell-in-task-name"),
+    pytest.param(valid(header=HEADER + 'description = "a\\u009bb"\n'),
+                 ["problem.description: must not contain control characters other than tab and "
+                  "line break, got '\\x9b' at character 2"], id="c1-in-description"),
+    pytest.param(valid(rest='\n[human]\nmodel = "pref\\u001berence"\n'),
+                 ["human.model: must not contain control characters, got '\\x1b'"],
+                 id="escape-in-human-option"),
+    pytest.param(valid(rest='\n[human]\n"a\\rb" = 1\n'),
+                 ["human (option name): must not contain control characters, got '\\r'"],
+                 id="control-in-human-key"),
 ]
 
 
@@ -394,6 +416,74 @@ def test_parse_problem_names_the_source() -> None:
 
 
 # ----------------------------------------------------------------------------- valid files
+
+
+def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + AIRPLANE_TEXT.encode("utf-8"))
+    assert hrc_asp.load_problem(path) == hrc_asp.load_problem("airplane")
+    assert parse_problem("\ufeff" + AIRPLANE_TEXT) == hrc_asp.load_problem("airplane")
+    assert main(["validate", str(path)]) == 0
+    assert capsys.readouterr().out.startswith(f"{path}: valid (8 tasks")
+    with pytest.raises(ProblemError, match=r"^bom: file is empty$"):
+        parse_problem(b"\xef\xbb\xbf\n", source="bom")
+    with pytest.raises(ProblemError, match=r"not UTF-8 text \(byte 0xff at offset 3\)"):
+        parse_problem(b"\xef\xbb\xbf\xff", source="bom")
+
+
+def test_description_may_span_lines() -> None:
+    text = valid(header=HEADER + 'description = """two\n\tlines"""\n')
+    assert parse_problem(text).description == "two\n\tlines"
+
+
+T1 = hrc_asp.Task(1, "a", 1.0, 1)
+ODD_FIELDS = [
+    pytest.param({"tasks": None}, "tasks: must be a tuple or list of Task, got None",
+                 id="no-tasks"),
+    pytest.param({"tasks": 3}, "tasks: must be a tuple or list of Task, got 3", id="int-tasks"),
+    pytest.param({"tasks": (T1, 1)}, "tasks[1]: must be a Task, got 1", id="int-task"),
+    pytest.param({"tasks": iter([T1])}, "tasks: must be a tuple or list of Task", id="iter"),
+    pytest.param({"tasks": (hrc_asp.Task(1, "a", "1.5", 1),)},
+                 "tasks[0] (id 1).base_time: must be a number, got '1.5' (str)", id="str-time"),
+    pytest.param({"tasks": (hrc_asp.Task(1, "a", {"t": 1}, 1),)},
+                 "tasks[0] (id 1).base_time: must be a number, got {'t': 1} (dict)",
+                 id="dict-time"),
+    pytest.param({"tasks": (hrc_asp.Task(1, "a", 1.0, 1, after=2),)},
+                 "tasks[0] (id 1).after: must be a list of task ids, got 2", id="int-after"),
+    pytest.param({"corrections": None}, "corrections: must be a tuple or list of Correction",
+                 id="no-corrections"),
+    pytest.param({"corrections": 5}, "corrections: must be a tuple or list of Correction, got 5",
+                 id="int-corrections"),
+    pytest.param({"corrections": ((1, 2, 3.0),)}, "corrections[0]: must be a Correction",
+                 id="tuple-correction"),
+    pytest.param({"preferences": None}, "preferences: must be a tuple or list of preference rule",
+                 id="no-preferences"),
+    pytest.param({"preferences": ["adjacent"]}, "preferences[0]: must be a preference rule",
+                 id="str-rule"),
+    pytest.param({"human": None}, "human: must be a table (dict) of option names and values",
+                 id="no-human"),
+    pytest.param({"human": 3}, "human: must be a table (dict)", id="int-human"),
+    pytest.param({"human": ((1, 2, 3),)}, "human: must be a table (dict)", id="triple-human"),
+    pytest.param({"human": {1: 2, "a": 3}}, "human: option names must be strings, got 1",
+                 id="mixed-keys"),
+    pytest.param({"robot": None}, "robot: must be a RobotSpec, got None", id="no-robot"),
+    pytest.param({"name": None}, "problem.name: must be a string, got None", id="no-name"),
+]
+
+
+@pytest.mark.parametrize(("fields", "message"), ODD_FIELDS)
+def test_odd_python_objects_raise_problem_error(fields: dict[str, object], message: str) -> None:
+    kwargs: dict[str, object] = {"name": "odd", "tasks": (T1,), "tool_change_time": 1.0, **fields}
+    with pytest.raises(ProblemError, match=f"^<memory>: {re.escape(message)}"):
+        AssemblyProblem(**kwargs)  # type: ignore[arg-type]
+
+
+def test_lists_and_dicts_are_accepted_for_tuples() -> None:
+    problem = AssemblyProblem(name="lists", tasks=[T1, hrc_asp.Task(2, "b", 2.0, 1, after=[1])],
+                              tool_change_time=1.0, human=[["model", "preference"]])
+    assert problem.tasks[1].after == (1,) and problem.human == (("model", "preference"),)
+    assert AssemblyProblem(name="d", tasks=(T1,), tool_change_time=1.0,
+                           human={"b": 1, "a": 2}).human == (("a", 2), ("b", 1))
 
 
 def test_airplane_file_validates(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -602,3 +692,13 @@ def test_fuzz_toml_ish_text(text: str) -> None:
 @given(mutated_airplane())
 def test_fuzz_mutated_airplane(text: str) -> None:
     parses_or_problem_error(text)
+
+
+def test_human_options_given_as_pairs_are_kept_sorted() -> None:
+    pairs = AssemblyProblem(name="p", tasks=(T1,), tool_change_time=1.0,
+                            human=(("rate", 0.5), ("model", "preference")))
+    assert pairs.human == (("model", "preference"), ("rate", 0.5))
+    assert parse_problem(problem_to_toml(pairs)) == pairs
+    with pytest.raises(ProblemError, match=r"^<memory>: human\.rate: is given twice$"):
+        AssemblyProblem(name="p", tasks=(T1,), tool_change_time=1.0,
+                        human=(("rate", 0.5), ("rate", "x")))
