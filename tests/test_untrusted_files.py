@@ -530,3 +530,51 @@ def test_problem_file_may_name_a_registered_model(model, tmp_path):
     env = gym.make("hrc_asp/RobotAssist-v0", problem=str(path))
     assert env.unwrapped.human.name == model
     assert make_human(None, hrc_asp.load_problem(path)).name == model
+
+
+RAINBOW_MALFORMED = [
+    (("policy", "kwargs", "n_atoms"), "400000", "n_atoms .* must be a int"),
+    (("policy", "kwargs", "n_atoms"), 400000.0, "n_atoms .* must be a int"),
+    (("policy", "kwargs", "n_atoms"), 400000, "larger than"),
+    (("policy", "kwargs", "sigma0"), "0.5", "sigma0 .* must be a float"),
+    (("policy", "kwargs", "noisy"), 1, "noisy .* must be a bool"),
+    (("policy", "kwargs", "net_arch"), [1] * 65, "at most 64"),
+    (("policy", "kwargs", "head_arch"), [1] * 5000, "at most 64"),
+    (("policy", "observation_space", "nvec"), [2**62] * 4 + [2] * 5, "larger than"),  # > int64
+]
+
+
+@pytest.mark.parametrize(("path", "value", "message"), RAINBOW_MALFORMED,
+                         ids=[f"{'.'.join(p)}={str(v)[:20]}" for p, v, _ in RAINBOW_MALFORMED])
+def test_settings_that_would_build_a_huge_network_are_refused(path, value, message, tmp_path,
+                                                             monkeypatch):
+    folder = _trained("rainbow-masked").policy.save(tmp_path / "p")
+    meta = json.loads((folder / POLICY_FILE).read_text())
+    (folder / POLICY_FILE).write_text(json.dumps(_edit(meta, path, value)))
+    built = []
+    original = torch.nn.Linear.__init__
+    monkeypatch.setattr(torch.nn.Linear, "__init__",
+                        lambda self, *a, **k: built.append(a) or original(self, *a, **k))
+    with pytest.raises(ValueError, match=message) as error:
+        load_policy(folder)
+    assert str(error.value).startswith(str(folder)) and "\n" not in str(error.value)
+    assert not built  # refused before any layer was made
+
+
+@pytest.mark.parametrize("name", [POLICY_FILE, WEIGHTS_FILE])
+def test_a_link_out_of_the_policy_folder_is_refused(name, tmp_path):
+    folder = _trained("dqn").policy.save(tmp_path / "p")
+    outside = tmp_path / f"elsewhere-{name}"
+    (folder / name).rename(outside)
+    (folder / name).symlink_to(outside)
+    with pytest.raises(ValueError, match="outside the policy's folder"):
+        load_policy(folder)
+
+
+def test_an_oversized_policy_json_is_refused_unread(tmp_path):
+    folder = _trained("dqn").policy.save(tmp_path / "p")
+    meta = json.loads((folder / POLICY_FILE).read_text())
+    meta["padding"] = " " * (2 << 20)
+    (folder / POLICY_FILE).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="larger than"):
+        load_policy(folder)

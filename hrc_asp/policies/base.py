@@ -53,23 +53,38 @@ def file_in_folder(folder: Path, meta: dict[str, Any], key: str) -> Path:
         raise PolicyFileError(f"{where}: {key!r} must be the name of a file in the policy's "
                               f"folder (no path), got {show_value(name)}")
     path = folder / name
-    try:
-        outside = path.resolve().parent != folder.resolve()
-        is_file = path.is_file()
-    except (OSError, RuntimeError) as exc:  # e.g. a loop of links
-        raise PolicyFileError(f"{where}: {key!r}: cannot resolve {name!r} ({exc})") from None
-    if outside:
-        raise PolicyFileError(f"{where}: {key!r} names {name!r}, a link to a file outside the "
-                              "policy's folder")
-    if not is_file:
-        raise PolicyFileError(f"{where}: {key!r} names {name!r}, which is not a file in the "
-                              "policy's folder")
+    problem = not_own_file(path)
+    if problem:
+        raise PolicyFileError(f"{where}: {key!r} names {name!r}, {problem}")
     return path
+
+
+def not_own_file(path: Path) -> str | None:
+    """Why ``path`` is not a plain file of its own folder (a link out of the folder, a device,
+    a pipe, missing), or None: a policy folder reads nothing but its own files."""
+    try:
+        if path.resolve().parent != path.parent.resolve():
+            return "a link to a file outside the policy's folder"
+        if not path.is_file():
+            return "which is not a file in the policy's folder"
+    except (OSError, RuntimeError) as exc:  # e.g. a loop of links
+        return f"which cannot be resolved ({exc})"
+    return None
+
+
+#: Largest JSON file of a saved policy that is read (a description is a few kilobytes).
+MAX_JSON_BYTES = 1 << 20
 
 
 def read_json_object(path: Path) -> dict[str, Any]:
     """The JSON object in ``path`` (NaN and Infinity refused); :class:`PolicyFileError` else."""
+    problem = not_own_file(path)
+    if problem:
+        raise PolicyFileError(f"{path}: {problem.removeprefix('which ')}")
     try:
+        if path.stat().st_size > MAX_JSON_BYTES:
+            raise PolicyFileError(f"{path}: larger than {MAX_JSON_BYTES} bytes, which no policy "
+                                  "description needs")
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise PolicyFileError(f"{path}: cannot be read ({one_line(exc)})") from None

@@ -39,12 +39,15 @@ from hrc_asp.policies.base import (
     Policy,
     PolicyFileError,
     check_fit,
+    not_own_file,
     one_line,
     space_mismatch,
 )
 from hrc_asp.validation import show_value
 
 WEIGHTS_FILE = "weights.pt"
+#: Most hidden layers a saved network's ``net_arch`` / ``head_arch`` list may describe.
+MAX_LAYERS = 64
 LEGACY_MODEL_FILE = "model.zip"
 
 #: Activation functions a saved policy may name (the trainers' ``activation_fn`` choices).
@@ -55,7 +58,7 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 _POLICY_CLASSES: dict[str, type[BasePolicy]] = {
     "MaskableActorCriticPolicy": MaskableActorCriticPolicy, "DQNPolicy": DQNPolicy}
 
-#: Constructor settings that are saved, whose values are not acting-relevant or not data.
+#: Constructor settings that are not saved: not needed for acting, or not data.
 _NOT_SAVED = frozenset({"self", "observation_space", "action_space", "lr_schedule",
                         "optimizer_class", "optimizer_kwargs"})
 _INT_DTYPES = ("int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "uint64")
@@ -205,18 +208,33 @@ def _plain(value: Any, what: str) -> Any:
     raise ValueError(f"{what}: a {type(value).__name__} cannot be saved as data")
 
 
-def _settings_of(cls: type[BasePolicy]) -> set[str]:
-    """Named constructor parameters of ``cls``, following ``**kwargs`` up the class tree."""
-    names: set[str] = set()
+def _settings_of(cls: type[BasePolicy]) -> dict[str, Any]:
+    """Named constructor parameters of ``cls`` with their defaults (``inspect.Parameter.empty``
+    where there is none), following ``**kwargs`` up the class tree."""
+    settings: dict[str, Any] = {}
     for klass in cls.__mro__:
         if "__init__" not in vars(klass):
             continue
         parameters = inspect.signature(klass.__init__).parameters.values()
-        names |= {p.name for p in parameters
-                  if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        for p in parameters:
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
+                settings.setdefault(p.name, p.default)
         if not any(p.kind is p.VAR_KEYWORD for p in parameters) or klass is BasePolicy:
             break
-    return names - _NOT_SAVED
+    return {k: v for k, v in settings.items() if k not in _NOT_SAVED}
+
+
+def _like_default(value: Any, default: Any) -> bool:
+    """Whether a setting read from a file has its default's kind: a bool for a bool, an
+    integer for an integer, a finite number for a float (anything for other defaults)."""
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return _is_int(value)
+    if isinstance(default, float):
+        return (isinstance(value, int | float) and not isinstance(value, bool)
+                and math.isfinite(value))
+    return True
 
 
 def describe_policy(network: BasePolicy) -> dict[str, Any]:
@@ -254,7 +272,7 @@ def _features(space: gym.Space) -> int:
     if isinstance(space, spaces.Discrete):
         return int(space.n)
     if isinstance(space, spaces.MultiDiscrete):
-        return int(space.nvec.sum())
+        return sum(int(v) for v in space.nvec.ravel())  # Python ints: no int64 wrap
     return int(np.prod(space.shape))
 
 
@@ -262,9 +280,10 @@ def _arch(value: Any, what: str) -> list[list[int]]:
     """The layer-width lists of a ``*_arch`` setting (a list, or a dict of lists)."""
     lists = list(value.values()) if isinstance(value, dict) else [value]
     for widths in lists:
-        if not (isinstance(widths, list) and all(_is_int(w) and w >= 1 for w in widths)):
-            raise ValueError(f"{what} must be a list of positive integers (or a dict of such "
-                             f"lists), got {show_value(value)}")
+        if not (isinstance(widths, list) and len(widths) <= MAX_LAYERS
+                and all(_is_int(w) and w >= 1 for w in widths)):
+            raise ValueError(f"{what} must be a list of at most {MAX_LAYERS} positive integers "
+                             f"(or a dict of such lists), got {show_value(value)}")
     return lists
 
 
@@ -312,6 +331,9 @@ def _settings_from_json(cls_name: str, cls: type[BasePolicy], data: Any) -> dict
                 raise ValueError(f"setting {key} must be one of "
                                  f"{', '.join(_CLASS_SETTINGS[key])}, got {show_value(value)}")
             settings[key] = _CLASS_SETTINGS[key][value]
+        elif not _like_default(value, known[key]):
+            raise ValueError(f"setting {key} of {cls_name} must be a {type(known[key]).__name__}"
+                             f", as its default, got {show_value(value)}")
         else:
             settings[key] = value
     for key in ("net_arch", "head_arch"):
@@ -325,8 +347,11 @@ def _no_learning(_progress_remaining: float) -> float:
 
 
 def _read_weights(path: Path) -> dict[str, th.Tensor]:
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"{path.name} is missing")
+    problem = not_own_file(path)
+    if problem:
+        raise ValueError(f"{path.name}: {problem.removeprefix('which ')}")
     try:
         state = th.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many kinds for a file that is not its own
