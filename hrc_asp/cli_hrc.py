@@ -89,11 +89,10 @@ def _cmd_play(args: argparse.Namespace) -> int:
         kwargs = _human_args(args)
         env = parallel_env(problem=args.problem, render_mode="ansi", invalid_action="raise",
                            **kwargs)
-        robot, facts = robot_controller(args.robot, env.problem, args.seed)
-        if facts:
-            expected = env.observation_space("robot")["observation"].shape
-            if tuple(facts.get("observation_shape", expected)) != tuple(expected):
-                raise ValueError(f"{args.robot}: the policy was trained on another problem")
+        robot, _ = robot_controller(
+            args.robot, env.problem, args.seed,
+            observation_space=env.observation_space("robot")["observation"],
+            action_space=env.action_space("robot"))
     except ValueError as exc:
         return _error(exc)
     summary = play(env, robot, seed=args.seed)

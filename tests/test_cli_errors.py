@@ -363,3 +363,20 @@ def test_json_output_is_plain_json(capsys: pytest.CaptureFixture[str], tmp_path:
     path.write_text(hrc_asp.problem_to_toml(problem))
     code, out, _ = run(capsys, "stats", str(path), "--json")
     assert code == 0 and json.loads(out)["problem"] == "trojan\u202e" and "\u202e" not in out
+
+
+def test_play_with_a_robot_policy_for_another_problem(capsys: pytest.CaptureFixture[str],
+                                                      tmp_path: Path) -> None:
+    """6 tasks and 5 tools give the airplane's observation width (3N + 2T + 7 = 35) but other
+    actions: a check of the width alone let this policy crash inside the network."""
+    from hrc_asp.hrc_agents import save_hrc_policy
+    from hrc_asp.hrc_training import train_robot
+
+    problem = hrc_asp.generate(6, 0, n_tools=5)
+    model = train_robot(problem, 32, seed=0,
+                        hyperparameters={"n_steps": 32, "batch_size": 32, "n_epochs": 1})
+    assert model.observation_space.shape == (35,)
+    folder = save_hrc_policy(model, tmp_path / "robot", {"mode": "robot"})
+    code, _, err = run(capsys, "play", "--robot", str(folder))
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert str(folder) in err and "action" in err, err
