@@ -29,7 +29,7 @@ import numpy as np
 from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
 from hrc_asp.pool import run_parallel
 from hrc_asp.problem_io import load_problem, problem_to_dict
-from hrc_asp.results import ignored_note, log_matches_record
+from hrc_asp.results import ignored_note, log_matches_record, signature_of
 from hrc_asp.seeding import check_seeds, trial_seeds
 from hrc_asp.solver import solve
 
@@ -66,11 +66,9 @@ class HRCStudyConfig:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
         from hrc_asp.hrc_training import PAIR_COPIES, PPO_DEFAULTS
 
-        facts = {**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
-                 "problem": problem_to_dict(load_problem(self.problem)),
-                 "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES}
-        return hashlib.sha256(json.dumps(facts, sort_keys=True, default=str).encode()
-                              ).hexdigest()[:16]
+        return signature_of({**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
+                             "problem": problem_to_dict(load_problem(self.problem)),
+                             "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES})
 
 
 def _paths(out: Path, seed: int) -> tuple[Path, Path]:

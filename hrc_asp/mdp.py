@@ -32,7 +32,7 @@ MIN_TIME_FRACTION = 0.01
 
 #: The most entries one per-state cache (valid masks, observation arrays) keeps; a full cache
 #: is emptied and refilled. Far above the airplane's 256 sets of done tasks, while a random
-#: policy on a large problem, which rarely sees a state twice, no longer fills the memory.
+#: policy on a large problem, which rarely sees a state twice, cannot fill the memory.
 STATE_CACHE_SIZE = 1 << 14
 
 K = TypeVar("K", bound=Hashable)

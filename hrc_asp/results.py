@@ -39,6 +39,12 @@ class TrialLog:
     invalid_actions: np.ndarray
 
 
+def signature_of(facts: dict[str, Any]) -> str:
+    """16 hex digits of the SHA-256 of ``facts`` as JSON with sorted keys."""
+    payload = json.dumps(facts, sort_keys=True, default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
 def read_trial(path: Path) -> TrialLog:
     """Read one trial CSV written by :func:`hrc_asp.study.run_trial`."""
     with path.open(newline="") as handle:

@@ -14,8 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-#: The largest trial seed: the widest range every seeded library here accepts (NumPy's legacy
-#: ``np.random.seed``, which Stable-Baselines3 calls).
+#: The largest trial seed a study or command accepts (32 bits, as Gymnasium and NumPy's
+#: legacy seeding take them); each is split by :func:`trial_seeds` before any library sees it.
 MAX_SEED = 2**32 - 1
 
 

@@ -26,7 +26,7 @@ from hrc_asp.fileio import write_atomically
 from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
 from hrc_asp.pool import run_parallel
 from hrc_asp.problem_io import load_problem, problem_to_dict
-from hrc_asp.results import log_matches_record, reference_solution
+from hrc_asp.results import log_matches_record, reference_solution, signature_of
 from hrc_asp.seeding import check_seeds
 
 SETTINGS = ("deterministic", "stochastic")
@@ -77,12 +77,6 @@ class Trial:
     def signature(self) -> str:
         """Hash of :meth:`signature_facts` (a result with another signature is rerun)."""
         return signature_of(self.signature_facts())
-
-
-def signature_of(facts: dict[str, Any]) -> str:
-    """16 hex digits of the SHA-256 of ``facts`` as JSON with sorted keys."""
-    payload = json.dumps(facts, sort_keys=True, default=str)
-    return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

@@ -683,11 +683,13 @@ DEFAULTS: dict[str, Any] = {
 
 def n_step_return_bounds(n_steps: int, gamma: float,
                          invalid_penalty: float | None = None) -> tuple[float, float]:
-    """The range of the ``n_steps``-step returns of the assembly MDP, for sizing C51's support.
+    """The usual range of the ``n_steps``-step returns of the assembly MDP, for sizing C51's
+    support.
 
-    The assembly's own reward (eq. 16) comes once, when it ends, and lies in [-1, 1] (only a
-    new record time scores above 1, or a new worst below 0, while the normalizer's range is
-    still growing). With ``invalid_penalty`` (an unmasked agent, invalid actions penalized
+    The assembly's own reward (eq. 16) comes once, when it ends, and lies in [-1, 1] except
+    while the normalizer's range is still growing: a new record time scores above 1 and a new
+    worst below 0, by a margin eq. 16 does not bound, so those rare returns are clipped.
+    With ``invalid_penalty`` (an unmasked agent, invalid actions penalized
     and the episode going on) every step of the window can be an invalid action, so the
     return reaches ``min(invalid_penalty, -1) * sum_{k<n} gamma^k``.
     """
