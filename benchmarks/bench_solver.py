@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import hrc_asp
-from hrc_asp import solver as solver_module
+from hrc_asp.solver import dp as solver_module
 
 GOAL_TASKS = 20
 GOAL_SECONDS = 30.0

@@ -32,7 +32,7 @@ import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.humans import make_human
-from hrc_asp.team import AGENTS, TeamAssembly
+from hrc_asp.mdp.team import AGENTS, TeamAssembly
 
 
 def bench_team(draws: list[float]) -> float:

@@ -5,22 +5,23 @@ Importing the package registers the Gymnasium environments ``hrc_asp/AssemblySeq
 """
 
 from hrc_asp.envs import register_envs
-from hrc_asp.generator import generate
-from hrc_asp.mdp import AssemblyMDP, InvalidActionError
+from hrc_asp.errors import HrcAspError, InvalidActionError, ProblemError, ProblemWarning
+from hrc_asp.mdp import AssemblyMDP, RewardNormalizer
 from hrc_asp.problem import (
     AdjacentRule,
     AssemblyProblem,
     BeforeRule,
     Correction,
     PositionRule,
-    ProblemError,
-    ProblemWarning,
     RobotSpec,
     Task,
+    builtin_problems,
+    generate,
+    load_problem,
+    parse_problem,
+    problem_to_toml,
 )
-from hrc_asp.problem_io import builtin_problems, load_problem, parse_problem, problem_to_toml
-from hrc_asp.reward import RewardNormalizer
-from hrc_asp.solver import Solution, enumerate_sequences, solve
+from hrc_asp.solver import Solution, SolverLimitError, enumerate_sequences, solve
 
 __version__ = "0.1.0"
 
@@ -32,6 +33,7 @@ __all__ = [
     "AssemblyProblem",
     "BeforeRule",
     "Correction",
+    "HrcAspError",
     "InvalidActionError",
     "PositionRule",
     "ProblemError",
@@ -39,6 +41,7 @@ __all__ = [
     "RewardNormalizer",
     "RobotSpec",
     "Solution",
+    "SolverLimitError",
     "Task",
     "builtin_problems",
     "enumerate_sequences",

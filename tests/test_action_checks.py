@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import hrc_asp
-from hrc_asp import InvalidActionError
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID, AssemblySequenceEnv, hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import make_human
-from hrc_asp.mdp import AssemblyMDP
-from hrc_asp.reward import RewardNormalizer
-from hrc_asp.team import HUMAN, ROBOT, TeamAssembly
+from hrc_asp.mdp.assembly import AssemblyMDP
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 IDX = AIRPLANE.index_of
@@ -36,7 +36,7 @@ def ids(values):
 # ---------------------------------------------------------------- the one rule
 @pytest.mark.parametrize("value", NOT_INDICES, ids=ids(NOT_INDICES))
 def test_action_index_rejects_what_is_not_an_integer(value):
-    from hrc_asp.mdp import action_index
+    from hrc_asp.mdp.assembly import action_index
 
     with pytest.raises(InvalidActionError, match="must be an integer"):
         action_index(value)
@@ -45,7 +45,7 @@ def test_action_index_rejects_what_is_not_an_integer(value):
 @pytest.mark.parametrize("value", [*INDICES_OF_0, -3, 10**30, np.uint64(2**63)],
                          ids=ids([*INDICES_OF_0, -3, 10**30, np.uint64(2**63)]))
 def test_action_index_takes_integers_of_any_kind(value):
-    from hrc_asp.mdp import action_index
+    from hrc_asp.mdp.assembly import action_index
 
     index = action_index(value)
     assert type(index) is int and index == int(value)

@@ -17,8 +17,8 @@ import pytest
 
 import hrc_asp
 from hrc_asp.cli import MAX_SEED, MAX_SEEDS, _seeds, main
-from hrc_asp.fileio import terminal_safe
-from hrc_asp.validation import MAX_TASKS
+from hrc_asp.output import terminal_safe
+from hrc_asp.problem.validation import MAX_TASKS
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -301,8 +301,8 @@ def test_problem_names_are_escaped(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_play_escapes_the_problem_name(tmp_path: Path) -> None:
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc_agents import robot_controller
-    from hrc_asp.play import play
+    from hrc_asp.hrc.controllers import robot_controller
+    from hrc_asp.hrc.play import play
 
     problem = hrc_asp.load_problem("airplane").replace(name="air\u202eplane")
     env = parallel_env(problem=problem, render_mode="ansi")
@@ -369,8 +369,8 @@ def test_play_with_a_robot_policy_for_another_problem(capsys: pytest.CaptureFixt
                                                       tmp_path: Path) -> None:
     """6 tasks and 5 tools give the airplane's observation width (3N + 2T + 7 = 35) but other
     actions: a check of the width alone let this policy crash inside the network."""
-    from hrc_asp.hrc_agents import save_hrc_policy
-    from hrc_asp.hrc_training import train_robot
+    from hrc_asp.hrc.controllers import save_hrc_policy
+    from hrc_asp.hrc.training import train_robot
 
     problem = hrc_asp.generate(6, 0, n_tools=5)
     model = train_robot(problem, 32, seed=0,

@@ -11,8 +11,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import hrc_asp
-from hrc_asp import InvalidActionError
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv
+from hrc_asp.errors import InvalidActionError
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 
@@ -224,7 +224,7 @@ def test_state_caches_stay_within_their_bound(monkeypatch):
 
     unbounded, unbounded_sizes = run(AssemblySequenceEnv(problem, observe_history=True))
     assert min(unbounded_sizes[-1]) > 250  # many more states than the bound below
-    monkeypatch.setattr(hrc_asp.mdp, "STATE_CACHE_SIZE", 50)
+    monkeypatch.setattr(hrc_asp.mdp.assembly, "STATE_CACHE_SIZE", 50)
     bounded, sizes = run(AssemblySequenceEnv(problem, observe_history=True))
     assert bounded == unbounded, "the bound changes nothing but memory"
     assert all(0 < size <= 50 for episode in sizes for size in episode), sizes

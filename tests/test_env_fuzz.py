@@ -16,11 +16,12 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import hrc_asp
-from hrc_asp import InvalidActionError
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.problem import AssemblyProblem, RobotSpec
-from hrc_asp.team import AGENTS, HUMAN, ROBOT
+from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import RobotSpec
 
 FUZZ = settings(max_examples=120, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

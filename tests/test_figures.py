@@ -5,9 +5,10 @@ import tracemalloc
 import numpy as np
 
 import hrc_asp
-from hrc_asp import solver
-from hrc_asp.figures import distribution_figure, sequence_time_bins
-from hrc_asp.problem import AssemblyProblem, Task
+from hrc_asp.experiments.figures import distribution_figure, sequence_time_bins
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import Task
+from hrc_asp.solver import dp as solver
 
 
 def test_histogram_bins_are_bounded_and_unchanged_for_ordinary_ranges():

@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
+from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o077, 0o002, 0o000])

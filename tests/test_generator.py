@@ -7,7 +7,7 @@ import re
 import pytest
 
 import hrc_asp
-from hrc_asp.solver import has_wanted_sequence
+from hrc_asp.problem.analysis import has_wanted_sequence
 
 
 def test_same_seed_same_problem_and_file():

@@ -18,12 +18,12 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, see
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import hrc_asp
-from hrc_asp import InvalidActionError
 from hrc_asp.envs import ROBOT_ASSIST_ID, hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import make_human
-from hrc_asp.problem import RobotSpec
-from hrc_asp.team import HUMAN, ROBOT, TeamAssembly, human_alone
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
+from hrc_asp.problem.parts import RobotSpec
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 IDX = AIRPLANE.index_of
@@ -250,7 +250,7 @@ def test_team_invariants_on_random_problems(problem, seed, stochastic, model):
 
 
 def test_team_state_cache_stays_within_its_bound(monkeypatch):
-    monkeypatch.setattr(hrc_asp.mdp, "STATE_CACHE_SIZE", 50)
+    monkeypatch.setattr(hrc_asp.mdp.assembly, "STATE_CACHE_SIZE", 50)
     problem = hrc_asp.generate(40, seed=3)
     env = hrc_assembly_v0.parallel_env(problem=problem, human_model="preference")
     rng = np.random.default_rng(0)

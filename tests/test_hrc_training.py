@@ -10,17 +10,17 @@ import pytest
 import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.envs import hrc_assembly_v0
-from hrc_asp.hrc_agents import (
+from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
+from hrc_asp.hrc.controllers import (
     greedy_robot,
     load_hrc_policy,
     play_team_episode,
     policy_controller,
     random_controller,
 )
-from hrc_asp.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
-from hrc_asp.hrc_training import joint_vec_env, train_joint, train_robot
-from hrc_asp.play import play
-from hrc_asp.team import HUMAN, ROBOT
+from hrc_asp.hrc.play import play
+from hrc_asp.hrc.training import joint_vec_env, train_joint, train_robot
+from hrc_asp.mdp.team import HUMAN, ROBOT
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 
@@ -164,7 +164,7 @@ def test_broken_saved_policies_are_clear_errors(tmp_path, capsys):
 
 def test_saved_policy_facts_are_json(tmp_path):
     model = train_robot("airplane", 200, seed=0)
-    from hrc_asp.hrc_agents import save_hrc_policy
+    from hrc_asp.hrc.controllers import save_hrc_policy
 
     folder = save_hrc_policy(model, tmp_path / "p", {"mode": "robot"})
     facts = json.loads((folder / "hrc_policy.json").read_text())

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import hrc_asp
-from hrc_asp import ProblemError
 from hrc_asp.envs import hrc_assembly_v0
+from hrc_asp.errors import ProblemError
 from hrc_asp.humans import (
     ENTRY_POINT_GROUP,
     FatiguedHuman,

@@ -2,7 +2,7 @@
 
 Mutated copies of the airplane file (flipped bytes, deleted or repeated lines, random values,
 control characters, a byte order mark) go through :func:`hrc_asp.load_problem` and
-:func:`hrc_asp.problem_io.validate_file` from disk; random Python objects go into
+:func:`hrc_asp.problem.io.validate_file` from disk; random Python objects go into
 :class:`hrc_asp.AssemblyProblem`. Either succeeds or raises :class:`hrc_asp.ProblemError` naming
 the source, quickly; no other exception and no hang.
 """
@@ -27,12 +27,11 @@ from hrc_asp import (
     BeforeRule,
     Correction,
     PositionRule,
-    ProblemError,
-    ProblemWarning,
     RobotSpec,
     Task,
 )
-from hrc_asp.problem_io import validate_file
+from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.io import validate_file
 
 AIRPLANE = (resources.files("hrc_asp") / "data" / "airplane.toml").read_bytes()
 

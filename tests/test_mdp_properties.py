@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from reference import respects_precedence, task_time
 
 import hrc_asp
-from hrc_asp import AssemblyMDP, InvalidActionError
+from hrc_asp import AssemblyMDP
+from hrc_asp.errors import InvalidActionError
 
 problems = st.builds(
     lambda n, seed, p, d, k: hrc_asp.generate(n, seed, edge_probability=p, correction_density=d,

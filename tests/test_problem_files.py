@@ -26,13 +26,12 @@ from hrc_asp import (
     AssemblyProblem,
     BeforeRule,
     PositionRule,
-    ProblemError,
-    ProblemWarning,
     parse_problem,
     problem_to_toml,
 )
 from hrc_asp.cli import main
-from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
+from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 
 AIRPLANE_TEXT = (resources.files("hrc_asp") / "data" / "airplane.toml").read_text("utf-8")
 

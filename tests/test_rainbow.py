@@ -13,12 +13,6 @@ from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.policies import get_algorithm, load_policy, rollout
 from hrc_asp.policies.baselines import train_random
 from hrc_asp.policies.masking import INVALID_Q, prerequisite_matrix
-from hrc_asp.policies.noisy import NoisyLinear
-from hrc_asp.policies.prioritized_replay import (
-    PrioritizedReplayBuffer,
-    SumTree,
-    importance_weights,
-)
 from hrc_asp.policies.rainbow import (
     DEFAULTS,
     NumpyActor,
@@ -28,6 +22,12 @@ from hrc_asp.policies.rainbow import (
     rainbow_hyperparameters,
     train_rainbow,
     train_rainbow_masked,
+)
+from hrc_asp.policies.rainbow.noisy import NoisyLinear
+from hrc_asp.policies.rainbow.replay import (
+    PrioritizedReplayBuffer,
+    SumTree,
+    importance_weights,
 )
 
 th.set_num_threads(1)

@@ -20,7 +20,7 @@ import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.hrc_training import PAIR_COPIES, train_joint, train_robot
+from hrc_asp.hrc.training import PAIR_COPIES, train_joint, train_robot
 from hrc_asp.policies import get_algorithm
 
 th.set_num_threads(1)
@@ -182,7 +182,7 @@ def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):
 
 
 def test_random_robot_of_play_does_not_draw_the_environments_stream(monkeypatch):
-    import hrc_asp.hrc_agents as agents
+    import hrc_asp.hrc.controllers as agents
 
     captured = []
     original = agents.random_controller
@@ -195,8 +195,8 @@ def test_random_robot_of_play_does_not_draw_the_environments_stream(monkeypatch)
 
 @pytest.mark.parametrize("seeds", [(-1,), (2**32,), (1.5,), (True,)])
 def test_studies_built_in_python_refuse_seeds_out_of_range(seeds):
-    from hrc_asp.hrc_study import HRCStudyConfig
-    from hrc_asp.study import StudyConfig
+    from hrc_asp.experiments.hrc_study import HRCStudyConfig
+    from hrc_asp.experiments.study import StudyConfig
 
     for config in (StudyConfig, HRCStudyConfig):
         with pytest.raises(ValueError, match="seed must be an integer from 0 to 4294967295"):

@@ -11,7 +11,8 @@ from reference import brute_force, sequence_time
 
 import hrc_asp
 from hrc_asp import AdjacentRule, BeforeRule, PositionRule
-from hrc_asp.solver import enumerate_sequences, has_wanted_sequence
+from hrc_asp.problem.analysis import has_wanted_sequence
+from hrc_asp.solver.dp import enumerate_sequences
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 

@@ -14,12 +14,15 @@ from hypothesis import strategies as st
 from reference import sequence_time
 
 import hrc_asp
-from hrc_asp import solver
 from hrc_asp.cli import main as cli_main
-from hrc_asp.problem import AdjacentRule, AssemblyProblem, Correction, PositionRule, Task
-from hrc_asp.problem_io import problem_to_toml
-from hrc_asp.solver import SolverLimitError
-from hrc_asp.validation import MAX_TOOL
+from hrc_asp.errors import SolverLimitError
+from hrc_asp.problem.graph import maximum_antichain
+from hrc_asp.problem.io import problem_to_toml
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import AdjacentRule, Correction, PositionRule, Task
+from hrc_asp.problem.validation import MAX_TOOL
+from hrc_asp.solver import dp as solver
+from hrc_asp.solver import limits
 
 
 def chain(n: int, tools: tuple[int, int] = (1, 2), preferences: tuple = ()) -> AssemblyProblem:
@@ -65,7 +68,7 @@ def free_then_chain() -> AssemblyProblem:
 
 def test_55_task_problem_has_the_right_state_count(monkeypatch):
     # Far fewer states than this limit; a wrong key encoding made up enough to be refused.
-    monkeypatch.setattr(solver, "MAX_LAYER_STATES", 10_000)
+    monkeypatch.setattr(limits, "MAX_LAYER_STATES", 10_000)
     problem = free_then_chain()
     free = (51, 52, 53, 54, 55)
     tool = {t.id: t.tool for t in problem.tasks}
@@ -99,7 +102,7 @@ def test_unconstrained_25_tasks_are_refused_at_once_with_little_memory(tmp_path,
     assert peak < 20 * 2**20  # refused before any layer is built
     message = str(caught.value)
     assert "\n" not in message
-    assert "25 tasks" in message and f"{solver.MAX_LAYER_STATES:,}" in message
+    assert "25 tasks" in message and f"{limits.MAX_LAYER_STATES:,}" in message
 
     path = tmp_path / "free25.toml"
     path.write_text(problem_to_toml(problem), encoding="utf-8")
@@ -128,12 +131,12 @@ def test_a_layer_too_large_is_refused_before_its_states_are_allocated(monkeypatc
         candidates[sum(prefix)] += max(1, len(tops)) * sum(1 for length in prefix if length < 4)
     limit = 2_000
     first = next(k for k, c in enumerate(candidates) if c > limit)
-    monkeypatch.setattr(solver, "MAX_LAYER_STATES", limit)
+    monkeypatch.setattr(limits, "MAX_LAYER_STATES", limit)
     merge = solver._DynamicProgram.__dict__["_merge"]
 
     def checked_merge(self, parts):
         allocated = sum(part[0].size for part in parts)
-        assert allocated <= solver.MAX_LAYER_STATES, f"{allocated} candidate states allocated"
+        assert allocated <= limits.MAX_LAYER_STATES, f"{allocated} candidate states allocated"
         return merge.__func__(parts) if isinstance(merge, staticmethod) else merge(self, parts)
 
     monkeypatch.setattr(solver._DynamicProgram, "_merge", checked_merge)
@@ -183,7 +186,7 @@ def test_maximum_antichain_is_an_antichain_of_the_largest_size(n, seed, p):
 
     largest = max(k for k in range(1, n + 1)
                   if any(is_antichain(c) for c in itertools.combinations(range(n), k)))
-    found = solver._maximum_antichain(problem)
+    found = maximum_antichain(problem.prerequisite_masks)
     assert is_antichain(found) and len(found) == largest
 
 

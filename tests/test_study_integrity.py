@@ -13,12 +13,12 @@ import pytest
 
 import hrc_asp
 from hrc_asp.cli import main
+from hrc_asp.errors import SolverLimitError
+from hrc_asp.experiments.report import markdown_table, summary_csv, write_report
+from hrc_asp.experiments.results import TrialLog, read_trials, summarize, trial_metrics
+from hrc_asp.experiments.study import StudyConfig, Trial, run_study, trial_paths
 from hrc_asp.policies import ALGORITHMS, get_algorithm
-from hrc_asp.problem_io import load_problem, problem_from_dict, problem_to_dict, problem_to_toml
-from hrc_asp.report import markdown_table, summary_csv, write_report
-from hrc_asp.results import TrialLog, read_trials, summarize, trial_metrics
-from hrc_asp.solver import SolverLimitError
-from hrc_asp.study import StudyConfig, Trial, run_study, trial_paths
+from hrc_asp.problem.io import load_problem, problem_from_dict, problem_to_dict, problem_to_toml
 
 CONFIG = StudyConfig(algorithms=("qlearning", "random"), settings=("deterministic",),
                      seeds=(0, 1), episodes=150)
@@ -188,8 +188,8 @@ def test_a_problem_too_large_for_the_solver_fails_before_any_trial(tmp_path, mon
     def no_training(*args, **kwargs):
         raise AssertionError("a trial started before the reference optimum was checked")
 
-    monkeypatch.setattr("hrc_asp.solver.solve", refuse)
-    monkeypatch.setattr("hrc_asp.study.run_trial", no_training)
+    monkeypatch.setattr("hrc_asp.solver.dp.solve", refuse)
+    monkeypatch.setattr("hrc_asp.experiments.study.run_trial", no_training)
     config = StudyConfig(algorithms=("random",), settings=("deterministic",), seeds=(0,),
                          episodes=100, problem=str(path))
     with pytest.raises(SolverLimitError):
@@ -273,7 +273,7 @@ def test_a_hostile_problem_name_is_escaped_in_the_study_report(tmp_path):
 
 
 def test_hrc_report_escapes_a_hostile_problem_name(hrc_run):
-    from hrc_asp.hrc_study import write_hrc_report
+    from hrc_asp.experiments.hrc_study import write_hrc_report
 
     _, out, _ = hrc_run
     text = write_hrc_report(out).read_text()
@@ -286,7 +286,7 @@ def test_hrc_report_escapes_a_hostile_problem_name(hrc_run):
 
 @pytest.fixture(scope="module")
 def hrc_run(tmp_path_factory):
-    from hrc_asp.hrc_study import HRCStudyConfig, run_hrc_study
+    from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study
 
     folder = tmp_path_factory.mktemp("hrc")
     config = HRCStudyConfig(problem=str(hostile_problem(folder)), seeds=(0,), robot_steps=64,
@@ -307,7 +307,7 @@ def test_hrc_log_records_conflicts_and_its_checksum(hrc_run):
     import hashlib
     import json
 
-    from hrc_asp.hrc_study import METHODS, summarize_hrc
+    from hrc_asp.experiments.hrc_study import METHODS, summarize_hrc
 
     _, out, _ = hrc_run
     with (out / "trials" / "seed00.csv").open(newline="") as handle:
@@ -322,7 +322,7 @@ def test_hrc_log_records_conflicts_and_its_checksum(hrc_run):
 
 
 def test_hrc_truncated_log_is_rerun(hrc_run, tmp_path, monkeypatch):
-    from hrc_asp import hrc_study
+    from hrc_asp.experiments import hrc_study
 
     config, clean, _ = hrc_run
     out = hrc_copy(hrc_run, tmp_path)
@@ -346,7 +346,7 @@ def test_hrc_truncated_log_is_rerun(hrc_run, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("damage", ["garbage", "foreign"])
 def test_hrc_garbage_or_foreign_files_are_not_trusted(hrc_run, tmp_path, damage):
-    from hrc_asp import hrc_study
+    from hrc_asp.experiments import hrc_study
 
     config, clean, _ = hrc_run
     out = hrc_copy(hrc_run, tmp_path)

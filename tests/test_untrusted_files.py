@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
-from hrc_asp.hrc_agents import (
+from hrc_asp.hrc.controllers import (
     POLICY_META,
     POLICY_ZIP,
     load_hrc_policy,
@@ -33,12 +33,12 @@ from hrc_asp.hrc_agents import (
     robot_controller,
     save_hrc_policy,
 )
-from hrc_asp.hrc_training import masked_action, train_joint, train_robot
+from hrc_asp.hrc.training import masked_action, train_joint, train_robot
 from hrc_asp.humans import make_human
 from hrc_asp.policies import ALGORITHMS, get_algorithm, load_policy, rollout
 from hrc_asp.policies.base import POLICY_FILE
 from hrc_asp.policies.sb3_policy import WEIGHTS_FILE
-from hrc_asp.problem_io import problem_to_toml
+from hrc_asp.problem.io import problem_to_toml
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 

@@ -8,16 +8,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hrc_asp.mdp import (
+from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.assembly import (
     AssemblyMDP,
-    InvalidActionError,
     action_index,
     finite_number,
     integer_at_least,
     remember,
 )
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.reward import RewardNormalizer
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.problem.model import AssemblyProblem
 
 InvalidActionMode = Literal["raise", "penalize", "terminate"]
 

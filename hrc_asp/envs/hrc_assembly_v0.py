@@ -1,7 +1,7 @@
 """PettingZoo environment: a robot and a human assemble together in continuous time.
 
 ``env()`` gives the AEC version, ``parallel_env()`` the Parallel one; ``raw_env`` is the
-Parallel class itself. The dynamics are :class:`hrc_asp.team.TeamAssembly`.
+Parallel class itself. The dynamics are :class:`hrc_asp.mdp.team.TeamAssembly`.
 
 ## Agents
 ``robot`` and ``human``. Both stay in the episode until it ends; at every step both act.
@@ -64,12 +64,13 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import HumanModel, make_human
-from hrc_asp.mdp import InvalidActionError, action_index, finite_number, integer_at_least
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.problem_io import load_problem
-from hrc_asp.reward import RewardNormalizer
-from hrc_asp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
+from hrc_asp.mdp.assembly import action_index, finite_number, integer_at_least
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
+from hrc_asp.problem.io import load_problem
+from hrc_asp.problem.model import AssemblyProblem
 
 
 def env(**kwargs: Any):
@@ -231,7 +232,7 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
 
     def render(self) -> str | np.ndarray | None:
         """A text Gantt chart (``ansi``) or its picture (``rgb_array``) of the schedule so far."""
-        from hrc_asp.gantt import gantt_rgb, gantt_text
+        from hrc_asp.envs.gantt import gantt_rgb, gantt_text
 
         team = self.team
         schedule = team.schedule()

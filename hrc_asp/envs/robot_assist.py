@@ -9,11 +9,12 @@ import numpy as np
 from gymnasium import spaces
 
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import HumanModel
-from hrc_asp.mdp import InvalidActionError, action_index
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.reward import RewardNormalizer
-from hrc_asp.team import HUMAN, ROBOT
+from hrc_asp.mdp.assembly import action_index
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.team import HUMAN, ROBOT
+from hrc_asp.problem.model import AssemblyProblem
 
 
 class RobotAssistEnv(gym.Env):

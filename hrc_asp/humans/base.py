@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem.model import AssemblyProblem
 
 WAIT_NAME = "WAIT"
 

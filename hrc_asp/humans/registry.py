@@ -21,7 +21,7 @@ from typing import Any
 
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
-from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem.model import AssemblyProblem
 
 ENTRY_POINT_GROUP = "hrc_asp.human_models"
 _REGISTRY: dict[str, type[HumanModel]] = {}

@@ -15,10 +15,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies.base import (
     POLICY_FILE,
     Policy,
-    PolicyFileError,
     TrainResult,
     one_line,
     read_json_object,

@@ -18,16 +18,13 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.errors import PolicyFileError
+from hrc_asp.output import write_atomically
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
-from hrc_asp.validation import show_value
+from hrc_asp.problem.validation import show_value
 
 EnvFactory = Callable[[], gym.Env]
 POLICY_FILE = "policy.json"
-
-
-class PolicyFileError(ValueError):
-    """A saved policy that cannot be loaded, or cannot act in the environment it is given."""
 
 
 def one_line(exc: BaseException) -> str:

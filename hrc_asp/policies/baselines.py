@@ -16,8 +16,8 @@ from hrc_asp.policies.base import (
     file_in_folder,
     logged_env,
 )
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.problem_io import load_problem, problem_to_toml
+from hrc_asp.problem.io import load_problem, problem_to_toml
+from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import trial_seeds
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
-from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem.model import AssemblyProblem
 
 #: Q-value given to invalid actions: low enough never to be chosen, finite so that a terminal
 #: next state (no valid action) times ``1 - done`` is 0, not NaN.

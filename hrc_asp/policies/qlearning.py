@@ -17,11 +17,11 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies.base import (
     POLICY_FILE,
     EnvFactory,
     Policy,
-    PolicyFileError,
     Progress,
     TrainResult,
     file_in_folder,
@@ -30,8 +30,8 @@ from hrc_asp.policies.base import (
     one_line,
 )
 from hrc_asp.policies.baselines import state_key
+from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
 from hrc_asp.seeding import trial_seeds
-from hrc_asp.validation import MAX_TASKS, MAX_TOOL, show_value
 
 DEFAULTS: dict[str, Any] = {
     "learning_rate": 0.1,  # alpha of eq. 5

@@ -33,17 +33,17 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.errors import PolicyFileError
+from hrc_asp.output import write_atomically
 from hrc_asp.policies.base import (
     POLICY_FILE,
     Policy,
-    PolicyFileError,
     check_fit,
     not_own_file,
     one_line,
     space_mismatch,
 )
-from hrc_asp.validation import show_value
+from hrc_asp.problem.validation import show_value
 
 WEIGHTS_FILE = "weights.pt"
 #: Most hidden layers a saved network's ``net_arch`` / ``head_arch`` list may describe.

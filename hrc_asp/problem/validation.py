@@ -1,4 +1,4 @@
-"""Checks that make an :class:`~hrc_asp.problem.AssemblyProblem` trustworthy.
+"""Checks that make an :class:`~hrc_asp.problem.model.AssemblyProblem` trustworthy.
 
 Every problem goes through :func:`check_problem` when it is built, whether it came from a file,
 the generator or user code. Messages start with the problem's source and name the field:
@@ -11,10 +11,39 @@ import math
 import re
 import sys
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-if TYPE_CHECKING:
-    from hrc_asp.problem import AssemblyProblem
+from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.parts import (
+    AdjacentRule,
+    BeforeRule,
+    Correction,
+    PositionRule,
+    RobotSpec,
+    Task,
+)
+
+
+class AssemblyProblem(Protocol):
+    """The fields of :class:`~hrc_asp.problem.model.AssemblyProblem` that the checks read
+    (the model calls these checks, so this module cannot import it)."""
+
+    name: str
+    description: str
+    source: str
+    tasks: Any
+    tool_change_time: float
+    first_pickup_is_change: bool
+    corrections: Any
+    preferences: Any
+    robot: Any
+    human: Any
+
+    @property
+    def base_times(self) -> tuple[float, ...]: ...
+
+    @property
+    def robot_times(self) -> tuple[float, ...]: ...
 
 MAX_TASKS = 256
 MAX_ID = 2**31 - 1
@@ -29,14 +58,10 @@ MAX_OPTION_NAME = 100
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
 _CONTROL_MULTILINE = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
 def _fail(problem: AssemblyProblem, where: str, what: str) -> None:
-    from hrc_asp.problem import ProblemError
-
     raise ProblemError(f"{problem.source}: {where}: {what}")
 
 
 def _warn(problem: AssemblyProblem, where: str, what: str) -> None:
-    from hrc_asp.problem import ProblemWarning
-
     warnings.warn(f"{problem.source}: {where}: {what}", ProblemWarning, stacklevel=4)
 
 
@@ -131,8 +156,6 @@ def _check_items(problem: AssemblyProblem, where: str, value: Any, kinds: tuple[
 
 def check_problem(problem: AssemblyProblem) -> None:
     """Raise :class:`~hrc_asp.ProblemError` for the first thing wrong with ``problem``."""
-    from hrc_asp.problem import AdjacentRule, BeforeRule, Correction, PositionRule, Task
-
     _check_text(problem, "problem.name", problem.name)
     _check_text(problem, "problem.description", problem.description, multiline=True)
     _check_number(problem, "problem.tool_change_time", problem.tool_change_time, non_negative=True)
@@ -215,8 +238,6 @@ def check_problem(problem: AssemblyProblem) -> None:
 
 
 def _check_robot(problem: AssemblyProblem, ids: dict[int, int]) -> None:
-    from hrc_asp.problem import RobotSpec
-
     robot = problem.robot
     if not isinstance(robot, RobotSpec):
         _fail(problem, "robot", f"must be a RobotSpec, got {show_value(robot)}")

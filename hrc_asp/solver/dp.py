@@ -24,10 +24,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from hrc_asp.problem import AssemblyProblem, PreferenceConstraints
+from hrc_asp.errors import SolverLimitError
+from hrc_asp.problem.model import AssemblyProblem, PreferenceConstraints
+from hrc_asp.solver import limits
+from hrc_asp.solver.limits import check_solver_limits
 
-MAX_SOLVER_TASKS = 60
-MAX_LAYER_STATES = 20_000_000
 #: Sequences reaching a state with k tasks done number at most k!, and 20! < 2**63: layers up
 #: to this size count in int64, larger ones in Python ints (object arrays, slower).
 INT64_COUNT_LAYERS = 20
@@ -104,10 +105,6 @@ class _IntegerTimes:
         return float(Fraction(value) / Fraction(10) ** self.digits)
 
 
-class SolverLimitError(ValueError):
-    """The problem is too large for the exact solver."""
-
-
 @dataclass(frozen=True)
 class Solution:
     """What the exact solver knows about a problem (deterministic times, task ids)."""
@@ -150,175 +147,6 @@ class Solution:
         return {"time": self.best_wanted_time, "sequence": sequence}
 
 
-#: Default budget of :func:`has_wanted_sequence` when called on files a user hands us.
-WANTED_SEARCH_WORK = 2_000_000
-
-
-def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -> bool | None:
-    """Whether some feasible sequence breaks no preference rule.
-
-    Two exact shortcuts prove "no" cheaply: a "before" rule acts, for wanted sequences, as an
-    extra precedence, so a cycle through real and extra precedences leaves no wanted sequence;
-    and a task forbidden at every position it can take leaves none. Otherwise a depth-first
-    search over (done-set, last task) decides, skipping states known to be dead ends. That
-    search is exponential at worst; with ``max_work`` it gives up (returns ``None``) after
-    that many task checks, so validating a hostile file stays fast.
-    """
-    rules = problem.constraints
-    n = problem.n_tasks
-    prereq = [p | need for p, need in zip(problem.prerequisite_masks, rules.must_be_done,
-                                          strict=True)]
-    full = problem.full_mask
-
-    # Shortcut 1: the precedences of wanted sequences must be acyclic (Kahn's algorithm).
-    order: list[int] = []
-    done, progress = 0, True
-    while progress:
-        progress = False
-        for i in range(n):
-            if not done >> i & 1 and not prereq[i] & ~done:
-                done |= 1 << i
-                order.append(i)
-                progress = True
-    if done != full:
-        return False
-
-    # Shortcut 2: the positions a task can take follow from its ancestors and descendants.
-    ancestors = [0] * n
-    for i in order:  # topological: ancestors' closures are known first
-        closure = rest = prereq[i]
-        while rest:
-            low = rest & -rest
-            closure |= ancestors[low.bit_length() - 1]
-            rest ^= low
-        ancestors[i] = closure
-    for i in range(n):
-        if rules.forbidden_positions[i]:
-            n_descendants = sum(1 for j in range(n) if ancestors[j] >> i & 1)
-            earliest, latest = ancestors[i].bit_count(), n - 1 - n_descendants
-            if all(p in rules.forbidden_positions[i] for p in range(earliest, latest + 1)):
-                return False
-
-    def options(done: int, last: int) -> list[int]:
-        position = done.bit_count()
-        return [i for i in range(n)
-                if not done >> i & 1 and not prereq[i] & ~done
-                and position not in rules.forbidden_positions[i]
-                and last not in rules.forbidden_after[i]]
-
-    dead: set[tuple[int, int]] = set()
-    work = 0
-    stack = [(0, -1, iter(options(0, -1)))]
-    while stack:
-        done, last, choices = stack[-1]
-        i = next(choices, None)
-        if i is None:
-            dead.add((done, last if rules.track_last else -1))
-            stack.pop()
-            continue
-        now = done | 1 << i
-        if now == full:
-            return True
-        if (now, i if rules.track_last else -1) in dead:
-            continue
-        work += n
-        if max_work is not None and work > max_work:
-            return None
-        stack.append((now, i, iter(options(now, i))))
-    return False
-
-
-def _maximum_antichain(problem: AssemblyProblem) -> list[int]:
-    """A largest set of tasks no two of which are ordered by precedence (action indices).
-
-    Dilworth/König: a maximum matching between "u before v" pairs gives a minimum chain
-    cover, and the vertex cover found from it leaves a maximum antichain (n <= 60, so the
-    augmenting-path search on bit masks is instant). Written here rather than taken from
-    networkx (``hopcroft_karp_matching`` + ``to_vertex_cover``), whose import alone costs about
-    as much as the whole command line's start-up, paid on every ``solve``.
-    """
-    n = problem.n_tasks
-    prereq = problem.prerequisite_masks
-    ancestors = [0] * n
-    changed = True
-    while changed:  # transitive closure; at most n rounds
-        changed = False
-        for i in range(n):
-            closure = prereq[i]
-            rest = prereq[i]
-            while rest:
-                low = rest & -rest
-                closure |= ancestors[low.bit_length() - 1]
-                rest ^= low
-            if closure != ancestors[i]:
-                ancestors[i], changed = closure, True
-    later = [0] * n  # later[u]: the tasks that must come after u
-    for v in range(n):
-        for u in range(n):
-            if ancestors[v] >> u & 1:
-                later[u] |= 1 << v
-    match_of_right = [-1] * n
-
-    def augment(u: int, seen: list[bool]) -> bool:
-        rest = later[u]
-        while rest:
-            low = rest & -rest
-            v = low.bit_length() - 1
-            rest ^= low
-            if not seen[v]:
-                seen[v] = True
-                if match_of_right[v] < 0 or augment(match_of_right[v], seen):
-                    match_of_right[v] = u
-                    return True
-        return False
-
-    matched_left = [False] * n
-    for u in range(n):
-        matched_left[u] = augment(u, [False] * n)
-    # König: alternate from the unmatched left vertices (free edges right, matched edges back).
-    left_reached, right_reached = [False] * n, [False] * n
-    stack = [u for u in range(n) if not matched_left[u]]
-    for u in stack:
-        left_reached[u] = True
-    while stack:
-        u = stack.pop()
-        rest = later[u]
-        while rest:
-            low = rest & -rest
-            v = low.bit_length() - 1
-            rest ^= low
-            if not right_reached[v]:
-                right_reached[v] = True
-                w = match_of_right[v]
-                if w >= 0 and not left_reached[w]:
-                    left_reached[w] = True
-                    stack.append(w)
-    return [x for x in range(n) if left_reached[x] and not right_reached[x]]
-
-
-def check_solver_limits(problem: AssemblyProblem) -> None:
-    """Raise :class:`SolverLimitError` now if the exact solver surely cannot handle ``problem``.
-
-    Cheap (no DP): more than :data:`MAX_SOLVER_TASKS` tasks, or so many tasks that can be
-    done in any order that some DP layer must exceed :data:`MAX_LAYER_STATES`. With ``a``
-    such tasks (a maximum antichain) and ``B`` the tasks below them, every ``B`` plus ``j`` of
-    them is a done-set, and each can go on with any of the other ``a - j``: building the next
-    layer needs at least ``C(a, j) * (a - j)`` candidate states. Passing this check does not
-    promise that the solve fits; the DP still checks every layer before building it.
-    """
-    n = problem.n_tasks
-    if n > MAX_SOLVER_TASKS:
-        raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
-                               f"{MAX_SOLVER_TASKS} tasks, got {n}")
-    a = len(_maximum_antichain(problem))
-    needed = max(math.comb(a, j) * (a - j) for j in range(a))
-    if needed > MAX_LAYER_STATES:
-        raise SolverLimitError(
-            f"{problem.source}: {a} tasks can be done in any order, so a DP layer would be "
-            f"built from at least {needed:,} candidate states (limit {MAX_LAYER_STATES:,}); "
-            f"the exact solver cannot handle this problem")
-
-
 @dataclass
 class _Layer:
     """States with the same number of done tasks, sorted by (done, memory)."""
@@ -338,9 +166,9 @@ class _DynamicProgram:
     def __init__(self, problem: AssemblyProblem, rules: PreferenceConstraints | None,
                  times: _IntegerTimes | None = None) -> None:
         n = problem.n_tasks
-        if n > MAX_SOLVER_TASKS:
+        if n > limits.MAX_SOLVER_TASKS:
             raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
-                                   f"{MAX_SOLVER_TASKS} tasks, got {n}")
+                                   f"{limits.MAX_SOLVER_TASKS} tasks, got {n}")
         self.problem = problem
         self.rules = rules
         self.track_last = rules is not None and rules.track_last
@@ -396,7 +224,7 @@ class _DynamicProgram:
         """
         n = self.problem.n_tasks
         moves: list[tuple[int, np.ndarray]] = []
-        if layer.done.size * (n - position) <= MAX_LAYER_STATES:  # cannot pass the limit
+        if layer.done.size * (n - position) <= limits.MAX_LAYER_STATES:  # cannot pass the limit
             for i in range(n):
                 ok = np.flatnonzero(self.allowed(i, layer.done, layer.memory, position))
                 if ok.size:
@@ -407,12 +235,12 @@ class _DynamicProgram:
             mask = self.allowed(i, layer.done, layer.memory, position)
             size = int(np.count_nonzero(mask))
             candidates += size
-            if size and candidates <= MAX_LAYER_STATES:
+            if size and candidates <= limits.MAX_LAYER_STATES:
                 moves.append((i, np.flatnonzero(mask)))
-        if candidates > MAX_LAYER_STATES:
+        if candidates > limits.MAX_LAYER_STATES:
             raise SolverLimitError(
                 f"{self.problem.source}: DP layer {position + 1} would be built from "
-                f"{candidates:,} candidate states (limit {MAX_LAYER_STATES:,}); the exact "
+                f"{candidates:,} candidate states (limit {limits.MAX_LAYER_STATES:,}); the exact "
                 f"solver cannot handle this problem")
         return moves
 
@@ -524,7 +352,7 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
     ``max_sequences`` caps how many optimal sequences are listed; ``optimal_count`` is exact.
     Raises :class:`SolverLimitError` for a problem too large (before spending the memory).
     """
-    from hrc_asp.problem_io import load_problem
+    from hrc_asp.problem.io import load_problem
 
     problem = load_problem(problem)
     check_solver_limits(problem)

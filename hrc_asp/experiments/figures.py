@@ -12,10 +12,11 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hrc_asp.fileio import terminal_safe
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.results import WINDOW, TrialLog
-from hrc_asp.solver import SolverLimitError, enumerate_sequences
+from hrc_asp.errors import SolverLimitError
+from hrc_asp.experiments.results import WINDOW, TrialLog
+from hrc_asp.output import terminal_safe
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.solver.dp import enumerate_sequences
 
 MAX_PLOTTED_SEQUENCES = 2_000_000
 

@@ -10,10 +10,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.figures import draw_figures
-from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
-from hrc_asp.problem_io import load_problem
-from hrc_asp.results import (
+from hrc_asp.experiments.figures import draw_figures
+from hrc_asp.experiments.results import (
     NEAR,
     WINDOW,
     Summary,
@@ -23,6 +21,8 @@ from hrc_asp.results import (
     reference_solution,
     summarize,
 )
+from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.problem.io import load_problem
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
 #: (mean ± std over 20 seeds). The paper's own optimum is 64.0 t.u.

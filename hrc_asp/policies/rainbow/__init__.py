@@ -13,7 +13,7 @@ part               hyperparameter                   where
 double Q           ``double``                       :meth:`RainbowDQN._losses`: the online net
                                                     picks the next action, the target net
                                                     values it
-prioritized replay ``prioritized``, ``alpha``,      :mod:`~hrc_asp.policies.prioritized_replay`
+prioritized replay ``prioritized``, ``alpha``,      :mod:`~hrc_asp.policies.rainbow.replay`
                    ``beta0`` (annealed to 1 over    (sum-tree, written by hand: SB3 has none)
                    the run), ``priority_epsilon``
 dueling            ``dueling``                      :func:`dueling_aggregate`
@@ -21,7 +21,7 @@ multi-step         ``n_steps``                      SB3's ``NStepReplayBuffer`` 
                                                     prioritized buffer subclasses it)
 distributional     ``distributional``, ``atoms``,   :func:`categorical_projection` (C51) and
                    ``v_min``, ``v_max``             a cross-entropy loss
-noisy nets         ``noisy``, ``sigma0``,           :mod:`~hrc_asp.policies.noisy`; noise is
+noisy nets         ``noisy``, ``sigma0``,           :mod:`~hrc_asp.policies.rainbow.noisy`; noise is
                    ``noise_resample``               resampled at every acting step (or once
                                                     per episode) and every gradient step
                                                     (online and target nets); epsilon-greedy
@@ -87,8 +87,8 @@ from hrc_asp.policies.masking import (
     prerequisite_matrix,
     sample_valid_actions,
 )
-from hrc_asp.policies.noisy import NoisyLinear, scaled_noise
-from hrc_asp.policies.prioritized_replay import PrioritizedReplayBuffer
+from hrc_asp.policies.rainbow.noisy import NoisyLinear, scaled_noise
+from hrc_asp.policies.rainbow.replay import PrioritizedReplayBuffer
 from hrc_asp.policies.sb3_policy import SB3Policy, register_policy_class
 from hrc_asp.seeding import spawn_seeds, trial_seeds
 

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
+from hrc_asp.output import write_atomically
 from hrc_asp.seeding import trial_seeds
-from hrc_asp.team import HUMAN, ROBOT, TeamAssembly, human_alone
 
 #: ``controller(team, observation_vector, mask) -> action`` for one agent of the team.
 Controller = Callable[[TeamAssembly, np.ndarray, np.ndarray], int]
@@ -69,7 +69,7 @@ def greedy_robot(problem: Any) -> Controller:
 def policy_controller(model: Any) -> Controller:
     """A trained ``MaskablePPO``, or a loaded policy network, acting greedily on the agent's
     observation and mask."""
-    from hrc_asp.hrc_training import masked_action
+    from hrc_asp.hrc.training import masked_action
 
     def choose(team: TeamAssembly, observation: np.ndarray, mask: np.ndarray) -> int:
         return masked_action(model, observation, mask)
@@ -98,7 +98,8 @@ def load_hrc_policy(folder: Path, *, observation_space: Any = None, action_space
     deterministic=True)``). With spaces given, it is checked to fit them. A missing, broken or
     foreign folder raises ``ValueError`` naming it; nothing in it is unpickled or imported.
     """
-    from hrc_asp.policies.base import PolicyFileError, read_json_object
+    from hrc_asp.errors import PolicyFileError
+    from hrc_asp.policies.base import read_json_object
     from hrc_asp.policies.sb3_policy import check_network_spaces, load_network
 
     folder = Path(folder)

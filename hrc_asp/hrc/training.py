@@ -34,7 +34,7 @@ from sb3_contrib import MaskablePPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
-from hrc_asp.problem import AssemblyProblem
+from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import spawn_seeds, trial_seeds
 
 #: sb3-contrib's MaskablePPO defaults, except shorter rollouts (an episode is about 10 steps),

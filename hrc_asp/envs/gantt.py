@@ -79,7 +79,7 @@ def save_gantt(path: Path, schedule: Schedule, title: str = "",
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from hrc_asp.fileio import write_atomically
+    from hrc_asp.output import write_atomically
 
     buffer = io.BytesIO()
     FigureCanvasAgg(gantt_figure(schedule, title, makespan)).print_png(buffer)

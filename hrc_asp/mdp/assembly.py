@@ -4,7 +4,7 @@ State: the set of done tasks and the held tool. Action ``a``: do task ``a`` (the
 of the problem file); it is valid when not done and every task it waits for is done. A task
 takes ``t_i`` of eq. 18; the assembly time is their sum (eq. 17), or in the stochastic setting
 the sum of draws from ``N(t_i, (0.1 t_i)^2)``. The reward (eq. 16) comes only at the end, from
-a :class:`~hrc_asp.reward.RewardNormalizer` whose history spans episodes.
+a :class:`~hrc_asp.mdp.reward.RewardNormalizer` whose history spans episodes.
 
 The class is plain Python on ints and floats: the hot path (one step) does no NumPy work except
 the one normal draw of the stochastic setting, which is what keeps it several times faster than
@@ -21,9 +21,10 @@ from typing import TypeVar
 
 import numpy as np
 
-from hrc_asp.problem import AssemblyProblem
-from hrc_asp.problem_io import load_problem
-from hrc_asp.reward import RewardNormalizer
+from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.problem.io import load_problem
+from hrc_asp.problem.model import AssemblyProblem
 
 #: Stochastic task times are clipped below at this fraction of the task's deterministic time.
 #: A draw that low is 9.9 standard deviations out, so the clip only guards against a
@@ -37,10 +38,6 @@ STATE_CACHE_SIZE = 1 << 14
 
 K = TypeVar("K", bound=Hashable)
 V = TypeVar("V")
-
-
-class InvalidActionError(ValueError):
-    """An action that is out of range or not allowed in the current state."""
 
 
 def action_index(action: object, n_actions: int | None = None, agent: str = "") -> int:

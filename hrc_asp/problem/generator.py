@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from hrc_asp.problem import (
+from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import (
     AdjacentRule,
-    AssemblyProblem,
     BeforeRule,
     Correction,
     PositionRule,
     PreferenceRule,
     Task,
 )
-from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
-from hrc_asp.validation import MAX_TASKS, MAX_TOOL
+from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
 
 #: Preference rules tried at most (each try is a bounded search for a wanted sequence).
 MAX_PREFERENCES = 1000

@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hrc_asp.fileio import terminal_safe
-from hrc_asp.problem import AssemblyProblem
+from hrc_asp.output import terminal_safe
+from hrc_asp.problem.model import AssemblyProblem
 
 if TYPE_CHECKING:
-    from hrc_asp.solver import Solution
+    from hrc_asp.solver.dp import Solution
 
 #: Episodes averaged for the "final" assembly time and for the moving average.
 WINDOW = 100
@@ -46,7 +46,7 @@ def signature_of(facts: dict[str, Any]) -> str:
 
 
 def read_trial(path: Path) -> TrialLog:
-    """Read one trial CSV written by :func:`hrc_asp.study.run_trial`."""
+    """Read one trial CSV written by :func:`hrc_asp.experiments.study.run_trial`."""
     with path.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     if not rows:
@@ -125,12 +125,12 @@ def read_trials(folder: Path) -> list[TrialLog]:
 
 
 def reference_solution(problem: str | Path | AssemblyProblem) -> Solution:
-    """The exact solver's :class:`~hrc_asp.solver.Solution` that results are measured against
-    (raises :class:`~hrc_asp.solver.SolverLimitError` for a problem too large for it)."""
-    from hrc_asp import solver
-    from hrc_asp.problem_io import load_problem
+    """The exact solver's :class:`~hrc_asp.solver.dp.Solution` that results are measured against
+    (raises :class:`~hrc_asp.solver.dp.SolverLimitError` for a problem too large for it)."""
+    from hrc_asp.problem.io import load_problem
+    from hrc_asp.solver.dp import solve
 
-    return solver.solve(load_problem(problem))
+    return solve(load_problem(problem))
 
 
 def reference_optimum(solution: Solution) -> float:

@@ -26,12 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from hrc_asp.fileio import markdown_text, terminal_safe, write_atomically
-from hrc_asp.pool import run_parallel
-from hrc_asp.problem_io import load_problem, problem_to_dict
-from hrc_asp.results import ignored_note, log_matches_record, signature_of
+from hrc_asp.experiments.parallel import run_parallel
+from hrc_asp.experiments.results import ignored_note, log_matches_record, signature_of
+from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, trial_seeds
-from hrc_asp.solver import solve
+from hrc_asp.solver.dp import solve
 
 METHODS = ("human alone", "random robot", "greedy robot", "trained robot", "trained pair")
 COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
@@ -64,7 +64,7 @@ class HRCStudyConfig:
 
     def signature(self, seed: int) -> str:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
-        from hrc_asp.hrc_training import PAIR_COPIES, PPO_DEFAULTS
+        from hrc_asp.hrc.training import PAIR_COPIES, PPO_DEFAULTS
 
         return signature_of({**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
                              "problem": problem_to_dict(load_problem(self.problem)),
@@ -99,7 +99,7 @@ def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
     import torch
 
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc_agents import (
+    from hrc_asp.hrc.controllers import (
         greedy_robot,
         human_alone_episode,
         play_team_episode,
@@ -107,7 +107,7 @@ def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
         random_controller,
         save_hrc_policy,
     )
-    from hrc_asp.hrc_training import train_joint, train_robot
+    from hrc_asp.hrc.training import train_joint, train_robot
 
     torch.set_num_threads(1)
     problem = load_problem(config.problem)
@@ -254,7 +254,7 @@ def summarize_hrc(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def write_hrc_report(out: Path) -> Path:
     """``report.md``, ``summary.csv`` and Gantt charts from the trials in ``out``."""
-    from hrc_asp.gantt import save_gantt
+    from hrc_asp.envs.gantt import save_gantt
 
     facts = json.loads((out / "hrc_study.json").read_text())
     config = facts["config"]

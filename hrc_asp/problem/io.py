@@ -1,8 +1,8 @@
 """Reading and writing assembly problems as TOML (the schema of SPEC §2).
 
 The reader is strict: unknown keys, missing fields, wrong types and anything
-:func:`~hrc_asp.validation.check_problem` rejects raise :class:`~hrc_asp.ProblemError` naming the
-file and the field. It never lets a parser exception or a traceback through.
+:func:`~hrc_asp.problem.validation.check_problem` rejects raise :class:`~hrc_asp.ProblemError`
+naming the file and the field. It never lets a parser exception or a traceback through.
 """
 
 from __future__ import annotations
@@ -17,19 +17,19 @@ from typing import Any
 
 import tomli_w
 
-from hrc_asp.problem import (
+from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import (
     AdjacentRule,
-    AssemblyProblem,
     BeforeRule,
     Correction,
     PositionRule,
     PreferenceRule,
-    ProblemError,
-    ProblemWarning,
     RobotSpec,
     Task,
 )
-from hrc_asp.validation import MAX_ID, show_value
+from hrc_asp.problem.validation import MAX_ID, show_value
 
 MAX_FILE_BYTES = 1 << 20  # a problem file is a few kB; anything near this is not one
 
@@ -100,8 +100,6 @@ def _warn_if_all_unwanted(problem: AssemblyProblem) -> AssemblyProblem:
     The check is bounded (a hostile file must not make ``validate`` run for hours); when it
     cannot decide, that is said in a warning too.
     """
-    from hrc_asp.solver import WANTED_SEARCH_WORK, has_wanted_sequence
-
     if not problem.preferences:
         return problem
     found = has_wanted_sequence(problem, max_work=WANTED_SEARCH_WORK)

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from hrc_asp.fileio import terminal_safe
-from hrc_asp.hrc_agents import Controller
-from hrc_asp.team import HUMAN, ROBOT
+from hrc_asp.hrc.controllers import Controller
+from hrc_asp.mdp.team import HUMAN, ROBOT
+from hrc_asp.output import terminal_safe
 
 
 def _screen(text: str) -> str:

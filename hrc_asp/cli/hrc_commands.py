@@ -8,7 +8,7 @@ from typing import Any
 
 from hrc_asp.cli import MAX_SEED, MAX_SEEDS, SEED_HELP, _error, _seed, _seeds
 from hrc_asp.cli import _positive_int as _positive
-from hrc_asp.fileio import terminal_safe
+from hrc_asp.output import terminal_safe
 
 
 def _option(text: str) -> tuple[str, Any]:
@@ -29,7 +29,7 @@ def _option(text: str) -> tuple[str, Any]:
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
     from hrc_asp.humans import make_human
-    from hrc_asp.problem_io import load_problem
+    from hrc_asp.problem.io import load_problem
 
     options = dict(args.human_option or [])
     make_human(args.human_model, load_problem(args.problem), **options)  # fail early, clearly
@@ -41,8 +41,8 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
-    from hrc_asp.hrc_agents import save_hrc_policy
-    from hrc_asp.hrc_training import train_joint, train_robot
+    from hrc_asp.hrc.controllers import save_hrc_policy
+    from hrc_asp.hrc.training import train_joint, train_robot
 
     try:
         kwargs = _human_args(args)
@@ -62,7 +62,7 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
 def _cmd_hrc_study(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from hrc_asp.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
+    from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
 
     try:
         kwargs = _human_args(args)
@@ -82,8 +82,8 @@ def _cmd_hrc_study(args: argparse.Namespace) -> int:
 
 def _cmd_play(args: argparse.Namespace) -> int:
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc_agents import robot_controller
-    from hrc_asp.play import play
+    from hrc_asp.hrc.controllers import robot_controller
+    from hrc_asp.hrc.play import play
 
     try:
         kwargs = _human_args(args)

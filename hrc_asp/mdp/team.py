@@ -27,16 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
-from hrc_asp.mdp import (
-    MIN_TIME_FRACTION,
-    InvalidActionError,
-    action_index,
-    finite_number,
-    remember,
-)
-from hrc_asp.problem import AssemblyProblem, RobotSpec
-from hrc_asp.reward import RewardNormalizer
+from hrc_asp.mdp.assembly import MIN_TIME_FRACTION, action_index, finite_number, remember
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import RobotSpec
 
 ROBOT, HUMAN = "robot", "human"
 AGENTS = (ROBOT, HUMAN)
@@ -189,7 +185,8 @@ class TeamAssembly:
         """Apply both agents' actions, advance to the next completion; ``(reward, finished)``.
 
         A missing agent is taken as WAIT. An action that is not an integer (see
-        :func:`~hrc_asp.mdp.action_index`) always raises :class:`~hrc_asp.InvalidActionError`;
+        :func:`~hrc_asp.mdp.assembly.action_index`) always raises
+        :class:`~hrc_asp.InvalidActionError`;
         an invalid one raises it too, naming the agent, before anything changes; with
         ``penalize`` it is taken as WAIT instead and the agent is listed in
         :attr:`invalid_agents` (the clock stays put if then nothing is in progress).

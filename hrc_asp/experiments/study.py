@@ -22,11 +22,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.fileio import write_atomically
+from hrc_asp.experiments.parallel import run_parallel
+from hrc_asp.experiments.results import log_matches_record, reference_solution, signature_of
+from hrc_asp.output import write_atomically
 from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
-from hrc_asp.pool import run_parallel
-from hrc_asp.problem_io import load_problem, problem_to_dict
-from hrc_asp.results import log_matches_record, reference_solution, signature_of
+from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds
 
 SETTINGS = ("deterministic", "stochastic")

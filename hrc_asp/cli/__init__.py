@@ -11,13 +11,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from hrc_asp.fileio import terminal_safe, write_atomically
-from hrc_asp.generator import MAX_PREFERENCES
-from hrc_asp.problem import ProblemError
-from hrc_asp.problem_io import builtin_problems, load_problem, problem_to_toml, validate_file
+from hrc_asp.errors import ProblemError, SolverLimitError
+from hrc_asp.output import terminal_safe, write_atomically
+from hrc_asp.problem.generator import MAX_PREFERENCES
+from hrc_asp.problem.io import builtin_problems, load_problem, problem_to_toml, validate_file
+from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
 from hrc_asp.seeding import MAX_SEED
-from hrc_asp.solver import MAX_SOLVER_TASKS, SolverLimitError, solve
-from hrc_asp.validation import MAX_TASKS, MAX_TOOL
+from hrc_asp.solver.dp import solve
+from hrc_asp.solver.limits import MAX_SOLVER_TASKS
 
 EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argparse uses 2 too)
 ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
@@ -125,7 +126,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from hrc_asp.generator import generate
+    from hrc_asp.problem.generator import generate
 
     try:
         problem = generate(args.tasks, args.seed, n_tools=args.tools,
@@ -188,8 +189,8 @@ def _seeds(text: str) -> tuple[int, ...]:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from hrc_asp.report import write_report
-    from hrc_asp.study import QUICK, StudyConfig, run_study
+    from hrc_asp.experiments.report import write_report
+    from hrc_asp.experiments.study import QUICK, StudyConfig, run_study
 
     base = QUICK if args.quick else StudyConfig()
     try:
@@ -227,8 +228,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
+    from hrc_asp.experiments.study import _make_env
     from hrc_asp.policies import get_algorithm
-    from hrc_asp.study import _make_env
 
     torch.set_num_threads(args.threads)
     problem = load_problem(args.problem)
@@ -298,7 +299,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from hrc_asp.report import write_report
+    from hrc_asp.experiments.report import write_report
 
     run_dir = args.run_dir
     if not (run_dir / "trials").is_dir():
@@ -433,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("run_dir", type=Path, help="a folder written by 'hrc-asp reproduce'")
     plot.add_argument("--problem", default=None, help="default: the one the study used")
     plot.set_defaults(run=_cmd_plot)
-    from hrc_asp.cli_hrc import add_hrc_commands
+    from hrc_asp.cli.hrc_commands import add_hrc_commands
 
     add_hrc_commands(commands, problem_help)
     return parser

@@ -1,0 +1,1 @@
+"""Studies: resumable trial runs, their metrics, reports and figures."""

@@ -1,0 +1,1 @@
+"""Human-robot collaboration: robot controllers, two-agent training and terminal play."""

@@ -1,0 +1,20 @@
+"""Plain-Python dynamics: the single-agent MDP, the team's continuous-time dynamics, the reward.
+
+Nothing here imports Gymnasium or PettingZoo; :mod:`hrc_asp.envs` adapts these to them.
+"""
+
+from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.assembly import AssemblyMDP
+from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly, human_alone
+
+__all__ = [
+    "AGENTS",
+    "HUMAN",
+    "ROBOT",
+    "AssemblyMDP",
+    "InvalidActionError",
+    "RewardNormalizer",
+    "TeamAssembly",
+    "human_alone",
+]

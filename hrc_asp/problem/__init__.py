@@ -1,0 +1,51 @@
+"""The problem layer: the model, its validation, TOML files, generators and static analysis.
+
+Nothing here knows of MDPs, environments or learners; every layer above builds on
+:class:`AssemblyProblem`.
+"""
+
+from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.analysis import has_wanted_sequence
+from hrc_asp.problem.generator import generate
+from hrc_asp.problem.io import (
+    builtin_problems,
+    load_problem,
+    parse_problem,
+    problem_from_dict,
+    problem_to_dict,
+    problem_to_toml,
+    validate_file,
+)
+from hrc_asp.problem.model import AssemblyProblem, PreferenceConstraints
+from hrc_asp.problem.parts import (
+    AdjacentRule,
+    BeforeRule,
+    Correction,
+    PositionRule,
+    PreferenceRule,
+    RobotSpec,
+    Task,
+)
+
+__all__ = [
+    "AdjacentRule",
+    "AssemblyProblem",
+    "BeforeRule",
+    "Correction",
+    "PositionRule",
+    "PreferenceConstraints",
+    "PreferenceRule",
+    "ProblemError",
+    "ProblemWarning",
+    "RobotSpec",
+    "Task",
+    "builtin_problems",
+    "generate",
+    "has_wanted_sequence",
+    "load_problem",
+    "parse_problem",
+    "problem_from_dict",
+    "problem_to_dict",
+    "problem_to_toml",
+    "validate_file",
+]

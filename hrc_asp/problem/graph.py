@@ -1,0 +1,85 @@
+"""Precedence graphs as bit masks over action indices: closures and antichains.
+
+Plain functions on ``prerequisite_masks`` (bit ``j`` of entry ``i``: task ``i`` waits for
+task ``j``), shared by validation, the static analysis and the solver.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def ancestor_masks(prerequisite_masks: Sequence[int]) -> list[int]:
+    """Per task, the bit mask of every task it waits for, directly or not (transitive closure).
+
+    A precedence cycle makes tasks their own ancestors; callers check acyclicity first.
+    """
+    n = len(prerequisite_masks)
+    ancestors = [0] * n
+    changed = True
+    while changed:  # at most n rounds
+        changed = False
+        for i in range(n):
+            closure = rest = prerequisite_masks[i]
+            while rest:
+                low = rest & -rest
+                closure |= ancestors[low.bit_length() - 1]
+                rest ^= low
+            if closure != ancestors[i]:
+                ancestors[i], changed = closure, True
+    return ancestors
+
+
+def maximum_antichain(prerequisite_masks: Sequence[int]) -> list[int]:
+    """A largest set of tasks no two of which are ordered by precedence (action indices).
+
+    Dilworth/König: a maximum matching between "u before v" pairs gives a minimum chain
+    cover, and the vertex cover found from it leaves a maximum antichain (n <= 60, so the
+    augmenting-path search on bit masks is instant). Written here rather than taken from
+    networkx (``hopcroft_karp_matching`` + ``to_vertex_cover``), whose import alone costs about
+    as much as the whole command line's start-up, paid on every ``solve``.
+    """
+    n = len(prerequisite_masks)
+    ancestors = ancestor_masks(prerequisite_masks)
+    later = [0] * n  # later[u]: the tasks that must come after u
+    for v in range(n):
+        for u in range(n):
+            if ancestors[v] >> u & 1:
+                later[u] |= 1 << v
+    match_of_right = [-1] * n
+
+    def augment(u: int, seen: list[bool]) -> bool:
+        rest = later[u]
+        while rest:
+            low = rest & -rest
+            v = low.bit_length() - 1
+            rest ^= low
+            if not seen[v]:
+                seen[v] = True
+                if match_of_right[v] < 0 or augment(match_of_right[v], seen):
+                    match_of_right[v] = u
+                    return True
+        return False
+
+    matched_left = [False] * n
+    for u in range(n):
+        matched_left[u] = augment(u, [False] * n)
+    # König: alternate from the unmatched left vertices (free edges right, matched edges back).
+    left_reached, right_reached = [False] * n, [False] * n
+    stack = [u for u in range(n) if not matched_left[u]]
+    for u in stack:
+        left_reached[u] = True
+    while stack:
+        u = stack.pop()
+        rest = later[u]
+        while rest:
+            low = rest & -rest
+            v = low.bit_length() - 1
+            rest ^= low
+            if not right_reached[v]:
+                right_reached[v] = True
+                w = match_of_right[v]
+                if w >= 0 and not left_reached[w]:
+                    left_reached[w] = True
+                    stack.append(w)
+    return [x for x in range(n) if left_reached[x] and not right_reached[x]]
