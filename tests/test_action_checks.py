@@ -36,7 +36,7 @@ def ids(values):
 # ---------------------------------------------------------------- the one rule
 @pytest.mark.parametrize("value", NOT_INDICES, ids=ids(NOT_INDICES))
 def test_action_index_rejects_what_is_not_an_integer(value):
-    from hrc_asp.mdp.assembly import action_index
+    from hrc_asp.mdp.checks import action_index
 
     with pytest.raises(InvalidActionError, match="must be an integer"):
         action_index(value)
@@ -45,7 +45,7 @@ def test_action_index_rejects_what_is_not_an_integer(value):
 @pytest.mark.parametrize("value", [*INDICES_OF_0, -3, 10**30, np.uint64(2**63)],
                          ids=ids([*INDICES_OF_0, -3, 10**30, np.uint64(2**63)]))
 def test_action_index_takes_integers_of_any_kind(value):
-    from hrc_asp.mdp.assembly import action_index
+    from hrc_asp.mdp.checks import action_index
 
     index = action_index(value)
     assert type(index) is int and index == int(value)

@@ -224,7 +224,7 @@ def test_state_caches_stay_within_their_bound(monkeypatch):
 
     unbounded, unbounded_sizes = run(AssemblySequenceEnv(problem, observe_history=True))
     assert min(unbounded_sizes[-1]) > 250  # many more states than the bound below
-    monkeypatch.setattr(hrc_asp.mdp.assembly, "STATE_CACHE_SIZE", 50)
+    monkeypatch.setattr(hrc_asp.mdp.cache, "STATE_CACHE_SIZE", 50)
     bounded, sizes = run(AssemblySequenceEnv(problem, observe_history=True))
     assert bounded == unbounded, "the bound changes nothing but memory"
     assert all(0 < size <= 50 for episode in sizes for size in episode), sizes

@@ -7,7 +7,7 @@ import pytest
 
 import hrc_asp
 from hrc_asp import AssemblyMDP, RewardNormalizer
-from hrc_asp.mdp.assembly import MIN_TIME_FRACTION
+from hrc_asp.mdp.times import MIN_TIME_FRACTION
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 

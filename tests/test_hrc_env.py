@@ -250,7 +250,7 @@ def test_team_invariants_on_random_problems(problem, seed, stochastic, model):
 
 
 def test_team_state_cache_stays_within_its_bound(monkeypatch):
-    monkeypatch.setattr(hrc_asp.mdp.assembly, "STATE_CACHE_SIZE", 50)
+    monkeypatch.setattr(hrc_asp.mdp.cache, "STATE_CACHE_SIZE", 50)
     problem = hrc_asp.generate(40, seed=3)
     env = hrc_assembly_v0.parallel_env(problem=problem, human_model="preference")
     rng = np.random.default_rng(0)

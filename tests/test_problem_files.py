@@ -1,4 +1,4 @@
-"""Problem-file validation (SPEC §2) and ``hrc-asp validate``: malformed, hostile and valid files.
+"""Problem-file validation and ``hrc-asp validate``: malformed, hostile and valid files.
 
 Every malformed file must give a :class:`hrc_asp.ProblemError` that names the file and the
 field, and the CLI must turn it into one ``hrc-asp: error:`` line and exit status 2.

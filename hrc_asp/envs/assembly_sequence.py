@@ -8,18 +8,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hrc_asp.errors import InvalidActionError
-from hrc_asp.mdp.assembly import (
-    AssemblyMDP,
-    action_index,
-    finite_number,
-    integer_at_least,
-    remember,
+from hrc_asp.envs.options import (
+    check_invalid_action,
+    check_invalid_penalty,
+    check_max_steps,
+    check_render_mode,
 )
+from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.assembly import AssemblyMDP
+from hrc_asp.mdp.cache import remember
+from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.problem.model import AssemblyProblem
 
 InvalidActionMode = Literal["raise", "penalize", "terminate"]
+INVALID_ACTION_MODES: tuple[InvalidActionMode, ...] = ("raise", "penalize", "terminate")
 
 
 class AssemblySequenceEnv(gym.Env):
@@ -89,23 +92,15 @@ class AssemblySequenceEnv(gym.Env):
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if invalid_action not in ("raise", "penalize", "terminate"):
-            raise ValueError(f"invalid_action must be 'raise', 'penalize' or 'terminate', got "
-                             f"{invalid_action!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
-                             f"None, got {render_mode!r}")
+        self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.mdp = AssemblyMDP(problem, stochastic=stochastic, normalizer=normalizer)
         self.problem = self.mdp.problem
         n = self.problem.n_tasks
-        if max_steps is None:
-            max_steps = 10 * n
-        self.invalid_action = invalid_action
-        self.max_steps = integer_at_least(max_steps, n, "max_steps", f"the number of tasks ({n})")
-        self.invalid_penalty = finite_number(invalid_penalty, "invalid_penalty")
+        self.max_steps = check_max_steps(max_steps, n)
+        self.invalid_penalty = check_invalid_penalty(invalid_penalty)
         self.observe_history = bool(observe_history)
         self.dict_observation = bool(dict_observation)
-        self.render_mode = render_mode
 
         self.action_space = spaces.Discrete(n)
         digits = [2] * n + [self.problem.n_tools + 1] + ([n + 1, 2] if self.observe_history else [])

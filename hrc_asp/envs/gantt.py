@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from hrc_asp.output import write_atomically
+
 Schedule = Mapping[str, Sequence[tuple[int, float, float]]]  # agent -> (task id, start, end)
 
 
@@ -78,8 +80,6 @@ def save_gantt(path: Path, schedule: Schedule, title: str = "",
     import io
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    from hrc_asp.output import write_atomically
 
     buffer = io.BytesIO()
     FigureCanvasAgg(gantt_figure(schedule, title, makespan)).print_png(buffer)

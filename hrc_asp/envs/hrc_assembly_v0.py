@@ -55,7 +55,6 @@ model's parameters), ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -64,13 +63,23 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from hrc_asp.envs.options import (
+    check_invalid_action,
+    check_invalid_penalty,
+    check_max_steps,
+    check_render_mode,
+    human_for,
+)
 from hrc_asp.errors import InvalidActionError
-from hrc_asp.humans import HumanModel, make_human
-from hrc_asp.mdp.assembly import action_index, finite_number, integer_at_least
+from hrc_asp.humans import HumanModel
+from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
+
+#: What ``invalid_action`` may be: take the action as WAIT and penalize it, or raise.
+INVALID_ACTION_MODES = ("penalize", "raise")
 
 
 def env(**kwargs: Any):
@@ -106,31 +115,15 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
-                             f"None, got {render_mode!r}")
-        if invalid_action not in ("penalize", "raise"):
-            raise ValueError(f"invalid_action must be 'penalize' or 'raise', got "
-                             f"{invalid_action!r}")
-        self.invalid_action = invalid_action
-        self.invalid_penalty = finite_number(invalid_penalty, "invalid_penalty")
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
+        self.invalid_penalty = check_invalid_penalty(invalid_penalty)
         self.problem = load_problem(problem)
-        if isinstance(human_model, HumanModel):
-            if human_options:
-                raise ValueError("human_options cannot be given with a human model instance")
-            if human_model.problem != self.problem:
-                raise ValueError("the human model instance was built for another problem "
-                                 f"({human_model.problem.name!r}, not {self.problem.name!r})")
-            human = copy.deepcopy(human_model)  # each environment tires its own human
-        else:
-            human = make_human(human_model, self.problem, **(human_options or {}))
+        human = human_for(self.problem, human_model, human_options)
         self.team = TeamAssembly(self.problem, human, stochastic=stochastic,
                                  normalizer=normalizer)
         n, tools = self.problem.n_tasks, self.problem.n_tools
-        if max_steps is None:
-            max_steps = 10 * n
-        self.max_steps = integer_at_least(max_steps, n, "max_steps", f"the number of tasks ({n})")
-        self.render_mode = render_mode
+        self.max_steps = check_max_steps(max_steps, n)
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self._size = 3 * n + 2 * tools + 7
@@ -209,7 +202,8 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         checked: dict[str, int] = {}
         for agent, action in actions.items():
             if agent not in self.possible_agents:
-                raise ValueError(f"unknown agent {agent!r} (agents: {', '.join(self.agents)})")
+                raise InvalidActionError(f"unknown agent {agent!r} (agents: "
+                                         f"{', '.join(self.agents)})")
             index = action if type(action) is int else action_index(action, n + 1, agent)
             if not 0 <= index <= n:
                 raise InvalidActionError(f"{agent}: action {index} is outside Discrete({n + 1})")

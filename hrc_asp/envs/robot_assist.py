@@ -9,9 +9,10 @@ import numpy as np
 from gymnasium import spaces
 
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
+from hrc_asp.envs.options import check_robot_has_tasks
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import HumanModel
-from hrc_asp.mdp.assembly import action_index
+from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.problem.model import AssemblyProblem
@@ -73,9 +74,7 @@ class RobotAssistEnv(gym.Env):
                                 invalid_penalty=invalid_penalty, max_steps=max_steps,
                                 normalizer=normalizer, render_mode=render_mode)
         self.problem = self.team_env.problem
-        if not any(self.problem.robot_can_do):
-            raise ValueError(f"{self.problem.name}: the robot can do none of the tasks "
-                             "([robot] cannot_do lists them all): it has nothing to decide")
+        check_robot_has_tasks(self.problem)
         self.render_mode = render_mode
         self.dict_observation = bool(dict_observation)
         space = self.team_env.observation_space(ROBOT)

@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.problem.model import AssemblyProblem
 
 WAIT_NAME = "WAIT"
@@ -51,7 +52,7 @@ class HumanModel(ABC):
 
     ``options`` are the model's parameters: the problem file's ``[human]`` table (when its
     ``model`` is this model's name), overridden by keyword arguments. An unknown option raises
-    ``ValueError``.
+    :class:`~hrc_asp.errors.ConfigurationError`.
     """
 
     #: Registry name; parameters this model accepts, with their defaults.
@@ -67,8 +68,8 @@ class HumanModel(ABC):
         unknown = sorted(set(given) - set(self.defaults))
         if unknown:
             known = ", ".join(self.defaults) or "none"
-            raise ValueError(f"human model {self.name!r}: unknown option {unknown[0]!r} "
-                             f"(known: {known})")
+            raise ConfigurationError(f"human model {self.name!r}: unknown option {unknown[0]!r} "
+                                     f"(known: {known})")
         self.options: dict[str, Any] = {**self.defaults, **given}
         self.rng = np.random.default_rng()
 

@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
 from hrc_asp.humans.fatigue import fatigue_after_rest, fatigue_after_work, slowed_duration
 
@@ -51,13 +52,13 @@ class FatiguedHuman(HumanModel):
             value = self.options[key]
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not 0 <= value < math.inf:
-                raise ValueError(f"human model 'fatigued': option {key!r} must be a finite "
-                                 f"number >= 0, got {value!r}")
+                raise ConfigurationError(f"human model 'fatigued': option {key!r} must be a "
+                                         f"finite number >= 0, got {value!r}")
             self.options[key] = float(value)
         for key in ("fatigue_limit", "rest_threshold"):
             if self.options[key] > 1:
-                raise ValueError(f"human model 'fatigued': option {key!r} is a fatigue level "
-                                 f"in [0, 1], got {self.options[key]!r}")
+                raise ConfigurationError(f"human model 'fatigued': option {key!r} is a fatigue "
+                                         f"level in [0, 1], got {self.options[key]!r}")
         self._loads = problem.ergonomic_loads
         self._fatigue = 0.0
 

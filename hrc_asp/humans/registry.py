@@ -19,6 +19,7 @@ import importlib
 from importlib.metadata import entry_points
 from typing import Any
 
+from hrc_asp.errors import ConfigurationError, PluginError
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
 from hrc_asp.problem.model import AssemblyProblem
@@ -30,7 +31,7 @@ _REGISTRY: dict[str, type[HumanModel]] = {}
 def register_human_model(name: str, model: type[HumanModel]) -> None:
     """Make ``model`` known as ``name`` (replacing an earlier registration of that name)."""
     if not isinstance(model, type) or not issubclass(model, HumanModel):
-        raise TypeError(f"a human model must subclass hrc_asp.humans.HumanModel, got {model!r}")
+        raise PluginError(f"a human model must subclass hrc_asp.humans.HumanModel, got {model!r}")
     _REGISTRY[name] = model
 
 
@@ -55,31 +56,31 @@ def get_human_model(spec: str | type[HumanModel], *,
         return _checked(found[0].load(), f"entry point {spec!r}")
     if named_in is not None:
         if ":" in spec:
-            raise ValueError(f"{named_in} {spec!r}: a problem file may name only a registered "
-                             f"human model ({', '.join(human_model_names())}), not a "
-                             "module:Class, which would import and run that module; to use it, "
-                             "pass it on the command line (--human-model) or to the Python API "
-                             "(human_model=)")
-        raise ValueError(f"{named_in}: unknown human model {spec!r} (known: "
-                         f"{', '.join(human_model_names())})")
+            raise ConfigurationError(
+                f"{named_in} {spec!r}: a problem file may name only a registered human model "
+                f"({', '.join(human_model_names())}), not a module:Class, which would import and "
+                "run that module; to use it, pass it on the command line (--human-model) or to "
+                "the Python API (human_model=)")
+        raise ConfigurationError(f"{named_in}: unknown human model {spec!r} (known: "
+                                 f"{', '.join(human_model_names())})")
     if ":" in spec:
         module_name, _, attribute = spec.partition(":")
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
-            raise ValueError(f"human model {spec!r}: cannot import {module_name!r} ({exc})"
-                             ) from None
+            raise ConfigurationError(f"human model {spec!r}: cannot import {module_name!r} ({exc})"
+                                     ) from None
         if not hasattr(module, attribute):
-            raise ValueError(f"human model {spec!r}: module {module_name!r} has no "
-                             f"{attribute!r}")
+            raise ConfigurationError(f"human model {spec!r}: module {module_name!r} has no "
+                                     f"{attribute!r}")
         return _checked(getattr(module, attribute), spec)
-    raise ValueError(f"unknown human model {spec!r} (known: {', '.join(human_model_names())}; "
-                     "or give module:Class)")
+    raise ConfigurationError(f"unknown human model {spec!r} (known: "
+                             f"{', '.join(human_model_names())}; or give module:Class)")
 
 
 def _checked(model: Any, what: str) -> type[HumanModel]:
     if not isinstance(model, type) or not issubclass(model, HumanModel):
-        raise ValueError(f"human model {what}: {model!r} is not a HumanModel subclass")
+        raise ConfigurationError(f"human model {what}: {model!r} is not a HumanModel subclass")
     return model
 
 
@@ -98,7 +99,7 @@ def make_human(spec: str | type[HumanModel] | None, problem: AssemblyProblem,
     try:
         return model(problem, **options)
     except TypeError as exc:  # e.g. an abstract class, or a constructor with other arguments
-        raise ValueError(f"human model {spec!r} cannot be built: {exc}") from None
+        raise ConfigurationError(f"human model {spec!r} cannot be built: {exc}") from None
 
 
 register_human_model(PreferenceHuman.name, PreferenceHuman)

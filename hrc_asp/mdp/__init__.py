@@ -1,5 +1,8 @@
 """Plain-Python dynamics: the single-agent MDP, the team's continuous-time dynamics, the reward.
 
+Both dynamics draw stochastic task times with :mod:`hrc_asp.mdp.times`, check actions and
+numbers with :mod:`hrc_asp.mdp.checks` and keep per-state results in :mod:`hrc_asp.mdp.cache`.
+
 Nothing here imports Gymnasium or PettingZoo; :mod:`hrc_asp.envs` adapts these to them.
 """
 

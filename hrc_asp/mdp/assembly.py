@@ -1,10 +1,11 @@
-"""The single-agent assembly MDP of the paper (section 4.2, SPEC §3), without Gymnasium.
+"""The single-agent assembly MDP of the paper (section 4.2), without Gymnasium.
 
 State: the set of done tasks and the held tool. Action ``a``: do task ``a`` (the ``a``-th task
 of the problem file); it is valid when not done and every task it waits for is done. A task
 takes ``t_i`` of eq. 18; the assembly time is their sum (eq. 17), or in the stochastic setting
-the sum of draws from ``N(t_i, (0.1 t_i)^2)``. The reward (eq. 16) comes only at the end, from
-a :class:`~hrc_asp.mdp.reward.RewardNormalizer` whose history spans episodes.
+the sum of draws from ``N(t_i, (0.1 t_i)^2)`` (see :mod:`hrc_asp.mdp.times`). The reward
+(eq. 16) comes only at the end, from a :class:`~hrc_asp.mdp.reward.RewardNormalizer` whose
+history spans episodes.
 
 The class is plain Python on ints and floats: the hot path (one step) does no NumPy work except
 the one normal draw of the stochastic setting, which is what keeps it several times faster than
@@ -13,90 +14,25 @@ the Gymnasium wrapper around it.
 
 from __future__ import annotations
 
-import math
-import numbers
-import operator
-from collections.abc import Hashable
-from typing import TypeVar
-
 import numpy as np
 
 from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.cache import remember
+from hrc_asp.mdp.checks import action_index, finite_number
 from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.times import draw_task_time
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
-
-#: Stochastic task times are clipped below at this fraction of the task's deterministic time.
-#: A draw that low is 9.9 standard deviations out, so the clip only guards against a
-#: non-positive duration; it never shapes the distribution in practice.
-MIN_TIME_FRACTION = 0.01
-
-#: The most entries one per-state cache (valid masks, observation arrays) keeps; a full cache
-#: is emptied and refilled. Far above the airplane's 256 sets of done tasks, while a random
-#: policy on a large problem, which rarely sees a state twice, cannot fill the memory.
-STATE_CACHE_SIZE = 1 << 14
-
-K = TypeVar("K", bound=Hashable)
-V = TypeVar("V")
-
-
-def action_index(action: object, n_actions: int | None = None, agent: str = "") -> int:
-    """``action`` as a Python int, if it is an integer; else :class:`InvalidActionError`.
-
-    The one rule of every environment: a Python or NumPy integer, or a 0-d integer array
-    (what :func:`operator.index` takes), but not a bool; floats, strings, ``None`` and
-    sequences are never rounded or converted. The range is the caller's to check;
-    ``n_actions`` and ``agent`` only complete the message.
-    """
-    if type(action) is not bool:  # bool has no subclasses
-        try:
-            return operator.index(action)  # NumPy bools, floats and arrays of them refuse
-        except TypeError:
-            pass
-    among = "" if n_actions is None else f" in 0..{n_actions - 1}"
-    raise InvalidActionError(f"{agent + ': ' if agent else ''}action must be an integer{among}, "
-                             f"got {action!r}")
-
-
-def finite_number(value: object, name: str, minimum: float | None = None) -> float:
-    """``value`` as a float if it is a finite real number (not a bool), at least ``minimum``
-    when given; else a ``ValueError`` naming ``name``."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
-            and math.isfinite(value) and (minimum is None or value >= minimum):
-        return float(value)
-    bound = "" if minimum is None else f" >= {minimum:g}"
-    raise ValueError(f"{name} must be a finite number{bound}, got {value!r}")
-
-
-def integer_at_least(value: object, minimum: int, name: str, what: str = "") -> int:
-    """``value`` as an int if it is an integer (not a bool) >= ``minimum``; else ``ValueError``.
-
-    ``what`` names the minimum in the message (``"the number of tasks (8)"``).
-    """
-    if isinstance(value, int | np.integer) and not isinstance(value, bool) \
-            and value >= minimum:
-        return int(value)
-    raise ValueError(f"{name} must be an integer >= {what or minimum}, got {value!r}")
-
-
-def remember(cache: dict[K, V], key: K, value: V) -> V:
-    """Store ``value`` under ``key`` in a per-state cache and return it; a cache that holds
-    :data:`STATE_CACHE_SIZE` entries is emptied first (reads stay plain ``dict.get``)."""
-    if len(cache) >= STATE_CACHE_SIZE:
-        cache.clear()
-    cache[key] = value
-    return value
 
 
 class AssemblyMDP:
     """One assembly episode after another: state, masks, eq. 17/18 times and eq. 16 reward.
 
-    Args:
-        problem: an :class:`AssemblyProblem`, a built-in name or a TOML path.
-        stochastic: draw each task's time from ``N(t_i, (std_fraction * t_i)^2)``.
-        normalizer: the eq. 16 reward normalizer; pass one object to several MDPs to share
-            the history. A new one is made by default.
-        std_fraction: standard deviation of a stochastic task time, relative to ``t_i``.
+    :param problem: an :class:`AssemblyProblem`, a built-in name or a TOML path.
+    :param stochastic: draw each task's time from ``N(t_i, (std_fraction * t_i)^2)``.
+    :param normalizer: the eq. 16 reward normalizer; pass one object to several MDPs to share
+        the history. A new one is made by default.
+    :param std_fraction: standard deviation of a stochastic task time, relative to ``t_i``.
     """
 
     def __init__(
@@ -155,11 +91,7 @@ class AssemblyMDP:
         done = self.done_mask
         mask = self._valid_cache.get(done)
         if mask is None:
-            mask = 0
-            for a in range(self.n_tasks):
-                if not done >> a & 1 and not self._prereq[a] & ~done:
-                    mask |= 1 << a
-            remember(self._valid_cache, done, mask)
+            mask = remember(self._valid_cache, done, self.problem.open_tasks(done))
         return mask
 
     def valid_actions(self) -> list[int]:
@@ -224,8 +156,7 @@ class AssemblyMDP:
         t = self.task_time(action)
         self.deterministic_time += t
         if self.stochastic:
-            drawn = self.rng.normal(t, self.std_fraction * t)
-            t = max(float(drawn), MIN_TIME_FRACTION * t)
+            t = draw_task_time(self.rng, t, self.std_fraction)
         self.assembly_time += t
         times = self._times
         for i, delta in self._corrections[action]:

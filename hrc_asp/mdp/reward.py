@@ -1,11 +1,13 @@
-"""The episodic, normalized reward of eq. 16 with its outlier filter (SPEC §3)."""
+"""The episodic, normalized reward of eq. 16 with its outlier filter."""
 
 from __future__ import annotations
 
 import math
-import numbers
 from collections import deque
 from typing import Any
+
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.mdp.checks import finite_number
 
 
 class RewardNormalizer:
@@ -29,12 +31,9 @@ class RewardNormalizer:
 
     def __init__(self, window: int = 100, n_std: float = 2.0) -> None:
         if not isinstance(window, int) or isinstance(window, bool) or window < 1:
-            raise ValueError(f"window must be a positive integer, got {window!r}")
-        if isinstance(n_std, bool) or not isinstance(n_std, numbers.Real) \
-                or not 0 <= n_std < math.inf:
-            raise ValueError(f"n_std must be a finite number >= 0, got {n_std!r}")
+            raise ConfigurationError(f"window must be a positive integer, got {window!r}")
         self.window = window
-        self.n_std = float(n_std)
+        self.n_std = finite_number(n_std, "n_std", 0.0)
         self.reset()
 
     def reset(self) -> None:
@@ -81,7 +80,7 @@ class RewardNormalizer:
         """Add a finished episode's time to the history and update ``minT``/``maxT``."""
         time = float(time)
         if not math.isfinite(time):
-            raise ValueError(f"assembly time must be finite, got {time}")
+            raise ConfigurationError(f"assembly time must be finite, got {time}")
         if self.min_time is None or self.max_time is None:
             self.min_time = self.max_time = time
         else:

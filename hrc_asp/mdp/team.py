@@ -1,4 +1,4 @@
-"""A robot and a human assembling together in continuous time (SPEC section 7).
+"""A robot and a human assembling together in continuous time.
 
 :class:`TeamAssembly` is the plain-Python dynamics under the PettingZoo environment, the
 robot's Gymnasium view and the human-alone baseline, so all of them follow the same rules:
@@ -9,8 +9,8 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
   human's ``base_time``, the robot's ``robot_time`` or speed factor) and tool change time,
   and the corrections of the tasks finished when it starts. The human model then turns that
   nominal time into this human's time now (fatigue slows it down); in the stochastic setting
-  the time is drawn from ``N(t, (0.1 t)^2)``, clipped below at ``0.01 t``, as in the
-  single-agent MDP.
+  the time is drawn from ``N(t, (0.1 t)^2)``, clipped below at ``0.01 t``, by the draw of
+  the single-agent MDP (:func:`~hrc_asp.mdp.times.draw_task_time`).
 - A decision is taken whenever some agent is idle. A busy agent can only WAIT. An idle agent
   may WAIT while some task is in progress (it waits for the next completion); when no task is
   in progress, an idle agent that can start a task must start one, so the team never stalls.
@@ -29,8 +29,10 @@ import numpy as np
 
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
-from hrc_asp.mdp.assembly import MIN_TIME_FRACTION, action_index, finite_number, remember
+from hrc_asp.mdp.cache import remember
+from hrc_asp.mdp.checks import action_index, finite_number
 from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.times import draw_task_time
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import RobotSpec
 
@@ -52,11 +54,11 @@ class Work:
 class TeamAssembly:
     """One team assembly after another; see the module docstring for the rules.
 
-    Args:
-        problem: the problem, with its ``[robot]`` data and ergonomic loads.
-        human: the human model (fatigue, durations, judging).
-        stochastic: draw task times from ``N(t, (std_fraction * t)^2)``.
-        normalizer: the eq. 16 normalizer (shared across episodes; a new one by default).
+    :param problem: the problem, with its ``[robot]`` data and ergonomic loads.
+    :param human: the human model (fatigue, durations, judging).
+    :param stochastic: draw task times from ``N(t, (std_fraction * t)^2)``.
+    :param normalizer: the eq. 16 normalizer (shared across episodes; a new one by default).
+    :param std_fraction: standard deviation of a stochastic task time, relative to ``t``.
     """
 
     def __init__(self, problem: AssemblyProblem, human: HumanModel, *, stochastic: bool = False,
@@ -77,8 +79,7 @@ class TeamAssembly:
             capable |= int(ok) << a
         self._capable = {HUMAN: (1 << n) - 1, ROBOT: capable}
         self._tools = list(problem.tools)
-        self._prereq = list(problem.prerequisite_masks)
-        # Done set -> the tasks open then (not done, prerequisites done); bounded by remember().
+        # Done set -> the tasks open then (problem.open_tasks); bounded by remember().
         self._open: dict[int, int] = {}
         self.rng = np.random.default_rng()
         self.reset()
@@ -119,11 +120,7 @@ class TeamAssembly:
         done = self.done_mask
         open_tasks = self._open.get(done)
         if open_tasks is None:
-            open_tasks = 0
-            for a in range(self.n_tasks):
-                if not done >> a & 1 and not self._prereq[a] & ~done:
-                    open_tasks |= 1 << a
-            remember(self._open, done, open_tasks)
+            open_tasks = remember(self._open, done, self.problem.open_tasks(done))
         return open_tasks & ~self.busy_mask & self._capable[agent]
 
     def can_wait(self, agent: str) -> bool:
@@ -185,7 +182,7 @@ class TeamAssembly:
         """Apply both agents' actions, advance to the next completion; ``(reward, finished)``.
 
         A missing agent is taken as WAIT. An action that is not an integer (see
-        :func:`~hrc_asp.mdp.assembly.action_index`) always raises
+        :func:`~hrc_asp.mdp.checks.action_index`) always raises
         :class:`~hrc_asp.InvalidActionError`;
         an invalid one raises it too, naming the agent, before anything changes; with
         ``penalize`` it is taken as WAIT instead and the agent is listed in
@@ -234,7 +231,7 @@ class TeamAssembly:
     def _start(self, agent: str, action: int) -> None:
         t = self.expected_time(agent, action)
         if self.stochastic:
-            t = max(float(self.rng.normal(t, self.std_fraction * t)), MIN_TIME_FRACTION * t)
+            t = draw_task_time(self.rng, t, self.std_fraction)
         work = Work(agent, action, self.clock, self.clock + t)
         self.running[agent] = work
         self.works.append(work)

@@ -6,7 +6,7 @@ warns when they leave none, and the generator draws until they leave some.
 
 from __future__ import annotations
 
-from hrc_asp.problem.graph import ancestor_masks
+from hrc_asp.problem.graph import ancestor_masks, is_open
 from hrc_asp.problem.model import AssemblyProblem
 
 #: Default budget of :func:`has_wanted_sequence` when called on files a user hands us.
@@ -29,15 +29,14 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
                                           strict=True)]
     full = problem.full_mask
 
-    # Shortcut 1: the precedences of wanted sequences must be acyclic (Kahn's algorithm).
-    order: list[int] = []
+    # Shortcut 1: the precedences of wanted sequences must be acyclic (Kahn's algorithm: do
+    # open tasks until none is left).
     done, progress = 0, True
     while progress:
         progress = False
         for i in range(n):
-            if not done >> i & 1 and not prereq[i] & ~done:
+            if is_open(i, done, prereq[i]):
                 done |= 1 << i
-                order.append(i)
                 progress = True
     if done != full:
         return False
@@ -54,7 +53,7 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
     def options(done: int, last: int) -> list[int]:
         position = done.bit_count()
         return [i for i in range(n)
-                if not done >> i & 1 and not prereq[i] & ~done
+                if is_open(i, done, prereq[i])
                 and position not in rules.forbidden_positions[i]
                 and last not in rules.forbidden_after[i]]
 

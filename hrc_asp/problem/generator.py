@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import (
@@ -42,7 +43,7 @@ def generate(
     random order (so the graph is acyclic); ``correction_density`` the chance of a correction
     between two tasks that can be done in either order. Preferences that would leave no wanted
     sequence are dropped. Counts beyond what a problem may hold (``MAX_TASKS`` tasks,
-    ``MAX_TOOL`` tools) raise ``ValueError`` before any work.
+    ``MAX_TOOL`` tools) raise :class:`~hrc_asp.errors.ConfigurationError` before any work.
     """
     _check_count("n_tasks", n_tasks, 1, MAX_TASKS)
     if n_tools is None:
@@ -52,9 +53,9 @@ def generate(
     for label, value in (("edge_probability", edge_probability),
                          ("correction_density", correction_density)):
         if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
-            raise ValueError(f"{label} must be between 0 and 1, got {value!r}")
+            raise ConfigurationError(f"{label} must be between 0 and 1, got {value!r}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng(seed)
 
     order = [int(i) + 1 for i in rng.permutation(n_tasks)]
@@ -109,7 +110,7 @@ def generate(
 def _check_count(label: str, value: object, low: int, high: int) -> None:
     """Refuse a count outside ``low..high`` before any work (the problem's own limits)."""
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{label} must be between {low} and {high}, got {value!r}")
+        raise ConfigurationError(f"{label} must be between {low} and {high}, got {value!r}")
 
 
 def _random_rule(rng: np.random.Generator, n_tasks: int) -> PreferenceRule:

@@ -1,12 +1,40 @@
-"""Precedence graphs as bit masks over action indices: closures and antichains.
+"""Precedence graphs as bit masks over action indices: the open-task rule, closures, antichains.
 
 Plain functions on ``prerequisite_masks`` (bit ``j`` of entry ``i``: task ``i`` waits for
-task ``j``), shared by validation, the static analysis and the solver.
+task ``j``), shared by the problem model, validation, the static analysis, the solver and the
+dynamics of :mod:`hrc_asp.mdp`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+
+import numpy as np
+
+
+def is_open(task: int, done_mask: int | np.ndarray, prerequisite_mask: int) -> bool | np.ndarray:
+    """Whether ``task`` may be done next: it is not done and every task it waits for is done.
+
+    The open-task rule, asked here by every layer: the MDP's action mask, the team's task
+    masks, the solver, feasibility and the wanted-sequence search (which adds the "before"
+    rules to ``prerequisite_mask``).
+
+    :param task: the task's action index.
+    :param done_mask: a done set (bit ``k``: task ``k`` is done), or a NumPy integer array of
+        done sets, for which the answer is a boolean array (the solver judges a whole layer
+        of states at once).
+    :param prerequisite_mask: the task's entry of ``prerequisite_masks``.
+    """
+    return ((done_mask >> task) & 1 | prerequisite_mask & ~done_mask) == 0  # neither is left
+
+
+def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
+    """The bit mask of the tasks open after the done set ``done_mask`` (see :func:`is_open`)."""
+    mask = 0
+    for task, prerequisites in enumerate(prerequisite_masks):
+        if is_open(task, done_mask, prerequisites):
+            mask |= 1 << task
+    return mask
 
 
 def ancestor_masks(prerequisite_masks: Sequence[int]) -> list[int]:

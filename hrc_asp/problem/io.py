@@ -1,4 +1,4 @@
-"""Reading and writing assembly problems as TOML (the schema of SPEC §2).
+"""Reading and writing assembly problems as TOML (the schema of the README's "Problem files").
 
 The reader is strict: unknown keys, missing fields, wrong types and anything
 :func:`~hrc_asp.problem.validation.check_problem` rejects raise :class:`~hrc_asp.ProblemError`
@@ -95,7 +95,7 @@ def load_problem(name_or_path: str | Path | AssemblyProblem) -> AssemblyProblem:
 
 
 def _warn_if_all_unwanted(problem: AssemblyProblem) -> AssemblyProblem:
-    """Warn (SPEC §2: allowed, but warned about) when the preferences leave no wanted sequence.
+    """Warn when the preferences leave no wanted sequence (allowed, but probably a mistake).
 
     The check is bounded (a hostile file must not make ``validate`` run for hours); when it
     cannot decide, that is said in a warning too.
@@ -298,7 +298,7 @@ def _task_to_dict(task: Task) -> dict[str, Any]:
 
 
 def problem_to_toml(problem: AssemblyProblem) -> str:
-    """Serialize a problem as TOML text in the schema of SPEC §2."""
+    """Serialize a problem as TOML text, in the schema :func:`parse_problem` reads."""
     return tomli_w.dumps(problem_to_dict(problem))
 
 

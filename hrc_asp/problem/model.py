@@ -14,6 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
+from hrc_asp.problem.graph import is_open, open_tasks
 from hrc_asp.problem.parts import (
     BeforeRule,
     Correction,
@@ -66,7 +67,11 @@ class PreferenceConstraints:
 
 @dataclass(frozen=True)
 class AssemblyProblem:
-    """An assembly sequence planning problem (SPEC §2).
+    """An assembly sequence planning problem: tasks, precedence, tools, times, preferences.
+
+    The paper's eq. 17 and 18 give a sequence's time from these fields (see
+    :meth:`task_time`); they are those of the problem file's TOML schema (see
+    :mod:`hrc_asp.problem.io`).
 
     ``first_pickup_is_change`` decides whether picking up the very first tool costs a tool
     change (``x_i = 1`` in eq. 18). The default, ``False``, follows the paper's reading:
@@ -173,6 +178,14 @@ class AssemblyProblem:
         idx = self.index_of
         return tuple(sum(1 << idx[p] for p in t.after) for t in self.tasks)
 
+    def open_tasks(self, done_mask: int) -> int:
+        """The bit mask of the tasks that may be done next after the done set ``done_mask``.
+
+        A task is open when it is not done and every task it waits for is done (see
+        :func:`~hrc_asp.problem.graph.is_open`).
+        """
+        return open_tasks(done_mask, self.prerequisite_masks)
+
     @cached_property
     def correction_matrix(self) -> np.ndarray:
         """``C[k, i]``: added to task ``i``'s time when task ``k`` is done (action indices)."""
@@ -232,9 +245,7 @@ class AssemblyProblem:
         """Whether a sequence of action indices does every task once, respecting precedence."""
         done = 0
         for a in actions:
-            if not 0 <= a < self.n_tasks or done >> a & 1:
-                return False
-            if self.prerequisite_masks[a] & ~done:
+            if not 0 <= a < self.n_tasks or not is_open(a, done, self.prerequisite_masks[a]):
                 return False
             done |= 1 << a
         return done == self.full_mask

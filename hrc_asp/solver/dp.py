@@ -25,6 +25,8 @@ from fractions import Fraction
 import numpy as np
 
 from hrc_asp.errors import SolverLimitError
+from hrc_asp.problem.graph import is_open
+from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem, PreferenceConstraints
 from hrc_asp.solver import limits
 from hrc_asp.solver.limits import check_solver_limits
@@ -200,15 +202,18 @@ class _DynamicProgram:
         return t + change * self.times.change
 
     def allowed(self, i: int, done: np.ndarray, memory: np.ndarray, position: int) -> np.ndarray:
-        """Which states may do task ``i`` next (precedence, and the rules for wanted ones)."""
-        prereq = self.problem.prerequisite_masks[i]
-        ok = ((done >> i) & 1 == 0) & (done & prereq == prereq)
+        """Which states may do task ``i`` next (precedence, and the rules for wanted ones).
+
+        For wanted sequences a "before" rule acts as one more prerequisite: the tasks of
+        ``must_be_done[i]`` must be done before ``i``.
+        """
+        prerequisites = self.problem.prerequisite_masks[i]
         if self.rules is not None:
-            need = self.rules.must_be_done[i]
+            prerequisites |= self.rules.must_be_done[i]
+        ok = is_open(i, done, prerequisites)
+        if self.rules is not None:
             if position in self.rules.forbidden_positions[i]:
                 ok &= False
-            if need:
-                ok &= done & need == need
             for j in self.rules.forbidden_after[i]:
                 ok &= memory != j + 1
         return ok
@@ -352,8 +357,6 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Soluti
     ``max_sequences`` caps how many optimal sequences are listed; ``optimal_count`` is exact.
     Raises :class:`SolverLimitError` for a problem too large (before spending the memory).
     """
-    from hrc_asp.problem.io import load_problem
-
     problem = load_problem(problem)
     check_solver_limits(problem)
     n = problem.n_tasks
@@ -417,7 +420,7 @@ def enumerate_sequences(
             yield ids, time, problem.is_unwanted(ids)
             return
         for i in range(problem.n_tasks):
-            if done >> i & 1 or prereq[i] & ~done:
+            if not is_open(i, done, prereq[i]):
                 continue
             seq.append(i)
             yield from extend(done | 1 << i, problem.tools[i],

@@ -1,0 +1,80 @@
+"""The checks of the environments' constructor options, shared by every environment.
+
+Each function takes one option as the caller gave it and returns it in the form the
+environment keeps (``max_steps`` as an int, ``invalid_penalty`` as a float, a human model
+ready for this problem), or raises :class:`~hrc_asp.errors.ConfigurationError` with a
+message naming the option. The dynamics check their own options (``stochastic``,
+``std_fraction``, ``normalizer``) in :mod:`hrc_asp.mdp`.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from typing import Any
+
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.humans import HumanModel, make_human
+from hrc_asp.mdp.checks import finite_number, integer_at_least
+from hrc_asp.problem.model import AssemblyProblem
+
+
+def _choices(values: Sequence[str]) -> str:
+    """``'a', 'b' or 'c'``."""
+    quoted = [repr(v) for v in values]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+
+
+def check_render_mode(render_mode: str | None, render_modes: list[str]) -> str | None:
+    """``render_mode`` if it is one of ``render_modes`` (the class's metadata) or ``None``."""
+    if render_mode is not None and render_mode not in render_modes:
+        raise ConfigurationError(f"render_mode must be one of {render_modes} or None, got "
+                                 f"{render_mode!r}")
+    return render_mode
+
+
+def check_invalid_action(invalid_action: str, modes: Sequence[str]) -> str:
+    """``invalid_action`` if it is one of the environment's ``modes``."""
+    if invalid_action not in modes:
+        raise ConfigurationError(f"invalid_action must be {_choices(modes)}, got "
+                                 f"{invalid_action!r}")
+    return invalid_action
+
+
+def check_invalid_penalty(invalid_penalty: object) -> float:
+    """``invalid_penalty`` as a float, if it is a finite number."""
+    return finite_number(invalid_penalty, "invalid_penalty")
+
+
+def check_max_steps(max_steps: object, n_tasks: int) -> int:
+    """``max_steps`` as an int of at least ``n_tasks`` (an episode must be able to finish);
+    ``None`` means ``10 * n_tasks``."""
+    if max_steps is None:
+        max_steps = 10 * n_tasks
+    return integer_at_least(max_steps, n_tasks, "max_steps", f"the number of tasks ({n_tasks})")
+
+
+def check_robot_has_tasks(problem: AssemblyProblem) -> None:
+    """Refuse a problem whose robot can do none of the tasks (the robot has nothing to decide)."""
+    if not any(problem.robot_can_do):
+        raise ConfigurationError(f"{problem.name}: the robot can do none of the tasks "
+                                 "([robot] cannot_do lists them all): it has nothing to decide")
+
+
+def human_for(problem: AssemblyProblem, human_model: str | type[HumanModel] | HumanModel | None,
+              human_options: dict[str, Any] | None) -> HumanModel:
+    """The environment's own human model, from the ``human_model`` and ``human_options`` given.
+
+    :param human_model: a registered name, an entry-point name, ``module:Class``, a class, or
+        an instance built for ``problem`` (copied, so each environment tires its own human);
+        ``None`` takes the problem's ``[human] model``.
+    :param human_options: the model's parameters (not with an instance).
+    """
+    if isinstance(human_model, HumanModel):
+        if human_options:
+            raise ConfigurationError("human_options cannot be given with a human model instance")
+        if human_model.problem != problem:
+            raise ConfigurationError("the human model instance was built for another problem "
+                                     f"({human_model.problem.name!r}, not {problem.name!r})")
+        return copy.deepcopy(human_model)
+    return make_human(human_model, problem, **(human_options or {}))

@@ -1,0 +1,58 @@
+"""Checks of the values the dynamics and environments are given: actions, numbers, counts.
+
+Shared by :mod:`hrc_asp.mdp` and :mod:`hrc_asp.envs`, so that every entry point refuses the
+same values with the same message.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import operator
+
+import numpy as np
+
+from hrc_asp.errors import ConfigurationError, InvalidActionError
+
+
+def action_index(action: object, n_actions: int | None = None, agent: str = "") -> int:
+    """``action`` as a Python int, if it is an integer; else :class:`InvalidActionError`.
+
+    The one rule of every environment: a Python or NumPy integer, or a 0-d integer array
+    (what :func:`operator.index` takes), but not a bool; floats, strings, ``None`` and
+    sequences are never rounded or converted. The range is the caller's to check.
+
+    :param action: the value given as an action.
+    :param n_actions: the size of the action space (only completes the message).
+    :param agent: the agent that gave it (only completes the message).
+    """
+    if type(action) is not bool:  # bool has no subclasses
+        try:
+            return operator.index(action)  # NumPy bools, floats and arrays of them refuse
+        except TypeError:
+            pass
+    among = "" if n_actions is None else f" in 0..{n_actions - 1}"
+    raise InvalidActionError(f"{agent + ': ' if agent else ''}action must be an integer{among}, "
+                             f"got {action!r}")
+
+
+def finite_number(value: object, name: str, minimum: float | None = None) -> float:
+    """``value`` as a float if it is a finite real number (not a bool), at least ``minimum``
+    when given; else a :class:`~hrc_asp.errors.ConfigurationError` naming ``name``."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
+            and math.isfinite(value) and (minimum is None or value >= minimum):
+        return float(value)
+    bound = "" if minimum is None else f" >= {minimum:g}"
+    raise ConfigurationError(f"{name} must be a finite number{bound}, got {value!r}")
+
+
+def integer_at_least(value: object, minimum: int, name: str, what: str = "") -> int:
+    """``value`` as an int if it is an integer (not a bool) >= ``minimum``; else
+    :class:`~hrc_asp.errors.ConfigurationError`.
+
+    :param what: names the minimum in the message (``"the number of tasks (8)"``).
+    """
+    if isinstance(value, int | np.integer) and not isinstance(value, bool) \
+            and value >= minimum:
+        return int(value)
+    raise ConfigurationError(f"{name} must be an integer >= {what or minimum}, got {value!r}")
