@@ -9,7 +9,10 @@ from __future__ import annotations
 import itertools
 import statistics
 
+import numpy as np
+
 from hrc_asp import AssemblyProblem
+from hrc_asp.envs import AssemblySequenceEnv
 
 
 def task_time(problem: AssemblyProblem, task_id: int, done_ids: set[int], tool: int) -> float:
@@ -56,3 +59,21 @@ def brute_force(problem: AssemblyProblem) -> dict[str, object]:
         "best_wanted": min((times[ids] for ids in wanted), default=None),
         "times": times,
     }
+
+
+def reachable_observations(n_episodes: int) -> tuple[AssemblySequenceEnv, np.ndarray, np.ndarray]:
+    """The airplane environment, and the observations and masks of ``n_episodes`` episodes of
+    uniformly random valid actions (seeded, so the same every run)."""
+    env = AssemblySequenceEnv("airplane", invalid_action="raise")
+    rng = np.random.default_rng(0)
+    observations, masks = [], []
+    for _ in range(n_episodes):
+        obs, info = env.reset(seed=int(rng.integers(1 << 30)))
+        while True:
+            observations.append(obs)
+            masks.append(info["action_mask"])
+            obs, _, terminated, _, info = env.step(int(rng.choice(np.flatnonzero(
+                info["action_mask"]))))
+            if terminated:
+                break
+    return env, np.array(observations), np.array(masks)

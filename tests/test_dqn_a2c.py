@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from reference import reachable_observations
 from sb3_contrib import MaskablePPO
 from stable_baselines3 import A2C
 from stable_baselines3.common.logger import Logger
@@ -13,7 +14,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.policies import get_algorithm, load_policy, rollout
-from hrc_asp.policies.a2c import A2C_DEFAULTS, MaskedActorCriticPolicy, a2c_model_kwargs
+from hrc_asp.policies.a2c import A2C_DEFAULTS, a2c_model_kwargs
+from hrc_asp.policies.actor_critic import MaskedActorCriticPolicy
 from hrc_asp.policies.baselines import train_random
 from hrc_asp.policies.dqn import MaskedDQN
 from hrc_asp.policies.masking import INVALID_Q, ObservationMask, prerequisite_matrix
@@ -186,25 +188,9 @@ def _dqn_model():
                      policy_kwargs={"prerequisites": prerequisite_matrix(env.problem).tolist()})
 
 
-def _reachable_observations(n_episodes: int = 60):
-    env = AssemblySequenceEnv("airplane", invalid_action="raise")
-    rng = np.random.default_rng(0)
-    observations, masks = [], []
-    for _ in range(n_episodes):
-        obs, info = env.reset(seed=int(rng.integers(1 << 30)))
-        while True:
-            observations.append(obs)
-            masks.append(info["action_mask"])
-            obs, _, terminated, _, info = env.step(int(rng.choice(np.flatnonzero(
-                info["action_mask"]))))
-            if terminated:
-                break
-    return np.array(observations), np.array(masks)
-
-
 def test_dqn_mask_from_observation_matches_the_environment():
     model = _dqn_model()
-    observations, masks = _reachable_observations()
+    _, observations, masks = reachable_observations(60)
     np.testing.assert_array_equal(model.policy.valid_actions(observations), masks)
     with th.no_grad():
         torch_masks = model.q_net.valid_mask(th.as_tensor(observations)).numpy()

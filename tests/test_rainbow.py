@@ -371,3 +371,15 @@ def test_save_load_rollout(name, trained, tmp_path):
     assert info["finished"] and len(info["sequence"]) == 8
     # the same greedy actions as the policy in memory
     assert rollout(result.policy, env, seed=0)["sequence"] == info["sequence"]
+
+
+def test_package_only_re_exports_its_modules_names():
+    import hrc_asp.policies.rainbow as rainbow
+
+    for name in rainbow.__all__:
+        obj = getattr(rainbow, name)
+        home = getattr(obj, "__module__", None) or "hrc_asp.policies.rainbow.training"
+        assert home.startswith("hrc_asp.policies.rainbow."), (name, home)
+    defined = {name for name, obj in vars(rainbow).items()
+               if getattr(obj, "__module__", None) == "hrc_asp.policies.rainbow"}
+    assert not defined

@@ -13,9 +13,9 @@ and :class:`MaskedDQN` draws its exploratory actions (epsilon-greedy and the ran
 before ``learning_starts``) uniformly among the valid actions.
 
 The per-step behaviour policy (``predict`` while learning) evaluates the Q-network in NumPy on
-views of its weights (PyTorch's per-call overhead is most of the cost for a single
-observation); the greedy policy of a trained model (``deterministic=True``) and every gradient
-step run in PyTorch.
+views of its weights (:mod:`hrc_asp.policies.fast_path`; PyTorch's per-call overhead is most
+of the cost for a single observation); the greedy policy of a trained model
+(``deterministic=True``) and every gradient step run in PyTorch.
 
 1-step DQN learns little on this MDP, with any settings tried: the reward is a function of the
 total time, paid at the end, and the observation does not say how much time the history so far
@@ -36,7 +36,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
-from hrc_asp.policies.a2c import NumpyMirror, OneHotMultiDiscrete, run_chain
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import (
     EnvFactory,
     Progress,
@@ -45,11 +45,13 @@ from hrc_asp.policies.base import (
     merge_hyperparameters,
 )
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
+from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
 from hrc_asp.policies.masking import (
     ObservationMask,
     mask_q_values,
     prerequisite_matrix,
     sample_valid_actions,
+    valid_action_mask,
 )
 from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
 from hrc_asp.seeding import trial_seeds
@@ -79,7 +81,8 @@ class MaskedQNetwork(QNetwork):
 
     ``prerequisites`` is :func:`~hrc_asp.policies.masking.prerequisite_matrix` of the problem
     (nested lists, so that saved models carry it). The one-hot encoding of the observation is
-    SB3's, computed with one ``scatter``.
+    SB3's, computed with one ``scatter``
+    (:class:`~hrc_asp.policies.fast_path.OneHotMultiDiscrete`).
     """
 
     def __init__(self, observation_space: spaces.Space, action_space: spaces.Discrete,
@@ -112,7 +115,7 @@ class MaskedDQNPolicy(DQNPolicy):
                  *args: Any, prerequisites: list[list[float]], **kwargs: Any) -> None:
         self.prerequisites = [[float(x) for x in row] for row in prerequisites]
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self._numpy_q = NumpyMirror(self.q_net.features_extractor, self.q_net.q_net)
+        self._numpy_q = NumpyMirror.of_chain(self.q_net.features_extractor, self.q_net.q_net)
         self._prerequisites_np: np.ndarray | None = None
 
     def make_q_net(self) -> MaskedQNetwork:
@@ -127,20 +130,16 @@ class MaskedDQNPolicy(DQNPolicy):
             super().set_training_mode(mode)
 
     def valid_actions(self, observation: np.ndarray) -> np.ndarray:
-        """Boolean masks (batch, actions) of a batch of raw observations.
-
-        :class:`~hrc_asp.policies.masking.ObservationMask`'s rule in NumPy: not done, and no
-        prerequisite missing.
-        """
+        """Boolean masks (batch, actions) of a batch of raw observations: the open-task rule
+        (:func:`~hrc_asp.policies.masking.valid_action_mask`)."""
         if self._prerequisites_np is None:
-            self._prerequisites_np = np.asarray(self.prerequisites, dtype=np.float32).T
-        done = np.asarray(observation)[:, : self._prerequisites_np.shape[0]]
-        return (done == 0) & ((1.0 - done) @ self._prerequisites_np < 0.5)
+            self._prerequisites_np = np.asarray(self.prerequisites, dtype=np.float32)
+        return valid_action_mask(observation, self._prerequisites_np)
 
     def greedy_numpy(self, observation: np.ndarray, mask: np.ndarray) -> np.ndarray | None:
         """Masked greedy actions computed in NumPy (None where that path does not apply)."""
         q_net = self.q_net
-        layers = self._numpy_q.layers() if q_net._one_hot.usable else None
+        layers = self._numpy_q.get() if q_net._one_hot.usable else None
         if layers is None:
             return None
         q_values = run_chain(layers, q_net._one_hot.hot(observation))
@@ -198,8 +197,8 @@ def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
     """SB3 DQN with masked greedy selection, exploration and target max."""
     hp = merge_hyperparameters("DQN", DEFAULTS, hyperparameters)
     if hp["activation_fn"] not in ACTIVATIONS:
-        raise ValueError(f"DQN activation_fn must be one of {', '.join(ACTIVATIONS)}, got "
-                         f"{hp['activation_fn']!r}")
+        raise ConfigurationError(f"DQN activation_fn must be one of {', '.join(ACTIVATIONS)}, "
+                                 f"got {hp['activation_fn']!r}")
     env = logged_env(env_factory, episodes)
     problem = env.unwrapped.problem
     policy_kwargs = {

@@ -16,6 +16,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
+
 
 @dataclass(frozen=True)
 class EpisodeRecord:
@@ -47,7 +49,7 @@ class EpisodeLogger(gym.Wrapper):
     def __init__(self, env: gym.Env, budget: int | None = None) -> None:
         super().__init__(env)
         if budget is not None and budget < 1:
-            raise ValueError(f"budget must be a positive number of episodes, got {budget}")
+            raise ConfigurationError(f"budget must be a positive number of episodes, got {budget}")
         self.budget = budget
         self.records: list[EpisodeRecord] = []
         self._mask: np.ndarray | None = None
@@ -95,4 +97,4 @@ def find_logger(env: gym.Env | Any) -> EpisodeLogger:
         if isinstance(current, EpisodeLogger):
             return current
         current = getattr(current, "env", None)
-    raise ValueError("the environment has no EpisodeLogger wrapper")
+    raise ConfigurationError("the environment has no EpisodeLogger wrapper")

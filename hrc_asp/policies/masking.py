@@ -1,9 +1,13 @@
 """Valid-action masks computed from observations, for learners whose buffers store no masks.
 
-In the assembly MDP the observation fixes the mask: task ``i`` is valid when its digit is 0
-and every task it waits for has digit 1. Computing the mask from the (batched) observation
-inside the network lets DQN-style learners mask greedy selection, exploration *and* the
-target's max over next actions without changing Stable-Baselines3's replay buffers.
+In the assembly MDP the observation fixes the mask by the open-task rule: a task is open (a
+valid action) when it is not done and all its prerequisites are done. An observation
+``[done digits..., tool]`` holds the done bits, so the rule applied to observation vectors is:
+task ``i`` is valid when its digit is 0 and every task it waits for has digit 1.
+:func:`valid_action_mask` applies it in NumPy, :class:`ObservationMask` in PyTorch (inside a
+network, on batches). Computing the mask from the observation lets DQN-style learners mask
+greedy selection, exploration *and* the target's max over next actions without changing
+Stable-Baselines3's replay buffers.
 """
 
 from __future__ import annotations
@@ -29,8 +33,28 @@ def prerequisite_matrix(problem: AssemblyProblem) -> np.ndarray:
     return matrix
 
 
+def valid_action_mask(observation: np.ndarray, prerequisites: np.ndarray) -> np.ndarray:
+    """The open-task rule on observation vectors, in NumPy: boolean valid-action masks.
+
+    A task is open when it is not done and all its prerequisites are done.
+
+    :param observation: observations ``(..., n_tasks + extra)`` whose first ``n_tasks`` digits
+        are the done bits (``[done digits..., tool]``)
+    :param prerequisites: :func:`prerequisite_matrix` of the problem, ``(n_tasks, n_tasks)``
+    :return: ``(..., n_tasks)`` booleans, True where the task is open
+    """
+    done = np.asarray(observation)[..., : prerequisites.shape[0]].astype(np.float32)
+    missing = (1.0 - done) @ prerequisites.T  # prerequisites not yet done, per task
+    return (done < 0.5) & (missing < 0.5)
+
+
 class ObservationMask(th.nn.Module):
-    """Maps a batch of observations (``[done digits..., tool]``) to boolean valid-action masks."""
+    """The open-task rule on a batch of observations, in PyTorch: boolean valid-action masks.
+
+    The same rule as :func:`valid_action_mask` (a task is open when it is not done and all its
+    prerequisites are done), as a module whose buffer holds the prerequisite matrix, so that it
+    moves with the network and runs on its batches (``[done digits..., tool]``).
+    """
 
     def __init__(self, prerequisites: np.ndarray | list[list[float]]) -> None:
         super().__init__()

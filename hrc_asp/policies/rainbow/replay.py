@@ -27,6 +27,8 @@ from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
+from hrc_asp.errors import ConfigurationError
+
 
 class SumTree:
     """Priorities in a binary tree whose inner nodes hold the sums of their children.
@@ -38,7 +40,7 @@ class SumTree:
 
     def __init__(self, capacity: int) -> None:
         if capacity < 1:
-            raise ValueError(f"capacity must be positive, got {capacity}")
+            raise ConfigurationError(f"capacity must be positive, got {capacity}")
         self.capacity = int(capacity)
         self.size = 1 << max(0, (self.capacity - 1).bit_length())
         self.depth = self.size.bit_length() - 1
@@ -61,7 +63,7 @@ class SumTree:
         if leaves.min() < 0 or leaves.max() >= self.capacity:
             raise IndexError(f"leaf out of range 0..{self.capacity - 1}")
         if (priorities < 0).any() or not np.isfinite(priorities).all():
-            raise ValueError("priorities must be finite and >= 0")
+            raise ConfigurationError("priorities must be finite and >= 0")
         tree = self.tree
         if leaves.size == 1:  # one new transition per environment step: a plain loop is faster
             node = self.size + int(leaves[0])
@@ -132,10 +134,10 @@ class PrioritizedReplayBuffer(NStepReplayBuffer):
         epsilon: float = 1e-6,
     ) -> None:
         if n_envs != 1:
-            raise ValueError(f"PrioritizedReplayBuffer needs a single environment, got n_envs="
-                             f"{n_envs}")
+            raise ConfigurationError(f"PrioritizedReplayBuffer needs a single environment, got "
+                                     f"n_envs={n_envs}")
         if alpha < 0:
-            raise ValueError(f"alpha must be >= 0, got {alpha}")
+            raise ConfigurationError(f"alpha must be >= 0, got {alpha}")
         super().__init__(buffer_size, observation_space, action_space, device=device,
                          n_envs=n_envs, optimize_memory_usage=optimize_memory_usage,
                          handle_timeout_termination=handle_timeout_termination,
