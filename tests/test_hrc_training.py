@@ -167,5 +167,5 @@ def test_saved_policy_facts_are_json(tmp_path):
     from hrc_asp.hrc.controllers import save_hrc_policy
 
     folder = save_hrc_policy(model, tmp_path / "p", {"mode": "robot"})
-    facts = json.loads((folder / "hrc_policy.json").read_text())
+    facts = json.loads((folder / "policy.json").read_text())["trained_on"]
     assert facts["observation_shape"] == [model.observation_space.shape[0]]

@@ -27,9 +27,9 @@ from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies import load_policy, rollout
-from hrc_asp.policies.base import POLICY_FILE
 from hrc_asp.policies.baselines import train_greedy
 from hrc_asp.policies.qlearning import QTablePolicy, train_qlearning
+from hrc_asp.policies.saved import POLICY_FILE
 from hrc_asp.problem.validation import MAX_TASKS
 
 AIRPLANE_TASKS = 8

@@ -26,8 +26,6 @@ from hypothesis import strategies as st
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
 from hrc_asp.hrc.controllers import (
-    POLICY_META,
-    POLICY_ZIP,
     load_hrc_policy,
     policy_controller,
     robot_controller,
@@ -36,8 +34,7 @@ from hrc_asp.hrc.controllers import (
 from hrc_asp.hrc.training import masked_action, train_joint, train_robot
 from hrc_asp.humans import make_human
 from hrc_asp.policies import ALGORITHMS, get_algorithm, load_policy, rollout
-from hrc_asp.policies.base import POLICY_FILE
-from hrc_asp.policies.sb3_policy import WEIGHTS_FILE
+from hrc_asp.policies.saved import LEGACY_HRC_FILE, LEGACY_HRC_ZIP, POLICY_FILE, WEIGHTS_FILE
 from hrc_asp.problem.io import problem_to_toml
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -429,7 +426,7 @@ def _team_states(seed: int = 0, episodes: int = 4):
 def test_hrc_save_load_round_trip_acts_like_the_trained_model(mode, tmp_path):
     model = _hrc_trained(mode)
     folder = save_hrc_policy(model, tmp_path / mode, {"mode": mode, "problem": "airplane"})
-    assert not (folder / POLICY_ZIP).exists()
+    assert not (folder / LEGACY_HRC_ZIP).exists()
     loaded, facts = load_hrc_policy(folder)
     assert facts["mode"] == mode and facts["observation_shape"] == [
         model.observation_space.shape[0]]
@@ -447,8 +444,9 @@ def test_hrc_save_load_round_trip_acts_like_the_trained_model(mode, tmp_path):
 def test_hrc_policy_of_the_old_format_is_refused_without_running_code(tmp_path, marker):
     folder = tmp_path / "robot"
     folder.mkdir()
-    (folder / POLICY_META).write_text(json.dumps({"mode": "robot", "observation_shape": [47]}))
-    hostile_sb3_zip(folder / POLICY_ZIP, marker)
+    (folder / LEGACY_HRC_FILE).write_text(json.dumps({"mode": "robot",
+                                                     "observation_shape": [47]}))
+    hostile_sb3_zip(folder / LEGACY_HRC_ZIP, marker)
     with pytest.raises(ValueError, match="old format") as error:
         load_hrc_policy(folder)
     assert str(folder) in str(error.value) and "\n" not in str(error.value)
@@ -458,7 +456,7 @@ def test_hrc_policy_of_the_old_format_is_refused_without_running_code(tmp_path, 
 
 def test_hostile_hrc_weights_are_not_unpickled(tmp_path, marker):
     folder = save_hrc_policy(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
-    weights = [p for p in folder.iterdir() if p.name != POLICY_META]
+    weights = [p for p in folder.iterdir() if p.name != POLICY_FILE]
     assert len(weights) == 1
     hostile_torch_file(weights[0], marker)
     with pytest.raises(ValueError, match="not a file of tensors"):
@@ -467,9 +465,9 @@ def test_hostile_hrc_weights_are_not_unpickled(tmp_path, marker):
 
 def test_hrc_policy_naming_a_module_imports_nothing(tmp_path, evil_module):
     folder = save_hrc_policy(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
-    meta = json.loads((folder / POLICY_META).read_text())
+    meta = json.loads((folder / POLICY_FILE).read_text())
     meta["policy"]["class"] = "evilmod:Model"
-    (folder / POLICY_META).write_text(json.dumps(meta))
+    (folder / POLICY_FILE).write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="not a registered policy class"):
         load_hrc_policy(folder)
     assert not evil_module.exists() and "evilmod" not in sys.modules

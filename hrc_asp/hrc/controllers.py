@@ -1,29 +1,28 @@
 """Robot controllers for the team assembly, saved HRC policies, and evaluation episodes.
 
-A saved HRC policy is a folder with ``hrc_policy.json`` (what it was trained on, and a
-plain-data description of the policy network) and ``policy.pt`` (the network's tensors), read
-back without unpickling anything (:mod:`hrc_asp.policies.sb3_policy`).
+A saved HRC policy is a saved policy like any other (:mod:`hrc_asp.policies.saved`): a
+``policy.json`` whose ``"trained_on"`` records what it was trained on, beside ``weights.pt``
+(the MaskablePPO network's tensors), read back without unpickling anything.
 """
 
 from __future__ import annotations
 
 import inspect
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hrc_asp.errors import PolicyFileError
+from hrc_asp.humans import make_human
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
-from hrc_asp.output import write_atomically
+from hrc_asp.policies import load_policy
+from hrc_asp.policies.saved import HRC_ALGORITHM, POLICY_FILE, WEIGHTS_FILE, is_policy_folder
 from hrc_asp.seeding import trial_seeds
 
 #: ``controller(team, observation_vector, mask) -> action`` for one agent of the team.
 Controller = Callable[[TeamAssembly, np.ndarray, np.ndarray], int]
-POLICY_META = "hrc_policy.json"
-POLICY_WEIGHTS = "policy.pt"
-POLICY_ZIP = "policy.zip"  # the old format (a Stable-Baselines3 zip, which unpickles code)
 ROBOT_CONTROLLERS = ("random", "greedy")
 
 
@@ -77,52 +76,38 @@ def policy_controller(model: Any) -> Controller:
 
 
 def save_hrc_policy(model: Any, folder: Path, facts: dict[str, Any]) -> Path:
-    """Write a trained HRC policy (its network's tensors and description) and the ``facts``
-    of what it was trained on."""
-    from hrc_asp.policies.sb3_policy import describe_policy, policy_weights
+    """Write a trained HRC policy (a MaskablePPO model) as a saved policy, with the ``facts``
+    of what it was trained on (and its observation shape) as its ``trained_on``."""
+    from hrc_asp.policies.sb3_policy import SB3Policy
 
-    folder.mkdir(parents=True, exist_ok=True)
-    description = describe_policy(model.policy)
-    write_atomically(folder / POLICY_WEIGHTS, policy_weights(model.policy))
-    facts = {**facts, "observation_shape": list(model.observation_space.shape),
-             "policy": description}
-    write_atomically(folder / POLICY_META, json.dumps(facts, indent=2) + "\n")
-    return folder
+    trained_on = {**facts, "observation_shape": list(model.observation_space.shape)}
+    return SB3Policy(model, HRC_ALGORITHM).save(folder, trained_on=trained_on)
 
 
 def load_hrc_policy(folder: Path, *, observation_space: Any = None, action_space: Any = None,
                     ) -> tuple[Any, dict[str, Any]]:
-    """The policy network and facts written by :func:`save_hrc_policy`.
+    """The policy network and facts written by :func:`save_hrc_policy` (or by the older HRC
+    layout, which :func:`~hrc_asp.policies.load_policy` also reads).
 
     The network acts like the trained model (``predict(observation, action_masks=...,
     deterministic=True)``). With spaces given, it is checked to fit them. A missing, broken or
-    foreign folder raises ``ValueError`` naming it; nothing in it is unpickled or imported.
+    foreign folder raises :class:`PolicyFileError` naming it; nothing in it is unpickled or
+    imported.
     """
-    from hrc_asp.errors import PolicyFileError
-    from hrc_asp.policies.base import read_json_object
-    from hrc_asp.policies.sb3_policy import check_network_spaces, load_network
-
     folder = Path(folder)
-    meta, weights = folder / POLICY_META, folder / POLICY_WEIGHTS
-    if not (meta.is_file() and (weights.is_file() or (folder / POLICY_ZIP).is_file())):
-        raise PolicyFileError(f"{folder}: not a saved HRC policy (needs {POLICY_META} and "
-                              f"{POLICY_WEIGHTS}; write one with 'hrc-asp train-hrc')")
-    facts = read_json_object(meta)
-    description = facts.pop("policy", None)
-    if description is None:
-        if (folder / POLICY_ZIP).is_file():
-            raise PolicyFileError(
-                f"{folder}: not a MaskablePPO policy that can be loaded safely: {POLICY_ZIP} is "
-                "the old format, whose loading runs code stored in the file; train the policy "
-                "again with 'hrc-asp train-hrc'")
-        raise PolicyFileError(f"{meta}: not a MaskablePPO policy (no 'policy' description of "
-                              "the network)")
-    network = load_network(folder, description, weights)
+    if not is_policy_folder(folder):
+        raise PolicyFileError(f"{folder}: not a saved HRC policy (needs {POLICY_FILE} and "
+                              f"{WEIGHTS_FILE}; write one with 'hrc-asp train-hrc')")
+    policy = load_policy(folder)
+    network = getattr(policy, "network", None)
+    if network is None:
+        raise PolicyFileError(f"{folder}: not a MaskablePPO policy (a {policy.algorithm} "
+                              "policy)")
     if "action_masks" not in inspect.signature(network.predict).parameters:
         raise PolicyFileError(f"{folder}: not a MaskablePPO policy ({type(network).__name__} "
                               "takes no action masks)")
-    check_network_spaces(network, observation_space, action_space, str(folder))
-    return network, facts
+    policy.check_spaces(observation_space, action_space)
+    return network, dict(policy.trained_on or {})
 
 
 def robot_controller(spec: str, problem: Any, seed: int = 0, *, observation_space: Any = None,
@@ -161,7 +146,5 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,
                         sequence_ids: list[int], seed: int, stochastic: bool) -> dict[str, Any]:
     """The human doing the single-agent best wanted sequence alone."""
-    from hrc_asp.humans import make_human
-
     human = make_human(human_model, problem, **(options or {}))
     return human_alone(problem, human, sequence_ids, np.random.default_rng(seed), stochastic)

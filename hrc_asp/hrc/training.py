@@ -34,6 +34,10 @@ from sb3_contrib import MaskablePPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
+from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.policies.base import merge_hyperparameters
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import spawn_seeds, trial_seeds
 
@@ -72,13 +76,13 @@ class VecActionMaskFromObservation(VecEnvWrapper):
         # reset() below relies on this layout: one vector env (the agents' slots) per copy
         if not isinstance(venv, SB3VecEnvWrapper) or not isinstance(venv.venv, ConcatVecEnv):
             inner = type(getattr(venv, "venv", None)).__name__
-            raise TypeError("expected SuperSuit's SB3VecEnvWrapper around a ConcatVecEnv, got "
-                            f"{type(venv).__name__} around {inner}")
+            raise ConfigurationError("expected SuperSuit's SB3VecEnvWrapper around a "
+                                     f"ConcatVecEnv, got {type(venv).__name__} around {inner}")
         space = venv.observation_space
         if not isinstance(space, spaces.Dict) or set(space.spaces) != {"observation",
                                                                         "action_mask"}:
-            raise ValueError("expected Dict observations with 'observation' and 'action_mask', "
-                             f"got {space}")
+            raise ConfigurationError("expected Dict observations with 'observation' and "
+                                     f"'action_mask', got {space}")
         super().__init__(venv, observation_space=space["observation"])
         self._masks = np.ones((venv.num_envs, venv.action_space.n), dtype=bool)
         self._copies = venv.venv.vec_envs
@@ -152,8 +156,6 @@ def robot_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
                   seed: int = 0) -> VecEnv:
     """``RobotAssist-v0`` as a one-environment SB3 vector environment, seeded with the
     environment's seed of trial seed ``seed``."""
-    from hrc_asp.envs.robot_assist import RobotAssistEnv
-
     venv = DummyVecEnv([lambda: RobotAssistEnv(problem, **_env_kwargs(
         human_model, human_options, stochastic))])
     venv.seed(trial_seeds(seed).env)
@@ -167,8 +169,6 @@ def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
     each copy seeded from the environment's seed of trial seed ``seed``."""
     import supersuit as ss
 
-    from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-
     team = parallel_env(problem=problem, **_env_kwargs(human_model, human_options, stochastic))
     venv = ss.pettingzoo_env_to_vec_env_v1(team)
     venv = ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
@@ -180,11 +180,7 @@ def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
 def _ppo(venv: VecEnv, seed: int, hyperparameters: dict[str, Any] | None) -> MaskablePPO:
     """MaskablePPO on ``venv`` with the learner's seed of trial seed ``seed``; ``venv`` keeps
     the environment's seed."""
-    hp = {**PPO_DEFAULTS, **(hyperparameters or {})}
-    unknown = sorted(set(hp) - set(PPO_DEFAULTS))
-    if unknown:
-        raise ValueError(f"unknown PPO hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(PPO_DEFAULTS)})")
+    hp = merge_hyperparameters("PPO", PPO_DEFAULTS, hyperparameters)
     arch = list(hp.pop("net_arch"))
     seeds = trial_seeds(seed)
     model = MaskablePPO("MlpPolicy", venv, seed=seeds.learner, device="cpu", verbose=0,

@@ -15,16 +15,17 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.errors import PolicyFileError
+from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.base import (
     POLICY_FILE,
     Policy,
     TrainResult,
+    merge_hyperparameters,
     one_line,
-    read_json_object,
     rollout,
 )
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
+from hrc_asp.policies.saved import TRAINED_ON, read_policy_json
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,6 @@ class Algorithm:
 
     def merged_hyperparameters(self, given: dict[str, Any] | None = None) -> dict[str, Any]:
         """What the trainer runs with: its defaults, ``given`` over them (unknown keys raise)."""
-        from hrc_asp.policies.base import merge_hyperparameters
-
         if self.defaults is None:  # a trainer without hyperparameters
             return dict(given or {})
         defaults = getattr(importlib.import_module(self.module), self.defaults)
@@ -75,13 +74,13 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
     Algorithm("a2c", _P + "a2c", "train_a2c", "SB3Policy", "raise",
               "A2C with action masks (sb3-contrib MaskablePPO configured as A2C)",
               version=2, defaults="A2C_DEFAULTS"),
-    Algorithm("ppo", _P + "a2c", "train_ppo", "SB3Policy", "raise",
+    Algorithm("ppo", _P + "ppo", "train_ppo", "SB3Policy", "raise",
               "sb3-contrib MaskablePPO", version=2, defaults="PPO_DEFAULTS"),
-    Algorithm("rainbow", _P + "rainbow", "train_rainbow", "SB3Policy", "penalize",
+    Algorithm("rainbow", _P + "rainbow.training", "train_rainbow", "SB3Policy", "penalize",
               "Rainbow (all six parts), unmasked, invalid actions penalized, as in the paper",
               version=2, defaults="DEFAULTS"),
-    Algorithm("rainbow-masked", _P + "rainbow", "train_rainbow_masked", "SB3Policy", "raise",
-              "Rainbow with action masks", version=2, defaults="DEFAULTS"),
+    Algorithm("rainbow-masked", _P + "rainbow.training", "train_rainbow_masked", "SB3Policy",
+              "raise", "Rainbow with action masks", version=2, defaults="DEFAULTS"),
     Algorithm("random", _P + "baselines", "train_random", "RandomPolicy", "raise",
               "uniformly random valid action", version=2),
     Algorithm("greedy", _P + "baselines", "train_greedy", "GreedyPolicy", "raise",
@@ -96,12 +95,15 @@ def get_algorithm(name: str) -> Algorithm:
     try:
         return ALGORITHMS[name]
     except KeyError:
-        raise ValueError(f"unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})") from None
+        raise ConfigurationError(f"unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})"
+                                 ) from None
 
 
 def load_policy(folder: str | Path, *, observation_space: Any = None,
                 action_space: Any = None) -> Policy:
-    """Load a policy saved with :meth:`Policy.save`; with spaces given, check it can act there.
+    """Load a policy saved with :meth:`Policy.save` (single-agent or human-robot, the older
+    human-robot layout too; see :mod:`hrc_asp.policies.saved`); with spaces given, check it
+    can act there. What it was trained on, if recorded, is its ``trained_on``.
 
     A policy folder is data: only JSON, tensors (``weights_only``) and NumPy arrays are read,
     and only registered classes are built. A broken or foreign folder, or one made for other
@@ -109,16 +111,11 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
     """
     folder = Path(folder)
     meta_path = folder / POLICY_FILE
-    if not meta_path.is_file():
-        raise PolicyFileError(f"{folder}: not a saved policy (no {POLICY_FILE})")
-    meta = read_json_object(meta_path)
-    name = meta.get("algorithm")
-    if not isinstance(name, str):
-        raise PolicyFileError(f"{meta_path}: 'algorithm' must be the name of an algorithm, got "
-                              f"{'nothing' if name is None else type(name).__name__}")
+    meta = read_policy_json(folder)  # the older HRC layout too
+    name = meta["algorithm"]
     try:
         algorithm = get_algorithm(name)
-    except ValueError as exc:
+    except ConfigurationError as exc:
         raise PolicyFileError(f"{meta_path}: {exc}") from None
     try:
         policy = algorithm.load_policy_class()._load_model(folder, meta)
@@ -128,6 +125,7 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
         raise PolicyFileError(f"{folder}: cannot load the {name} policy "
                               f"({type(exc).__name__}: {one_line(exc)})") from None
     policy.source = folder
+    policy.trained_on = meta.get(TRAINED_ON)
     policy.check_spaces(observation_space, action_space)
     return policy
 

@@ -8,7 +8,6 @@ episodes and returns a :class:`TrainResult` (the policy and the logger's records
 
 from __future__ import annotations
 
-import json
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,80 +17,18 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 
-from hrc_asp.errors import PolicyFileError
-from hrc_asp.output import write_atomically
+from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
-from hrc_asp.problem.validation import show_value
+from hrc_asp.policies.saved import (
+    POLICY_FILE,
+    file_in_folder,
+    not_own_file,
+    one_line,
+    read_json_object,
+    write_policy_json,
+)
 
 EnvFactory = Callable[[], gym.Env]
-POLICY_FILE = "policy.json"
-
-
-def one_line(exc: BaseException) -> str:
-    """The first line of an exception's message (library messages may run over many)."""
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
-
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a JSON number")
-
-
-def file_in_folder(folder: Path, meta: dict[str, Any], key: str) -> Path:
-    """The file that ``policy.json``'s ``key`` names: a plain file name in ``folder`` itself.
-
-    A path (``../x``, ``/x``, ``sub/x``) or a link that leads out of the folder raises
-    :class:`PolicyFileError`, so that a policy folder reads nothing but its own files.
-    """
-    where = folder / POLICY_FILE
-    name = meta.get(key)
-    if (not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name
-            or any(c in name for c in "/\\\0")):
-        raise PolicyFileError(f"{where}: {key!r} must be the name of a file in the policy's "
-                              f"folder (no path), got {show_value(name)}")
-    path = folder / name
-    problem = not_own_file(path)
-    if problem:
-        raise PolicyFileError(f"{where}: {key!r} names {name!r}, {problem}")
-    return path
-
-
-def not_own_file(path: Path) -> str | None:
-    """Why ``path`` is not a plain file of its own folder (a link out of the folder, a device,
-    a pipe, missing), or None: a policy folder reads nothing but its own files."""
-    try:
-        if path.resolve().parent != path.parent.resolve():
-            return "a link to a file outside the policy's folder"
-        if not path.is_file():
-            return "which is not a file in the policy's folder"
-    except (OSError, RuntimeError) as exc:  # e.g. a loop of links
-        return f"which cannot be resolved ({exc})"
-    return None
-
-
-#: Largest JSON file of a saved policy that is read (a description is a few kilobytes).
-MAX_JSON_BYTES = 1 << 20
-
-
-def read_json_object(path: Path) -> dict[str, Any]:
-    """The JSON object in ``path`` (NaN and Infinity refused); :class:`PolicyFileError` else."""
-    problem = not_own_file(path)
-    if problem:
-        raise PolicyFileError(f"{path}: {problem.removeprefix('which ')}")
-    try:
-        if path.stat().st_size > MAX_JSON_BYTES:
-            raise PolicyFileError(f"{path}: larger than {MAX_JSON_BYTES} bytes, which no policy "
-                                  "description needs")
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PolicyFileError(f"{path}: cannot be read ({one_line(exc)})") from None
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, NaN/Infinity, deep nesting
-        raise PolicyFileError(f"{path}: not valid JSON ({one_line(exc)})") from None
-    if not isinstance(data, dict):
-        raise PolicyFileError(f"{path}: expected a JSON object, got {type(data).__name__}")
-    return data
 
 
 def describe_space(space: gym.Space | None) -> str:
@@ -131,6 +68,8 @@ class Policy(ABC):
     algorithm: ClassVar[str]  # the registry name (SB3Policy sets it per instance)
     #: The folder it was loaded from (set by ``load_policy``), for messages.
     source: Path | None = None
+    #: What it was trained on, as ``policy.json`` records it (None: not recorded).
+    trained_on: dict[str, Any] | None = None
 
     @abstractmethod
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
@@ -148,13 +87,18 @@ class Policy(ABC):
         check_fit(where, space_mismatch(observation, observation_space, "observation")
                   or space_mismatch(action, action_space, "action"))
 
-    def save(self, folder: str | Path) -> Path:
-        """Write the policy to ``folder`` (created); return the folder."""
+    def save(self, folder: str | Path, *, trained_on: dict[str, Any] | None = None) -> Path:
+        """Write the policy to ``folder`` (created) in the layout of
+        :mod:`hrc_asp.policies.saved`; return the folder.
+
+        :param trained_on: what the policy was trained on (JSON data), recorded in
+            ``policy.json``; by default what it was loaded with, if anything.
+        """
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        meta = {"algorithm": self.algorithm, **self._save_model(folder)}
-        write_atomically(folder / POLICY_FILE, json.dumps(meta, indent=2) + "\n")
-        return folder
+        fields = self._save_model(folder)
+        return write_policy_json(folder, self.algorithm, fields,
+                                 self.trained_on if trained_on is None else trained_on)
 
     def _save_model(self, folder: Path) -> dict[str, Any]:
         """Write model files; return what :meth:`_load_model` needs back (JSON-serializable)."""
@@ -186,15 +130,15 @@ def merge_hyperparameters(name: str, defaults: dict[str, Any],
     merged = {**defaults, **(given or {})}
     unknown = sorted(set(merged) - set(defaults))
     if unknown:
-        raise ValueError(f"unknown {name} hyperparameter {unknown[0]!r} "
-                         f"(known: {', '.join(defaults)})")
+        raise ConfigurationError(f"unknown {name} hyperparameter {unknown[0]!r} "
+                                 f"(known: {', '.join(defaults)})")
     return merged
 
 
 def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
     """The environment every trainer uses: the factory's, inside the shared logger."""
     if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+        raise ConfigurationError(f"episodes must be a positive integer, got {episodes!r}")
     return EpisodeLogger(env_factory(), budget=episodes)
 
 
@@ -206,3 +150,23 @@ def rollout(policy: Policy, env: gym.Env, seed: int | None = None) -> dict[str, 
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             return info
+
+
+__all__ = [
+    "POLICY_FILE",
+    "EnvFactory",
+    "Policy",
+    "Progress",
+    "TrainResult",
+    "Trainer",
+    "check_fit",
+    "describe_space",
+    "file_in_folder",
+    "logged_env",
+    "merge_hyperparameters",
+    "not_own_file",
+    "one_line",
+    "read_json_object",
+    "rollout",
+    "space_mismatch",
+]

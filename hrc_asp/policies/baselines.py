@@ -48,9 +48,13 @@ class RandomPolicy(Policy):
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
         return int(self.rng.choice(np.flatnonzero(action_mask)))
 
+    #: Seed of a loaded random policy, so that replaying one (``hrc-asp sequence``) is
+    #: reproducible; the folder holds nothing to seed it with.
+    LOADED_SEED: ClassVar[int] = 0
+
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        return cls()
+        return cls(seed=cls.LOADED_SEED)
 
 
 class GreedyPolicy(Policy):

@@ -19,17 +19,15 @@ import numpy as np
 
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies.base import (
-    POLICY_FILE,
     EnvFactory,
     Policy,
     Progress,
     TrainResult,
-    file_in_folder,
     logged_env,
     merge_hyperparameters,
-    one_line,
 )
 from hrc_asp.policies.baselines import state_key
+from hrc_asp.policies.saved import POLICY_FILE, file_in_folder, one_line
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
 from hrc_asp.seeding import trial_seeds
 

@@ -1,12 +1,14 @@
 """Saved policies of Stable-Baselines3 (and sb3-contrib) models, as JSON and tensors only.
 
-A saved policy is the model's policy network: its weights in ``weights.pt`` (``torch.save``
-of the state dict, read back with ``torch.load(weights_only=True)``) and, in ``policy.json``,
-a description in plain data: the network's class by a registered name
-(:func:`policy_classes`), its observation and action spaces, and its constructor's settings
-(classes among them by registered names too). Loading rebuilds the network from that
-description and checks every tensor's name and shape: nothing is unpickled and no module
-named in a file is imported, so a policy folder from elsewhere is data, like a CSV file.
+A saved policy (the folder of :mod:`hrc_asp.policies.saved`) is the model's policy network:
+its weights in ``weights.pt`` (``torch.save`` of the state dict, read back with
+``torch.load(weights_only=True)``; ``policy.json``'s ``"weights"`` names the file) and, under
+``policy.json``'s ``"policy"``, a description in plain data: the network's class by a
+registered name (:func:`policy_classes`), its observation and action spaces, and its
+constructor's settings (classes among them by registered names too). Loading rebuilds the
+network from that description and checks every tensor's name and shape: nothing is unpickled
+and no module named in a file is imported, so a policy folder from elsewhere is data, like a
+CSV file.
 
 Stable-Baselines3's own ``model.zip`` (``BaseAlgorithm.save``/``load``) unpickles code stored
 in the file; a folder in that (older) format is refused. The network is what acting needs;
@@ -33,19 +35,18 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
-from hrc_asp.errors import PolicyFileError
+from hrc_asp.errors import PluginError, PolicyFileError
 from hrc_asp.output import write_atomically
-from hrc_asp.policies.base import (
+from hrc_asp.policies.base import Policy
+from hrc_asp.policies.saved import (
     POLICY_FILE,
-    Policy,
-    check_fit,
+    WEIGHTS_FILE,
+    file_in_folder,
     not_own_file,
     one_line,
-    space_mismatch,
 )
 from hrc_asp.problem.validation import show_value
 
-WEIGHTS_FILE = "weights.pt"
 #: Most hidden layers a saved network's ``net_arch`` / ``head_arch`` list may describe.
 MAX_LAYERS = 64
 LEGACY_MODEL_FILE = "model.zip"
@@ -79,8 +80,8 @@ def policy_classes() -> dict[str, type[BasePolicy]]:
 def register_policy_class(name: str, cls: type[BasePolicy]) -> None:
     """Let saved policies name ``cls`` as ``name`` (code chooses what a file may name)."""
     if not isinstance(cls, type) or not issubclass(cls, BasePolicy):
-        raise TypeError(f"a policy class must subclass Stable-Baselines3's BasePolicy, got "
-                        f"{cls!r}")
+        raise PluginError(f"a policy class must subclass Stable-Baselines3's BasePolicy, got "
+                          f"{cls!r}")
     _POLICY_CLASSES[name] = cls
 
 
@@ -92,7 +93,7 @@ def _number_list(array: np.ndarray) -> list[Any]:
     if array.dtype.kind != "f":
         return array.tolist()
     if np.isnan(array).any():
-        raise ValueError("a Box space with NaN bounds cannot be saved")
+        raise PolicyFileError("a Box space with NaN bounds cannot be saved")
 
     def number(v: float) -> float | str:
         return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
@@ -110,8 +111,8 @@ def space_to_json(space: gym.Space) -> dict[str, Any]:
     if isinstance(space, spaces.Box):
         return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
                 "low": _number_list(space.low), "high": _number_list(space.high)}
-    raise ValueError(f"a {type(space).__name__} space cannot be saved with a policy (Box, "
-                     "Discrete and MultiDiscrete can)")
+    raise PolicyFileError(f"a {type(space).__name__} space cannot be saved with a policy (Box, "
+                          "Discrete and MultiDiscrete can)")
 
 
 def _is_int(value: Any) -> bool:
@@ -119,22 +120,22 @@ def _is_int(value: Any) -> bool:
 
 
 def _int_array(value: Any, what: str) -> np.ndarray:
-    """A (nested) list of integers as an int64 array; ValueError naming ``what`` otherwise."""
+    """A (nested) list of integers as an int64 array; PolicyFileError naming ``what`` else."""
     array = np.asarray(value, dtype=object)
     if array.size == 0 or not all(_is_int(v) for v in array.ravel()):
-        raise ValueError(f"{what} must be a non-empty (nested) list of integers")
+        raise PolicyFileError(f"{what} must be a non-empty (nested) list of integers")
     try:
         return np.asarray(value, dtype=np.int64)
     except (OverflowError, ValueError):
-        raise ValueError(f"{what} holds an integer out of range") from None
+        raise PolicyFileError(f"{what} holds an integer out of range") from None
 
 
 def _bound_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     """Box bounds: numbers, or "inf"/"-inf", of the given shape."""
     array = np.asarray(value, dtype=object)
     if array.shape != shape:
-        raise ValueError(f"{what} must be nested lists of shape {shape}, got shape "
-                         f"{array.shape}")
+        raise PolicyFileError(f"{what} must be nested lists of shape {shape}, got shape "
+                              f"{array.shape}")
     numbers = {"inf": math.inf, "-inf": -math.inf}
     out = np.empty(shape, dtype=np.float64)
     for index, v in np.ndenumerate(array):
@@ -143,69 +144,71 @@ def _bound_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
         elif isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
             out[index] = float(v)
         else:
-            raise ValueError(f"{what} must hold numbers (or \"inf\", \"-inf\"), got "
-                             f"{show_value(v)}")
+            raise PolicyFileError(f"{what} must hold numbers (or \"inf\", \"-inf\"), got "
+                                  f"{show_value(v)}")
     return out
 
 
 def space_from_json(data: Any, what: str) -> gym.Space:
-    """The space :func:`space_to_json` described; ValueError naming ``what`` when malformed."""
+    """The space :func:`space_to_json` described; PolicyFileError naming ``what`` when
+    malformed."""
     if not isinstance(data, dict):
-        raise ValueError(f"{what} must be a JSON object, got {type(data).__name__}")
+        raise PolicyFileError(f"{what} must be a JSON object, got {type(data).__name__}")
     kind = data.get("type")
     if kind == "Discrete":
         n, start = data.get("n"), data.get("start", 0)
         if not (_is_int(n) and n >= 1 and _is_int(start)):
-            raise ValueError(f"{what}: n must be a positive integer and start an integer, got "
-                             f"{show_value(n)}, {show_value(start)}")
+            raise PolicyFileError(f"{what}: n must be a positive integer and start an integer, got "
+                                  f"{show_value(n)}, {show_value(start)}")
         return spaces.Discrete(n, start=start)
     dtype = data.get("dtype")
     if kind == "MultiDiscrete":
         if dtype not in _INT_DTYPES:
-            raise ValueError(f"{what}: dtype must be one of {', '.join(_INT_DTYPES)}, got "
-                             f"{show_value(dtype)}")
+            raise PolicyFileError(f"{what}: dtype must be one of {', '.join(_INT_DTYPES)}, got "
+                                  f"{show_value(dtype)}")
         nvec = _int_array(data.get("nvec"), f"{what}: nvec")
         start = _int_array(data.get("start", np.zeros_like(nvec).tolist()), f"{what}: start")
         if (nvec < 1).any() or start.shape != nvec.shape:
-            raise ValueError(f"{what}: nvec must hold positive integers and start match its "
-                             "shape")
+            raise PolicyFileError(f"{what}: nvec must hold positive integers and start match its "
+                                  "shape")
         return spaces.MultiDiscrete(nvec, dtype=dtype, start=start)
     if kind == "Box":
         shape = data.get("shape")
         if not (isinstance(shape, list) and all(_is_int(d) and d >= 0 for d in shape)):
-            raise ValueError(f"{what}: shape must be a list of non-negative integers, got "
-                             f"{show_value(shape)}")
+            raise PolicyFileError(f"{what}: shape must be a list of non-negative integers, got "
+                                  f"{show_value(shape)}")
         if dtype not in _DTYPES:
-            raise ValueError(f"{what}: dtype must be one of {', '.join(sorted(_DTYPES))}, got "
-                             f"{show_value(dtype)}")
+            raise PolicyFileError(f"{what}: dtype must be one of {', '.join(sorted(_DTYPES))}, got "
+                                  f"{show_value(dtype)}")
         low = _bound_array(data.get("low"), tuple(shape), f"{what}: low")
         high = _bound_array(data.get("high"), tuple(shape), f"{what}: high")
         if (low > high).any():
-            raise ValueError(f"{what}: low must not exceed high")
+            raise PolicyFileError(f"{what}: low must not exceed high")
         if np.dtype(dtype).kind != "f" and not (np.isfinite(low).all() and np.isfinite(high).all()):
-            raise ValueError(f"{what}: the bounds of a {dtype} Box must be finite")
+            raise PolicyFileError(f"{what}: the bounds of a {dtype} Box must be finite")
         return spaces.Box(low.astype(dtype), high.astype(dtype), tuple(shape), dtype=dtype)
-    raise ValueError(f"{what}: type must be Discrete, MultiDiscrete or Box, got {show_value(kind)}")
+    raise PolicyFileError(f"{what}: type must be Discrete, MultiDiscrete or Box, got "
+                          f"{show_value(kind)}")
 
 
 # ---------------------------------------------------------------------------- descriptions
 
 
 def _plain(value: Any, what: str) -> Any:
-    """``value`` as JSON data (tuples to lists); ValueError for anything else."""
+    """``value`` as JSON data (tuples to lists); PolicyFileError for anything else."""
     if value is None or isinstance(value, bool | str):
         return value
     if isinstance(value, int | np.integer):
         return int(value)
     if isinstance(value, float | np.floating):
         if not math.isfinite(value):
-            raise ValueError(f"{what}: {value} is not a finite number")
+            raise PolicyFileError(f"{what}: {value} is not a finite number")
         return float(value)
     if isinstance(value, list | tuple):
         return [_plain(v, what) for v in value]
     if isinstance(value, dict) and all(isinstance(k, str) for k in value):
         return {k: _plain(v, f"{what}.{k}") for k, v in value.items()}
-    raise ValueError(f"{what}: a {type(value).__name__} cannot be saved as data")
+    raise PolicyFileError(f"{what}: a {type(value).__name__} cannot be saved as data")
 
 
 def _settings_of(cls: type[BasePolicy]) -> dict[str, Any]:
@@ -242,8 +245,8 @@ def describe_policy(network: BasePolicy) -> dict[str, Any]:
     classes = policy_classes()
     name = next((n for n, c in classes.items() if c is type(network)), None)
     if name is None:
-        raise ValueError(f"policy class {type(network).__name__} is not registered for "
-                         "saving (known: " + ", ".join(classes) + ")")
+        raise PluginError(f"policy class {type(network).__name__} is not registered for "
+                          "saving (known: " + ", ".join(classes) + ")")
     settings: dict[str, Any] = {}
     for key, value in network._get_constructor_parameters().items():
         if key in _NOT_SAVED:
@@ -251,8 +254,8 @@ def describe_policy(network: BasePolicy) -> dict[str, Any]:
         if key in _CLASS_SETTINGS:
             named = next((n for n, c in _CLASS_SETTINGS[key].items() if c is value), None)
             if named is None:
-                raise ValueError(f"{name} setting {key}: {value!r} is not one of "
-                                 f"{', '.join(_CLASS_SETTINGS[key])}")
+                raise PluginError(f"{name} setting {key}: {value!r} is not one of "
+                                  f"{', '.join(_CLASS_SETTINGS[key])}")
             settings[key] = named
         else:
             settings[key] = _plain(value, f"{name} setting {key}")
@@ -282,8 +285,8 @@ def _arch(value: Any, what: str) -> list[list[int]]:
     for widths in lists:
         if not (isinstance(widths, list) and len(widths) <= MAX_LAYERS
                 and all(_is_int(w) and w >= 1 for w in widths)):
-            raise ValueError(f"{what} must be a list of at most {MAX_LAYERS} positive integers "
-                             f"(or a dict of such lists), got {show_value(value)}")
+            raise PolicyFileError(f"{what} must be a list of at most {MAX_LAYERS} positive "
+                                  f"integers (or a dict of such lists), got {show_value(value)}")
     return lists
 
 
@@ -313,27 +316,28 @@ def _check_size(observation_space: gym.Space, action_space: gym.Space,
     largest = max(max(a * b for a, b in itertools.pairwise(chain)) if len(chain) > 1
                   else chain[0] for chain in chains)
     if largest > parameters:
-        raise ValueError(f"the description asks for a layer of {largest} parameters, larger "
-                         f"than the {parameters} the weights file holds")
+        raise PolicyFileError(f"the description asks for a layer of {largest} parameters, larger "
+                              f"than the {parameters} the weights file holds")
 
 
 def _settings_from_json(cls_name: str, cls: type[BasePolicy], data: Any) -> dict[str, Any]:
     if not isinstance(data, dict):
-        raise ValueError(f"policy.kwargs must be a JSON object, got {type(data).__name__}")
+        raise PolicyFileError(f"policy.kwargs must be a JSON object, got {type(data).__name__}")
     known = _settings_of(cls)
     settings: dict[str, Any] = {}
     for key, value in data.items():
         if key not in known:
-            raise ValueError(f"unknown setting {show_value(key)} of {cls_name} (known: "
-                             f"{', '.join(sorted(known))})")
+            raise PolicyFileError(f"unknown setting {show_value(key)} of {cls_name} (known: "
+                                  f"{', '.join(sorted(known))})")
         if key in _CLASS_SETTINGS:
             if not isinstance(value, str) or value not in _CLASS_SETTINGS[key]:
-                raise ValueError(f"setting {key} must be one of "
-                                 f"{', '.join(_CLASS_SETTINGS[key])}, got {show_value(value)}")
+                raise PolicyFileError(f"setting {key} must be one of "
+                                      f"{', '.join(_CLASS_SETTINGS[key])}, got {show_value(value)}")
             settings[key] = _CLASS_SETTINGS[key][value]
         elif not _like_default(value, known[key]):
-            raise ValueError(f"setting {key} of {cls_name} must be a {type(known[key]).__name__}"
-                             f", as its default, got {show_value(value)}")
+            raise PolicyFileError(f"setting {key} of {cls_name} must be a "
+                                  f"{type(known[key]).__name__}, as its default, got "
+                                  f"{show_value(value)}")
         else:
             settings[key] = value
     for key in ("net_arch", "head_arch"):
@@ -348,20 +352,20 @@ def _no_learning(_progress_remaining: float) -> float:
 
 def _read_weights(path: Path) -> dict[str, th.Tensor]:
     if not path.exists():
-        raise ValueError(f"{path.name} is missing")
+        raise PolicyFileError(f"{path.name} is missing")
     problem = not_own_file(path)
     if problem:
-        raise ValueError(f"{path.name}: {problem.removeprefix('which ')}")
+        raise PolicyFileError(f"{path.name}: {problem.removeprefix('which ')}")
     try:
         state = th.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many kinds for a file that is not its own
-        raise ValueError(f"{path.name} is not a file of tensors ({type(exc).__name__}: "
-                         f"{one_line(exc)})") from None
+        raise PolicyFileError(f"{path.name} is not a file of tensors ({type(exc).__name__}: "
+                              f"{one_line(exc)})") from None
     if not (isinstance(state, dict) and all(isinstance(k, str) and type(v) is th.Tensor
                                             and v.layout == th.strided
                                             for k, v in state.items())):
-        raise ValueError(f"{path.name} is not a file of tensors (expected a dict of named "
-                         "tensors)")
+        raise PolicyFileError(f"{path.name} is not a file of tensors (expected a dict of named "
+                              "tensors)")
     return state
 
 
@@ -376,19 +380,19 @@ def _stored_elements(state: dict[str, th.Tensor]) -> int:
 
 def build_policy(description: Any, weights: Path) -> BasePolicy:
     """The policy network of ``description`` (:func:`describe_policy`) with the weights file's
-    tensors; ``ValueError`` saying what is wrong (the caller names the folder)."""
+    tensors; :class:`PolicyFileError` saying what is wrong (the caller names the folder)."""
     if not isinstance(description, dict):
-        raise ValueError(f"the policy description must be a JSON object, got "
-                         f"{type(description).__name__}")
+        raise PolicyFileError(f"the policy description must be a JSON object, got "
+                              f"{type(description).__name__}")
     name = description.get("class")
     classes = policy_classes()
     if not isinstance(name, str) or name not in classes:
-        raise ValueError(f"not a registered policy class {show_value(name)} (known: "
-                         f"{', '.join(classes)})")
+        raise PolicyFileError(f"not a registered policy class {show_value(name)} (known: "
+                              f"{', '.join(classes)})")
     cls = classes[name]
     for key in ("observation_space", "action_space", "kwargs"):
         if key not in description:
-            raise ValueError(f"the policy description has no {key!r}")
+            raise PolicyFileError(f"the policy description has no {key!r}")
     observation_space = space_from_json(description["observation_space"], "observation_space")
     action_space = space_from_json(description["action_space"], "action_space")
     settings = _settings_from_json(name, cls, description["kwargs"])
@@ -397,8 +401,8 @@ def build_policy(description: Any, weights: Path) -> BasePolicy:
     try:
         network = cls(observation_space, action_space, _no_learning, **settings)
     except Exception as exc:  # the constructor's own checks on the (plain-data) settings
-        raise ValueError(f"cannot build {name} from its settings ({type(exc).__name__}: "
-                         f"{one_line(exc)})") from None
+        raise PolicyFileError(f"cannot build {name} from its settings ({type(exc).__name__}: "
+                              f"{one_line(exc)})") from None
     expected = network.state_dict()
     missing = sorted(set(expected) - set(state))
     extra = sorted(set(state) - set(expected))
@@ -409,11 +413,11 @@ def build_policy(description: Any, weights: Path) -> BasePolicy:
                 f"tensor {show_value(extra[0])} is not the network's" if extra else
                 f"tensor {wrong[0]!r} has shape {tuple(state[wrong[0]].shape)}, the network's "
                 f"{tuple(expected[wrong[0]].shape)}")
-        raise ValueError(f"{weights.name} does not fit the described network: {what}")
+        raise PolicyFileError(f"{weights.name} does not fit the described network: {what}")
     try:
         network.load_state_dict(state, strict=True)
     except Exception as exc:  # e.g. a dtype that cannot be copied in
-        raise ValueError(f"{weights.name}: {type(exc).__name__}: {one_line(exc)}") from None
+        raise PolicyFileError(f"{weights.name}: {type(exc).__name__}: {one_line(exc)}") from None
     network.set_training_mode(False)
     return network
 
@@ -427,13 +431,6 @@ def load_network(folder: Path, description: Any, weights: Path) -> BasePolicy:
     except Exception as exc:  # e.g. NumPy or gymnasium refusing odd data in its own way
         raise PolicyFileError(f"{folder}: a malformed policy description "
                               f"({type(exc).__name__}: {one_line(exc)})") from None
-
-
-def check_network_spaces(network: BasePolicy, observation_space: gym.Space | None,
-                         action_space: gym.Space | None, where: str) -> None:
-    """Raise :class:`PolicyFileError` if ``network`` cannot act in these spaces."""
-    check_fit(where, space_mismatch(network.observation_space, observation_space, "observation")
-              or space_mismatch(network.action_space, action_space, "action"))
 
 
 # ---------------------------------------------------------------------------- the policy
@@ -481,7 +478,7 @@ class SB3Policy(Policy):
         network = self.network
         description = describe_policy(network)
         write_atomically(folder / WEIGHTS_FILE, policy_weights(network))
-        return {"policy": description}
+        return {"policy": description, "weights": WEIGHTS_FILE}
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
@@ -493,5 +490,8 @@ class SB3Policy(Policy):
                     "to save it in the current format")
             raise PolicyFileError(f"{folder}: {POLICY_FILE} has no 'policy' description of "
                                   "the network")
-        network = load_network(folder, meta["policy"], folder / WEIGHTS_FILE)
+        # Folders saved before policy.json named its weights file hold weights.pt.
+        weights = file_in_folder(folder, meta, "weights") if "weights" in meta else \
+            folder / WEIGHTS_FILE
+        network = load_network(folder, meta["policy"], weights)
         return cls(network, meta["algorithm"])

@@ -1,0 +1,168 @@
+"""The saved-policy folder: one layout for every policy, single-agent or human-robot.
+
+A saved policy is a folder::
+
+    policy.json    {"algorithm": the registered learner whose policy class reads the folder,
+                    ...that class's own fields (plain data; files named by their name only),
+                    "trained_on": {...what it was trained on} (optional)}
+    weights.pt     a network's tensors (Stable-Baselines3 networks: "policy" describes the
+                   network, "weights" names this file)
+    qtable.npz     a Q-table's arrays (Q-Learning: "table" names it), problem.toml (greedy)
+
+:meth:`~hrc_asp.policies.base.Policy.save` writes it (through :func:`write_policy_json`) and
+:func:`~hrc_asp.policies.load_policy` reads it (through :func:`read_policy_json`). A
+human-robot policy is a MaskablePPO network saved as the ``"ppo"`` learner's, its
+``"trained_on"`` holding the problem, the mode (robot or pair), the human model and the
+training budget.
+
+The folder is data: :func:`read_policy_json` reads JSON only, files are read only from the
+folder itself (:func:`file_in_folder`), and JSON files are bounded in size. Folders of the
+older human-robot layout (``hrc_policy.json`` with the network's description and what it was
+trained on, beside ``policy.pt``) read as the current layout.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from hrc_asp.errors import PolicyFileError
+from hrc_asp.output import write_atomically
+from hrc_asp.problem.validation import show_value
+
+POLICY_FILE = "policy.json"
+WEIGHTS_FILE = "weights.pt"
+#: The key of ``policy.json`` that records what the policy was trained on.
+TRAINED_ON = "trained_on"
+#: The learner whose policy class reads a human-robot policy (sb3-contrib's MaskablePPO).
+HRC_ALGORITHM = "ppo"
+#: The older human-robot layout: its description file and its weights file.
+LEGACY_HRC_FILE = "hrc_policy.json"
+LEGACY_HRC_WEIGHTS = "policy.pt"
+#: An older human-robot folder still: a Stable-Baselines3 zip, whose loading unpickles code.
+LEGACY_HRC_ZIP = "policy.zip"
+#: Largest JSON file of a saved policy that is read (a description is a few kilobytes).
+MAX_JSON_BYTES = 1 << 20
+
+
+def one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (library messages may run over many)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _reject_constant(name: str) -> Any:
+    raise PolicyFileError(f"{name} is not a JSON number")
+
+
+def not_own_file(path: Path) -> str | None:
+    """Why ``path`` is not a plain file of its own folder (a link out of the folder, a device,
+    a pipe, missing), or None: a policy folder reads nothing but its own files."""
+    try:
+        if path.resolve().parent != path.parent.resolve():
+            return "a link to a file outside the policy's folder"
+        if not path.is_file():
+            return "which is not a file in the policy's folder"
+    except (OSError, RuntimeError) as exc:  # e.g. a loop of links
+        return f"which cannot be resolved ({exc})"
+    return None
+
+
+def file_in_folder(folder: Path, meta: dict[str, Any], key: str) -> Path:
+    """The file that ``policy.json``'s ``key`` names: a plain file name in ``folder`` itself.
+
+    A path (``../x``, ``/x``, ``sub/x``) or a link that leads out of the folder raises
+    :class:`PolicyFileError`, so that a policy folder reads nothing but its own files.
+    """
+    where = folder / POLICY_FILE
+    name = meta.get(key)
+    if (not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name
+            or any(c in name for c in "/\\\0")):
+        raise PolicyFileError(f"{where}: {key!r} must be the name of a file in the policy's "
+                              f"folder (no path), got {show_value(name)}")
+    path = folder / name
+    problem = not_own_file(path)
+    if problem:
+        raise PolicyFileError(f"{where}: {key!r} names {name!r}, {problem}")
+    return path
+
+
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path`` (NaN and Infinity refused); :class:`PolicyFileError` else."""
+    problem = not_own_file(path)
+    if problem:
+        raise PolicyFileError(f"{path}: {problem.removeprefix('which ')}")
+    try:
+        if path.stat().st_size > MAX_JSON_BYTES:
+            raise PolicyFileError(f"{path}: larger than {MAX_JSON_BYTES} bytes, which no policy "
+                                  "description needs")
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PolicyFileError(f"{path}: cannot be read ({one_line(exc)})") from None
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, NaN/Infinity, deep nesting
+        raise PolicyFileError(f"{path}: not valid JSON ({one_line(exc)})") from None
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
+def is_policy_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds a policy description, of the current or the older layout."""
+    return (folder / POLICY_FILE).is_file() or (folder / LEGACY_HRC_FILE).is_file()
+
+
+def write_policy_json(folder: Path, algorithm: str, fields: dict[str, Any],
+                      trained_on: dict[str, Any] | None = None) -> Path:
+    """Write ``policy.json`` of the policy in ``folder`` (its other files already written)."""
+    meta = {"algorithm": algorithm, **fields}
+    if trained_on is not None:
+        meta[TRAINED_ON] = trained_on
+    write_atomically(folder / POLICY_FILE, json.dumps(meta, indent=2) + "\n")
+    return folder
+
+
+def read_policy_json(folder: Path) -> dict[str, Any]:
+    """The ``policy.json`` of ``folder`` as a JSON object, its ``algorithm`` a string and its
+    ``trained_on`` (if any) an object; an older human-robot folder read as the current layout.
+
+    A folder that is neither, or a malformed file, raises :class:`PolicyFileError` naming it.
+    """
+    meta_path = folder / POLICY_FILE
+    if not meta_path.is_file() and (folder / LEGACY_HRC_FILE).is_file():
+        return _read_legacy_hrc(folder)
+    if not meta_path.is_file():
+        raise PolicyFileError(f"{folder}: not a saved policy (no {POLICY_FILE})")
+    meta = read_json_object(meta_path)
+    name = meta.get("algorithm")
+    if not isinstance(name, str):
+        raise PolicyFileError(f"{meta_path}: 'algorithm' must be the name of an algorithm, got "
+                              f"{'nothing' if name is None else type(name).__name__}")
+    trained_on = meta.get(TRAINED_ON)
+    if TRAINED_ON in meta and not isinstance(trained_on, dict):
+        raise PolicyFileError(f"{meta_path}: {TRAINED_ON!r} must be a JSON object, got "
+                              f"{show_value(trained_on)}")
+    return meta
+
+
+def _read_legacy_hrc(folder: Path) -> dict[str, Any]:
+    """``hrc_policy.json`` (what it was trained on, and the network's description under
+    ``"policy"``) beside ``policy.pt``, as the ``policy.json`` of the current layout."""
+    meta_path = folder / LEGACY_HRC_FILE
+    facts = read_json_object(meta_path)
+    description = facts.pop("policy", None)
+    if description is None:
+        if (folder / LEGACY_HRC_ZIP).is_file():
+            raise PolicyFileError(
+                f"{folder}: not a MaskablePPO policy that can be loaded safely: "
+                f"{LEGACY_HRC_ZIP} is the old format, whose loading runs code stored in the "
+                "file; train the policy again with 'hrc-asp train-hrc'")
+        raise PolicyFileError(f"{meta_path}: not a MaskablePPO policy (no 'policy' description "
+                              "of the network)")
+    problem = not_own_file(folder / LEGACY_HRC_WEIGHTS)
+    if problem:
+        raise PolicyFileError(f"{folder / LEGACY_HRC_WEIGHTS}: {problem.removeprefix('which ')}")
+    return {"algorithm": HRC_ALGORITHM, "policy": description, "weights": LEGACY_HRC_WEIGHTS,
+            TRAINED_ON: facts}
