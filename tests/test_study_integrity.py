@@ -14,9 +14,10 @@ import pytest
 import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.errors import SolverLimitError
+from hrc_asp.experiments.metrics import TrialLog, summarize, trial_metrics
 from hrc_asp.experiments.report import markdown_table, summary_csv, write_report
-from hrc_asp.experiments.results import TrialLog, read_trials, summarize, trial_metrics
-from hrc_asp.experiments.study import StudyConfig, Trial, run_study, trial_paths
+from hrc_asp.experiments.runner import trial_paths
+from hrc_asp.experiments.study import StudyConfig, Trial, read_trials, run_study
 from hrc_asp.policies import ALGORITHMS, get_algorithm
 from hrc_asp.problem.io import load_problem, problem_from_dict, problem_to_dict, problem_to_toml
 

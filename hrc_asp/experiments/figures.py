@@ -12,8 +12,8 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hrc_asp.errors import SolverLimitError
-from hrc_asp.experiments.results import WINDOW, TrialLog
+from hrc_asp.errors import ConfigurationError, SolverLimitError
+from hrc_asp.experiments.metrics import WINDOW, TrialLog
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver.dp import enumerate_sequences
@@ -65,7 +65,7 @@ def sequence_time_bins(times: np.ndarray, max_bins: int = MAX_HISTOGRAM_BINS) ->
     """
     times = np.asarray(times, dtype=np.float64)
     if times.size == 0 or max_bins < 1:
-        raise ValueError(f"sequence_time_bins needs times and max_bins >= 1, got "
+        raise ConfigurationError(f"sequence_time_bins needs times and max_bins >= 1, got "
                          f"{times.size} times and max_bins={max_bins}")
     low, high = math.floor(times.min()) - 0.25, math.ceil(times.max()) + 0.75
     if math.ceil((high - low) / 0.5) - 1 <= max_bins:  # the size np.arange would give

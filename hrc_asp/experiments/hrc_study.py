@@ -4,30 +4,28 @@ For each seed: train the robot on ``RobotAssist-v0`` and a shared robot-human po
 PettingZoo environment, then run evaluation episodes of five teams: the human alone (the
 single-agent best wanted sequence), a random robot, a greedy robot (critical path first) and
 the trained robot, each beside the simulated human, and the jointly trained pair. Each seed
-is one trial written atomically (CSV of episodes plus a JSON record), so an interrupted study
-resumes; the report gives makespan, unwanted rate and the human's peak fatigue, mean ± std
-over seeds, and Gantt charts of the trained teams.
+is one trial of :mod:`hrc_asp.experiments.runner` (CSV of episodes plus a JSON record), so an
+interrupted study resumes; the report gives makespan, unwanted rate and the human's peak
+fatigue, mean ± std over seeds, and Gantt charts of the trained teams.
 """
 
 from __future__ import annotations
 
 import csv
-import functools
-import hashlib
 import io
 import json
-import os
 import time
 import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.experiments.parallel import run_parallel
-from hrc_asp.experiments.results import ignored_note, log_matches_record, signature_of
+from hrc_asp.errors import ConfigurationError, StudyError
+from hrc_asp.experiments import runner
+from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, trial_seeds
@@ -56,11 +54,11 @@ class HRCStudyConfig:
 
     def __post_init__(self) -> None:
         if not self.seeds:
-            raise ValueError("at least one seed is needed")
+            raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
         for name in ("robot_steps", "joint_steps", "episodes"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise ConfigurationError(f"{name} must be at least 1, got {getattr(self, name)}")
 
     def signature(self, seed: int) -> str:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
@@ -71,159 +69,153 @@ class HRCStudyConfig:
                              "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES})
 
 
-def _paths(out: Path, seed: int) -> tuple[Path, Path]:
-    return out / "trials" / f"seed{seed:02d}.csv", out / "trials" / f"seed{seed:02d}.json"
+def _name(seed: int) -> str:
+    return f"seed{seed:02d}"
 
 
-def _record(out: Path, seed: int) -> dict[str, Any] | None:
-    """The seed's trial record if its log is the one recorded (length, checksum), else None."""
-    log, meta = _paths(out, seed)
-    try:
-        record = json.loads(meta.read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(record, dict) or not log_matches_record(log, record):
-        return None
-    return record
+def _log(out: Path, seed: int) -> Path:
+    return out / "trials" / f"{_name(seed)}.csv"
+
+
+@dataclass(frozen=True)
+class HRCTrial:
+    """One seed of the study (a :class:`~hrc_asp.experiments.runner.Trial`): train both
+    learners, then evaluate the five teams."""
+
+    columns: ClassVar[tuple[str, ...]] = COLUMNS
+
+    config: HRCStudyConfig
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return _name(self.seed)
+
+    @property
+    def expected_rows(self) -> int:
+        """One row per team and evaluation episode."""
+        return len(METHODS) * self.config.episodes
+
+    def signature(self) -> str:
+        return self.config.signature(self.seed)
+
+    def identity(self) -> dict[str, Any]:
+        return {"seed": self.seed}
+
+    def produce(self, out: Path) -> TrialOutput:
+        """Train both learners (saving them under ``out/policies``), evaluate the five teams."""
+        import torch
+
+        from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+        from hrc_asp.hrc.controllers import (
+            greedy_robot,
+            human_alone_episode,
+            play_team_episode,
+            policy_controller,
+            random_controller,
+            save_hrc_policy,
+        )
+        from hrc_asp.hrc.training import train_joint, train_robot
+
+        config, seed = self.config, self.seed
+        torch.set_num_threads(1)
+        problem = load_problem(config.problem)
+        solution = solve(problem)  # before training: a problem too large fails at once
+        best = solution.best_wanted_sequence or solution.optimal_sequences[0]
+        kwargs = {"human_model": config.human_model, "human_options": config.human_options,
+                  "stochastic": config.stochastic}
+        start = time.perf_counter()
+        robot_model = train_robot(problem, config.robot_steps, seed, **kwargs)
+        joint_model = train_joint(problem, config.joint_steps, seed, **kwargs)
+        train_time = time.perf_counter() - start
+        facts = {"problem": config.problem, "human_model": config.human_model,
+                 "human_options": config.human_options, "stochastic": config.stochastic}
+        save_hrc_policy(robot_model, out / "policies" / f"robot-seed{seed:02d}",
+                        {**facts, "mode": "robot", "timesteps": config.robot_steps, "seed": seed})
+        save_hrc_policy(joint_model, out / "policies" / f"pair-seed{seed:02d}",
+                        {**facts, "mode": "pair", "timesteps": config.joint_steps, "seed": seed})
+
+        greedy = greedy_robot(problem)
+        robot_policy = policy_controller(robot_model)
+        pair_policy = policy_controller(joint_model)
+        teams: dict[str, Callable[[int], dict[str, Any]]] = {
+            "human alone": lambda s: human_alone_episode(problem, config.human_model,
+                                                         config.human_options, list(best), s,
+                                                         config.stochastic),
+            # The robot's generator is not the environment's (seeded with s too).
+            "random robot": lambda s: play_team_episode(
+                env, random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
+            "greedy robot": lambda s: play_team_episode(env, greedy, None, s),
+            "trained robot": lambda s: play_team_episode(env, robot_policy, None, s),
+            "trained pair": lambda s: play_team_episode(env, pair_policy, pair_policy, s),
+        }
+        env = parallel_env(problem=problem, invalid_action="raise", **kwargs)
+        rows, gantt = [], {}
+        for method, episode_fn in teams.items():
+            for episode in range(config.episodes):
+                summary = episode_fn(10_000 * seed + episode)
+                if episode == 0:
+                    gantt[method] = summary["schedule"]
+                rows.append({"method": method, "seed": seed, "episode": episode,
+                             "makespan": repr(float(summary["makespan"])),
+                             "unwanted": int(summary["unwanted"]),
+                             "peak_fatigue": repr(float(summary["peak_fatigue"])),
+                             "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
+                             "conflicts": int(summary["conflicts"]),
+                             "sequence": " ".join(map(str, summary["sequence"]))})
+        return TrialOutput(rows, before={"train_time_s": train_time,
+                                         "wall_time_s": time.perf_counter() - start},
+                           after={"gantt_episode_0": gantt})
 
 
 def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:
     """Whether the seed's trial is on disk, made with ``config``, with the log it recorded."""
-    record = _record(out, seed)
-    return (record is not None and record.get("signature") == config.signature(seed)
-            and record.get("rows") == len(METHODS) * config.episodes)
+    return runner.is_complete(out, HRCTrial(config, seed))
 
 
 def run_seed(config: HRCStudyConfig, seed: int, out: Path) -> dict[str, Any]:
     """Train both learners for one seed, evaluate the five teams, write the trial."""
-    import torch
+    return runner.run_trial(HRCTrial(config, seed), out)
 
-    from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc.controllers import (
-        greedy_robot,
-        human_alone_episode,
-        play_team_episode,
-        policy_controller,
-        random_controller,
-        save_hrc_policy,
-    )
-    from hrc_asp.hrc.training import train_joint, train_robot
 
-    torch.set_num_threads(1)
-    problem = load_problem(config.problem)
-    solution = solve(problem)  # before training: a problem too large fails at once
-    best = solution.best_wanted_sequence or solution.optimal_sequences[0]
-    kwargs = {"human_model": config.human_model, "human_options": config.human_options,
-              "stochastic": config.stochastic}
-    start = time.perf_counter()
-    robot_model = train_robot(problem, config.robot_steps, seed, **kwargs)
-    joint_model = train_joint(problem, config.joint_steps, seed, **kwargs)
-    train_time = time.perf_counter() - start
-    facts = {"problem": config.problem, "human_model": config.human_model,
-             "human_options": config.human_options, "stochastic": config.stochastic}
-    save_hrc_policy(robot_model, out / "policies" / f"robot-seed{seed:02d}",
-                    {**facts, "mode": "robot", "timesteps": config.robot_steps, "seed": seed})
-    save_hrc_policy(joint_model, out / "policies" / f"pair-seed{seed:02d}",
-                    {**facts, "mode": "pair", "timesteps": config.joint_steps, "seed": seed})
-
-    greedy = greedy_robot(problem)
-    robot_policy = policy_controller(robot_model)
-    pair_policy = policy_controller(joint_model)
-    teams: dict[str, Callable[[int], dict[str, Any]]] = {
-        "human alone": lambda s: human_alone_episode(problem, config.human_model,
-                                                     config.human_options, list(best), s,
-                                                     config.stochastic),
-        # The robot's generator is not the environment's (seeded with s too).
-        "random robot": lambda s: play_team_episode(
-            env, random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
-        "greedy robot": lambda s: play_team_episode(env, greedy, None, s),
-        "trained robot": lambda s: play_team_episode(env, robot_policy, None, s),
-        "trained pair": lambda s: play_team_episode(env, pair_policy, pair_policy, s),
-    }
-    env = parallel_env(problem=problem, invalid_action="raise", **kwargs)
-    rows, gantt = [], {}
-    for method, episode_fn in teams.items():
-        for episode in range(config.episodes):
-            summary = episode_fn(10_000 * seed + episode)
-            if episode == 0:
-                gantt[method] = summary["schedule"]
-            rows.append({"method": method, "seed": seed, "episode": episode,
-                         "makespan": repr(float(summary["makespan"])),
-                         "unwanted": int(summary["unwanted"]),
-                         "peak_fatigue": repr(float(summary["peak_fatigue"])),
-                         "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
-                         "conflicts": int(summary["conflicts"]),
-                         "sequence": " ".join(map(str, summary["sequence"]))})
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    log, meta = _paths(out, seed)
-    data = buffer.getvalue().encode("utf-8")
-    write_atomically(log, data)
-    record = {"seed": seed, "signature": config.signature(seed), "train_time_s": train_time,
-              "wall_time_s": time.perf_counter() - start, "rows": len(rows),
-              "sha256": hashlib.sha256(data).hexdigest(), "gantt_episode_0": gantt}
-    write_atomically(meta, json.dumps(record, indent=2) + "\n")
-    return record
+def _run_seed_trial(trial: HRCTrial, out: Path) -> dict[str, Any]:
+    return run_seed(trial.config, trial.seed, out)
 
 
 def run_hrc_study(config: HRCStudyConfig, out: Path, jobs: int | None = None,
                   on_done: Callable[[int, dict[str, Any] | None], None] | None = None,
                   ) -> dict[str, Any]:
-    """Run every seed not yet complete in ``out`` (in parallel over ``jobs`` processes)."""
-    out.mkdir(parents=True, exist_ok=True)
-    pending = [s for s in config.seeds if not is_complete(out, config, s)]
-    for seed in config.seeds:
-        if seed not in pending and on_done is not None:
-            on_done(seed, None)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending) or 1))
-    start = time.perf_counter()
-    if jobs == 1:
-        for seed in pending:
-            record = run_seed(config, seed, out)
-            if on_done is not None:
-                on_done(seed, record)
-    elif pending:
-        run_parallel(functools.partial(run_seed, config, out=out), pending, jobs, on_done)
-    facts = {"config": asdict(config), "ran": len(pending), "jobs": jobs,
-             "wall_time_s": time.perf_counter() - start}
-    write_atomically(out / "hrc_study.json", json.dumps(facts, indent=2, default=str) + "\n")
+    """Run every seed not yet complete in ``out`` (in parallel over ``jobs`` processes).
+
+    ``on_done(seed, record)`` is called after each seed (``record`` is None for a seed that
+    was already complete).
+    """
+    def done(trial: HRCTrial, record: dict[str, Any] | None) -> None:
+        if on_done is not None:
+            on_done(trial.seed, record)
+
+    trials = [HRCTrial(config, seed) for seed in config.seeds]
+    ran = runner.run_trials(trials, out, jobs, done, run=_run_seed_trial)
+    facts = {"config": asdict(config), "ran": ran.ran, "jobs": ran.jobs,
+             "wall_time_s": ran.wall_time_s}
+    runner.write_json(out / "hrc_study.json", facts)
     return facts
-
-
-def _recorded_rows(out: Path, seed: int) -> list[dict[str, Any]] | None:
-    """The seed's episode rows if its record vouches for its log, else None."""
-    if _record(out, seed) is None:
-        return None
-    log, _ = _paths(out, seed)
-    try:
-        with log.open(newline="", encoding="utf-8") as handle:
-            reader = csv.DictReader(handle)
-            rows = list(reader)
-    except (OSError, ValueError, csv.Error):
-        return None
-    return rows if tuple(reader.fieldnames or ()) == COLUMNS else None
 
 
 def recorded_results(out: Path, seeds: tuple[int, ...]) -> tuple[list[dict[str, Any]], list[str]]:
     """The episode rows of every seed whose trial is recorded, and the names of the seeds'
     logs that are not (no record, another file than recorded, unreadable)."""
-    rows, ignored = [], []
-    for seed in seeds:
-        seed_rows = _recorded_rows(out, seed)
-        if seed_rows is not None:
-            rows += seed_rows
-        elif _paths(out, seed)[0].exists():
-            ignored.append(_paths(out, seed)[0].name)
-    return rows, ignored
+    per_seed, ignored = runner.recorded_logs(out, lambda _, rows: rows,
+                                             names=map(_name, seeds), columns=COLUMNS)
+    return [row for rows in per_seed for row in rows], ignored
 
 
 def read_results(out: Path, seeds: tuple[int, ...]) -> list[dict[str, Any]]:
     """:func:`recorded_results`' rows; one warning names the logs left out, if any."""
     rows, ignored = recorded_results(out, seeds)
     if ignored:
-        warnings.warn(f"{terminal_safe(out / 'trials')}: {ignored_note(ignored)}", stacklevel=2)
+        warnings.warn(f"{terminal_safe(out / 'trials')}: {runner.ignored_note(ignored)}",
+                      stacklevel=2)
     return rows
 
 
@@ -262,10 +254,10 @@ def write_hrc_report(out: Path) -> Path:
     rows, ignored = recorded_results(out, seeds)
     trials = terminal_safe(str(out / "trials"))
     if not rows:
-        raise ValueError(f"{terminal_safe(str(out))}: no HRC trial results in {trials}"
-                         + (f" ({ignored_note(ignored)})" if ignored else ""))
+        raise StudyError(f"{terminal_safe(str(out))}: no HRC trial results in {trials}"
+                         + (f" ({runner.ignored_note(ignored)})" if ignored else ""))
     if ignored:
-        warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
+        warnings.warn(f"{trials}: {runner.ignored_note(ignored)}", stacklevel=2)
     table = summarize_hrc(rows)
     problem = load_problem(config["problem"])
     human = config["human_model"] or problem.human_options.get("model", "preference")
@@ -290,7 +282,8 @@ def write_hrc_report(out: Path) -> Path:
                      f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
                      f"{r['invalid_actions']} |")
     # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
-    shown, record = next((s, r) for s in seeds if (r := _record(out, s)) is not None)
+    shown, record = next((s, r) for s in seeds
+                         if (r := runner.vouched_record(_log(out, s))) is not None)
     lines += ["", f"Wall time: {facts['wall_time_s'] / 60:.1f} min for {facts['ran']} seed(s) "
               f"on {facts['jobs']} worker(s).", "", "## Gantt charts (seed "
               f"{shown}, first evaluation episode)", ""]

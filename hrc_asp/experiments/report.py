@@ -10,17 +10,18 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from hrc_asp.errors import StudyError
 from hrc_asp.experiments.figures import draw_figures
-from hrc_asp.experiments.results import (
+from hrc_asp.experiments.metrics import (
     NEAR,
     WINDOW,
     Summary,
-    ignored_note,
-    recorded_trials,
     reference_optimum,
     reference_solution,
     summarize,
 )
+from hrc_asp.experiments.runner import ignored_note
+from hrc_asp.experiments.study import recorded_trials
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem
 
@@ -87,18 +88,18 @@ def summary_csv(summaries: list[Summary]) -> str:
 
 
 def _study_facts(run_dir: Path) -> dict[str, Any]:
-    """The run's ``study.json`` ({} without one); a malformed one raises a ValueError naming it."""
+    """The run's ``study.json`` ({} without one); a malformed one raises a StudyError naming it."""
     path = run_dir / "study.json"
     if not path.is_file():
         return {}
     try:
         facts = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: not a study record ({type(exc).__name__})") from None
+        raise StudyError(f"{path}: not a study record ({type(exc).__name__})") from None
     config = facts.get("config") if isinstance(facts, dict) else None
     if not isinstance(config, dict) or not isinstance(config.get("problem", ""), str) or not \
             isinstance(facts.get("wall_time_s", 0.0), int | float):
-        raise ValueError(f"{path}: not a study record (expected an object with a 'config' "
+        raise StudyError(f"{path}: not a study record (expected an object with a 'config' "
                          "object naming the problem)")
     return facts
 
@@ -112,7 +113,7 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     logs, ignored = recorded_trials(run_dir)
     trials = terminal_safe(str(run_dir / "trials"))
     if not logs:
-        raise ValueError(f"{terminal_safe(str(run_dir))}: no trial results in {trials}"
+        raise StudyError(f"{terminal_safe(str(run_dir))}: no trial results in {trials}"
                          + (f" ({ignored_note(ignored)})" if ignored else ""))
     if ignored:
         warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)

@@ -1,32 +1,39 @@
 """The paper's study: algorithms x settings x seeds x episodes, in parallel, resumable.
 
-Each trial (one algorithm, one setting, one seed) writes its episode log as CSV and then a
-small JSON file that marks it complete, with the log's length and SHA-256; both are written
-atomically (temporary file, then rename). A rerun skips every trial whose JSON matches the
-requested configuration and whose log is the one recorded (any other is trained again), so an
-interrupted study resumes, and since a trial's numbers depend only on its own seed, the final
-results equal an uninterrupted run's byte for byte.
+Each trial (one algorithm, one setting, one seed) is one training run whose episode log and
+record :mod:`hrc_asp.experiments.runner` writes, skips when complete and reads back.
 """
 
 from __future__ import annotations
 
-import csv
 import functools
-import hashlib
-import io
-import json
-import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from hrc_asp.experiments.parallel import run_parallel
-from hrc_asp.experiments.results import log_matches_record, reference_solution, signature_of
-from hrc_asp.output import write_atomically
+import numpy as np
+
+from hrc_asp.envs import AssemblySequenceEnv
+from hrc_asp.errors import ConfigurationError, StudyError
+from hrc_asp.experiments.metrics import TrialLog, reference_solution
+from hrc_asp.experiments.runner import (
+    TrialOutput,
+    ignored_note,
+    read_rows,
+    recorded_logs,
+    run_trials,
+    signature_of,
+    write_json,
+    write_trial,
+)
+from hrc_asp.output import terminal_safe
 from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
 from hrc_asp.problem.io import load_problem, problem_to_dict
+from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import check_seeds
 
 SETTINGS = ("deterministic", "stochastic")
@@ -37,9 +44,32 @@ LOG_COLUMNS = ("algorithm", "setting", "seed", "episode", "sequence", "assembly_
 _COST_ORDER = ("rainbow", "rainbow-masked", "a2c", "ppo", "dqn", "qlearning", "greedy", "random")
 
 
+def make_env(problem: str | Path | AssemblyProblem, stochastic: bool, invalid_action: str,
+             observe_history: bool = False) -> AssemblySequenceEnv:
+    """The single-agent environment a trainer of the study learns on."""
+    return AssemblySequenceEnv(problem, stochastic=stochastic, invalid_action=invalid_action,
+                               observe_history=observe_history)
+
+
+_make_env = make_env  # the name used before make_env was public
+
+
+def _versions() -> dict[str, str]:
+    """Versions of this package and the libraries behind the trainers (for the record only)."""
+    versions = {}
+    for name in ("hrc-asp", "numpy", "torch", "stable-baselines3", "sb3-contrib", "gymnasium"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
 @dataclass(frozen=True)
 class Trial:
-    """One training run of the study."""
+    """One training run of the study (a :class:`~hrc_asp.experiments.runner.Trial`)."""
+
+    columns: ClassVar[tuple[str, ...]] = LOG_COLUMNS
 
     algorithm: str
     setting: str
@@ -53,6 +83,11 @@ class Trial:
     def name(self) -> str:
         suffix = "-history" if self.observe_history else ""
         return f"{self.algorithm}{suffix}-{self.setting}-seed{self.seed:02d}"
+
+    @property
+    def expected_rows(self) -> int:
+        """One log row per episode."""
+        return self.episodes
 
     def signature_facts(self) -> dict[str, Any]:
         """Everything that decides the trial's numbers, as JSON-ready data.
@@ -78,6 +113,32 @@ class Trial:
         """Hash of :meth:`signature_facts` (a result with another signature is rerun)."""
         return signature_of(self.signature_facts())
 
+    def identity(self) -> dict[str, Any]:
+        """The record's first field: the trial itself."""
+        return {"trial": asdict(self)}
+
+    def produce(self, out: Path | None = None, progress: Any = None) -> TrialOutput:
+        """Train the trial's algorithm; its episode log and the record's fields.
+
+        :param out: the results folder (unused: a trial keeps no files beside its log).
+        :param progress: passed to the trainer (e.g. a progress bar it advances per episode).
+        """
+        import torch
+
+        torch.set_num_threads(1)  # one worker per core; more threads only fight each other
+        algorithm = get_algorithm(self.algorithm)
+        factory = functools.partial(make_env, self.problem, self.setting == "stochastic",
+                                    algorithm.invalid_action, self.observe_history)
+        start = time.perf_counter()
+        result = algorithm.load_trainer()(factory, self.seed, self.episodes,
+                                          dict(self.hyperparameters), progress)
+        wall = time.perf_counter() - start
+        rows = [{"algorithm": self.algorithm, "setting": self.setting, "seed": self.seed,
+                 **record.as_row()} for record in result.records]
+        return TrialOutput(rows, before={"wall_time_s": wall, "episodes": len(result.records),
+                                         "hyperparameters": result.hyperparameters},
+                           after={"versions": _versions()})
+
 
 @dataclass(frozen=True)
 class StudyConfig:
@@ -95,13 +156,14 @@ class StudyConfig:
             get_algorithm(name)
         for setting in self.settings:
             if setting not in SETTINGS:
-                raise ValueError(f"unknown setting {setting!r} (known: {', '.join(SETTINGS)})")
+                raise ConfigurationError(f"unknown setting {setting!r} (known: "
+                                         f"{', '.join(SETTINGS)})")
         if not self.seeds:
-            raise ValueError("at least one seed is needed")
+            raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
         if self.episodes < 100:
-            raise ValueError(f"episodes must be at least 100 (the report averages the last 100),"
-                             f" got {self.episodes}")
+            raise ConfigurationError(f"episodes must be at least 100 (the report averages the "
+                                     f"last 100), got {self.episodes}")
 
     def trials(self) -> list[Trial]:
         order = {name: n for n, name in enumerate(_COST_ORDER)}
@@ -115,72 +177,9 @@ class StudyConfig:
 QUICK = StudyConfig(seeds=(0, 1, 2), episodes=1000)
 
 
-def trial_paths(out: Path, trial: Trial) -> tuple[Path, Path]:
-    folder = out / "trials"
-    return folder / f"{trial.name}.csv", folder / f"{trial.name}.json"
-
-
-def is_complete(out: Path, trial: Trial) -> bool:
-    """Whether the trial's result is on disk, made with the same configuration, and its log is
-    the one recorded (length and checksum)."""
-    log, meta = trial_paths(out, trial)
-    try:
-        record = json.loads(meta.read_text())
-    except (OSError, ValueError):
-        return False
-    return (isinstance(record, dict)
-            and record.get("signature") == trial.signature()
-            and record.get("rows") == trial.episodes and log_matches_record(log, record))
-
-
-def _make_env(problem: str, stochastic: bool, invalid_action: str,
-              observe_history: bool = False) -> Any:
-    from hrc_asp.envs import AssemblySequenceEnv
-
-    return AssemblySequenceEnv(problem, stochastic=stochastic, invalid_action=invalid_action,
-                               observe_history=observe_history)
-
-
-def _versions() -> dict[str, str]:
-    """Versions of this package and the libraries behind the trainers (for the record only)."""
-    from importlib import metadata
-
-    versions = {}
-    for name in ("hrc-asp", "numpy", "torch", "stable-baselines3", "sb3-contrib", "gymnasium"):
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            continue
-    return versions
-
-
 def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
     """Train one trial and write its log and completion record; return the record."""
-    import torch
-
-    torch.set_num_threads(1)  # one worker per core; more threads only fight each other
-    algorithm = get_algorithm(trial.algorithm)
-    factory = functools.partial(_make_env, trial.problem, trial.setting == "stochastic",
-                                algorithm.invalid_action, trial.observe_history)
-    start = time.perf_counter()
-    result = algorithm.load_trainer()(factory, trial.seed, trial.episodes,
-                                      dict(trial.hyperparameters), progress)
-    wall = time.perf_counter() - start
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=LOG_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    for record in result.records:
-        writer.writerow({"algorithm": trial.algorithm, "setting": trial.setting,
-                         "seed": trial.seed, **record.as_row()})
-    log, meta = trial_paths(out, trial)
-    data = buffer.getvalue().encode("utf-8")
-    write_atomically(log, data)
-    summary = {"trial": asdict(trial), "signature": trial.signature(), "wall_time_s": wall,
-               "episodes": len(result.records), "hyperparameters": result.hyperparameters,
-               "rows": len(result.records), "sha256": hashlib.sha256(data).hexdigest(),
-               "versions": _versions()}
-    write_atomically(meta, json.dumps(summary, indent=2, default=str) + "\n")
-    return summary
+    return write_trial(out, trial, trial.produce(out, progress))
 
 
 def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
@@ -194,24 +193,49 @@ def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
     # The report measures against the exact optimum: a problem the solver refuses fails here,
     # in one line, before any training.
     reference_solution(config.problem)
-    out.mkdir(parents=True, exist_ok=True)
     trials = config.trials()
-    pending = [t for t in trials if not is_complete(out, t)]
-    for t in trials:
-        if t not in pending and on_done is not None:
-            on_done(t, None)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending) or 1))
-    start = time.perf_counter()
-    if pending:
-        if jobs == 1:
-            for trial in pending:
-                summary = run_trial(trial, out)
-                if on_done is not None:
-                    on_done(trial, summary)
-        else:
-            run_parallel(functools.partial(run_trial, out=out), pending, jobs, on_done)
-    wall = time.perf_counter() - start
-    facts = {"config": asdict(config), "trials": len(trials), "ran": len(pending),
-             "jobs": jobs, "wall_time_s": wall}
-    write_atomically(out / "study.json", json.dumps(facts, indent=2) + "\n")
+    ran = run_trials(trials, out, jobs, on_done, run=run_trial)
+    facts = {"config": asdict(config), "trials": len(trials), "ran": ran.ran, "jobs": ran.jobs,
+             "wall_time_s": ran.wall_time_s}
+    write_json(out / "study.json", facts)
     return facts
+
+
+def _trial_log(path: Path, rows: list[dict[str, str]]) -> TrialLog:
+    """One trial's rows as arrays (raises StudyError for a log without episodes)."""
+    if not rows:
+        raise StudyError(f"{path}: no episodes")
+
+    def column(name: str, kind: type) -> np.ndarray:
+        if kind is bool:
+            return np.array([r[name] == "True" for r in rows])
+        return np.array([kind(r[name]) for r in rows])
+
+    return TrialLog(rows[0]["algorithm"], rows[0]["setting"], int(rows[0]["seed"]),
+                    column("assembly_time", float), column("deterministic_time", float),
+                    column("unwanted", bool), column("finished", bool),
+                    column("invalid_actions", int))
+
+
+def read_trial(path: Path) -> TrialLog:
+    """Read one trial CSV written by :func:`run_trial` (whether recorded or not)."""
+    return _trial_log(path, read_rows(path))
+
+
+def recorded_trials(folder: Path) -> tuple[list[TrialLog], list[str]]:
+    """Every recorded trial log in ``folder/trials`` (sorted by file name), and the names of
+    the CSV files that are not one (no record beside it, another file than recorded,
+    unreadable), which are left out.
+
+    A record written before logs were checksummed vouches for a log of its length.
+    """
+    return recorded_logs(folder, _trial_log, kind="trial", unchecked_length="episodes")
+
+
+def read_trials(folder: Path) -> list[TrialLog]:
+    """:func:`recorded_trials`' logs; one warning names the files left out, if any."""
+    logs, ignored = recorded_trials(folder)
+    if ignored:
+        warnings.warn(f"{terminal_safe(str(folder / 'trials'))}: {ignored_note(ignored)}",
+                      stacklevel=2)
+    return logs

@@ -1,0 +1,165 @@
+"""The resumable trial loop both studies run on, with a toy study, and the studies' errors."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+
+from hrc_asp.envs import AssemblySequenceEnv
+from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
+from hrc_asp.experiments import runner, study
+from hrc_asp.experiments.figures import sequence_time_bins
+from hrc_asp.experiments.hrc_study import HRCStudyConfig, write_hrc_report
+from hrc_asp.experiments.report import write_report
+from hrc_asp.experiments.runner import (
+    TrialOutput,
+    is_complete,
+    recorded_logs,
+    run_trials,
+    signature_of,
+    trial_paths,
+)
+
+PRODUCED: list[str] = []
+
+
+@dataclass(frozen=True)
+class Toy:
+    """Three rows drawn from its seed; ``scale`` is part of its signature."""
+
+    columns: ClassVar[tuple[str, ...]] = ("seed", "step", "value")
+
+    seed: int
+    scale: float = 1.0
+
+    @property
+    def name(self) -> str:
+        return f"toy-seed{self.seed:02d}"
+
+    @property
+    def expected_rows(self) -> int:
+        return 3
+
+    def signature(self) -> str:
+        return signature_of({"seed": self.seed, "scale": self.scale})
+
+    def identity(self) -> dict[str, Any]:
+        return {"toy": self.seed}
+
+    def produce(self, out: Path) -> TrialOutput:
+        PRODUCED.append(self.name)
+        values = np.random.default_rng(self.seed).random(3) * self.scale
+        rows = [{"seed": self.seed, "step": n, "value": repr(float(v))}
+                for n, v in enumerate(values)]
+        return TrialOutput(rows, before={"note": "before"}, after={"tail": [1, 2]})
+
+
+def parse(path: Path, rows: list[dict[str, str]]) -> tuple[str, float]:
+    return path.stem, sum(float(r["value"]) for r in rows)
+
+
+@pytest.fixture(autouse=True)
+def _clear():
+    PRODUCED.clear()
+
+
+def test_the_record_holds_identity_signature_fields_length_and_checksum_in_order(tmp_path):
+    import hashlib
+
+    facts = run_trials([Toy(0), Toy(1)], tmp_path, jobs=1)
+    assert (facts.ran, facts.jobs) == (2, 1)
+    log, meta = trial_paths(tmp_path, Toy(0))
+    record = json.loads(meta.read_text())
+    assert list(record) == ["toy", "signature", "note", "rows", "sha256", "tail"]
+    assert record["signature"] == Toy(0).signature() and record["rows"] == 3
+    assert record["sha256"] == hashlib.sha256(log.read_bytes()).hexdigest()
+    assert log.read_text().splitlines()[0] == "seed,step,value"
+    assert meta.read_text().endswith("}\n")
+
+
+def test_a_rerun_skips_complete_trials_and_redoes_stale_or_damaged_ones(tmp_path):
+    done: list[tuple[str, bool]] = []
+    run_trials([Toy(0), Toy(1), Toy(2)], tmp_path, jobs=1)
+    first = {p.name: p.read_bytes() for p in (tmp_path / "trials").glob("*.csv")}
+    PRODUCED.clear()
+    facts = run_trials([Toy(0), Toy(1), Toy(2)], tmp_path, jobs=1,
+                       on_done=lambda t, r: done.append((t.name, r is None)))
+    assert facts.ran == 0 and PRODUCED == [] and all(skipped for _, skipped in done)
+    log, _ = trial_paths(tmp_path, Toy(1))
+    log.write_text(log.read_text()[:-3])  # damaged
+    assert not is_complete(tmp_path, Toy(1))
+    assert not is_complete(tmp_path, Toy(2, scale=2.0))  # stale
+    facts = run_trials([Toy(0), Toy(1), Toy(2, scale=2.0)], tmp_path, jobs=1)
+    assert facts.ran == 2 and PRODUCED == ["toy-seed01", "toy-seed02"]
+    again = {p.name: p.read_bytes() for p in (tmp_path / "trials").glob("*.csv")}
+    assert again["toy-seed01.csv"] == first["toy-seed01.csv"]
+    assert again["toy-seed02.csv"] != first["toy-seed02.csv"]
+
+
+def test_reading_back_trusts_only_vouched_logs_and_names_the_others(tmp_path):
+    run_trials([Toy(0), Toy(1), Toy(2)], tmp_path, jobs=1)
+    trials = tmp_path / "trials"
+    (trials / "toy-seed01.csv").write_text("seed,step,value\n1,0,0.5\n")  # not the recorded one
+    (trials / "stray.csv").write_text("seed,step,value\n")  # no record
+    parsed, ignored = recorded_logs(tmp_path, parse)
+    assert [name for name, _ in parsed] == ["toy-seed00", "toy-seed02"]
+    assert ignored == ["stray.csv", "toy-seed01.csv"]
+    # By name: a missing log is not named; a header other than the columns is not trusted.
+    parsed, ignored = recorded_logs(tmp_path, parse, names=["toy-seed00", "toy-seed09"])
+    assert [name for name, _ in parsed] == ["toy-seed00"] and ignored == []
+    parsed, ignored = recorded_logs(tmp_path, parse, names=["toy-seed00"], columns=("a",))
+    assert parsed == [] and ignored == ["toy-seed00.csv"]
+    # A key every record of the study holds; a record without it is foreign.
+    assert recorded_logs(tmp_path, parse, kind="trial")[0] == []
+    assert len(recorded_logs(tmp_path, parse, kind="toy")[0]) == 2
+
+
+def test_a_record_without_a_checksum_vouches_only_where_the_study_allows_it(tmp_path):
+    run_trials([Toy(0)], tmp_path, jobs=1)
+    log, meta = trial_paths(tmp_path, Toy(0))
+    record = json.loads(meta.read_text())
+    meta.write_text(json.dumps({"toy": 0, "length": record["rows"]}))
+    assert recorded_logs(tmp_path, parse)[0] == []
+    assert len(recorded_logs(tmp_path, parse, unchecked_length="length")[0]) == 1
+    log.write_text("".join(log.read_text().splitlines(keepends=True)[:2]))
+    assert recorded_logs(tmp_path, parse, unchecked_length="length")[1] == [log.name]
+
+
+def test_make_env_is_public_and_the_old_name_still_works():
+    env = study.make_env("airplane", False, "raise")
+    assert isinstance(env, AssemblySequenceEnv) and study._make_env is study.make_env
+
+
+@pytest.mark.parametrize("make", [
+    lambda: study.StudyConfig(settings=("windy",)),
+    lambda: study.StudyConfig(seeds=()),
+    lambda: study.StudyConfig(episodes=10),
+    lambda: HRCStudyConfig(seeds=()),
+    lambda: HRCStudyConfig(episodes=0),
+    lambda: sequence_time_bins(np.array([])),
+])
+def test_bad_configuration_values_are_configuration_errors(make):
+    with pytest.raises(ConfigurationError):
+        make()
+
+
+def test_results_folders_that_cannot_be_read_are_study_errors(tmp_path):
+    (tmp_path / "trials").mkdir()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(StudyError, match="no trial results"):
+            write_report(tmp_path, "airplane")
+    (tmp_path / "study.json").write_text("[1]")
+    with pytest.raises(StudyError, match="not a study record"):
+        write_report(tmp_path)
+    runner.write_json(tmp_path / "hrc_study.json",
+                      {"config": {"seeds": [0], "problem": "airplane"}})
+    with pytest.raises(StudyError, match="no HRC trial results"):
+        write_hrc_report(tmp_path)
+    assert issubclass(StudyError, HrcAspError) and issubclass(StudyError, ValueError)
