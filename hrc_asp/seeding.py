@@ -14,17 +14,22 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
+
 #: The largest trial seed a study or command accepts (32 bits, as Gymnasium and NumPy's
 #: legacy seeding take them); each is split by :func:`trial_seeds` before any library sees it.
 MAX_SEED = 2**32 - 1
 
 
 def check_seeds(seeds: tuple[int, ...] | list[int]) -> None:
-    """Raise ``ValueError`` naming the first seed that is not an integer in 0..MAX_SEED."""
+    """Check trial seeds: each must be an integer from 0 to :data:`MAX_SEED`.
+
+    Raise :class:`ConfigurationError` naming the first seed that is not.
+    """
     for seed in seeds:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
                 0 <= seed <= MAX_SEED):
-            raise ValueError(f"seed must be an integer from 0 to {MAX_SEED}, got {seed!r}")
+            raise ConfigurationError(f"seed must be an integer from 0 to {MAX_SEED}, got {seed!r}")
 
 
 def spawn_seeds(seed: int, n: int, *, bits: int = 32) -> tuple[int, ...]:
@@ -36,9 +41,9 @@ def spawn_seeds(seed: int, n: int, *, bits: int = 32) -> tuple[int, ...]:
     first ``k`` children do not depend on ``n``, so asking for more seeds keeps the earlier ones.
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
     if not 1 <= bits <= 64:
-        raise ValueError(f"bits must be in 1..64, got {bits!r}")
+        raise ConfigurationError(f"bits must be in 1..64, got {bits!r}")
     seeds = []
     for child in np.random.SeedSequence(int(seed)).spawn(n):
         word = int(child.generate_state(1, np.uint64)[0])

@@ -16,7 +16,9 @@ from pathlib import Path
 import pytest
 
 import hrc_asp
-from hrc_asp.cli import MAX_SEED, MAX_SEEDS, _seeds, main
+import hrc_asp.errors
+from hrc_asp.cli import main, problem_commands
+from hrc_asp.cli.common import MAX_SEED, MAX_SEEDS, _seeds
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.validation import MAX_TASKS
 
@@ -380,3 +382,30 @@ def test_play_with_a_robot_policy_for_another_problem(capsys: pytest.CaptureFixt
     code, _, err = run(capsys, "play", "--robot", str(folder))
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
     assert str(folder) in err and "action" in err, err
+
+
+# ----------------------------------------------------------------------------- error classes
+
+
+@pytest.mark.parametrize("error", [
+    hrc_asp.errors.ConfigurationError, hrc_asp.errors.StudyError, hrc_asp.errors.PluginError,
+    hrc_asp.errors.PolicyFileError, hrc_asp.errors.InvalidActionError,
+])
+def test_every_library_error_is_one_line_exit_2(error: type[Exception],
+                                                capsys: pytest.CaptureFixture[str],
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise error("x.toml: refused\nhere")
+
+    monkeypatch.setattr(problem_commands, "solve", refuse)
+    code, out, err = run(capsys, "solve", "airplane")
+    assert code == 2 and out == "" and err == "hrc-asp: error: x.toml: refused here\n"
+
+
+def test_other_errors_are_not_taken_for_bad_input(monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("a bug")
+
+    monkeypatch.setattr(problem_commands, "solve", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        main(["solve", "airplane"])

@@ -6,31 +6,28 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.cli import MAX_SEED, MAX_SEEDS, SEED_HELP, _error, _seed, _seeds
-from hrc_asp.cli import _positive_int as _positive
+from tqdm import tqdm
+
+from hrc_asp.cli.common import (
+    MAX_SEED,
+    MAX_SEEDS,
+    SEED_HELP,
+    _option,
+    _positive_int,
+    _seed,
+    _seeds,
+)
+from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
+from hrc_asp.hrc.controllers import robot_controller, save_hrc_policy
+from hrc_asp.hrc.play import play
+from hrc_asp.humans import make_human
 from hrc_asp.output import terminal_safe
-
-
-def _option(text: str) -> tuple[str, Any]:
-    """``KEY=VALUE`` with VALUE read as a number or true/false when it looks like one."""
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    lowered = value.strip().lower()
-    if lowered in ("true", "false"):
-        return key, lowered == "true"
-    for kind in (int, float):
-        try:
-            return key, kind(value)
-        except ValueError:
-            pass
-    return key, value
+from hrc_asp.problem.io import load_problem
 
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
-    from hrc_asp.humans import make_human
-    from hrc_asp.problem.io import load_problem
-
+    """The human model's arguments of a command, checked by building the model once."""
     options = dict(args.human_option or [])
     make_human(args.human_model, load_problem(args.problem), **options)  # fail early, clearly
     return {"human_model": args.human_model, "human_options": options,
@@ -38,16 +35,11 @@ def _human_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_train_hrc(args: argparse.Namespace) -> int:
-    import torch
-    from tqdm import tqdm
+    import torch  # for this command only: the others start without it
 
-    from hrc_asp.hrc.controllers import save_hrc_policy
-    from hrc_asp.hrc.training import train_joint, train_robot
+    from hrc_asp.hrc.training import train_joint, train_robot  # torch and SB3
 
-    try:
-        kwargs = _human_args(args)
-    except ValueError as exc:
-        return _error(exc)
+    kwargs = _human_args(args)
     torch.set_num_threads(args.threads)
     trainer = train_robot if args.mode == "robot" else train_joint
     with tqdm(total=args.steps, unit="step", dynamic_ncols=True) as bar:
@@ -60,17 +52,9 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
 
 
 def _cmd_hrc_study(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
-
-    try:
-        kwargs = _human_args(args)
-        config = HRCStudyConfig(problem=args.problem, seeds=args.seeds,
-                                robot_steps=args.robot_steps, joint_steps=args.joint_steps,
-                                episodes=args.episodes, **kwargs)
-    except ValueError as exc:
-        return _error(exc)
+    kwargs = _human_args(args)
+    config = HRCStudyConfig(problem=args.problem, seeds=args.seeds, robot_steps=args.robot_steps,
+                            joint_steps=args.joint_steps, episodes=args.episodes, **kwargs)
     with tqdm(total=len(config.seeds), unit="seed", dynamic_ncols=True) as bar:
         facts = run_hrc_study(config, args.out, jobs=args.jobs,
                               on_done=lambda seed, record: bar.update(1))
@@ -81,26 +65,23 @@ def _cmd_hrc_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
-    from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc.controllers import robot_controller
-    from hrc_asp.hrc.play import play
-
-    try:
-        kwargs = _human_args(args)
-        env = parallel_env(problem=args.problem, render_mode="ansi", invalid_action="raise",
-                           **kwargs)
-        robot, _ = robot_controller(
-            args.robot, env.problem, args.seed,
-            observation_space=env.observation_space("robot")["observation"],
-            action_space=env.action_space("robot"))
-    except ValueError as exc:
-        return _error(exc)
+    kwargs = _human_args(args)
+    env = parallel_env(problem=args.problem, render_mode="ansi", invalid_action="raise",
+                       **kwargs)
+    robot, _ = robot_controller(
+        args.robot, env.problem, args.seed,
+        observation_space=env.observation_space("robot")["observation"],
+        action_space=env.action_space("robot"))
     summary = play(env, robot, seed=args.seed)
     return 0 if summary is not None else 1
 
 
 def add_hrc_commands(commands: Any, problem_help: str) -> None:
-    """Add ``train-hrc``, ``hrc-study`` and ``play`` to the ``hrc-asp`` parser."""
+    """Add ``train-hrc``, ``hrc-study`` and ``play`` to the ``hrc-asp`` parser.
+
+    :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
+    :param problem_help: the help text of a problem argument
+    """
     def human_arguments(parser: argparse.ArgumentParser) -> None:
         parser.add_argument("--problem", default="airplane", help=problem_help)
         parser.add_argument("--human-model", default=None, metavar="MODEL",
@@ -118,10 +99,11 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                     "environment, through SuperSuit.")
     train.add_argument("mode", choices=["robot", "pair"], help="what to train")
     human_arguments(train)
-    train.add_argument("--steps", type=_positive, default=50_000,
+    train.add_argument("--steps", type=_positive_int, default=50_000,
                        help="environment steps (default: 50000)")
     train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
-    train.add_argument("--threads", type=_positive, default=1, help="torch threads (default: 1)")
+    train.add_argument("--threads", type=_positive_int, default=1,
+                       help="torch threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
     train.set_defaults(run=_cmd_train_hrc)
 
@@ -134,15 +116,15 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     study.add_argument("--seeds", type=_seeds, default=(0, 1, 2, 3, 4),
                        help=f"a count (5), a list (1,3,7) or a range (2-6) of seeds; at "
                             f"most {MAX_SEEDS} seeds, each 0 to {MAX_SEED} (default: 5)")
-    study.add_argument("--robot-steps", type=_positive, default=50_000,
+    study.add_argument("--robot-steps", type=_positive_int, default=50_000,
                        help="training steps of the robot (default: 50000)")
-    study.add_argument("--joint-steps", type=_positive, default=100_000,
+    study.add_argument("--joint-steps", type=_positive_int, default=100_000,
                        help="training steps of the pair (default: 100000)")
-    study.add_argument("--episodes", type=_positive, default=20,
+    study.add_argument("--episodes", type=_positive_int, default=20,
                        help="evaluation episodes per team and seed (default: 20)")
     study.add_argument("--out", type=Path, default=Path("runs") / "hrc-study",
                        help="run folder (default: runs/hrc-study)")
-    study.add_argument("--jobs", type=_positive, default=None,
+    study.add_argument("--jobs", type=_positive_int, default=None,
                        help="parallel workers (default: one per core)")
     study.set_defaults(run=_cmd_hrc_study)
 

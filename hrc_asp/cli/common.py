@@ -1,0 +1,188 @@
+"""What every command group of ``hrc-asp`` shares: argument types, exit codes, messages.
+
+The argument types turn a command-line word into a value or raise
+``argparse.ArgumentTypeError``, so a bad argument is a usage error (exit 2) before any work
+starts. :func:`error` and :func:`show_warning` print a library message as one terminal-safe line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+from hrc_asp.output import terminal_safe
+from hrc_asp.problem.io import builtin_problems
+from hrc_asp.seeding import MAX_SEED
+
+EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argparse uses 2 too)
+MAX_SEEDS = 10_000  # seeds in one --seeds list
+SEED_HELP = f"random seed, 0 to {MAX_SEED} (default: 0)"
+
+
+def problem_help() -> str:
+    """The help text of a problem argument (it names the built-in problems)."""
+    builtins = builtin_problems()
+    return (f"a built-in problem ({', '.join(builtins)}) or a TOML file; a built-in name always "
+            f"means the built-in (write ./{builtins[0]} for a file of that name)")
+
+
+# ----------------------------------------------------------------------------- argument types
+
+
+def _shown(text: str) -> str:
+    """A piece of a command-line argument quoted for an error message (short, escaped)."""
+    quoted = repr(text)
+    return quoted if len(quoted) <= 40 else quoted[:37] + "..."
+
+
+def _number(text: str) -> str:
+    """An integer argument as typed, cut short if it is very long."""
+    text = text.strip()
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _int_in(text: str, low: int, high: int, what: str) -> int:
+    """``text`` as an integer from ``low`` to ``high``; the refusal says it expected ``what``."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {_shown(text)}") from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {_number(text)}")
+    return value
+
+
+def _bounded_int(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer from ``low`` to ``high`` (no upper bound if ``None``)."""
+    if high is None:
+        what = "a positive integer" if low == 1 else f"an integer >= {low}"
+    else:
+        what = f"an integer between {low} and {high}"
+
+    def parse(text: str) -> int:
+        return _int_in(text, low, sys.maxsize if high is None else high, what)
+
+    parse.__name__ = "integer"  # argparse names the type in some messages
+    return parse
+
+
+_positive_int = _bounded_int(1)
+
+
+def _seed(text: str) -> int:
+    """A random seed: an integer from 0 to :data:`MAX_SEED`."""
+    return _int_in(text, 0, MAX_SEED, f"a seed between 0 and {MAX_SEED}")
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    """``5`` means seeds 0..4; ``1,3,7``, ``2-6`` and ``1,4-6`` name seeds.
+
+    At most :data:`MAX_SEEDS` seeds, each from 0 to :data:`MAX_SEED`; sizes are checked before
+    any list is built.
+    """
+    usage = "a count (5), a list (1,3,7) or a range (2-6) of seeds"
+    too_many = f"at most {MAX_SEEDS} seeds, got"
+    if "," not in text and "-" not in text:
+        try:
+            count = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(text)}") from None
+        if count < 1:
+            raise argparse.ArgumentTypeError(f"expected {usage}: at least one seed, got {count}")
+        if count > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"{too_many} {_number(text)}")
+        return tuple(range(count))
+    ranges: list[range] = []
+    for part in text.split(","):
+        low, dash, high = part.partition("-")
+        if not low.strip() or (dash and not high.strip()):
+            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(part)}")
+        first = _int_in(low, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
+                        f"{_shown(part)}")
+        last = _int_in(high, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
+                       f"{_shown(part)}") if dash else first
+        if last < first:
+            raise argparse.ArgumentTypeError(f"the range {first}-{last} is empty (write "
+                                             f"{last}-{first})")
+        ranges.append(range(first, last + 1))
+        if sum(map(len, ranges)) > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"{too_many} more in {_shown(text)}")
+    return tuple(dict.fromkeys(seed for r in ranges for seed in r))
+
+
+def _probability(text: str) -> float:
+    """A number from 0 to 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {value}")
+    return value
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """A comma-separated list of names (at least one)."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return names
+
+
+def _option(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with VALUE read as a number or true/false when it looks like one."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    lowered = value.strip().lower()
+    if lowered in ("true", "false"):
+        return key, lowered == "true"
+    for kind in (int, float):
+        try:
+            return key, kind(value)
+        except ValueError:
+            pass
+    return key, value
+
+
+# ----------------------------------------------------------------------------- messages
+
+
+def one_line(exc: BaseException | str) -> str:
+    """A message as one terminal-safe line (whitespace folded, control characters escaped)."""
+    return terminal_safe(" ".join(str(exc).split()))
+
+
+def error(exc: BaseException | str, where: Path | str | None = None, what: str = "") -> int:
+    """Print ``hrc-asp: error: ...`` (one line, naming ``where`` if the message does not).
+
+    :param exc: the error or its message
+    :param where: the file or folder the error is about
+    :param what: what ``where`` is not (the message then follows in parentheses)
+    :return: :data:`EXIT_USAGE`, for a command to return
+    """
+    message = one_line(exc)
+    if where is not None and terminal_safe(where) not in message:
+        message = f"{terminal_safe(where)}: {what + ' (' + message + ')' if what else message}"
+    print(f"hrc-asp: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def warn(message: str) -> None:
+    """Print ``warning: message`` on one line."""
+    print(f"warning: {one_line(message)}", file=sys.stderr)
+
+
+def show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: TextIO | None = None, line: str | None = None) -> None:
+    """Print a warning as ``warning: message`` on one line, without Python's source line.
+
+    A replacement for :func:`warnings.showwarning`.
+    """
+    stream = sys.stderr if file is None else file
+    with contextlib.suppress(OSError):  # a closed stream, as warnings itself tolerates
+        stream.write(f"warning: {one_line(str(message))}\n")

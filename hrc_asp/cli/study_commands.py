@@ -1,0 +1,212 @@
+"""The study commands of ``hrc-asp``: ``reproduce``, ``train``, ``sequence`` and ``plot``."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from hrc_asp.cli.common import (
+    MAX_SEED,
+    MAX_SEEDS,
+    SEED_HELP,
+    _names,
+    _positive_int,
+    _seed,
+    _seeds,
+    error,
+    one_line,
+)
+from hrc_asp.envs import AssemblySequenceEnv
+from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
+from hrc_asp.experiments.study import QUICK, StudyConfig, make_env, run_study
+from hrc_asp.output import terminal_safe, write_atomically
+from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS, get_algorithm, load_policy, rollout
+from hrc_asp.problem.io import load_problem, problem_to_toml
+
+ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
+HISTORY_HELP = ("also observe the last task and whether a preference rule is already broken "
+                "(not in the paper; makes the state Markov)")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
+
+    base = QUICK if args.quick else StudyConfig()
+    config = StudyConfig(
+        algorithms=args.algorithms or base.algorithms,
+        settings=args.settings or base.settings,
+        seeds=args.seeds or base.seeds,
+        episodes=args.episodes or base.episodes,
+        problem=args.problem,
+        observe_history=args.observe_history,
+    )
+    load_problem(config.problem)
+    out = args.out or Path("runs") / ("quick" if args.quick else "study")
+    trials = config.trials()
+    print(f"{len(trials)} trials ({len(config.algorithms)} algorithms x {len(config.settings)} "
+          f"settings x {len(config.seeds)} seeds x {config.episodes} episodes) -> "
+          f"{terminal_safe(out)}")
+    with tqdm(total=len(trials), unit="trial", dynamic_ncols=True) as bar:
+        def done(trial, summary):
+            bar.set_postfix_str(trial.name + ("" if summary else " (done before)"))
+            bar.update(1)
+
+        facts = run_study(config, out, jobs=args.jobs, on_done=done)
+    report = write_report(out, config.problem)
+    print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
+          f"{terminal_safe(report)}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import torch  # for this command only: the others start without it
+
+    torch.set_num_threads(args.threads)
+    problem = load_problem(args.problem)
+    algorithm = get_algorithm(args.algorithm)
+    factory = functools.partial(make_env, problem, args.stochastic, algorithm.invalid_action,
+                                args.observe_history)
+    with tqdm(total=args.episodes, unit="episode", dynamic_ncols=True) as bar:
+        result = algorithm.load_trainer()(factory, args.seed, args.episodes,
+                                          algorithm.hyperparameters(), bar)
+    folder = result.policy.save(args.out)
+    write_atomically(folder / "problem.toml", problem_to_toml(problem))
+    write_atomically(folder / ENVIRONMENT_FILE,
+                     json.dumps({"observe_history": args.observe_history}) + "\n")
+    last = result.records[-100:]
+    finished = [r.deterministic_time for r in last if r.finished]
+    mean = sum(finished) / len(finished) if finished else float("nan")
+    print(f"saved {args.algorithm} policy to {terminal_safe(folder)}; last {len(last)} "
+          f"episodes: mean deterministic time {mean:.2f} t.u., "
+          f"{sum(r.unwanted for r in last)} unwanted")
+    return 0
+
+
+def _cmd_sequence(args: argparse.Namespace) -> int:
+    folder = args.policy
+    try:
+        policy = load_policy(folder)
+    except (HrcAspError, OSError) as exc:  # a broken or foreign folder is bad input
+        return error(exc, folder)
+    problem = load_problem(args.problem or folder / "problem.toml")
+    environment = folder / ENVIRONMENT_FILE
+    try:
+        options = json.loads(environment.read_text()) if environment.is_file() else {}
+        history = bool(options.get("observe_history", False))
+    except (ValueError, AttributeError):  # not JSON, or JSON but not an object
+        return error(f"{environment}: not a JSON object of environment options")
+    env = AssemblySequenceEnv(problem, invalid_action="penalize", observe_history=history)
+    unfit = f"{folder}: the policy does not fit {problem.source}"
+    saved = folder / "problem.toml"  # what 'train' saved: the problem the policy learned on
+    if args.problem is not None and saved.is_file():
+        trained = AssemblySequenceEnv(load_problem(saved), observe_history=history)
+        for kind in ("observation", "action"):
+            want, got = getattr(trained, f"{kind}_space"), getattr(env, f"{kind}_space")
+            if want != got:
+                return error(f"{unfit}: it was trained with the {kind} space {want}, the "
+                             f"problem has {got}")
+    try:
+        check = getattr(policy, "check_spaces", None)
+        if check is not None:
+            check(env.observation_space, env.action_space)
+        info = rollout(policy, env, seed=0)
+    except HrcAspError as exc:
+        return error(f"{unfit}: {one_line(exc).removeprefix(f'{terminal_safe(folder)}: ')}")
+    if not info["finished"]:
+        print(f"the policy did not finish the assembly (did {info['sequence']})")
+        return 1
+    flag = " (unwanted)" if info["unwanted"] else ""
+    if args.json:
+        print(json.dumps({"time": info["deterministic_time"], "sequence": info["sequence"],
+                          "unwanted": info["unwanted"]}))
+    else:
+        print(f"{info['deterministic_time']:g} t.u.: {' '.join(map(str, info['sequence']))}"
+              f"{flag}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
+
+    run_dir = args.run_dir
+    if not (run_dir / "trials").is_dir():
+        return error(f"{run_dir}: no trials/ folder (not a study run)")
+    if args.problem is not None:
+        load_problem(args.problem)  # a bad --problem is named as such, before any reading
+    try:
+        report = write_report(run_dir, args.problem)
+    except (ProblemError, SolverLimitError):  # the problem's fault, not the folder's
+        raise
+    except HrcAspError as exc:  # a log or study.json that is not what 'reproduce' writes
+        return error(exc, run_dir, what="not a readable study run")
+    print(f"report: {terminal_safe(report)}")
+    return 0
+
+
+def add_study_commands(commands: Any, problem_help: str) -> None:
+    """Add ``reproduce``, ``train``, ``sequence`` and ``plot`` to the ``hrc-asp`` parser.
+
+    :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
+    :param problem_help: the help text of a problem argument
+    """
+    algorithms = ", ".join(ALGORITHMS)
+    rep = commands.add_parser(
+        "reproduce", help="run the paper's study (or part of it) and write the report",
+        description="Algorithms x settings x seeds x episodes, in parallel; finished trials "
+                    "are kept, so an interrupted study resumes where it stopped. Default: "
+                    f"{', '.join(PAPER_ALGORITHMS)} x deterministic, stochastic x 20 seeds x "
+                    "10000 episodes.")
+    rep.add_argument("--quick", action="store_true",
+                     help="a small preset: 3 seeds x 1000 episodes")
+    rep.add_argument("--algorithms", type=_names, default=None,
+                     help=f"comma-separated, from: {algorithms}")
+    rep.add_argument("--settings", type=_names, default=None,
+                     help="comma-separated, from: deterministic, stochastic")
+    rep.add_argument("--seeds", type=_seeds, default=None,
+                     help=f"a count (20), a list (1,3,7) or a range (0-9); at most {MAX_SEEDS} "
+                          f"seeds, each 0 to {MAX_SEED}")
+    rep.add_argument("--episodes", type=_positive_int, default=None,
+                     help="episodes per trial")
+    rep.add_argument("--problem", default="airplane", help=problem_help)
+    rep.add_argument("--out", type=Path, default=None,
+                     help="run folder (default: runs/study, or runs/quick)")
+    rep.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
+    rep.add_argument("--jobs", type=_positive_int, default=None,
+                     help="parallel workers (default: one per core)")
+    rep.set_defaults(run=_cmd_reproduce)
+
+    train = commands.add_parser("train", help="train one algorithm once and save the policy",
+                                description="Train one algorithm with the study's "
+                                            "hyperparameters and save the policy.")
+    train.add_argument("algorithm", choices=list(ALGORITHMS), metavar="ALGORITHM",
+                       help=f"one of: {algorithms}")
+    train.add_argument("--problem", default="airplane", help=problem_help)
+    train.add_argument("--stochastic", action="store_true", help="stochastic task times")
+    train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
+    train.add_argument("--episodes", type=_positive_int, default=10_000,
+                       help="training episodes (default: 10000)")
+    train.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
+    train.add_argument("--threads", type=_positive_int, default=1,
+                       help="torch threads (default: 1)")
+    train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
+    train.set_defaults(run=_cmd_train)
+
+    seq = commands.add_parser("sequence", help="the assembly sequence of a saved policy",
+                              description="Load a saved policy and print its (greedy) sequence.")
+    seq.add_argument("policy", type=Path, help="folder written by 'hrc-asp train'")
+    seq.add_argument("--problem", default=None,
+                     help="problem to run it on (default: the one saved with the policy)")
+    seq.add_argument("--json", action="store_true", help="print one JSON document")
+    seq.set_defaults(run=_cmd_sequence)
+
+    plot = commands.add_parser("plot", help="redraw a study's report and figures",
+                               description="Rebuild report.md, summary.csv and figures/ from "
+                                           "a run folder's saved trial logs.")
+    plot.add_argument("run_dir", type=Path, help="a folder written by 'hrc-asp reproduce'")
+    plot.add_argument("--problem", default=None, help="default: the one the study used")
+    plot.set_defaults(run=_cmd_plot)
