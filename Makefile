@@ -14,15 +14,17 @@ $(STAMP): pyproject.toml constraints.txt
 run: $(STAMP)
 	$(BIN)/hrc-asp reproduce --quick
 
+# lint-imports checks the layers contract of pyproject.toml; pytest runs on every core.
 test: $(STAMP)
-	$(BIN)/ruff check hrc_asp tests benchmarks
-	$(BIN)/pytest
+	$(BIN)/ruff check hrc_asp tests scripts
+	$(BIN)/lint-imports
+	$(BIN)/pytest -n auto
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_env.py
-	$(BIN)/python benchmarks/bench_solver.py
-	$(BIN)/python benchmarks/bench_overhead.py
-	$(BIN)/python benchmarks/bench_team.py
+	$(BIN)/python scripts/benchmarks/bench_env.py
+	$(BIN)/python scripts/benchmarks/bench_solver.py
+	$(BIN)/python scripts/benchmarks/bench_overhead.py
+	$(BIN)/python scripts/benchmarks/bench_team.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -14,7 +14,7 @@ policy without PyTorch's per-call overhead). Nothing is asserted; the script rep
 
 Usage::
 
-    python benchmarks/bench_overhead.py [--episodes N] [--repeats R]
+    python scripts/benchmarks/bench_overhead.py [--episodes N] [--repeats R]
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ from stable_baselines3 import A2C, DQN
 
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.policies import get_algorithm
-from hrc_asp.policies.a2c import A2C_DEFAULTS, ACTIVATIONS, train_a2c
+from hrc_asp.policies.a2c import A2C_DEFAULTS, train_a2c
 from hrc_asp.policies.dqn import DEFAULTS as DQN_DEFAULTS
 from hrc_asp.policies.dqn import train_dqn
+from hrc_asp.policies.sb3_policy import ACTIVATIONS
 
 SEED = 0
 

@@ -16,7 +16,7 @@ numbers say what a training run pays per environment step.
 
 Usage::
 
-    python benchmarks/bench_team.py [--steps N] [--repeats R]
+    python scripts/benchmarks/bench_team.py [--steps N] [--repeats R]
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ is asserted, the script only reports.
 
 Usage::
 
-    python benchmarks/bench_env.py [--steps N] [--repeats R] [--problem NAME_OR_PATH]
+    python scripts/benchmarks/bench_env.py [--steps N] [--repeats R] [--problem NAME_OR_PATH]
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ a 20-task random problem in under 30 s (its slowest seed); nothing is asserted.
 
 Usage::
 
-    python benchmarks/bench_solver.py [--sizes 12 16 20] [--seeds 0 1 2] [--repeats 5]
+    python scripts/benchmarks/bench_solver.py [--sizes 12 16 20] [--seeds 0 1 2] [--repeats 5]
         [--edge-probability P] [--profile]
 """
 
