@@ -1,8 +1,8 @@
 """Every exception the library raises on bad input, under one base class.
 
 Each also derives from the built-in exception it refines (``ValueError``, ``TypeError``), so
-code that caught those keeps working; the command line catches :class:`HrcAspError` only, and
-anything else is a bug that shows its traceback.
+``except ValueError`` catches them too; the command line catches :class:`HrcAspError` only,
+and anything else is a bug that shows its traceback.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ class ConfigurationError(HrcAspError, ValueError):
 
 
 class PluginError(HrcAspError, TypeError):
-    """A registered plug-in (human model, policy class) that is not the kind of class it must be."""
+    """Registering a plug-in (human model, policy class) that is not the kind of class it must
+    be; naming an unregistered or unfit one in a file or option is a ConfigurationError."""
 
 
 class StudyError(HrcAspError, ValueError):

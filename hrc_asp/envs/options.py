@@ -3,8 +3,8 @@
 Each function takes one option as the caller gave it and returns it in the form the
 environment keeps (``max_steps`` as an int, ``invalid_penalty`` as a float, a human model
 ready for this problem), or raises :class:`~hrc_asp.errors.ConfigurationError` with a
-message naming the option. The dynamics check their own options (``stochastic``,
-``std_fraction``, ``normalizer``) in :mod:`hrc_asp.mdp`.
+message naming the option. The dynamics check their own options (``std_fraction``, the
+reward normalizer's settings) in :mod:`hrc_asp.mdp`.
 """
 
 from __future__ import annotations

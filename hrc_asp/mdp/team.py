@@ -9,8 +9,8 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
   human's ``base_time``, the robot's ``robot_time`` or speed factor) and tool change time,
   and the corrections of the tasks finished when it starts. The human model then turns that
   nominal time into this human's time now (fatigue slows it down); in the stochastic setting
-  the time is drawn from ``N(t, (0.1 t)^2)``, clipped below at ``0.01 t``, by the draw of
-  the single-agent MDP (:func:`~hrc_asp.mdp.times.draw_task_time`).
+  the time is drawn from ``N(t, (std_fraction * t)^2)``, clipped below at ``0.01 t``, by the
+  same draw as the single-agent MDP's (:func:`~hrc_asp.mdp.times.draw_task_time`).
 - A decision is taken whenever some agent is idle. A busy agent can only WAIT. An idle agent
   may WAIT while some task is in progress (it waits for the next completion); when no task is
   in progress, an idle agent that can start a task must start one, so the team never stalls.

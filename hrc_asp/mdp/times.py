@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 #: Stochastic task times are clipped below at this fraction of the task's deterministic time.
-#: A draw that low is 9.9 standard deviations out, so the clip only guards against a
-#: non-positive duration; it never shapes the distribution in practice.
+#: With the paper's ``std_fraction`` of 0.1 a draw that low is 9.9 standard deviations out,
+#: so the clip only guards against a non-positive duration; with a large ``std_fraction`` it
+#: does shape the distribution.
 MIN_TIME_FRACTION = 0.01
 
 

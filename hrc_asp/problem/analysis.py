@@ -6,7 +6,7 @@ warns when they leave none, and the generator draws until they leave some.
 
 from __future__ import annotations
 
-from hrc_asp.problem.graph import ancestor_masks, is_open
+from hrc_asp.problem.graph import ancestor_masks, is_open, topological_order
 from hrc_asp.problem.model import AssemblyProblem
 
 #: Default budget of :func:`has_wanted_sequence` when called on files a user hands us.
@@ -29,16 +29,8 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
                                           strict=True)]
     full = problem.full_mask
 
-    # Shortcut 1: the precedences of wanted sequences must be acyclic (Kahn's algorithm: do
-    # open tasks until none is left).
-    done, progress = 0, True
-    while progress:
-        progress = False
-        for i in range(n):
-            if is_open(i, done, prereq[i]):
-                done |= 1 << i
-                progress = True
-    if done != full:
+    # Shortcut 1: the precedences of wanted sequences must be acyclic.
+    if topological_order(prereq) is None:
         return False
 
     # Shortcut 2: the positions a task can take follow from its ancestors and descendants.

@@ -1,8 +1,8 @@
 """Precedence graphs as bit masks over action indices: the open-task rule, closures, antichains.
 
 Plain functions on ``prerequisite_masks`` (bit ``j`` of entry ``i``: task ``i`` waits for
-task ``j``), shared by the problem model, validation, the static analysis, the solver and the
-dynamics of :mod:`hrc_asp.mdp`.
+task ``j``), shared by the problem model, the static analysis, the solver and the dynamics of
+:mod:`hrc_asp.mdp`.
 """
 
 from __future__ import annotations
@@ -30,20 +30,50 @@ def is_open(task: int, done_mask: int | np.ndarray, prerequisite_mask: int) -> b
 
 def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
     """The bit mask of the tasks open after the done set ``done_mask`` (see :func:`is_open`)."""
-    mask = 0
+    # is_open written out: the MDP and the team call this for every state they have not
+    # cached, which on large problems is most states.
+    mask, not_done = 0, ~done_mask
     for task, prerequisites in enumerate(prerequisite_masks):
-        if is_open(task, done_mask, prerequisites):
+        if not ((done_mask >> task) & 1 | prerequisites & not_done):
             mask |= 1 << task
     return mask
+
+
+def topological_order(prerequisite_masks: Sequence[int]) -> list[int] | None:
+    """The tasks in an order that respects every prerequisite (Kahn's algorithm: do all open
+    tasks, round after round), or None when a precedence cycle leaves some never open."""
+    order, done = [], 0
+    while len(order) < len(prerequisite_masks):
+        ready = open_tasks(done, prerequisite_masks)
+        if not ready:
+            return None
+        done |= ready
+        while ready:
+            low = ready & -ready
+            order.append(low.bit_length() - 1)
+            ready ^= low
+    return order
 
 
 def ancestor_masks(prerequisite_masks: Sequence[int]) -> list[int]:
     """Per task, the bit mask of every task it waits for, directly or not (transitive closure).
 
-    A precedence cycle makes tasks their own ancestors; callers check acyclicity first.
+    One pass in topological order; with a precedence cycle (validation refuses those, the
+    wanted-sequence search may meet one through "before" rules) tasks on it become their own
+    ancestors, found by repeated passes.
     """
     n = len(prerequisite_masks)
     ancestors = [0] * n
+    order = topological_order(prerequisite_masks)
+    if order is not None:
+        for i in order:  # every prerequisite's closure is known before its dependants'
+            closure = rest = prerequisite_masks[i]
+            while rest:
+                low = rest & -rest
+                closure |= ancestors[low.bit_length() - 1]
+                rest ^= low
+            ancestors[i] = closure
+        return ancestors
     changed = True
     while changed:  # at most n rounds
         changed = False
@@ -62,8 +92,8 @@ def maximum_antichain(prerequisite_masks: Sequence[int]) -> list[int]:
     """A largest set of tasks no two of which are ordered by precedence (action indices).
 
     Dilworth/König: a maximum matching between "u before v" pairs gives a minimum chain
-    cover, and the vertex cover found from it leaves a maximum antichain (n <= 60, so the
-    augmenting-path search on bit masks is instant). Written here rather than taken from
+    cover, and the vertex cover found from it leaves a maximum antichain (the augmenting-path
+    search on bit masks is instant at the solver's sizes). Written here rather than taken from
     networkx (``hopcroft_karp_matching`` + ``to_vertex_cover``), whose import alone costs about
     as much as the whole command line's start-up, paid on every ``solve``.
     """

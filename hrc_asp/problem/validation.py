@@ -24,7 +24,7 @@ from hrc_asp.problem.parts import (
 )
 
 
-class AssemblyProblem(Protocol):
+class ProblemFields(Protocol):
     """The fields of :class:`~hrc_asp.problem.model.AssemblyProblem` that the checks read
     (the model calls these checks, so this module cannot import it)."""
 
@@ -57,11 +57,11 @@ MAX_OPTION_NAME = 100
 # line breaks.
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
 _CONTROL_MULTILINE = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\ud800-\udfff\u2028\u2029]")
-def _fail(problem: AssemblyProblem, where: str, what: str) -> None:
+def _fail(problem: ProblemFields, where: str, what: str) -> None:
     raise ProblemError(f"{problem.source}: {where}: {what}")
 
 
-def _warn(problem: AssemblyProblem, where: str, what: str) -> None:
+def _warn(problem: ProblemFields, where: str, what: str) -> None:
     warnings.warn(f"{problem.source}: {where}: {what}", ProblemWarning, stacklevel=4)
 
 
@@ -69,7 +69,7 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _check_int(problem: AssemblyProblem, where: str, value: Any, low: int, high: int) -> None:
+def _check_int(problem: ProblemFields, where: str, value: Any, low: int, high: int) -> None:
     if not _is_int(value):
         _fail(problem, where, f"must be an integer, got {show_value(value)}")
     if not low <= value <= high:
@@ -77,7 +77,7 @@ def _check_int(problem: AssemblyProblem, where: str, value: Any, low: int, high:
 
 
 def _check_number(
-    problem: AssemblyProblem, where: str, value: Any, *, positive: bool = False,
+    problem: ProblemFields, where: str, value: Any, *, positive: bool = False,
     non_negative: bool = False,
 ) -> None:
     if not (_is_int(value) or isinstance(value, float)):
@@ -96,7 +96,7 @@ def _check_number(
         _fail(problem, where, f"must be >= 0, got {value}")
 
 
-def _check_text(problem: AssemblyProblem, where: str, value: Any, *, multiline: bool = False,
+def _check_text(problem: ProblemFields, where: str, value: Any, *, multiline: bool = False,
                 limit: int = MAX_TEXT) -> None:
     if not isinstance(value, str):
         _fail(problem, where, f"must be a string, got {show_value(value)}")
@@ -137,14 +137,14 @@ def show_value(value: Any) -> str:
     return f"{text} ({kind})"
 
 
-def _check_task_ref(problem: AssemblyProblem, where: str, value: Any, ids: dict[int, int]) -> None:
+def _check_task_ref(problem: ProblemFields, where: str, value: Any, ids: dict[int, int]) -> None:
     if not _is_int(value):
         _fail(problem, where, f"must be a task id (integer), got {show_value(value)}")
     if value not in ids:
         _fail(problem, where, f"refers to unknown task id {show_value(value)}")
 
 
-def _check_items(problem: AssemblyProblem, where: str, value: Any, kinds: tuple[type, ...],
+def _check_items(problem: ProblemFields, where: str, value: Any, kinds: tuple[type, ...],
                  what: str) -> None:
     """Fail unless ``value`` is a tuple whose items are all instances of ``kinds``."""
     if not isinstance(value, tuple):
@@ -154,7 +154,7 @@ def _check_items(problem: AssemblyProblem, where: str, value: Any, kinds: tuple[
             _fail(problem, f"{where}[{n}]", f"must be a {what}, got {show_value(item)}")
 
 
-def check_problem(problem: AssemblyProblem) -> None:
+def check_problem(problem: ProblemFields) -> None:
     """Raise :class:`~hrc_asp.ProblemError` for the first thing wrong with ``problem``."""
     _check_text(problem, "problem.name", problem.name)
     _check_text(problem, "problem.description", problem.description, multiline=True)
@@ -237,7 +237,7 @@ def check_problem(problem: AssemblyProblem) -> None:
             _fail(problem, where, f"first and then are the same task ({rule.first})")
 
 
-def _check_robot(problem: AssemblyProblem, ids: dict[int, int]) -> None:
+def _check_robot(problem: ProblemFields, ids: dict[int, int]) -> None:
     robot = problem.robot
     if not isinstance(robot, RobotSpec):
         _fail(problem, "robot", f"must be a RobotSpec, got {show_value(robot)}")
@@ -262,7 +262,7 @@ def _check_robot(problem: AssemblyProblem, ids: dict[int, int]) -> None:
                   "task times must stay > 0")
 
 
-def _check_human(problem: AssemblyProblem) -> None:
+def _check_human(problem: ProblemFields) -> None:
     if not isinstance(problem.human, tuple) or not all(
             isinstance(item, tuple) and len(item) == 2 for item in problem.human):
         _fail(problem, "human", "must be a table (dict) of option names and values, got "
@@ -284,7 +284,7 @@ def _check_human(problem: AssemblyProblem) -> None:
             _check_number(problem, f"human.{key}", value)
 
 
-def _lowest_times(problem: AssemblyProblem, base: tuple[float, ...],
+def _lowest_times(problem: ProblemFields, base: tuple[float, ...],
                   desc: dict[int, set[int]] | None = None,
                   ) -> tuple[list[float], list[list[int]]]:
     """Per action: a lower bound on its time from ``base`` and the negative corrections that
@@ -300,7 +300,7 @@ def _lowest_times(problem: AssemblyProblem, base: tuple[float, ...],
     return lowest, contributors
 
 
-def _check_acyclic(problem: AssemblyProblem) -> None:
+def _check_acyclic(problem: ProblemFields) -> None:
     """Fail naming one precedence cycle, if there is any."""
     after = {t.id: t.after for t in problem.tasks}
     state: dict[int, int] = {}  # 1 = on the current path, 2 = finished
@@ -326,7 +326,7 @@ def _check_acyclic(problem: AssemblyProblem) -> None:
                 iters.append(iter(after[nxt]))
 
 
-def descendants(problem: AssemblyProblem) -> dict[int, set[int]]:
+def descendants(problem: ProblemFields) -> dict[int, set[int]]:
     """For each task id, the ids of the tasks that (transitively) wait for it."""
     children: dict[int, list[int]] = {t.id: [] for t in problem.tasks}
     for t in problem.tasks:
@@ -345,7 +345,7 @@ def descendants(problem: AssemblyProblem) -> dict[int, set[int]]:
     return result
 
 
-def _check_task_times_positive(problem: AssemblyProblem) -> None:
+def _check_task_times_positive(problem: ProblemFields) -> None:
     """Fail when some task's time (eq. 18) could reach zero or less.
 
     A task's time is lowest when every task that may precede it with a negative correction is

@@ -167,10 +167,8 @@ class _DynamicProgram:
 
     def __init__(self, problem: AssemblyProblem, rules: PreferenceConstraints | None,
                  times: _IntegerTimes | None = None) -> None:
+        limits.check_task_count(problem)
         n = problem.n_tasks
-        if n > limits.MAX_SOLVER_TASKS:
-            raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
-                                   f"{limits.MAX_SOLVER_TASKS} tasks, got {n}")
         self.problem = problem
         self.rules = rules
         self.track_last = rules is not None and rules.track_last

@@ -12,6 +12,14 @@ MAX_SOLVER_TASKS = 60
 MAX_LAYER_STATES = 20_000_000
 
 
+def check_task_count(problem: AssemblyProblem) -> None:
+    """Raise :class:`SolverLimitError` for a problem of more than :data:`MAX_SOLVER_TASKS` tasks
+    (done-sets are bit masks in 64-bit integers)."""
+    if problem.n_tasks > MAX_SOLVER_TASKS:
+        raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
+                               f"{MAX_SOLVER_TASKS} tasks, got {problem.n_tasks}")
+
+
 def check_solver_limits(problem: AssemblyProblem) -> None:
     """Raise :class:`SolverLimitError` now if the exact solver surely cannot handle ``problem``.
 
@@ -22,10 +30,7 @@ def check_solver_limits(problem: AssemblyProblem) -> None:
     layer needs at least ``C(a, j) * (a - j)`` candidate states. Passing this check does not
     promise that the solve fits; the DP still checks every layer before building it.
     """
-    n = problem.n_tasks
-    if n > MAX_SOLVER_TASKS:
-        raise SolverLimitError(f"{problem.source}: the exact solver handles at most "
-                               f"{MAX_SOLVER_TASKS} tasks, got {n}")
+    check_task_count(problem)
     a = len(maximum_antichain(problem.prerequisite_masks))
     needed = max(math.comb(a, j) * (a - j) for j in range(a))
     if needed > MAX_LAYER_STATES:
