@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 import textwrap
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -232,3 +233,28 @@ def test_team_tables_must_be_tables():
         text = f"{key} = 3\n" + MINIMAL.format(task="", extra="")
         with pytest.raises(ProblemError, match=f"{key}: must be a table"):
             hrc_asp.parse_problem(text, "p.toml")
+
+
+class _Picky(PreferenceHuman):
+    """A plug-in whose constructor refuses a parameter in its own way (a plain ValueError)."""
+
+    defaults: ClassVar[dict[str, float]] = {"patience": 1.0}
+
+    def __init__(self, problem, **options):
+        super().__init__(problem, **options)
+        if self.options["patience"] <= 0:
+            raise ValueError("patience must be positive")
+
+
+def test_a_plugin_refusing_its_options_is_a_library_error(capsys):
+    from hrc_asp.cli import main
+    from hrc_asp.errors import ConfigurationError
+
+    airplane = hrc_asp.load_problem("airplane")
+    with pytest.raises(ConfigurationError, match="patience must be positive"):
+        make_human(_Picky, airplane, patience=-1.0)
+    assert make_human(_Picky, airplane).options["patience"] == 1.0
+    code = main(["play", "--human-model", f"{__name__}:_Picky", "--human-option",
+                 "patience=-1", "--robot", "greedy"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "patience must be positive" in err and "\n" not in err

@@ -1,6 +1,6 @@
-"""Policies saved before the saved-policy layout was one still load, and act as they did.
+"""Policies saved in the older layouts still load, and act as they did when saved.
 
-``tests/data/old_policies`` holds folders written by the earlier code: single-agent policies
+``tests/data/old_policies`` holds folders in those layouts: single-agent policies
 (``policy.json`` without a ``"weights"`` entry, beside ``weights.pt`` or ``qtable.npz``, and the
 ``problem.toml`` and ``environment.json`` that ``hrc-asp train`` adds) and an HRC robot policy
 in the older HRC layout (``hrc_policy.json`` beside ``policy.pt``). Each must give the output it
@@ -127,10 +127,17 @@ def test_an_old_hrc_folder_without_its_weights_is_a_clear_error(tmp_path):
         assert str(error.value).startswith(str(folder)) and "\n" not in str(error.value)
 
 
-@pytest.mark.parametrize("name", ["dqn", "qlearning"])
+@pytest.mark.parametrize("name", ["dqn", "qlearning", "a2c"])
 def test_a_single_agent_policy_is_not_taken_for_an_hrc_robot(name):
-    with pytest.raises(PolicyFileError, match="not a MaskablePPO policy"):
+    # a2c is a MaskablePPO network too: what it was trained on tells it apart
+    with pytest.raises(PolicyFileError, match=r"not a (MaskablePPO|human-robot) policy"):
         load_hrc_policy(OLD / name)
+
+
+def test_sequence_of_an_hrc_policy_says_what_it_is(capsys):
+    assert main(["sequence", str(OLD / "hrc_robot")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "a human-robot policy" in err and "hrc-asp play --robot" in err and "\n" not in err
 
 
 # ---------------------------------------------------------------- one layout for both kinds

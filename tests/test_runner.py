@@ -131,9 +131,9 @@ def test_a_record_without_a_checksum_vouches_only_where_the_study_allows_it(tmp_
     assert recorded_logs(tmp_path, parse, unchecked_length="length")[1] == [log.name]
 
 
-def test_make_env_is_public_and_the_old_name_still_works():
+def test_make_env_builds_the_studys_environment():
     env = study.make_env("airplane", False, "raise")
-    assert isinstance(env, AssemblySequenceEnv) and study._make_env is study.make_env
+    assert isinstance(env, AssemblySequenceEnv) and env.invalid_action == "raise"
 
 
 @pytest.mark.parametrize("make", [

@@ -15,7 +15,7 @@ import warnings
 from collections.abc import Sequence
 
 from hrc_asp import __version__
-from hrc_asp.cli.common import error, one_line, problem_help, show_warning
+from hrc_asp.cli.common import error, problem_help, show_warning, shown_line
 from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.problem_commands import add_problem_commands
 from hrc_asp.cli.study_commands import add_study_commands
@@ -47,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except HrcAspError as exc:  # bad input, named by the library
             return error(exc)
         except OSError as exc:
-            print(f"hrc-asp: error: {one_line(exc)}", file=sys.stderr)
+            print(f"hrc-asp: error: {shown_line(exc)}", file=sys.stderr)
             return 1
         except KeyboardInterrupt:
             print("hrc-asp: interrupted", file=sys.stderr)

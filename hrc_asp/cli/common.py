@@ -152,7 +152,7 @@ def _option(text: str) -> tuple[str, Any]:
 # ----------------------------------------------------------------------------- messages
 
 
-def one_line(exc: BaseException | str) -> str:
+def shown_line(exc: BaseException | str) -> str:
     """A message as one terminal-safe line (whitespace folded, control characters escaped)."""
     return terminal_safe(" ".join(str(exc).split()))
 
@@ -165,7 +165,7 @@ def error(exc: BaseException | str, where: Path | str | None = None, what: str =
     :param what: what ``where`` is not (the message then follows in parentheses)
     :return: :data:`EXIT_USAGE`, for a command to return
     """
-    message = one_line(exc)
+    message = shown_line(exc)
     if where is not None and terminal_safe(where) not in message:
         message = f"{terminal_safe(where)}: {what + ' (' + message + ')' if what else message}"
     print(f"hrc-asp: error: {message}", file=sys.stderr)
@@ -174,7 +174,7 @@ def error(exc: BaseException | str, where: Path | str | None = None, what: str =
 
 def warn(message: str) -> None:
     """Print ``warning: message`` on one line."""
-    print(f"warning: {one_line(message)}", file=sys.stderr)
+    print(f"warning: {shown_line(message)}", file=sys.stderr)
 
 
 def show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
@@ -185,4 +185,4 @@ def show_warning(message: Warning | str, category: type[Warning], filename: str,
     """
     stream = sys.stderr if file is None else file
     with contextlib.suppress(OSError):  # a closed stream, as warnings itself tolerates
-        stream.write(f"warning: {one_line(str(message))}\n")
+        stream.write(f"warning: {shown_line(str(message))}\n")

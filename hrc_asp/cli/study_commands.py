@@ -19,7 +19,7 @@ from hrc_asp.cli.common import (
     _seed,
     _seeds,
     error,
-    one_line,
+    shown_line,
 )
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
@@ -93,6 +93,9 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         policy = load_policy(folder)
     except (HrcAspError, OSError) as exc:  # a broken or foreign folder is bad input
         return error(exc, folder)
+    if (policy.trained_on or {}).get("mode") is not None:
+        return error(f"{folder}: a human-robot policy, not a single-agent one; play beside it "
+                     "with 'hrc-asp play --robot'")
     problem = load_problem(args.problem or folder / "problem.toml")
     environment = folder / ENVIRONMENT_FILE
     try:
@@ -116,7 +119,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
             check(env.observation_space, env.action_space)
         info = rollout(policy, env, seed=0)
     except HrcAspError as exc:
-        return error(f"{unfit}: {one_line(exc).removeprefix(f'{terminal_safe(folder)}: ')}")
+        return error(f"{unfit}: {shown_line(exc).removeprefix(f'{terminal_safe(folder)}: ')}")
     if not info["finished"]:
         print(f"the policy did not finish the assembly (did {info['sequence']})")
         return 1

@@ -66,7 +66,7 @@ def sequence_time_bins(times: np.ndarray, max_bins: int = MAX_HISTOGRAM_BINS) ->
     times = np.asarray(times, dtype=np.float64)
     if times.size == 0 or max_bins < 1:
         raise ConfigurationError(f"sequence_time_bins needs times and max_bins >= 1, got "
-                         f"{times.size} times and max_bins={max_bins}")
+                                 f"{times.size} times and max_bins={max_bins}")
     low, high = math.floor(times.min()) - 0.25, math.ceil(times.max()) + 0.75
     if math.ceil((high - low) / 0.5) - 1 <= max_bins:  # the size np.arange would give
         return np.arange(low, high, 0.5)

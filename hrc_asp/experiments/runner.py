@@ -6,8 +6,8 @@ writes them as ``trials/<name>.csv`` and then ``trials/<name>.json``, the trial'
 holds the signature and the log's row count and SHA-256. Both are written atomically
 (temporary file, then rename). A rerun skips every trial whose record has the trial's current
 signature and describes the log beside it, and produces the others again, so an interrupted
-study resumes; since a trial's numbers depend only on its own seed, the final files equal an
-uninterrupted run's byte for byte.
+study resumes; since a trial's numbers depend only on its own seed, the trial logs equal an
+uninterrupted run's byte for byte (the records differ only in their wall times).
 
 Reading back, :func:`recorded_logs` trusts a log only when its record vouches for it, and names
 the files it leaves out.

@@ -51,9 +51,6 @@ def make_env(problem: str | Path | AssemblyProblem, stochastic: bool, invalid_ac
                                observe_history=observe_history)
 
 
-_make_env = make_env  # the name used before make_env was public
-
-
 def _versions() -> dict[str, str]:
     """Versions of this package and the libraries behind the trainers (for the record only)."""
     versions = {}

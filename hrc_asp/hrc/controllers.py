@@ -23,6 +23,8 @@ from hrc_asp.seeding import trial_seeds
 
 #: ``controller(team, observation_vector, mask) -> action`` for one agent of the team.
 Controller = Callable[[TeamAssembly, np.ndarray, np.ndarray], int]
+#: What ``trained_on['mode']`` of a human-robot policy says it was trained as.
+HRC_MODES = ("robot", "pair")
 ROBOT_CONTROLLERS = ("random", "greedy")
 
 
@@ -100,6 +102,10 @@ def load_hrc_policy(folder: Path, *, observation_space: Any = None, action_space
                               f"{WEIGHTS_FILE}; write one with 'hrc-asp train-hrc')")
     policy = load_policy(folder)
     network = getattr(policy, "network", None)
+    mode = (policy.trained_on or {}).get("mode")
+    if network is not None and mode not in HRC_MODES:
+        raise PolicyFileError(f"{folder}: not a human-robot policy (a single-agent "
+                              f"{policy.algorithm} policy; write one with 'hrc-asp train-hrc')")
     if network is None:
         raise PolicyFileError(f"{folder}: not a MaskablePPO policy (a {policy.algorithm} "
                               "policy)")

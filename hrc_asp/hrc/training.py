@@ -36,7 +36,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import merge_hyperparameters
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import spawn_seeds, trial_seeds
@@ -76,13 +75,13 @@ class VecActionMaskFromObservation(VecEnvWrapper):
         # reset() below relies on this layout: one vector env (the agents' slots) per copy
         if not isinstance(venv, SB3VecEnvWrapper) or not isinstance(venv.venv, ConcatVecEnv):
             inner = type(getattr(venv, "venv", None)).__name__
-            raise ConfigurationError("expected SuperSuit's SB3VecEnvWrapper around a "
-                                     f"ConcatVecEnv, got {type(venv).__name__} around {inner}")
+            raise TypeError("expected SuperSuit's SB3VecEnvWrapper around a "
+                            f"ConcatVecEnv, got {type(venv).__name__} around {inner}")
         space = venv.observation_space
         if not isinstance(space, spaces.Dict) or set(space.spaces) != {"observation",
                                                                         "action_mask"}:
-            raise ConfigurationError("expected Dict observations with 'observation' and "
-                                     f"'action_mask', got {space}")
+            raise ValueError("expected Dict observations with 'observation' and "
+                             f"'action_mask', got {space}")
         super().__init__(venv, observation_space=space["observation"])
         self._masks = np.ones((venv.num_envs, venv.action_space.n), dtype=bool)
         self._copies = venv.venv.vec_envs

@@ -98,7 +98,9 @@ def make_human(spec: str | type[HumanModel] | None, problem: AssemblyProblem,
         model = get_human_model(spec)
     try:
         return model(problem, **options)
-    except TypeError as exc:  # e.g. an abstract class, or a constructor with other arguments
+    except ConfigurationError:
+        raise
+    except (TypeError, ValueError) as exc:  # an abstract class, other arguments, a bad option
         raise ConfigurationError(f"human model {spec!r} cannot be built: {exc}") from None
 
 

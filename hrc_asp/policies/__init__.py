@@ -16,16 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import ConfigurationError, PolicyFileError
-from hrc_asp.policies.base import (
-    POLICY_FILE,
-    Policy,
-    TrainResult,
-    merge_hyperparameters,
-    one_line,
-    rollout,
-)
+from hrc_asp.policies.base import Policy, TrainResult, merge_hyperparameters, rollout
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
-from hrc_asp.policies.saved import TRAINED_ON, read_policy_json
+from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, one_line, read_policy_json
 
 
 @dataclass(frozen=True)
@@ -107,7 +100,7 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
 
     A policy folder is data: only JSON, tensors (``weights_only``) and NumPy arrays are read,
     and only registered classes are built. A broken or foreign folder, or one made for other
-    spaces, raises :class:`~hrc_asp.policies.base.PolicyFileError` (a ``ValueError``) naming it.
+    spaces, raises :class:`~hrc_asp.errors.PolicyFileError` (a ``ValueError``) naming it.
     """
     folder = Path(folder)
     meta_path = folder / POLICY_FILE

@@ -19,14 +19,7 @@ import numpy as np
 
 from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
-from hrc_asp.policies.saved import (
-    POLICY_FILE,
-    file_in_folder,
-    not_own_file,
-    one_line,
-    read_json_object,
-    write_policy_json,
-)
+from hrc_asp.policies.saved import write_policy_json
 
 EnvFactory = Callable[[], gym.Env]
 
@@ -153,7 +146,6 @@ def rollout(policy: Policy, env: gym.Env, seed: int | None = None) -> dict[str, 
 
 
 __all__ = [
-    "POLICY_FILE",
     "EnvFactory",
     "Policy",
     "Progress",
@@ -161,12 +153,8 @@ __all__ = [
     "Trainer",
     "check_fit",
     "describe_space",
-    "file_in_folder",
     "logged_env",
     "merge_hyperparameters",
-    "not_own_file",
-    "one_line",
-    "read_json_object",
     "rollout",
     "space_mismatch",
 ]

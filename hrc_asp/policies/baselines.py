@@ -8,14 +8,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from hrc_asp.policies.base import (
-    EnvFactory,
-    Policy,
-    Progress,
-    TrainResult,
-    file_in_folder,
-    logged_env,
-)
+from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
+from hrc_asp.policies.saved import file_in_folder
 from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import trial_seeds

@@ -97,4 +97,4 @@ def find_logger(env: gym.Env | Any) -> EpisodeLogger:
         if isinstance(current, EpisodeLogger):
             return current
         current = getattr(current, "env", None)
-    raise ConfigurationError("the environment has no EpisodeLogger wrapper")
+    raise ValueError("the environment has no EpisodeLogger wrapper")  # a trainer's bug

@@ -14,7 +14,8 @@ cost, so the learners (A2C, PPO, DQN and Rainbow) act through what this module o
 A chain is a list of layers, each a tuple ``(kind, weight, bias)``: ``"linear"`` with the
 transposed weight ``(in, out)`` and the bias, ``"noisy"`` (a factorized-Gaussian layer, see
 :func:`noisy_layer`), or an activation ``"Tanh"`` / ``"ReLU"`` (weight and bias None). Every
-layer computes in float32 exactly the operations of its PyTorch module, in the same order.
+layer computes in float32 the operations of its PyTorch module (the tests check agreement to
+float32 rounding; the study's logs, which depend on every greedy choice, are unchanged).
 
 The first layer of a one-hot input can be evaluated two ways, which round differently in the
 last bit: :func:`run_chain` sums the weight rows at the hot columns (A2C, PPO, DQN);

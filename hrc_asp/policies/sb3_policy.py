@@ -35,7 +35,7 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
-from hrc_asp.errors import PluginError, PolicyFileError
+from hrc_asp.errors import ConfigurationError, PluginError, PolicyFileError
 from hrc_asp.output import write_atomically
 from hrc_asp.policies.base import Policy
 from hrc_asp.policies.saved import (
@@ -93,7 +93,7 @@ def _number_list(array: np.ndarray) -> list[Any]:
     if array.dtype.kind != "f":
         return array.tolist()
     if np.isnan(array).any():
-        raise PolicyFileError("a Box space with NaN bounds cannot be saved")
+        raise ConfigurationError("a Box space with NaN bounds cannot be saved")
 
     def number(v: float) -> float | str:
         return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
@@ -111,8 +111,8 @@ def space_to_json(space: gym.Space) -> dict[str, Any]:
     if isinstance(space, spaces.Box):
         return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
                 "low": _number_list(space.low), "high": _number_list(space.high)}
-    raise PolicyFileError(f"a {type(space).__name__} space cannot be saved with a policy (Box, "
-                          "Discrete and MultiDiscrete can)")
+    raise ConfigurationError(f"a {type(space).__name__} space cannot be saved with a policy "
+                             "(Box, Discrete and MultiDiscrete can)")
 
 
 def _is_int(value: Any) -> bool:
@@ -195,20 +195,20 @@ def space_from_json(data: Any, what: str) -> gym.Space:
 
 
 def _plain(value: Any, what: str) -> Any:
-    """``value`` as JSON data (tuples to lists); PolicyFileError for anything else."""
+    """``value`` as JSON data (tuples to lists); ConfigurationError for anything else."""
     if value is None or isinstance(value, bool | str):
         return value
     if isinstance(value, int | np.integer):
         return int(value)
     if isinstance(value, float | np.floating):
         if not math.isfinite(value):
-            raise PolicyFileError(f"{what}: {value} is not a finite number")
+            raise ConfigurationError(f"{what}: {value} is not a finite number")
         return float(value)
     if isinstance(value, list | tuple):
         return [_plain(v, what) for v in value]
     if isinstance(value, dict) and all(isinstance(k, str) for k in value):
         return {k: _plain(v, f"{what}.{k}") for k, v in value.items()}
-    raise PolicyFileError(f"{what}: a {type(value).__name__} cannot be saved as data")
+    raise ConfigurationError(f"{what}: a {type(value).__name__} cannot be saved as data")
 
 
 def _settings_of(cls: type[BasePolicy]) -> dict[str, Any]:
@@ -245,8 +245,8 @@ def describe_policy(network: BasePolicy) -> dict[str, Any]:
     classes = policy_classes()
     name = next((n for n, c in classes.items() if c is type(network)), None)
     if name is None:
-        raise PluginError(f"policy class {type(network).__name__} is not registered for "
-                          "saving (known: " + ", ".join(classes) + ")")
+        raise ConfigurationError(f"policy class {type(network).__name__} is not registered for "
+                                 "saving (known: " + ", ".join(classes) + ")")
     settings: dict[str, Any] = {}
     for key, value in network._get_constructor_parameters().items():
         if key in _NOT_SAVED:
@@ -254,8 +254,8 @@ def describe_policy(network: BasePolicy) -> dict[str, Any]:
         if key in _CLASS_SETTINGS:
             named = next((n for n, c in _CLASS_SETTINGS[key].items() if c is value), None)
             if named is None:
-                raise PluginError(f"{name} setting {key}: {value!r} is not one of "
-                                  f"{', '.join(_CLASS_SETTINGS[key])}")
+                raise ConfigurationError(f"{name} setting {key}: {value!r} is not one of "
+                                         f"{', '.join(_CLASS_SETTINGS[key])}")
             settings[key] = named
         else:
             settings[key] = _plain(value, f"{name} setting {key}")

@@ -63,7 +63,7 @@ class SumTree:
         if leaves.min() < 0 or leaves.max() >= self.capacity:
             raise IndexError(f"leaf out of range 0..{self.capacity - 1}")
         if (priorities < 0).any() or not np.isfinite(priorities).all():
-            raise ConfigurationError("priorities must be finite and >= 0")
+            raise ValueError("priorities must be finite and >= 0")  # a diverged loss: a bug
         tree = self.tree
         if leaves.size == 1:  # one new transition per environment step: a plain loop is faster
             node = self.size + int(leaves[0])
