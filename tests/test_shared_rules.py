@@ -209,3 +209,31 @@ def test_unknown_agents_are_invalid_actions():
 def test_bad_arguments_of_the_dynamics_and_the_generator_are_configuration_errors(make):
     with pytest.raises(ConfigurationError):
         make()
+
+
+def test_topological_order_and_closure_of_bit_masks():
+    from hrc_asp.problem.graph import ancestor_masks, topological_order
+
+    prerequisites = [0, 0b1, 0b10, 0b101]  # 1 after 0, 2 after 1, 3 after 0 and 2
+    order = topological_order(prerequisites)
+    assert sorted(order) == [0, 1, 2, 3]
+    assert all(order.index(j) < order.index(i) for i, mask in enumerate(prerequisites)
+               for j in range(4) if mask >> j & 1)
+    assert ancestor_masks(prerequisites) == [0, 0b1, 0b11, 0b111]
+    cyclic = [0b10, 0b1, 0]  # 0 and 1 wait for each other
+    assert topological_order(cyclic) is None
+    assert ancestor_masks(cyclic) == [0b11, 0b11, 0]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_descendants_are_the_tasks_that_wait(seed):
+    from hrc_asp.problem.validation import descendants
+
+    problem = hrc_asp.generate(14, seed, edge_probability=0.3)
+    after = {t.id: set(t.after) for t in problem.tasks}
+
+    def waits_for(task: int, other: int) -> bool:
+        return other in after[task] or any(waits_for(p, other) for p in after[task])
+
+    expected = {t: {u for u in after if waits_for(u, t)} for t in after}
+    assert descendants(problem) == expected

@@ -6,7 +6,7 @@ warns when they leave none, and the generator draws until they leave some.
 
 from __future__ import annotations
 
-from hrc_asp.problem.graph import ancestor_masks, is_open, topological_order
+from hrc_asp.problem.graph import ancestor_masks, open_tasks, topological_order
 from hrc_asp.problem.model import AssemblyProblem
 
 #: Default budget of :func:`has_wanted_sequence` when called on files a user hands us.
@@ -43,9 +43,9 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
                 return False
 
     def options(done: int, last: int) -> list[int]:
-        position = done.bit_count()
+        position, ready = done.bit_count(), open_tasks(done, prereq)
         return [i for i in range(n)
-                if is_open(i, done, prereq[i])
+                if ready >> i & 1
                 and position not in rules.forbidden_positions[i]
                 and last not in rules.forbidden_after[i]]
 

@@ -40,19 +40,23 @@ def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
 
 
 def topological_order(prerequisite_masks: Sequence[int]) -> list[int] | None:
-    """The tasks in an order that respects every prerequisite (Kahn's algorithm: do all open
-    tasks, round after round), or None when a precedence cycle leaves some never open."""
-    order, done = [], 0
-    while len(order) < len(prerequisite_masks):
-        ready = open_tasks(done, prerequisite_masks)
-        if not ready:
-            return None
-        done |= ready
-        while ready:
-            low = ready & -ready
-            order.append(low.bit_length() - 1)
-            ready ^= low
-    return order
+    """The tasks in an order that respects every prerequisite (Kahn's algorithm), or None when
+    a precedence cycle leaves some never open."""
+    n = len(prerequisite_masks)
+    waiting = [mask.bit_count() for mask in prerequisite_masks]  # prerequisites not yet done
+    dependants: list[list[int]] = [[] for _ in range(n)]
+    for task, rest in enumerate(prerequisite_masks):
+        while rest:
+            low = rest & -rest
+            dependants[low.bit_length() - 1].append(task)
+            rest ^= low
+    order = [task for task in range(n) if not waiting[task]]
+    for done in order:  # the list grows as tasks open
+        for task in dependants[done]:
+            waiting[task] -= 1
+            if not waiting[task]:
+                order.append(task)
+    return order if len(order) == n else None
 
 
 def ancestor_masks(prerequisite_masks: Sequence[int]) -> list[int]:

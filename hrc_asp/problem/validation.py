@@ -14,6 +14,7 @@ import warnings
 from typing import Any, Protocol
 
 from hrc_asp.errors import ProblemError, ProblemWarning
+from hrc_asp.problem.graph import ancestor_masks
 from hrc_asp.problem.parts import (
     AdjacentRule,
     BeforeRule,
@@ -327,21 +328,22 @@ def _check_acyclic(problem: ProblemFields) -> None:
 
 
 def descendants(problem: ProblemFields) -> dict[int, set[int]]:
-    """For each task id, the ids of the tasks that (transitively) wait for it."""
-    children: dict[int, list[int]] = {t.id: [] for t in problem.tasks}
+    """For each task id, the ids of the tasks that (transitively) wait for it (after the
+    references and acyclicity are checked)."""
+    ids = [t.id for t in problem.tasks]
+    index = {tid: i for i, tid in enumerate(ids)}
+    prerequisites = []
     for t in problem.tasks:
+        mask = 0
         for p in t.after:
-            children[p].append(t.id)
-    result: dict[int, set[int]] = {}
-    for tid in children:
-        seen: set[int] = set()
-        stack = list(children[tid])
-        while stack:
-            c = stack.pop()
-            if c not in seen:
-                seen.add(c)
-                stack.extend(children[c])
-        result[tid] = seen
+            mask |= 1 << index[p]
+        prerequisites.append(mask)
+    result: dict[int, set[int]] = {tid: set() for tid in ids}
+    for waiting, mask in zip(ids, ancestor_masks(prerequisites), strict=True):
+        while mask:
+            low = mask & -mask
+            result[ids[low.bit_length() - 1]].add(waiting)
+            mask ^= low
     return result
 
 
