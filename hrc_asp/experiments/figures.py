@@ -1,4 +1,4 @@
-"""The study's figures (paper Figs. 3 and 5-8) as PNG files."""
+"""The study's figures (paper Figs. 3 and 5-8) and its budget curves as PNG files."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")  # files only; never needs a display
 
@@ -13,7 +14,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from hrc_asp.errors import ConfigurationError, SolverLimitError
-from hrc_asp.experiments.metrics import WINDOW, TrialLog
+from hrc_asp.experiments.metrics import (
+    BUDGET_WINDOW,
+    BUDGETS,
+    NEAR,
+    WINDOW,
+    TrialLog,
+    budget_gap_curve,
+    cumulative_unwanted,
+    report_order,
+)
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver.dp import enumerate_sequences
@@ -97,6 +107,65 @@ def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
     return path
 
 
+def budget_figure(path: Path, logs: list[TrialLog], optimum: float) -> Path:
+    """The budget curves: one panel per setting; above, the gap of :func:`budget_gap_curve`
+    (the wanted mean of the last :data:`BUDGET_WINDOW` finished episodes) against episodes,
+    below, the cumulative unwanted; one line per algorithm (mean over seeds), on a log-scaled
+    episode axis from episode :data:`BUDGET_WINDOW`, with a marker at each budget of the
+    budget table.
+
+    The gap's mean is NaN (no line) where a seed had no wanted episode in its window, as in
+    the table.
+    """
+    settings = sorted({log.setting for log in logs}, key=lambda s: (s != "deterministic", s))
+    algorithms = sorted({log.algorithm for log in logs}, key=lambda a: report_order((a, "")))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = plt.subplots(2, len(settings), figsize=(5.5 * len(settings) + 2.5, 8),
+                             squeeze=False, sharex="col")
+    for column, setting in enumerate(settings):
+        gap_ax, unw_ax = axes[0, column], axes[1, column]
+        longest = max(log.deterministic_time.size for log in logs if log.setting == setting)
+        for n, algorithm in enumerate(algorithms):
+            group = [g for g in logs if g.algorithm == algorithm and g.setting == setting]
+            if not group:
+                continue
+            length = min(g.deterministic_time.size for g in group)
+            gap = np.mean([budget_gap_curve(g, optimum)[:length] for g in group], axis=0)
+            unwanted = np.mean([cumulative_unwanted(g)[:length] for g in group], axis=0)
+            x = np.arange(1, length + 1)
+            shown = x >= min(BUDGET_WINDOW, length)
+            marks = [b - 1 for b in BUDGETS if b <= length]
+            style = {"color": colors[n % len(colors)], "linewidth": 1.2, "marker": "o",
+                     "markersize": 4, "markevery": [m - int(np.argmax(shown)) for m in marks]}
+            gap_ax.plot(x[shown], gap[shown], label=algorithm, **style)
+            unw_ax.plot(x[shown], unwanted[shown], label=algorithm, **style)
+        gap_ax.axhline(100 * NEAR, color="black", linestyle=":", linewidth=1,
+                       label=f"{100 * NEAR:g} % of the optimum")
+        gap_ax.set_xscale("log")
+        gap_ax.set_ylabel(f"gap to the optimum [%], last {BUDGET_WINDOW} wanted")
+        gap_ax.set_title(f"{setting}: gap (mean over seeds)")
+        unw_ax.set_xscale("log")
+        unw_ax.set_yscale("symlog", linthresh=10)  # random's thousands beside a handful
+        unw_ax.set_ylim(bottom=0)
+        unw_ax.set_xlabel("episode")
+        unw_ax.set_ylabel("cumulative unwanted assemblies")
+        unw_ax.set_title(f"{setting}: cumulative unwanted (mean over seeds)")
+        ticks = [min(BUDGET_WINDOW, longest), *(b for b in BUDGETS if b <= longest)]
+        for ax in (gap_ax, unw_ax):
+            ax.set_xticks(ticks, [f"{t:,}".replace(",", " ") for t in ticks])
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            ax.grid(True, which="major", linewidth=0.4, alpha=0.5)
+    legend: dict[str, object] = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, handle)
+    fig.legend(list(legend.values()), list(legend), loc="center right", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1 - 2.0 / (5.5 * len(settings) + 2.5), 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
                  optimum: float) -> dict[str, Path]:
     """All figures of a study into ``folder``; returns name -> file."""
@@ -136,4 +205,5 @@ def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
             fig.savefig(path, dpi=120)
             plt.close(fig)
             figures[f"{name}, {setting}"] = path
+    figures["budget curves"] = budget_figure(folder / "budget.png", logs, optimum)
     return figures

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
@@ -123,18 +124,23 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
     return float(array.mean()), float(array.std(ddof=0))
 
 
+def report_order(key: tuple[str, str]) -> tuple[int, str, bool, str]:
+    """Sort key of an (algorithm, setting) pair in the report: the paper's algorithms first,
+    then the others in registry order (unknown names last), deterministic before stochastic."""
+    order = list(dict.fromkeys([*PAPER_ALGORITHMS, *ALGORITHMS]))
+    rank = {name: n for n, name in enumerate(order)}
+    algorithm, setting = key
+    return rank.get(algorithm, len(rank)), algorithm, setting != "deterministic", setting
+
+
 def summarize(logs: list[TrialLog], optimum: float) -> list[Summary]:
-    """One :class:`Summary` per (algorithm, setting): the paper's algorithms first, then the
-    others in registry order (unknown names last), deterministic before stochastic."""
+    """One :class:`Summary` per (algorithm, setting), in :func:`report_order`."""
     groups: dict[tuple[str, str], list[TrialMetrics]] = {}
     for log in logs:
         groups.setdefault((log.algorithm, log.setting), []).append(trial_metrics(log, optimum))
-    order = list(dict.fromkeys([*PAPER_ALGORITHMS, *ALGORITHMS]))
-    rank = {name: n for n, name in enumerate(order)}
     summaries = []
-    for (algorithm, setting), metrics in sorted(groups.items(), key=lambda item: (
-            rank.get(item[0][0], len(rank)), item[0][0], item[0][1] != "deterministic",
-            item[0][1])):
+    for (algorithm, setting), metrics in sorted(groups.items(),
+                                                key=lambda item: report_order(item[0])):
         reached = [m.episodes_to_near for m in metrics if m.episodes_to_near is not None]
         summaries.append(Summary(
             algorithm, setting, len(metrics),
@@ -148,4 +154,102 @@ def summarize(logs: list[TrialLog], optimum: float) -> list[Summary]:
             _mean_std([m.final_unwanted for m in metrics]),
             _mean_std([m.final_wanted_time for m in metrics]),
         ))
+    return summaries
+
+
+# ------------------------------------------------------------------ budget curves
+
+#: Episode budgets of the budget table: how near the optimum, and at how many unwanted
+#: assemblies, each algorithm is after this many episodes (those a study reaches).
+BUDGETS = (50, 100, 200, 500, 1000, 10_000)
+#: Finished episodes averaged for the gap at a budget (the last ones before it).
+BUDGET_WINDOW = 20
+
+
+@dataclass(frozen=True)
+class BudgetPoint:
+    """One trial's numbers after its first ``budget`` episodes (see :func:`trial_budgets`)."""
+
+    budget: int
+    gap_percent: float  # of the wanted mean of the last BUDGET_WINDOW finished ones (NaN: none)
+    unwanted: int  # unwanted finished assemblies among the first ``budget`` episodes
+
+
+def trial_budgets(log: TrialLog, optimum: float,
+                  budgets: tuple[int, ...] = BUDGETS) -> list[BudgetPoint]:
+    """The gap and the cumulative unwanted of one trial at each budget it reaches.
+
+    The definitions are :func:`trial_metrics`' applied to the first ``budget`` episodes, with
+    a window of :data:`BUDGET_WINDOW` instead of :data:`WINDOW`: the last
+    ``BUDGET_WINDOW`` *finished* episodes among them (cut-off ones have no full time; fewer
+    if fewer finished), the mean deterministic time of the *wanted* ones among those, and its
+    gap to ``optimum`` (the best wanted time) in percent, NaN if none of them was wanted.
+    Unwanted counts the finished unwanted assemblies. A budget past the log's episodes is
+    left out; budgets are taken in increasing order.
+    """
+    if any(budget < 1 for budget in budgets):
+        raise ConfigurationError(f"budgets must be at least 1 episode, got {list(budgets)}")
+    points = []
+    for budget in sorted(set(budgets)):
+        if budget > log.deterministic_time.size:
+            continue
+        finished = log.finished[:budget]
+        times = log.deterministic_time[:budget][finished][-BUDGET_WINDOW:]
+        unwanted = log.unwanted[:budget][finished][-BUDGET_WINDOW:]
+        wanted = times[~unwanted]
+        mean = float(wanted.mean()) if wanted.size else math.nan
+        points.append(BudgetPoint(budget, 100.0 * (mean - optimum) / optimum,
+                                  int((log.unwanted[:budget] & finished).sum())))
+    return points
+
+
+def budget_gap_curve(log: TrialLog, optimum: float, window: int = BUDGET_WINDOW) -> np.ndarray:
+    """:func:`trial_budgets`' gap at every episode: entry ``e - 1`` is the gap after the first
+    ``e`` episodes (NaN where the window holds no wanted episode)."""
+    finished = log.finished
+    wanted = ~log.unwanted[finished]
+    values = np.where(wanted, log.deterministic_time[finished], 0.0)
+    sums = np.concatenate(([0.0], np.cumsum(values, dtype=np.float64)))
+    counts = np.concatenate(([0], np.cumsum(wanted)))
+    ends = np.cumsum(finished)  # finished episodes among the first e
+    starts = np.maximum(0, ends - window)
+    n = counts[ends] - counts[starts]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, (sums[ends] - sums[starts]) / n, np.nan)
+    return 100.0 * (mean - optimum) / optimum
+
+
+def cumulative_unwanted(log: TrialLog) -> np.ndarray:
+    """Unwanted finished assemblies up to each episode."""
+    return np.cumsum(log.unwanted & log.finished)
+
+
+@dataclass(frozen=True)
+class BudgetSummary:
+    """Mean and standard deviation over seeds of one algorithm in one setting at one budget."""
+
+    algorithm: str
+    setting: str
+    seeds: int
+    budget: int
+    gap_percent: tuple[float, float]  # NaN if a seed had no wanted episode in its window
+    unwanted: tuple[float, float]
+
+
+def summarize_budgets(logs: list[TrialLog], optimum: float,
+                      budgets: tuple[int, ...] = BUDGETS) -> list[BudgetSummary]:
+    """One :class:`BudgetSummary` per (algorithm, setting) and budget, in :func:`report_order`
+    and budget order; a budget only where every seed of the group reached it."""
+    groups: dict[tuple[str, str], list[list[BudgetPoint]]] = {}
+    for log in logs:
+        groups.setdefault((log.algorithm, log.setting), []).append(
+            trial_budgets(log, optimum, budgets))
+    summaries = []
+    for (algorithm, setting), trials in sorted(groups.items(),
+                                               key=lambda item: report_order(item[0])):
+        for n in range(min(len(points) for points in trials)):
+            at = [points[n] for points in trials]
+            summaries.append(BudgetSummary(
+                algorithm, setting, len(at), at[0].budget,
+                _mean_std([p.gap_percent for p in at]), _mean_std([p.unwanted for p in at])))
     return summaries

@@ -1,4 +1,5 @@
-"""The study report: a Markdown table beside the paper's numbers, a summary CSV and figures."""
+"""The study report: a Markdown table beside the paper's numbers, a summary CSV and figures,
+and the budget table (gap and unwanted after 50, 100, ... episodes) with its CSV."""
 
 from __future__ import annotations
 
@@ -13,12 +14,15 @@ from typing import Any
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments.figures import draw_figures
 from hrc_asp.experiments.metrics import (
+    BUDGET_WINDOW,
     NEAR,
     WINDOW,
+    BudgetSummary,
     Summary,
     reference_optimum,
     reference_solution,
     summarize,
+    summarize_budgets,
 )
 from hrc_asp.experiments.runner import ignored_note
 from hrc_asp.experiments.study import recorded_trials
@@ -46,13 +50,16 @@ def _pm(value: tuple[float, float] | None, digits: int = 2) -> str:
     return f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
 
 
+def _paper_gap(time: tuple[float, float]) -> float:
+    return 100 * (time[0] - PAPER_OPTIMUM) / PAPER_OPTIMUM
+
+
 def _paper_cells(summary: Summary) -> list[str]:
     paper = PAPER.get((summary.algorithm, summary.setting))
     if paper is None:
         return ["-", "-", "-"]
     time = paper["time"]
-    gap = 100 * (time[0] - PAPER_OPTIMUM) / PAPER_OPTIMUM
-    return [_pm(time, 1), f"{gap:.2f}", _pm(paper["unwanted"], 0)]
+    return [_pm(time, 1), f"{_paper_gap(time):.2f}", _pm(paper["unwanted"], 0)]
 
 
 def markdown_table(summaries: list[Summary]) -> str:
@@ -69,6 +76,43 @@ def markdown_table(summaries: list[Summary]) -> str:
                  _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1), *_paper_cells(s)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _episodes(budget: int) -> str:
+    return f"{budget:,}".replace(",", " ") + " episodes"
+
+
+def budget_table(summaries: list[BudgetSummary]) -> str:
+    """The budget table: one row per (algorithm, setting), one "gap % / unwanted" column per
+    budget reached, and the paper's gap and unwanted after 10 000 episodes."""
+    budgets = sorted({s.budget for s in summaries})
+    rows: dict[tuple[str, str], dict[int, BudgetSummary]] = {}
+    for s in summaries:
+        rows.setdefault((s.algorithm, s.setting), {})[s.budget] = s
+    header = ["algorithm", "setting", "seeds", *map(_episodes, budgets),
+              f"paper, {_episodes(10_000)}"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (algorithm, setting), at in rows.items():
+        cells = [algorithm, setting, str(next(iter(at.values())).seeds)]
+        cells += [f"{_pm(at[b].gap_percent)} / {_pm(at[b].unwanted, 1)}" if b in at else "-"
+                  for b in budgets]
+        paper = PAPER.get((algorithm, setting))
+        cells.append("-" if paper is None else
+                     f"{_paper_gap(paper['time']):.2f} / {_pm(paper['unwanted'], 0)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def budget_csv(summaries: list[BudgetSummary]) -> str:
+    """``budget.csv``: one row per (algorithm, setting, budget), mean and std over seeds."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["algorithm", "setting", "budget", "seeds", "gap_percent_mean",
+                     "gap_percent_std", "unwanted_mean", "unwanted_std"])
+    for s in summaries:
+        writer.writerow([s.algorithm, s.setting, s.budget, s.seeds, *s.gap_percent,
+                         *s.unwanted])
+    return buffer.getvalue()
 
 
 def summary_csv(summaries: list[Summary]) -> str:
@@ -105,7 +149,8 @@ def _study_facts(run_dir: Path) -> dict[str, Any]:
 
 
 def write_report(run_dir: Path, problem: str | None = None) -> Path:
-    """Summarize the trials in ``run_dir``: ``report.md``, ``summary.csv`` and ``figures/``."""
+    """Summarize the trials in ``run_dir``: ``report.md``, ``summary.csv``, ``budget.csv`` and
+    ``figures/``."""
     facts = _study_facts(run_dir)
     problem = problem or facts.get("config", {}).get("problem", "airplane")
     solution = reference_solution(problem)
@@ -118,6 +163,7 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     if ignored:
         warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
     summaries = summarize(logs, optimum)
+    budgets = summarize_budgets(logs, optimum)
     figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
 
     wall = facts.get("wall_time_s")
@@ -149,9 +195,24 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     if wall is not None:
         lines += [f"Wall time: {wall / 60:.1f} min for {facts.get('ran')} of "
                   f"{facts.get('trials')} trials on {facts.get('jobs')} worker(s).", ""]
+    lines += [
+        "## Budget curves",
+        "",
+        f"After the first N episodes, for each budget the study reaches: the gap to the optimum "
+        f"of the mean deterministic time of the wanted episodes among the last {BUDGET_WINDOW} "
+        f"finished ones (the gap above, over {BUDGET_WINDOW} episodes instead of {WINDOW}; -: "
+        "a seed had no wanted one among them), then the cumulative unwanted assemblies up to "
+        "episode N; mean ± std over seeds, as \"gap % / unwanted\". The paper's column: its "
+        f"gap (of its final time over the last {WINDOW} episodes, wanted and unwanted alike, to "
+        f"its {PAPER_OPTIMUM:g} t.u.) and its unwanted after 10 000 episodes. The same numbers "
+        "are in `budget.csv`.",
+        "",
+        budget_table(budgets) if budgets else "No budget reached.\n",
+    ]
     lines += ["## Figures", ""]
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
     text = "\n".join(lines) + "\n"
     write_atomically(run_dir / "report.md", text)
     write_atomically(run_dir / "summary.csv", summary_csv(summaries))
+    write_atomically(run_dir / "budget.csv", budget_csv(budgets))
     return run_dir / "report.md"
