@@ -73,9 +73,15 @@ def test_signature_changes_with_the_trainer_version(monkeypatch):
     assert trial.signature() != before
 
 
+#: Learners whose numbers changed with the independent seed streams: their trials made before
+#: must be rerun, so their version is at least 2.
+SEEDED_AGAIN = ("qlearning", "dqn", "a2c", "ppo", "rainbow", "rainbow-masked", "random", "greedy")
+
+
 def test_every_algorithm_has_a_version_and_merges_its_trainer_defaults():
     for algorithm in ALGORITHMS.values():
-        assert isinstance(algorithm.version, int) and algorithm.version >= 2
+        assert isinstance(algorithm.version, int) and algorithm.version >= 1
+        assert algorithm.name not in SEEDED_AGAIN or algorithm.version >= 2, algorithm.name
         merged = algorithm.merged_hyperparameters(algorithm.hyperparameters())
         assert algorithm.hyperparameters().items() <= merged.items()
     with pytest.raises(ValueError, match="learning_rat"):

@@ -74,6 +74,9 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
               version=2, defaults="DEFAULTS"),
     Algorithm("rainbow-masked", _P + "rainbow.training", "train_rainbow_masked", "SB3Policy",
               "raise", "Rainbow with action masks", version=2, defaults="DEFAULTS"),
+    Algorithm("model-based", _P + "model_based", "train_model_based", "ModelBasedPolicy",
+              "raise", "Thompson sampling on a learned time model and preference belief, "
+              "planned by DP", version=1, defaults="DEFAULTS"),
     Algorithm("random", _P + "baselines", "train_random", "RandomPolicy", "raise",
               "uniformly random valid action", version=2),
     Algorithm("greedy", _P + "baselines", "train_greedy", "GreedyPolicy", "raise",

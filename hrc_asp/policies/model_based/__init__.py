@@ -1,0 +1,13 @@
+"""A model-based learner for few assemblies: learned time model, preference belief, planning.
+
+See :mod:`hrc_asp.policies.model_based.learner` for the design; it reads nothing of the
+problem, only what the environment shows every learner.
+"""
+
+from hrc_asp.policies.model_based.learner import (
+    DEFAULTS,
+    ModelBasedPolicy,
+    train_model_based,
+)
+
+__all__ = ["DEFAULTS", "ModelBasedPolicy", "train_model_based"]

@@ -1,0 +1,319 @@
+"""The model-based learner: Thompson sampling over a time model and a preference belief.
+
+It learns only from what every learner gets from the environment: the observations (done
+bits and held tool), the action masks, and each episode's measured ``assembly_time`` and
+``unwanted`` verdict from the final info. It never reads the problem (its times, corrections,
+preference rules or prerequisites); a test trains it on an environment whose problem object
+raises on any attribute access from code outside the environment and its dynamics.
+
+* Structure: a task's tool is the tool shown after doing it; a task's prerequisites are taken
+  as the intersection of the done sets at which the mask offered it, a superset of the true
+  ones, so planned sequences are always feasible.
+* Time: :class:`~hrc_asp.policies.model_based.time_model.TimeModel`, linear in order
+  features (eq. 17-18).
+* Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
+* Each episode: draw time weights and a rule set from the posterior, and plan (exact DP over
+  done set and last task, :mod:`~hrc_asp.policies.model_based.planner`) the fastest sequence
+  that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
+  its ``-log(1 - p)``. If the plan's chance of being unwanted, ``1 - prod(1 - p)`` over the
+  live rules it breaks, exceeds ``risk_bound``, the least risky plan (fastest among those) is
+  played instead. The first episode, with nothing known, takes random valid actions.
+
+The saved policy plays the least risky sequence, fastest by the posterior mean among those.
+"""
+
+from __future__ import annotations
+
+import warnings
+import zipfile
+import zlib
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_asp.errors import PolicyFileError, ProblemWarning
+from hrc_asp.policies.base import (
+    EnvFactory,
+    Policy,
+    Progress,
+    TrainResult,
+    logged_env,
+    merge_hyperparameters,
+)
+from hrc_asp.policies.model_based.planner import Model, plan
+from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
+from hrc_asp.policies.model_based.time_model import TimeModel, features, step_costs
+from hrc_asp.policies.saved import POLICY_FILE, file_in_folder, one_line
+from hrc_asp.problem.validation import MAX_TASKS, show_value
+from hrc_asp.seeding import trial_seeds
+
+DEFAULTS: dict[str, Any] = {
+    "expected_rules": 3.0,  # prior number of preference rules among the candidates
+    "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
+    "risk_price": 0.01,  # time units (of the first episode's time) per unit of -log(1 - p)
+    "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
+    "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
+    "noise_prior_std": 0.01,  # prior guess of the time noise, relative
+    "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
+    "max_states": 20_000,  # per DP layer; more: beam search
+    "beam_width": 2_000,
+}
+
+MODEL_FILE = "model.npz"
+#: Penalty per unit of risk in the saved policy's plan: risk first, then time.
+SAFE_PRICE = 1e6
+_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError,
+                NotImplementedError, SyntaxError, MemoryError, TypeError, KeyError)
+
+
+def _digits(observation: Any, n: int) -> tuple[np.ndarray, int]:
+    """Done bits and held tool of an observation (a ``Dict`` one too)."""
+    digits = observation["observation"] if isinstance(observation, dict) else observation
+    return np.asarray(digits[:n], dtype=bool), int(digits[n])
+
+
+def _risk_weights(p: np.ndarray) -> np.ndarray:
+    return -np.log1p(-np.minimum(p, 1.0 - 1e-12))
+
+
+class ModelBasedPolicy(Policy):
+    """Plays the planned sequence of a learned model; replans from any other state.
+
+    :param pair: ``pair[b, a]``, time added when ``a`` follows ``b`` (see the planner).
+    :param risk: ``-log(1 - p)`` of each candidate rule, as (position, adjacent, before).
+    """
+
+    algorithm: ClassVar[str] = "model-based"
+
+    def __init__(self, tools: np.ndarray, prereq: np.ndarray, pair: np.ndarray, change: float,
+                 risk: np.ndarray, *, found_wanted: bool = True, max_states: int = 20_000,
+                 beam_width: int = 2_000) -> None:
+        self.tools = np.asarray(tools, dtype=np.int64)
+        self.n_tasks = len(self.tools)
+        self.prereq = np.asarray(prereq, dtype=bool)
+        self.pair = np.asarray(pair, dtype=float)
+        self.change = float(change)
+        self.risk = np.asarray(risk, dtype=float)
+        #: Whether training met a wanted sequence at all.
+        self.found_wanted = bool(found_wanted)
+        self.max_states, self.beam_width = int(max_states), int(beam_width)
+        self._plan: list[int] = []
+        self._last = -1
+
+    def _model(self) -> Model:
+        blocks = self.risk * SAFE_PRICE
+        return Model(self.pair, self.change, self.tools, self.prereq,
+                     (blocks[0], blocks[1], blocks[2]))
+
+    def act(self, observation: Any, action_mask: np.ndarray) -> int:
+        done, _ = _digits(observation, self.n_tasks)
+        k = int(done.sum())
+        valid = np.flatnonzero(action_mask)
+        on_plan = len(self._plan) > k and np.array_equal(
+            np.flatnonzero(done), np.sort(np.asarray(self._plan[:k], dtype=np.int64)))
+        if not on_plan:
+            last = self._last if k and 0 <= self._last < self.n_tasks and done[self._last] \
+                else -1
+            found = plan(self._model(), done=done, last=last, max_states=self.max_states,
+                         beam_width=self.beam_width)
+            prefix = [int(a) for a in np.flatnonzero(done)]
+            self._plan = prefix + (found.sequence if found is not None else [])
+        action = self._plan[k] if len(self._plan) > k else -1
+        if action < 0 or not action_mask[action]:
+            action = int(valid[0])  # a model that disagrees with the mask: any valid task
+        self._last = action
+        return int(action)
+
+    def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
+        return None, gym.spaces.Discrete(self.n_tasks)
+
+    def _save_model(self, folder: Path) -> dict[str, Any]:
+        np.savez(folder / MODEL_FILE, tools=self.tools, prereq=self.prereq, pair=self.pair,
+                 risk=self.risk)
+        return {"n_tasks": self.n_tasks, "change": self.change, "model": MODEL_FILE,
+                "found_wanted": self.found_wanted, "max_states": self.max_states,
+                "beam_width": self.beam_width}
+
+    @classmethod
+    def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
+        where = folder / POLICY_FILE
+        n = _integer(meta, "n_tasks", 1, MAX_TASKS, where)
+        change = meta.get("change")
+        if isinstance(change, bool) or not isinstance(change, int | float) or \
+                not abs(change) < 1e300:
+            raise PolicyFileError(f"{where}: 'change' must be a finite number, got "
+                                  f"{show_value(change)}")
+        found = meta.get("found_wanted", True)
+        if not isinstance(found, bool):
+            raise PolicyFileError(f"{where}: 'found_wanted' must be true or false, got "
+                                  f"{show_value(found)}")
+        max_states = _integer(meta, "max_states", 1, 10**7, where)
+        beam_width = _integer(meta, "beam_width", 1, 10**7, where)
+        shapes = {"tools": ((n,), "iu"), "prereq": ((n, n), "b"), "pair": ((n, n), "f"),
+                  "risk": ((3, n, n), "f")}
+        arrays = _read_arrays(file_in_folder(folder, meta, "model"), shapes)
+        path = folder / MODEL_FILE
+        if (arrays["tools"] < 1).any():
+            raise PolicyFileError(f"{path}: tools: every task's tool must be at least 1")
+        for name in ("pair", "risk"):
+            if not np.isfinite(arrays[name]).all():
+                raise PolicyFileError(f"{path}: {name}: holds a value that is not finite")
+        if (arrays["risk"] < 0).any():
+            raise PolicyFileError(f"{path}: risk: holds a negative value")
+        return cls(arrays["tools"], arrays["prereq"], arrays["pair"], float(change),
+                   arrays["risk"], found_wanted=found, max_states=max_states,
+                   beam_width=beam_width)
+
+
+def _integer(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
+    value = meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
+                              f"{show_value(value)}")
+    return value
+
+
+def _read_arrays(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]]
+                 ) -> dict[str, np.ndarray]:
+    """The named arrays of an npz file, each header checked (shape, dtype kind) before its
+    data is read, and read without pickles."""
+    arrays: dict[str, np.ndarray] = {}
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for name, (shape, kinds) in shapes.items():
+                try:
+                    member = archive.open(f"{name}.npy")
+                except KeyError:
+                    raise PolicyFileError(f"{path}: {name}: no such array in the file") from None
+                with member:
+                    version = np.lib.format.read_magic(member)
+                    if version not in ((1, 0), (2, 0)):
+                        raise PolicyFileError(f"{path}: {name}: unsupported .npy version")
+                    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
+                        np.lib.format.read_array_header_2_0
+                    given, _, dtype = read(member)
+                    if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
+                        raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
+                                              f"{kinds!r}, got {tuple(given)} {dtype}")
+                with archive.open(f"{name}.npy") as member:
+                    arrays[name] = np.lib.format.read_array(member, allow_pickle=False)
+    except PolicyFileError:
+        raise
+    except _READ_ERRORS as exc:
+        raise PolicyFileError(f"{path}: not a readable NumPy .npz file "
+                              f"({type(exc).__name__}: {one_line(exc)})") from None
+    return arrays
+
+
+class _Learner:
+    """The learner's state between episodes: structure, time model, rule belief."""
+
+    def __init__(self, n: int, hp: dict[str, Any], rng: np.random.Generator) -> None:
+        self.n, self.hp, self.rng = n, hp, rng
+        self.tools = np.zeros(n, dtype=np.int64)  # 0: not seen yet
+        self.prereq = ~np.eye(n, dtype=bool)  # shrinks to what the masks allow
+        self.time: TimeModel | None = None
+        self.rules = RuleBelief(n, float(hp["expected_rules"]))
+        self.warned = False
+
+    def observe(self, done: np.ndarray, mask: np.ndarray) -> None:
+        """A step's done bits and mask: an offered task waits for at most the done ones."""
+        offered = np.flatnonzero(mask)
+        self.prereq[offered] &= done[None, :]
+
+    def _plan(self, model: Model) -> Any:
+        found = plan(model, max_states=int(self.hp["max_states"]),
+                     beam_width=int(self.hp["beam_width"]))
+        if found is not None and not found.exact and not self.warned:
+            self.warned = True
+            warnings.warn(f"model-based: more than {self.hp['max_states']} states in a layer "
+                          f"of the {self.n}-task plan; planning by beam search (width "
+                          f"{self.hp['beam_width']}) instead of exactly", ProblemWarning,
+                          stacklevel=4)
+        return found
+
+    def next_plan(self) -> list[int] | None:
+        """The sequence to try next (None: act at random, nothing is known yet)."""
+        if self.time is None or (self.tools == 0).any():
+            return None
+        pair, change = step_costs(
+            self.time.sample(self.rng, float(self.hp["posterior_spread"])), self.n)
+        p = self.rules.probabilities()
+        risk = _risk_weights(p)
+        present = self.rules.sample(self.rng)
+        blocks = self.rules.as_blocks
+        price = float(self.hp["risk_price"]) * self.time.scale
+        forbidden = tuple(b.astype(bool) for b in blocks(present))
+        model = Model(pair, change, self.tools, self.prereq, blocks(risk * price), forbidden)
+        found = self._plan(model)
+        if found is not None:
+            chance = -np.expm1(-risk[broken_rules(found.sequence, self.n)].sum())
+            if chance <= float(self.hp["risk_bound"]):
+                return found.sequence
+        safe = Model(pair, change, self.tools, self.prereq, blocks(risk * SAFE_PRICE))
+        found = self._plan(safe)
+        return None if found is None else found.sequence
+
+    def learn(self, sequence: list[int], time: float, unwanted: bool) -> None:
+        if self.time is None:
+            hp = self.hp
+            self.time = TimeModel(self.n, time, pair_std=float(hp["pair_prior_std"]),
+                                  change_std=float(hp["change_prior_std"]),
+                                  noise_std=float(hp["noise_prior_std"]))
+        self.time.update(features(sequence, self.tools), time)
+        self.rules.update(sequence, unwanted)
+
+    def policy(self) -> ModelBasedPolicy:
+        tools = np.where(self.tools > 0, self.tools, 1)
+        if self.time is None:
+            pair, change = np.zeros((self.n, self.n)), 0.0
+        else:
+            pair, change = step_costs(self.time.mean(), self.n)
+        risk = _risk_weights(self.rules.probabilities()).reshape(3, self.n, self.n)
+        return ModelBasedPolicy(tools, self.prereq, pair, change, risk,
+                                found_wanted=self.rules.wanted_seen > 0,
+                                max_states=int(self.hp["max_states"]),
+                                beam_width=int(self.hp["beam_width"]))
+
+
+def train_model_based(env_factory: EnvFactory, seed: int, episodes: int,
+                      hyperparameters: dict[str, Any] | None = None,
+                      progress: Progress | None = None) -> TrainResult:
+    """Thompson sampling on a learned time model and preference belief (see the module)."""
+    hp = merge_hyperparameters("model-based", DEFAULTS, hyperparameters)
+    env = logged_env(env_factory, episodes)
+    n = int(env.action_space.n)
+    seeds = trial_seeds(seed)
+    learner = _Learner(n, hp, np.random.default_rng(seeds.learner))
+    reset_seed: int | None = seeds.env
+    for _ in range(episodes):
+        planned = learner.next_plan()
+        observation, info = env.reset(seed=reset_seed)
+        reset_seed = None
+        sequence: list[int] = []
+        while True:
+            done, _ = _digits(observation, n)
+            mask = np.asarray(info["action_mask"], dtype=bool)
+            learner.observe(done, mask)
+            k = len(sequence)
+            if planned is not None and k < len(planned) and mask[planned[k]]:
+                action = planned[k]
+            else:
+                valid = np.flatnonzero(mask)
+                action = int(valid[learner.rng.integers(valid.size)])
+            observation, _, terminated, truncated, info = env.step(action)
+            sequence.append(action)
+            learner.tools[action] = _digits(observation, n)[1]
+            if terminated or truncated:
+                break
+        if terminated:
+            learner.learn(sequence, float(info["assembly_time"]), bool(info["unwanted"]))
+        if progress is not None:
+            progress.update(1)
+    policy = learner.policy()
+    if not policy.found_wanted:
+        warnings.warn(f"model-based: no wanted sequence found in {episodes} episodes (every "
+                      "sequence tried was unwanted)", ProblemWarning, stacklevel=2)
+    return TrainResult("model-based", policy, env.records, hp)

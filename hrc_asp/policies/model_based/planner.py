@@ -1,0 +1,111 @@
+"""The cheapest sequence under a learned model: exact DP, or beam search where it is too large.
+
+A step's cost depends on the done set (pair costs of the tasks already done, ``before``
+rules), the number of done tasks (``position`` rules) and the last task (its tool, hence a
+tool change; ``adjacent`` rules); so the DP runs layer by layer over (done set, last task)
+states, keeping the cheapest way into each. A layer that would hold more than ``max_states``
+states keeps only the ``beam_width`` cheapest (a beam search from there on): the bound is
+checked before the next layer is built, so memory stays within ``max_states x n_tasks``
+candidates whatever the problem.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Model:
+    """What the planner minimizes: times and rule penalties of each step, and forbidden steps.
+
+    ``pair[b, a]`` is added when ``a`` is done after ``b``; ``change`` per tool change;
+    ``tools[a]`` is task ``a``'s tool; ``prereq[a, b]``: ``a`` waits for ``b``. Rules come as
+    ``position[a, k]``, ``adjacent[f, t]`` and ``before[f, t]`` matrices of penalties
+    (``penalty``) and of forbidden steps (``forbidden``, booleans, or None).
+    """
+
+    pair: np.ndarray
+    change: float
+    tools: np.ndarray
+    prereq: np.ndarray
+    penalty: tuple[np.ndarray, np.ndarray, np.ndarray]
+    forbidden: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned sequence of actions, its penalty sum, and whether the search was exact."""
+
+    sequence: list[int]
+    penalty: float
+    exact: bool
+
+
+def _keys(done: np.ndarray) -> np.ndarray:
+    """One integer per row of a boolean done matrix, equal for equal rows."""
+    n = done.shape[1]
+    if n <= 62:
+        return done.astype(np.int64) @ (np.int64(1) << np.arange(n, dtype=np.int64))
+    return np.unique(np.packbits(done, axis=1), axis=0, return_inverse=True)[1].ravel()
+
+
+def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
+         max_states: int = 20_000, beam_width: int = 2_000) -> Plan | None:
+    """The cheapest completion from ``done`` (none done by default) after ``last`` (-1: none),
+    or None when forbidden steps leave no completion."""
+    n = len(model.tools)
+    start = np.zeros(n, dtype=bool) if done is None else np.asarray(done, dtype=bool).copy()
+    position, adjacent, before = model.penalty
+    adjacent = np.vstack([adjacent, np.zeros(n)])  # row n: no last task yet
+    if model.forbidden is not None:
+        f_position, f_adjacent, f_before = model.forbidden
+        f_adjacent = np.vstack([f_adjacent, np.zeros(n, dtype=bool)])
+        f_before_t = f_before.T.astype(np.int64)
+    tools = np.asarray(model.tools)
+    prereq_t = model.prereq.T.astype(np.int64)
+    before_t = before.T
+    states = start[None, :]
+    lasts = np.array([last if last >= 0 else n])
+    cost = np.zeros(1)
+    penalty = np.zeros(1)
+    history: list[tuple[np.ndarray, np.ndarray]] = []  # per layer: parent state, action
+    exact = True
+    for k in range(int(start.sum()), n):
+        todo = ~states
+        open_ = todo & ((todo.astype(np.int64) @ prereq_t) == 0)
+        step_pen = (todo @ before_t) + position[:, k][None, :] + adjacent[lasts]
+        if model.forbidden is not None:
+            bad = ((todo.astype(np.int64) @ f_before_t) > 0) | f_position[:, k][None, :] | \
+                f_adjacent[lasts]
+            open_ &= ~bad
+        parent, action = np.nonzero(open_)
+        if parent.size == 0:
+            return None
+        prev_tool = np.where(lasts[parent] < n, tools[np.minimum(lasts[parent], n - 1)], -1)
+        change = (prev_tool >= 0) & (prev_tool != tools[action])
+        step_time = (states.astype(float) @ model.pair)[parent, action]
+        pen = penalty[parent] + step_pen[parent, action]
+        new_cost = cost[parent] + step_time + model.change * change + pen
+        new_states = states[parent]
+        new_states[np.arange(parent.size), action] = True
+        keys = _keys(new_states)
+        order = np.lexsort((new_cost, action, keys))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = (np.diff(keys[order]) != 0) | (np.diff(action[order]) != 0)
+        keep = order[first]
+        if keep.size > max_states:
+            exact = False
+            keep = keep[np.argsort(new_cost[keep], kind="stable")[:beam_width]]
+        history.append((parent[keep], action[keep]))
+        states, lasts = new_states[keep], action[keep]
+        cost, penalty = new_cost[keep], pen[keep]
+    best = int(np.argmin(cost)) if cost.size else 0
+    sequence: list[int] = []
+    index = best
+    for parents, actions in reversed(history):
+        sequence.append(int(actions[index]))
+        index = int(parents[index])
+    sequence.reverse()
+    return Plan(sequence, float(penalty[best]) if history else 0.0, exact)

@@ -1,0 +1,113 @@
+"""Bayesian linear regression of an assembly's total time on order features (eq. 17-18).
+
+Under eq. 17-18 a finished sequence takes the sum of its base times (a constant), plus, for
+every pair of tasks, the correction of whichever of the two came first, plus one tool-change
+time per change of tool. So the total time is linear in the features
+
+    phi(S) = [1, x_ab for every pair a < b (1 when a came before b), number of tool changes]
+
+(the first pickup happens in every sequence, so the constant holds it). The weights get an
+independent normal prior and the noise variance an inverse-gamma one; each episode's measured
+total updates them, and :meth:`TimeModel.sample` draws weights for Thompson sampling by one
+Gibbs sweep (noise given weights, weights given noise). Deterministic times drive the noise
+towards zero; stochastic ones keep it, which widens the weights' posterior.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def n_features(n_tasks: int) -> int:
+    """The length of :func:`features` for ``n_tasks`` tasks."""
+    return 2 + n_tasks * (n_tasks - 1) // 2
+
+
+def features(sequence: Sequence[int], tools: np.ndarray) -> np.ndarray:
+    """``phi(S)`` of a finished sequence of actions, with ``tools[a]`` the tool of task ``a``."""
+    n = len(tools)
+    position = np.empty(n, dtype=np.int64)
+    position[np.asarray(sequence, dtype=np.int64)] = np.arange(len(sequence))
+    upper_a, upper_b = np.triu_indices(n, 1)
+    used = [int(tools[a]) for a in sequence]
+    changes = sum(1 for x, y in itertools.pairwise(used) if x != y)
+    return np.concatenate(([1.0], (position[upper_a] < position[upper_b]).astype(float),
+                           [float(changes)]))
+
+
+def step_costs(weights: np.ndarray, n_tasks: int) -> tuple[np.ndarray, float]:
+    """The weights as planner costs: ``pair[b, a]``, added when ``a`` is done after ``b``
+    (nonzero for ``b < a`` only), and the cost of one tool change. The constant is left out."""
+    pair = np.zeros((n_tasks, n_tasks))
+    upper_a, upper_b = np.triu_indices(n_tasks, 1)
+    pair[upper_a, upper_b] = weights[1:-1]
+    return pair, float(weights[-1])
+
+
+class TimeModel:
+    """The posterior over time weights and noise, from episode totals in units of ``scale``.
+
+    :param scale: the time unit (the first episode's time): priors are relative to it.
+    :param pair_std: prior standard deviation of one pair's weight, in units of ``scale``.
+    :param change_std: prior standard deviation of the tool-change weight.
+    :param noise_std: prior guess of the noise standard deviation (inverse-gamma with 1 degree
+        of freedom around it); ``min_noise_std`` keeps the weights' posterior well conditioned.
+    """
+
+    def __init__(self, n_tasks: int, scale: float, *, pair_std: float, change_std: float,
+                 noise_std: float, min_noise_std: float = 1e-4) -> None:
+        d = n_features(n_tasks)
+        self.n_tasks = n_tasks
+        self.scale = float(scale) if scale > 0 else 1.0
+        self.prior_mean = np.zeros(d)
+        self.prior_mean[0] = 1.0
+        variance = np.full(d, float(pair_std) ** 2)
+        variance[0], variance[-1] = 1.0, float(change_std) ** 2
+        self.prior_precision = 1.0 / variance
+        self.a0, self.b0 = 1.0, float(noise_std) ** 2
+        self.min_noise = float(min_noise_std) ** 2
+        self.xtx = np.zeros((d, d))
+        self.xty = np.zeros(d)
+        self.yty = 0.0
+        self.count = 0
+        self.noise = self.b0  # the current noise variance of the Gibbs chain
+        self._last: np.ndarray | None = None  # and its current weights
+
+    def update(self, phi: np.ndarray, time: float) -> None:
+        """Add one finished episode: its features and its measured total time."""
+        y = float(time) / self.scale
+        self.xtx += np.outer(phi, phi)
+        self.xty += phi * y
+        self.yty += y * y
+        self.count += 1
+
+    def _posterior(self, noise: float) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and Cholesky factor of the weights' precision, given the noise variance."""
+        precision = self.xtx / noise
+        precision[np.diag_indices_from(precision)] += self.prior_precision
+        factor = np.linalg.cholesky(precision)
+        rhs = self.prior_precision * self.prior_mean + self.xty / noise
+        mean = np.linalg.solve(factor.T, np.linalg.solve(factor, rhs))
+        return mean, factor
+
+    def _residual(self, w: np.ndarray) -> float:
+        return max(0.0, self.yty - 2.0 * float(w @ self.xty) + float(w @ self.xtx @ w))
+
+    def mean(self) -> np.ndarray:
+        """The posterior mean of the weights (at the chain's noise), in time units."""
+        return self._posterior(self.noise)[0] * self.scale
+
+    def sample(self, rng: np.random.Generator, spread: float = 1.0) -> np.ndarray:
+        """Weights drawn from the posterior, in time units: one Gibbs sweep, the noise given
+        the chain's previous weights, then the weights given the noise (their deviation from
+        the mean scaled by ``spread``; 1 is the posterior itself)."""
+        previous = self.prior_mean if self._last is None else self._last
+        shape = self.a0 + 0.5 * self.count
+        rate = self.b0 + 0.5 * self._residual(previous)
+        self.noise = max(self.min_noise, rate / rng.gamma(shape))
+        mean, factor = self._posterior(self.noise)
+        self._last = mean + spread * np.linalg.solve(factor.T, rng.standard_normal(mean.size))
+        return self._last * self.scale
