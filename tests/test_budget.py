@@ -215,3 +215,16 @@ def test_budget_figure_of_uneven_synthetic_logs(tmp_path):
             make_log([11.0] * 50, unwanted=range(1, 51), algorithm="random")]
     path = budget_figure(tmp_path / "budget.png", logs, 10.0)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_papers_numbers_stand_only_beside_the_airplane(tmp_path):
+    """The paper's columns are of its airplane; beside a generated problem they would mislead."""
+    problem = tmp_path / "gen.toml"
+    assert main(["generate", "--tasks", "6", "--seed", "1", "--out", str(problem)]) == 0
+    out = tmp_path / "gen"
+    assert main(["reproduce", "--algorithms", "random,greedy", "--seeds", "0-1",
+                 "--settings", "deterministic", "--episodes", "100", "--problem", str(problem),
+                 "--out", str(out), "--jobs", "1"]) == 0
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "## Budget curves" in report and "| greedy | deterministic | 2 |" in report
+    assert "paper:" not in report and "paper," not in report and "64 t.u." not in report

@@ -62,18 +62,19 @@ def _paper_cells(summary: Summary) -> list[str]:
     return [_pm(time, 1), f"{_paper_gap(time):.2f}", _pm(paper["unwanted"], 0)]
 
 
-def markdown_table(summaries: list[Summary]) -> str:
-    """The results table, ours beside the paper's."""
+def markdown_table(summaries: list[Summary], paper: bool = True) -> str:
+    """The results table, ours beside the paper's (``paper``: for the paper's airplane)."""
     header = ["algorithm", "setting", "seeds", "final time [t.u.]", f"unwanted in last {WINDOW}",
               "final time, wanted [t.u.]", "gap [%]", "unwanted", f"episodes to {100 * NEAR:g} %",
-              "cut off", "paper: time", "paper: gap [%]", "paper: unwanted"]
+              "cut off", *(["paper: time", "paper: gap [%]", "paper: unwanted"] if paper else [])]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for s in summaries:
         reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
                  if s.episodes_to_near else f"never (0/{s.seeds})")
         cells = [s.algorithm, s.setting, str(s.seeds), _pm(s.final_time),
                  _pm(s.final_unwanted, 1), _pm(s.final_wanted_time), _pm(s.gap_percent),
-                 _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1), *_paper_cells(s)]
+                 _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1),
+                 *(_paper_cells(s) if paper else [])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -82,23 +83,25 @@ def _episodes(budget: int) -> str:
     return f"{budget:,}".replace(",", " ") + " episodes"
 
 
-def budget_table(summaries: list[BudgetSummary]) -> str:
+def budget_table(summaries: list[BudgetSummary], paper: bool = True) -> str:
     """The budget table: one row per (algorithm, setting), one "gap % / unwanted" column per
-    budget reached, and the paper's gap and unwanted after 10 000 episodes."""
+    budget reached, and (``paper``: for the paper's airplane) the paper's gap and unwanted
+    after 10 000 episodes."""
     budgets = sorted({s.budget for s in summaries})
     rows: dict[tuple[str, str], dict[int, BudgetSummary]] = {}
     for s in summaries:
         rows.setdefault((s.algorithm, s.setting), {})[s.budget] = s
     header = ["algorithm", "setting", "seeds", *map(_episodes, budgets),
-              f"paper, {_episodes(10_000)}"]
+              *([f"paper, {_episodes(10_000)}"] if paper else [])]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (algorithm, setting), at in rows.items():
         cells = [algorithm, setting, str(next(iter(at.values())).seeds)]
         cells += [f"{_pm(at[b].gap_percent)} / {_pm(at[b].unwanted, 1)}" if b in at else "-"
                   for b in budgets]
-        paper = PAPER.get((algorithm, setting))
-        cells.append("-" if paper is None else
-                     f"{_paper_gap(paper['time']):.2f} / {_pm(paper['unwanted'], 0)}")
+        if paper:
+            theirs = PAPER.get((algorithm, setting))
+            cells.append("-" if theirs is None else
+                         f"{_paper_gap(theirs['time']):.2f} / {_pm(theirs['unwanted'], 0)}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -165,6 +168,8 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     summaries = summarize(logs, optimum)
     budgets = summarize_budgets(logs, optimum)
     figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
+    # The paper's numbers are of its airplane: beside another problem's they would mislead.
+    paper = problem == "airplane"
 
     wall = facts.get("wall_time_s")
     lines = [
@@ -172,22 +177,24 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
         "",
         f"Exact optimum (best wanted sequence, deterministic): **{optimum:g} t.u.** "
         f"({solution.sequences} feasible sequences, {solution.min_time:g}-"
-        f"{solution.max_time:g} t.u., mean {solution.mean_time:.2f} t.u.). The paper's text "
-        f"gives an optimum of {PAPER_OPTIMUM:g} t.u. that its printed tables do not produce; "
-        "gaps are measured against each one's own optimum.",
+        f"{solution.max_time:g} t.u., mean {solution.mean_time:.2f} t.u.)."
+        + (f" The paper's text gives an optimum of {PAPER_OPTIMUM:g} t.u. that its printed "
+           "tables do not produce; gaps are measured against each one's own optimum."
+           if paper else ""),
         "",
         f"Final time: mean deterministic time of the last {WINDOW} finished episodes, wanted "
         f"and unwanted alike, as the paper's (mean ± std over seeds); unwanted in last {WINDOW}:"
         f" how many of them were unwanted; final time, wanted: the mean over the wanted ones "
         f"among them. **The gap is of the wanted final time** to the optimum, itself the best "
         "wanted time, since an unwanted sequence may be quicker than it (-: a seed had no "
-        "wanted episode among its last ones); the paper's gap is of its own final time. "
+        "wanted episode among its last ones)"
+        + ("; the paper's gap is of its own final time. " if paper else ". ") +
         f"Unwanted: cumulative unwanted assemblies over the run. Episodes to "
         f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average is "
         f"within {100 * NEAR:g} % of the optimum (mean over the seeds that got there). Cut off: "
         "episodes truncated before the assembly was finished (unmasked agents only).",
         "",
-        markdown_table(summaries),
+        markdown_table(summaries, paper),
     ]
     if facts.get("config", {}).get("observe_history"):
         lines[-1:-1] = ["Observation: the paper's (done digits, tool) plus the last task and "
@@ -202,12 +209,13 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
         f"of the mean deterministic time of the wanted episodes among the last {BUDGET_WINDOW} "
         f"finished ones (the gap above, over {BUDGET_WINDOW} episodes instead of {WINDOW}; -: "
         "a seed had no wanted one among them), then the cumulative unwanted assemblies up to "
-        "episode N; mean ± std over seeds, as \"gap % / unwanted\". The paper's column: its "
-        f"gap (of its final time over the last {WINDOW} episodes, wanted and unwanted alike, to "
-        f"its {PAPER_OPTIMUM:g} t.u.) and its unwanted after 10 000 episodes. The same numbers "
-        "are in `budget.csv`.",
+        "episode N; mean ± std over seeds, as \"gap % / unwanted\". "
+        + (f"The paper's column: its gap (of its final time over the last {WINDOW} episodes, "
+           f"wanted and unwanted alike, to its {PAPER_OPTIMUM:g} t.u.) and its unwanted after "
+           "10 000 episodes. " if paper else "")
+        + "The same numbers are in `budget.csv`.",
         "",
-        budget_table(budgets) if budgets else "No budget reached.\n",
+        budget_table(budgets, paper) if budgets else "No budget reached.\n",
     ]
     lines += ["## Figures", ""]
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
