@@ -25,6 +25,7 @@ bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_solver.py
 	$(BIN)/python scripts/benchmarks/bench_overhead.py
 	$(BIN)/python scripts/benchmarks/bench_team.py
+	$(BIN)/python scripts/benchmarks/bench_planning.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
