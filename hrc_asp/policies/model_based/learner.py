@@ -49,10 +49,13 @@ from hrc_asp.policies.saved import POLICY_FILE, file_in_folder, one_line
 from hrc_asp.problem.validation import MAX_TASKS, show_value
 from hrc_asp.seeding import trial_seeds
 
+#: risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
+#: settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20 deterministic
+#: airplane seeds settled 1.49 % above the best and never tried the sequences around it.
 DEFAULTS: dict[str, Any] = {
     "expected_rules": 3.0,  # prior number of preference rules among the candidates
     "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
-    "risk_price": 0.01,  # time units (of the first episode's time) per unit of -log(1 - p)
+    "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
     "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
     "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
     "noise_prior_std": 0.01,  # prior guess of the time noise, relative
