@@ -8,9 +8,7 @@ states are visited.
 
 from __future__ import annotations
 
-import tokenize
 import zipfile
-import zlib
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -27,7 +25,16 @@ from hrc_asp.policies.base import (
     merge_hyperparameters,
 )
 from hrc_asp.policies.baselines import state_key
-from hrc_asp.policies.saved import POLICY_FILE, file_in_folder, one_line
+from hrc_asp.policies.saved import (
+    NPZ_READ_ERRORS,
+    POLICY_FILE,
+    file_in_folder,
+    integer_field,
+    npz_array,
+    npz_header,
+    one_line,
+    write_npz,
+)
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
 from hrc_asp.seeding import trial_seeds
 
@@ -49,8 +56,6 @@ MAX_TABLE_VALUES = 2**26
 #: The largest magnitude of a saved ``initial_q`` (finite, and a float without overflow).
 MAX_INITIAL_Q = 1e300
 #: What reading an npz member may raise on a broken or hostile file.
-_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError,
-                NotImplementedError, SyntaxError, tokenize.TokenError, MemoryError)
 
 
 class QTablePolicy(Policy):
@@ -104,7 +109,7 @@ class QTablePolicy(Policy):
         width = len(next(iter(self.table))) if self.table else 4 if self.observe_history else 2
         keys = np.array(sorted(self.table), dtype=np.int64).reshape(-1, width)
         values = np.array([self.table[tuple(k)] for k in keys.tolist()]).reshape(-1, self.n_tasks)
-        np.savez(folder / TABLE_FILE, keys=keys, values=values)
+        write_npz(folder / TABLE_FILE, keys=keys, values=values)
         meta: dict[str, Any] = {"n_tasks": self.n_tasks, "initial_q": self.initial_q,
                                 "table": TABLE_FILE}
         if self.n_tools is not None:
@@ -116,14 +121,15 @@ class QTablePolicy(Policy):
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
         where = folder / POLICY_FILE
-        n = _integer(meta, "n_tasks", 1, MAX_TASKS, where)
+        n = integer_field(meta, "n_tasks", 1, MAX_TASKS, where)
         initial_q = meta.get("initial_q")
         if isinstance(initial_q, bool) or not isinstance(initial_q, int | float) or \
                 not -MAX_INITIAL_Q <= initial_q <= MAX_INITIAL_Q:  # NaN fails the test too
             raise PolicyFileError(f"{where}: 'initial_q' must be a number within "
                                   f"±{MAX_INITIAL_Q:g}, got "
                                   f"{show_value(initial_q)}")
-        n_tools = None if "n_tools" not in meta else _integer(meta, "n_tools", 1, MAX_TOOL, where)
+        n_tools = (None if "n_tools" not in meta
+                   else integer_field(meta, "n_tools", 1, MAX_TOOL, where))
         history = meta.get("observe_history")
         if history is not None and not isinstance(history, bool):
             raise PolicyFileError(f"{where}: 'observe_history' must be true or false, got "
@@ -135,36 +141,6 @@ class QTablePolicy(Policy):
         return policy
 
 
-def _integer(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
-    """``meta[key]`` if it is an integer in ``low..high``; :class:`PolicyFileError` else."""
-    value = meta.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
-                              f"{show_value(value)}")
-    return value
-
-
-def _header(archive: zipfile.ZipFile, path: Path, name: str) -> tuple[tuple[int, ...], np.dtype]:
-    """The shape and dtype an npz member declares, read without reading its data."""
-    try:
-        member = archive.open(f"{name}.npy")
-    except KeyError:
-        raise PolicyFileError(f"{path}: {name}: no such array in the file") from None
-    except _READ_ERRORS as exc:
-        raise PolicyFileError(f"{path}: {name}: cannot be read ({one_line(exc)})") from None
-    try:
-        with member:
-            version = np.lib.format.read_magic(member)
-            if version == (1, 0):
-                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
-            elif version == (2, 0):
-                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
-            else:
-                raise ValueError(f"unsupported .npy format version {version}")
-    except (*_READ_ERRORS, TypeError, KeyError) as exc:  # NumPy parses the header as a literal
-        raise PolicyFileError(f"{path}: {name}: not a NumPy array "
-                              f"({type(exc).__name__}: {one_line(exc)})") from None
-    return shape, dtype
 
 
 def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarray]:
@@ -175,20 +151,13 @@ def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarra
     """
     try:
         with zipfile.ZipFile(path) as archive:
-            key_shape, key_dtype = _header(archive, path, "keys")
-            value_shape, value_dtype = _header(archive, path, "values")
+            key_shape, key_dtype = npz_header(archive, path, "keys")
+            value_shape, value_dtype = npz_header(archive, path, "values")
             _check_headers(path, policy, key_shape, key_dtype, value_shape, value_dtype)
-            arrays = []
-            for name in ("keys", "values"):
-                try:
-                    with archive.open(f"{name}.npy") as member:
-                        arrays.append(np.lib.format.read_array(member, allow_pickle=False))
-                except _READ_ERRORS as exc:
-                    raise PolicyFileError(f"{path}: {name}: cannot be read "
-                                          f"({one_line(exc)})") from None
+            arrays = [npz_array(archive, path, name) for name in ("keys", "values")]
     except PolicyFileError:
         raise
-    except _READ_ERRORS as exc:  # not a zip archive at all
+    except NPZ_READ_ERRORS as exc:  # not a zip archive at all
         raise PolicyFileError(f"{path}: not a NumPy .npz file ({one_line(exc)})") from None
     keys, values = arrays
     _check_keys(path, policy, keys)

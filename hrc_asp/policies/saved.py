@@ -23,9 +23,15 @@ trained on, beside ``policy.pt``) read as the current layout.
 
 from __future__ import annotations
 
+import io
 import json
+import tokenize
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.output import write_atomically
@@ -107,6 +113,62 @@ def read_json_object(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise PolicyFileError(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data
+
+
+#: What reading a NumPy file may raise on malformed data (NumPy parses headers as literals).
+NPZ_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError,
+                   NotImplementedError, SyntaxError, tokenize.TokenError, MemoryError, TypeError,
+                   KeyError)
+
+
+def integer_field(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
+    """``meta[key]`` if it is an integer in ``low..high``; :class:`PolicyFileError` else."""
+    value = meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
+                              f"{show_value(value)}")
+    return value
+
+
+def npz_header(archive: zipfile.ZipFile, path: Path, name: str) -> tuple[tuple[int, ...],
+                                                                         np.dtype]:
+    """The shape and dtype an npz member declares, read without reading its data (so that a
+    file cannot make the reader allocate more than its header admits)."""
+    try:
+        member = archive.open(f"{name}.npy")
+    except KeyError:
+        raise PolicyFileError(f"{path}: {name}: no such array in the file") from None
+    except NPZ_READ_ERRORS as exc:
+        raise PolicyFileError(f"{path}: {name}: cannot be read ({one_line(exc)})") from None
+    try:
+        with member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"unsupported .npy format version {version}")
+    except NPZ_READ_ERRORS as exc:
+        raise PolicyFileError(f"{path}: {name}: not a NumPy array "
+                              f"({type(exc).__name__}: {one_line(exc)})") from None
+    return shape, dtype
+
+
+def npz_array(archive: zipfile.ZipFile, path: Path, name: str) -> np.ndarray:
+    """An npz member's data, read without pickles (check :func:`npz_header` first)."""
+    try:
+        with archive.open(f"{name}.npy") as member:
+            return np.lib.format.read_array(member, allow_pickle=False)
+    except NPZ_READ_ERRORS as exc:
+        raise PolicyFileError(f"{path}: {name}: cannot be read ({one_line(exc)})") from None
+
+
+def write_npz(path: Path, **arrays: np.ndarray) -> None:
+    """``arrays`` as an uncompressed npz file, written atomically."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    write_atomically(path, buffer.getvalue())
 
 
 def is_policy_folder(folder: Path) -> bool:

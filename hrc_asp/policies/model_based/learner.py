@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import warnings
 import zipfile
-import zlib
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -45,7 +44,16 @@ from hrc_asp.policies.base import (
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
 from hrc_asp.policies.model_based.time_model import TimeModel, features, step_costs
-from hrc_asp.policies.saved import POLICY_FILE, file_in_folder, one_line
+from hrc_asp.policies.saved import (
+    NPZ_READ_ERRORS,
+    POLICY_FILE,
+    file_in_folder,
+    integer_field,
+    npz_array,
+    npz_header,
+    one_line,
+    write_npz,
+)
 from hrc_asp.problem.validation import MAX_TASKS, show_value
 from hrc_asp.seeding import trial_seeds
 
@@ -67,8 +75,6 @@ DEFAULTS: dict[str, Any] = {
 MODEL_FILE = "model.npz"
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
-_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError,
-                NotImplementedError, SyntaxError, MemoryError, TypeError, KeyError)
 
 
 def _digits(observation: Any, n: int) -> tuple[np.ndarray, int]:
@@ -133,8 +139,8 @@ class ModelBasedPolicy(Policy):
         return None, gym.spaces.Discrete(self.n_tasks)
 
     def _save_model(self, folder: Path) -> dict[str, Any]:
-        np.savez(folder / MODEL_FILE, tools=self.tools, prereq=self.prereq, pair=self.pair,
-                 risk=self.risk)
+        write_npz(folder / MODEL_FILE, tools=self.tools, prereq=self.prereq, pair=self.pair,
+                  risk=self.risk)
         return {"n_tasks": self.n_tasks, "change": self.change, "model": MODEL_FILE,
                 "found_wanted": self.found_wanted, "max_states": self.max_states,
                 "beam_width": self.beam_width}
@@ -142,7 +148,7 @@ class ModelBasedPolicy(Policy):
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
         where = folder / POLICY_FILE
-        n = _integer(meta, "n_tasks", 1, MAX_TASKS, where)
+        n = integer_field(meta, "n_tasks", 1, MAX_TASKS, where)
         change = meta.get("change")
         if isinstance(change, bool) or not isinstance(change, int | float) or \
                 not abs(change) < 1e300:
@@ -152,8 +158,8 @@ class ModelBasedPolicy(Policy):
         if not isinstance(found, bool):
             raise PolicyFileError(f"{where}: 'found_wanted' must be true or false, got "
                                   f"{show_value(found)}")
-        max_states = _integer(meta, "max_states", 1, 10**7, where)
-        beam_width = _integer(meta, "beam_width", 1, 10**7, where)
+        max_states = integer_field(meta, "max_states", 1, 10**7, where)
+        beam_width = integer_field(meta, "beam_width", 1, 10**7, where)
         shapes = {"tools": ((n,), "iu"), "prereq": ((n, n), "b"), "pair": ((n, n), "f"),
                   "risk": ((3, n, n), "f")}
         arrays = _read_arrays(file_in_folder(folder, meta, "model"), shapes)
@@ -170,13 +176,6 @@ class ModelBasedPolicy(Policy):
                    beam_width=beam_width)
 
 
-def _integer(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
-    value = meta.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
-                              f"{show_value(value)}")
-    return value
-
 
 def _read_arrays(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]]
                  ) -> dict[str, np.ndarray]:
@@ -186,25 +185,14 @@ def _read_arrays(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]]
     try:
         with zipfile.ZipFile(path) as archive:
             for name, (shape, kinds) in shapes.items():
-                try:
-                    member = archive.open(f"{name}.npy")
-                except KeyError:
-                    raise PolicyFileError(f"{path}: {name}: no such array in the file") from None
-                with member:
-                    version = np.lib.format.read_magic(member)
-                    if version not in ((1, 0), (2, 0)):
-                        raise PolicyFileError(f"{path}: {name}: unsupported .npy version")
-                    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
-                        np.lib.format.read_array_header_2_0
-                    given, _, dtype = read(member)
-                    if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
-                        raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
-                                              f"{kinds!r}, got {tuple(given)} {dtype}")
-                with archive.open(f"{name}.npy") as member:
-                    arrays[name] = np.lib.format.read_array(member, allow_pickle=False)
+                given, dtype = npz_header(archive, path, name)
+                if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
+                    raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
+                                          f"{kinds!r}, got {tuple(given)} {dtype}")
+                arrays[name] = npz_array(archive, path, name)
     except PolicyFileError:
         raise
-    except _READ_ERRORS as exc:
+    except NPZ_READ_ERRORS as exc:
         raise PolicyFileError(f"{path}: not a readable NumPy .npz file "
                               f"({type(exc).__name__}: {one_line(exc)})") from None
     return arrays
