@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 
+from hrc_asp.problem.graph import open_matrix
 from hrc_asp.problem.model import AssemblyProblem
 
 #: Q-value given to invalid actions: low enough never to be chosen, finite so that a terminal
@@ -43,9 +44,7 @@ def valid_action_mask(observation: np.ndarray, prerequisites: np.ndarray) -> np.
     :param prerequisites: :func:`prerequisite_matrix` of the problem, ``(n_tasks, n_tasks)``
     :return: ``(..., n_tasks)`` booleans, True where the task is open
     """
-    done = np.asarray(observation)[..., : prerequisites.shape[0]].astype(np.float32)
-    missing = (1.0 - done) @ prerequisites.T  # prerequisites not yet done, per task
-    return (done < 0.5) & (missing < 0.5)
+    return open_matrix(np.asarray(observation)[..., : prerequisites.shape[0]], prerequisites)
 
 
 class ObservationMask(th.nn.Module):

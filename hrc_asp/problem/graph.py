@@ -39,6 +39,18 @@ def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
     return mask
 
 
+def open_matrix(done: np.ndarray, prerequisites: np.ndarray) -> np.ndarray:
+    """The open-task rule on boolean done matrices, for whole batches of states at once.
+
+    :param done: ``(..., n)`` done bits (booleans or 0/1 numbers).
+    :param prerequisites: ``(n, n)``, entry ``[a, b]`` true when task ``a`` waits for ``b``.
+    :return: ``(..., n)`` booleans, True where the task is open.
+    """
+    done = np.asarray(done, dtype=np.float32)
+    missing = (1.0 - done) @ np.asarray(prerequisites, dtype=np.float32).T  # per task
+    return (done < 0.5) & (missing < 0.5)
+
+
 def topological_order(prerequisite_masks: Sequence[int]) -> list[int] | None:
     """The tasks in an order that respects every prerequisite (Kahn's algorithm), or None when
     a precedence cycle leaves some never open."""

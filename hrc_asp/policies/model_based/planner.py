@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrc_asp.problem.graph import open_matrix
+
 
 @dataclass(frozen=True)
 class Model:
@@ -64,7 +66,6 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         f_adjacent = np.vstack([f_adjacent, np.zeros(n, dtype=bool)])
         f_before_t = f_before.T.astype(np.int64)
     tools = np.asarray(model.tools)
-    prereq_t = model.prereq.T.astype(np.int64)
     before_t = before.T
     states = start[None, :]
     lasts = np.array([last if last >= 0 else n])
@@ -74,7 +75,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
     exact = True
     for k in range(int(start.sum()), n):
         todo = ~states
-        open_ = todo & ((todo.astype(np.int64) @ prereq_t) == 0)
+        open_ = open_matrix(states, model.prereq)
         step_pen = (todo @ before_t) + position[:, k][None, :] + adjacent[lasts]
         if model.forbidden is not None:
             bad = ((todo.astype(np.int64) @ f_before_t) > 0) | f_position[:, k][None, :] | \
