@@ -320,8 +320,8 @@ def test_same_seed_same_records():
 
 # ---------------------------------------------------------------------------- learning
 
-#: Short runs with the study's hyperparameters (each about 8 s on one core).
-EPISODES = 1500
+#: Short runs with the study's hyperparameters (each about 10 s on one core).
+EPISODES = 2000
 
 
 @pytest.fixture(scope="module")
