@@ -14,6 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
+from threadpoolctl import threadpool_limits
+
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
 from hrc_asp.seeding import MAX_SEED
@@ -21,6 +23,16 @@ from hrc_asp.seeding import MAX_SEED
 EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argparse uses 2 too)
 MAX_SEEDS = 10_000  # seeds in one --seeds list
 SEED_HELP = f"random seed, 0 to {MAX_SEED} (default: 0)"
+
+
+def limit_threads(threads: int) -> None:
+    """Train on ``threads`` threads, torch's and NumPy's BLAS alike: the networks and matrices
+    here are small, so more threads mostly wait on each other (and NumPy's default is every
+    core)."""
+    import torch  # for the training commands only: the others start without it
+
+    torch.set_num_threads(threads)
+    threadpool_limits(limits=threads)
 
 
 def problem_help() -> str:

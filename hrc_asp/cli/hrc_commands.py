@@ -16,6 +16,7 @@ from hrc_asp.cli.common import (
     _positive_int,
     _seed,
     _seeds,
+    limit_threads,
 )
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
@@ -35,12 +36,10 @@ def _human_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_train_hrc(args: argparse.Namespace) -> int:
-    import torch  # for this command only: the others start without it
-
     from hrc_asp.hrc.training import train_joint, train_robot  # torch and SB3
 
     kwargs = _human_args(args)
-    torch.set_num_threads(args.threads)
+    limit_threads(args.threads)
     trainer = train_robot if args.mode == "robot" else train_joint
     with tqdm(total=args.steps, unit="step", dynamic_ncols=True) as bar:
         model = trainer(args.problem, args.steps, args.seed, progress=bar, **kwargs)
@@ -103,7 +102,7 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                        help="environment steps (default: 50000)")
     train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     train.add_argument("--threads", type=_positive_int, default=1,
-                       help="torch threads (default: 1)")
+                       help="torch and BLAS threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
     train.set_defaults(run=_cmd_train_hrc)
 

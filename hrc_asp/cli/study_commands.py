@@ -19,6 +19,7 @@ from hrc_asp.cli.common import (
     _seed,
     _seeds,
     error,
+    limit_threads,
     shown_line,
 )
 from hrc_asp.envs import AssemblySequenceEnv
@@ -64,9 +65,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    import torch  # for this command only: the others start without it
-
-    torch.set_num_threads(args.threads)
+    limit_threads(args.threads)
     problem = load_problem(args.problem)
     algorithm = get_algorithm(args.algorithm)
     factory = functools.partial(make_env, problem, args.stochastic, algorithm.invalid_action,
@@ -195,7 +194,7 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
                        help="training episodes (default: 10000)")
     train.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
     train.add_argument("--threads", type=_positive_int, default=1,
-                       help="torch threads (default: 1)")
+                       help="torch and BLAS threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
     train.set_defaults(run=_cmd_train)
 

@@ -8,11 +8,20 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
 
+from threadpoolctl import threadpool_limits
+
 Item = TypeVar("Item")
 
 
 def _worker_init() -> None:
+    """One BLAS/OpenMP thread per worker: the workers already use every core.
+
+    The variable alone comes too late (a spawned worker imports NumPy, and with it OpenBLAS,
+    before the initializer runs), so the already loaded thread pools are limited as well;
+    the variable covers processes the worker starts.
+    """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    threadpool_limits(limits=1)
 
 
 def run_parallel(function: Callable[[Item], Any], items: Iterable[Item], jobs: int,
