@@ -21,7 +21,7 @@ from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.mdp.times import MIN_TIME_FRACTION, draw_task_time
 from hrc_asp.problem import BeforeRule, RobotSpec, has_wanted_sequence
-from hrc_asp.problem.graph import is_open, open_tasks
+from hrc_asp.problem.graph import dependant_lists, is_open, open_after, open_tasks
 from hrc_asp.solver.dp import _DynamicProgram
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -80,6 +80,29 @@ def test_every_layer_sees_the_same_open_tasks(problem, seed):
         sequence.append(action)
         done |= 1 << action
     assert problem.is_feasible(sequence)
+
+
+@settings(max_examples=40, deadline=None)
+@given(problems, st.integers(0, 2**32 - 1))
+def test_open_after_one_step_is_the_rule(problem, seed):
+    """The MDP's step works out the next mask from the last one (open_after); along random
+    sequences, twice (the second episode reads the masks the first remembered), it is the
+    rule on task ids."""
+    rng = np.random.default_rng(seed)
+    dependants = dependant_lists(problem.prerequisite_masks)
+    mdp = AssemblyMDP(problem)
+    for _ in range(2):
+        mdp.reset()
+        done = 0
+        while done != problem.full_mask:
+            expected = open_by_ids(problem, done)
+            assert mdp.valid_mask == expected
+            action = int(rng.choice([a for a in range(problem.n_tasks) if expected >> a & 1]))
+            assert open_after(expected, done, action, dependants[action],
+                              problem.prerequisite_masks) == open_by_ids(problem,
+                                                                         done | 1 << action)
+            mdp.step(action)
+            done |= 1 << action
 
 
 def test_before_rules_act_as_prerequisites_in_the_wanted_search():

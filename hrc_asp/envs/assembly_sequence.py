@@ -112,6 +112,9 @@ class AssemblySequenceEnv(gym.Env):
             self.observation_space = state_space
         # State key -> read-only (state, mask); callers get copies. One look-up per step.
         self._arrays: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}  # remember()
+        # The last arrays made, with their key and valid mask: a new state's arrays are made
+        # from them by changing the digits that differ (one step changes a few).
+        self._made: tuple[tuple[int, ...], int, np.ndarray, np.ndarray] | None = None
         self._steps = 0
 
     @property
@@ -129,14 +132,39 @@ class AssemblySequenceEnv(gym.Env):
             key = (mdp.done_mask, mdp.tool)
         entry = self._arrays.get(key)
         if entry is None:
-            n = self.problem.n_tasks
-            state = np.array([key[0] >> k & 1 for k in range(n)] + list(key[1:]), dtype=np.int64)
-            valid = mdp.valid_mask
-            mask = np.array([valid >> a & 1 for a in range(n)], dtype=bool)
-            state.setflags(write=False)
-            mask.setflags(write=False)
-            entry = remember(self._arrays, key, (state, mask))
+            entry = remember(self._arrays, key, self._make_arrays(key, mdp.valid_mask))
         return entry
+
+    def _make_arrays(self, key: tuple[int, ...], valid: int) -> tuple[np.ndarray, np.ndarray]:
+        """Read-only state digits and action mask of the state ``key`` whose valid mask is
+        ``valid``: the last ones made with the differing digits changed, or built anew."""
+        n = self.problem.n_tasks
+        made = self._made
+        if made is None:
+            state = np.array([key[0] >> k & 1 for k in range(n)] + list(key[1:]), dtype=np.int64)
+            mask = np.array([valid >> a & 1 for a in range(n)], dtype=bool)
+        else:
+            made_key, made_valid, state, mask = made
+            state, mask = state.copy(), mask.copy()
+            done, changed = key[0], key[0] ^ made_key[0]
+            while changed:
+                bit = changed & -changed
+                k = bit.bit_length() - 1
+                state[k] = done >> k & 1
+                changed ^= bit
+            for j in range(1, len(key)):
+                if key[j] != made_key[j]:
+                    state[n + j - 1] = key[j]
+            changed = valid ^ made_valid
+            while changed:
+                bit = changed & -changed
+                a = bit.bit_length() - 1
+                mask[a] = bool(valid & bit)
+                changed ^= bit
+        state.setflags(write=False)
+        mask.setflags(write=False)
+        self._made = (key, valid, state, mask)
+        return state, mask
 
     def action_masks(self) -> np.ndarray:
         """Valid actions now, as booleans (sb3-contrib's ``action_masks()`` convention)."""
@@ -165,6 +193,9 @@ class AssemblySequenceEnv(gym.Env):
         self.mdp.reset(rng=self.np_random)
         self._steps = 0
         observation, mask = self._observation_and_mask()
+        # The episode's first new state is then made from the start state (a one-digit change).
+        key = (0, 0, 0, 0) if self.observe_history else (0, 0)
+        self._made = (key, self.mdp.valid_mask, *self._arrays[key])
         if self.render_mode == "human":
             self.render()
         return observation, {"action_mask": mask}
@@ -179,9 +210,10 @@ class AssemblySequenceEnv(gym.Env):
             raise InvalidActionError(mdp.why_invalid(action))
         if mdp.finished:
             raise InvalidActionError("the episode has ended; call reset() before step()")
-        if mdp.valid_mask >> action & 1:
+        valid = mdp.valid_mask
+        if valid >> action & 1:
             self._steps += 1
-            reward, terminated = mdp.step(action)
+            reward, terminated = mdp.step_valid(action, valid)  # checked above
         elif self.invalid_action == "raise":  # refused, so not a step
             raise InvalidActionError(mdp.why_invalid(action) +
                                      " (invalid_action='raise'; use the action mask, or "

@@ -21,6 +21,7 @@ from hrc_asp.mdp.cache import remember
 from hrc_asp.mdp.checks import action_index, finite_number
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.times import draw_task_time
+from hrc_asp.problem.graph import dependant_lists, open_after
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 
@@ -52,6 +53,7 @@ class AssemblyMDP:
         self._base = list(p.base_times)
         self._tools = list(p.tools)
         self._prereq = list(p.prerequisite_masks)
+        self._dependants = dependant_lists(self._prereq)  # the only tasks doing k can open
         matrix = p.correction_matrix
         # Row k: the (task, delta) pairs that change once task k is done.
         self._corrections = [[(i, float(matrix[k, i])) for i in np.flatnonzero(matrix[k])]
@@ -149,6 +151,15 @@ class AssemblyMDP:
             if self.finished:
                 raise InvalidActionError("the assembly is finished; call reset()")
             raise InvalidActionError(self.why_invalid(action))
+        return self.step_valid(action, valid)
+
+    def step_valid(self, action: int, valid: int) -> tuple[float, bool]:
+        """:meth:`step` for a caller that has checked the action itself.
+
+        :param action: a Python int, valid now (the episode is not finished).
+        :param valid: :attr:`valid_mask` now.
+        """
+        done = self.done_mask
         # Preferences are judged step by step (see PreferenceConstraints), not at the end.
         sequence = self.sequence
         if not self._broken and action in self._rules.concerned:
@@ -161,11 +172,14 @@ class AssemblyMDP:
         times = self._times
         for i, delta in self._corrections[action]:
             times[i] += delta
-        done |= 1 << action
-        self.done_mask = done
+        after = done | 1 << action
+        self.done_mask = after
         self.tool = self._tools[action]
         sequence.append(action)
-        if done != self._full:
+        if after not in self._valid_cache:  # the next valid mask from this one
+            remember(self._valid_cache, after,
+                     open_after(valid, done, action, self._dependants[action], self._prereq))
+        if after != self._full:
             return 0.0, False
         self.finished = True
         self.unwanted = self._broken

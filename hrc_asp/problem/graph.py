@@ -39,6 +39,34 @@ def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
     return mask
 
 
+def dependant_lists(prerequisite_masks: Sequence[int]) -> list[list[int]]:
+    """Per task, the tasks that wait for it directly (in increasing order)."""
+    dependants: list[list[int]] = [[] for _ in prerequisite_masks]
+    for task, rest in enumerate(prerequisite_masks):
+        while rest:
+            low = rest & -rest
+            dependants[low.bit_length() - 1].append(task)
+            rest ^= low
+    return dependants
+
+
+def open_after(open_mask: int, done_mask: int, task: int, dependants: Sequence[int],
+               prerequisite_masks: Sequence[int]) -> int:
+    """:func:`open_tasks` after doing ``task``, from the open tasks before it: ``task`` closes
+    and only the tasks waiting for it can open (the MDP's step, without a pass over all tasks).
+
+    :param open_mask: ``open_tasks(done_mask, prerequisite_masks)``.
+    :param done_mask: the done set before ``task``.
+    :param dependants: ``dependant_lists(prerequisite_masks)[task]``.
+    """
+    done = done_mask | 1 << task
+    mask = open_mask & ~(1 << task)
+    for waiting in dependants:
+        if not prerequisite_masks[waiting] & ~done:  # is_open: not done, nothing left
+            mask |= 1 << waiting
+    return mask
+
+
 def open_matrix(done: np.ndarray, prerequisites: np.ndarray) -> np.ndarray:
     """The open-task rule on boolean done matrices, for whole batches of states at once.
 
@@ -56,12 +84,7 @@ def topological_order(prerequisite_masks: Sequence[int]) -> list[int] | None:
     a precedence cycle leaves some never open."""
     n = len(prerequisite_masks)
     waiting = [mask.bit_count() for mask in prerequisite_masks]  # prerequisites not yet done
-    dependants: list[list[int]] = [[] for _ in range(n)]
-    for task, rest in enumerate(prerequisite_masks):
-        while rest:
-            low = rest & -rest
-            dependants[low.bit_length() - 1].append(task)
-            rest ^= low
+    dependants = dependant_lists(prerequisite_masks)
     order = [task for task in range(n) if not waiting[task]]
     for done in order:  # the list grows as tasks open
         for task in dependants[done]:
