@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_overhead.py
 	$(BIN)/python scripts/benchmarks/bench_team.py
 	$(BIN)/python scripts/benchmarks/bench_planning.py
+	$(BIN)/python scripts/benchmarks/bench_env_scale.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -60,3 +60,45 @@ def test_out_of_range_arguments_are_refused_at_once(kwargs, message):
 def test_largest_problem_generates():
     problem = hrc_asp.generate(256, seed=1, n_tools=1024, n_preferences=0)
     assert problem.n_tasks == 256
+
+
+# The output of `hrc-asp generate --structure random` (the default), pinned: the random
+# generator's draws must not change when other structures are added.
+PINNED_TINY = '''tasks = [
+    { id = 1, name = "task 1", base_time = 13.0, tool = 1, after = [] },
+]
+
+[problem]
+name = "random-1-2"
+description = "hrc_asp.generate(1, seed=2)"
+tool_change_time = 1.0
+'''
+PINNED_SHA256 = {
+    ("--tasks", "8", "--seed", "0"):
+        "47026a1ce31e2d5e5ceeb9cf5a5ce46223e6c1145cfac5e4836fb2f2e08d8459",
+    ("--tasks", "12", "--seed", "3"):
+        "9223c153b4ddae7ebaa43e4d73101cd1664c7d89f28edea4e7805bff53c650b1",
+    ("--tasks", "20", "--seed", "1", "--edge-probability", "0.05", "--preferences", "4"):
+        "c9c76786a927309df0b92a749ecd8e51270e6b62602bb53ca1c4b90defbd0576",
+    ("--tasks", "30", "--seed", "7", "--tools", "5"):
+        "bf6aac26cda96d7c97e887a3006b9779c6cde760da3ef1cb17559cf0118448da",
+}
+
+
+def _generate_cli(capsys, *argv: str) -> str:
+    from hrc_asp.cli import main
+
+    assert main(["generate", *argv]) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    return out
+
+
+@pytest.mark.parametrize("structure", [(), ("--structure", "random")])
+def test_random_structure_output_is_pinned(capsys, structure):
+    import hashlib
+
+    assert _generate_cli(capsys, "--tasks", "1", "--seed", "2", *structure) == PINNED_TINY
+    for argv, digest in PINNED_SHA256.items():
+        text = _generate_cli(capsys, *argv, *structure)
+        assert hashlib.sha256(text.encode()).hexdigest() == digest, argv

@@ -106,8 +106,9 @@ def test_unconstrained_25_tasks_are_refused_at_once_with_little_memory(tmp_path,
 
     path = tmp_path / "free25.toml"
     path.write_text(problem_to_toml(problem), encoding="utf-8")
-    for command in ("stats", "solve"):
-        assert cli_main([command, str(path)]) == 2
+    # ``solve`` goes to CP-SAT by itself; asked for the DP, it refuses as ``stats`` does.
+    for argv in (["stats", str(path)], ["solve", str(path), "--method", "dp"]):
+        assert cli_main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "exact solver cannot handle" in err
 
@@ -305,3 +306,65 @@ def test_wide_time_range_solves_fast_and_small():
         tracemalloc.stop()
     assert (s.sequences, s.optimal_time) == (2, 1e9 + 0.5)
     assert peak < 2**20
+
+
+# ---------------------------------------------------------------------- the memory estimate
+
+
+def real_layers(problem: AssemblyProblem) -> list[int]:
+    """The states of every layer of both of ``solve``'s DPs, as the DP builds them."""
+    sizes = [layer.best.size for layer in solver._DynamicProgram(problem, None).run()]
+    if problem.preferences:
+        sizes += [layer.best.size
+                  for layer in solver._DynamicProgram(problem, problem.constraints).run()]
+    return sizes
+
+
+@pytest.mark.parametrize(("n", "seed", "p", "k"), [
+    (6, 0, 0.0, 0), (9, 1, 0.2, 0), (11, 2, 0.1, 0), (10, 3, 0.05, 3), (12, 5, 0.1, 4),
+    (8, 7, 0.3, 4),
+])
+def test_estimate_counts_the_dp_states(n, seed, p, k):
+    problem = hrc_asp.generate(n, seed, edge_probability=p, n_preferences=k)
+    estimate = limits.estimate_dp(problem)
+    real = real_layers(problem)
+    assert estimate.complete and estimate.fits
+    if not problem.preferences:  # exact for the DP over all sequences
+        assert estimate.states == sum(real)
+        assert estimate.largest_layer == max(real)
+    else:  # an upper bound for the wanted DP (rules remove states the count keeps)
+        everything = len(solver._DynamicProgram(problem, None).run())
+        assert sum(real[:everything]) <= estimate.states
+        assert estimate.states <= 1.2 * sum(real) + 10
+
+
+def test_estimate_bytes_are_close_to_the_measured_peak():
+    problem = hrc_asp.generate(16, 5, edge_probability=0.05, n_preferences=3)
+    estimate = limits.estimate_dp(problem)
+    tracemalloc.start()
+    try:
+        hrc_asp.solve(problem)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert 0.9 * peak <= estimate.bytes <= 1.5 * peak
+
+
+def test_estimate_stops_early_and_small_when_over_the_budget():
+    problem = hrc_asp.generate(30, 1, edge_probability=0.05)
+    tracemalloc.start()
+    try:
+        estimate = limits.estimate_dp(problem, 64 * 2**20)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert not estimate.fits and not estimate.complete
+    assert estimate.bytes > 64 * 2**20 and "64.0 MiB" in estimate.reason
+    assert peak < 16 * 2**20
+    with pytest.raises(SolverLimitError, match="memory limit"):
+        hrc_asp.solve(problem, memory_limit=64 * 2**20)
+
+
+def test_a_memory_limit_keeps_the_results():
+    problem = hrc_asp.generate(9, 4, n_preferences=3)
+    assert hrc_asp.solve(problem, memory_limit=2**30) == hrc_asp.solve(problem)

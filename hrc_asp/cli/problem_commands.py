@@ -16,12 +16,17 @@ from hrc_asp.cli.common import (
     _seed,
     warn,
 )
+from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
+from hrc_asp.problem.product import generate_product
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
+from hrc_asp.solver.cpsat import DEFAULT_TIME_LIMIT, solve_cpsat
 from hrc_asp.solver.dp import solve
-from hrc_asp.solver.limits import MAX_SOLVER_TASKS
+from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_SOLVER_TASKS, estimate_dp
+from hrc_asp.solver.sampling import sample_stats
+from hrc_asp.solver.select import METHODS, choose_method, reference_from_dp
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -33,8 +38,70 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+_UNITS = {"": 1, "b": 1, "k": 2**10, "kib": 2**10, "m": 2**20, "mib": 2**20, "g": 2**30,
+          "gib": 2**30, "kb": 10**3, "mb": 10**6, "gb": 10**9}
+
+
+def _memory_size(text: str) -> int:
+    """A memory size: bytes, or a number with a unit (``512MiB``, ``2GiB``, ``1.5GB``)."""
+    number = text.strip().rstrip("BbIiKkMmGg")
+    unit = text.strip()[len(number):].lower()
+    try:
+        value = float(number)
+    except ValueError:
+        value = -1.0
+    if unit not in _UNITS or not value > 0 or value * _UNITS[unit] > 2**50:
+        raise argparse.ArgumentTypeError(f"expected a memory size such as 2GiB or 512MiB, got "
+                                         f"{text!r}")
+    return int(value * _UNITS[unit])
+
+
+def _seconds(text: str) -> float:
+    """A positive number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 < value < 1e7:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def _cmd_stats_sampled(args: argparse.Namespace) -> int:
+    problem = load_problem(args.problem)
+    estimate = estimate_dp(problem, args.memory_limit) if problem.n_tasks <= MAX_SOLVER_TASKS \
+        else None
+    if estimate is not None and estimate.fits:
+        return _cmd_stats_exact(args, problem)
+    s = sample_stats(problem, args.samples, args.seed)
+    if args.json:
+        print(json.dumps(s.stats_dict()))
+        return 0
+    print(f"problem            {terminal_safe(s.problem)} ({s.tasks} tasks)")
+    print(f"ESTIMATES from {s.samples} random sequences (seed {s.seed}); the exact DP does not "
+          "fit")
+    print(f"sequences (est.)   {s.sequences:.4g} +- {s.sequences_standard_error:.2g}")
+    print(f"mean time (est.)   {s.mean_time:.4g} t.u.")
+    print(f"sampled min/max    {s.sampled_min_time:g} / {s.sampled_max_time:g} t.u. "
+          "(of the samples)")
+    print(f"unwanted (est.)    {100 * s.unwanted_fraction:.2f} % of sequences")
+    print("best wanted        see 'hrc-asp solve' (CP-SAT)")
+    return 0
+
+
 def _cmd_stats(args: argparse.Namespace) -> int:
-    solution = solve(load_problem(args.problem), max_sequences=args.max_sequences)
+    if args.samples is not None:
+        return _cmd_stats_sampled(args)
+    return _cmd_stats_exact(args, load_problem(args.problem))
+
+
+def _cmd_stats_exact(args: argparse.Namespace, problem: Any) -> int:
+    try:
+        solution = solve(problem, max_sequences=args.max_sequences,
+                         memory_limit=args.memory_limit)
+    except SolverLimitError as exc:
+        raise SolverLimitError(f"{exc}; use --samples N for sampled estimates or a larger "
+                               f"--memory-limit") from None
     if args.json:
         print(json.dumps(solution.stats_dict()))
         return 0
@@ -57,24 +124,43 @@ def _cmd_stats(args: argparse.Namespace) -> int:
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
-    solution = solve(load_problem(args.problem), max_sequences=1)
+    problem = load_problem(args.problem)
+    if choose_method(problem, args.method, args.memory_limit) == "dp":
+        result = reference_from_dp(solve(problem, max_sequences=1))
+    else:
+        result = solve_cpsat(problem, time_limit=args.time_limit, num_workers=args.workers,
+                             seed=args.seed)
+    if result.status == "unknown":
+        raise SolverLimitError(f"{problem.source}: CP-SAT found no sequence within "
+                               f"{args.time_limit:g} s; raise --time-limit")
     if args.json:
-        print(json.dumps(solution.solve_dict()))
-    elif solution.best_wanted_sequence is None:
+        print(json.dumps(result.solve_dict()))
+    elif result.sequence is None:
         print("no wanted sequence: every feasible sequence breaks a preference rule")
         return 1
     else:
-        print(f"{solution.best_wanted_time:g} t.u.: "
-              f"{' '.join(map(str, solution.best_wanted_sequence))}")
+        print(f"{result.time:g} t.u.: {' '.join(map(str, result.sequence))}")
+        if not result.optimal:
+            print(f"not proven optimal ({result.method}, {args.time_limit:g} s): the best wanted "
+                  f"time is at least {result.lower_bound:g} t.u. (gap {100 * result.gap:.2f} %)")
     return 0
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     # The arguments are checked by their types; a refusal by the generator is left to main.
-    problem = generate(args.tasks, args.seed, n_tools=args.tools,
-                       edge_probability=args.edge_probability,
-                       correction_density=args.correction_density,
-                       n_preferences=args.preferences)
+    # Options left out take the chosen generator's defaults.
+    if args.structure == "product":
+        if args.edge_probability is not None:
+            raise ConfigurationError("--edge-probability applies to --structure random only "
+                                     "(a product's precedence is its in-tree)")
+        make, given = generate_product, {"n_subassemblies": args.subassemblies}
+    else:
+        if args.subassemblies is not None:
+            raise ConfigurationError("--subassemblies applies to --structure product only")
+        make, given = generate, {"edge_probability": args.edge_probability}
+    given.update(n_tools=args.tools, correction_density=args.correction_density)
+    options = {key: value for key, value in given.items() if value is not None}
+    problem = make(args.tasks, args.seed, n_preferences=args.preferences, **options)
     text = problem_to_toml(problem)
     if args.out is None:
         sys.stdout.write(text)
@@ -103,29 +189,63 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
     stats.add_argument("--json", action="store_true", help="print one JSON document")
     stats.add_argument("--max-sequences", type=_positive_int, default=100,
                        help="list at most this many optimal sequences (default: 100)")
+    stats.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
+                       help="memory budget of the exact DP, e.g. 512MiB or 4GiB, estimated "
+                            "before it runs; over it, stats refuses (default: 2GiB)")
+    stats.add_argument("--samples", type=_positive_int, default=None,
+                       help="when the exact DP does not fit: estimates from this many random "
+                            "sequences (Knuth's estimator of the count), labelled as such")
+    stats.add_argument("--seed", type=_seed, default=0, help="seed of --samples (default: 0)")
     stats.set_defaults(run=_cmd_stats)
 
     solve_cmd = commands.add_parser(
         "solve", help="the best wanted sequence",
-        description="The fastest sequence that breaks no preference rule (exact).")
+        description="The fastest sequence that breaks no preference rule: by the exact DP when "
+                    "its memory estimate fits --memory-limit, otherwise by CP-SAT within "
+                    "--time-limit, which proves a lower bound (optimal when it meets the time). "
+                    "The JSON answer holds time, sequence, optimal, lower_bound, method, "
+                    "status, gap and wanted_sequences (null from CP-SAT).")
     solve_cmd.add_argument("problem", help=problem_help)
     solve_cmd.add_argument("--json", action="store_true", help="print one JSON document")
+    solve_cmd.add_argument("--method", choices=METHODS, default="auto",
+                           help="auto (default): DP if it fits the memory limit, else CP-SAT")
+    solve_cmd.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
+                           help="memory budget of the DP, e.g. 512MiB or 4GiB (default: 2GiB)")
+    solve_cmd.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT,
+                           help=f"CP-SAT's time limit in seconds (default: "
+                                f"{DEFAULT_TIME_LIMIT:g})")
+    solve_cmd.add_argument("--workers", type=_bounded_int(0, 1024), default=0,
+                           help="CP-SAT's worker threads (default: 0, every core; with more "
+                                "than one the answer may vary from run to run unless optimal)")
+    solve_cmd.add_argument("--seed", type=_seed, default=0, help="CP-SAT's random seed "
+                           "(default: 0)")
     solve_cmd.set_defaults(run=_cmd_solve)
 
     gen = commands.add_parser(
         "generate", help="a random problem as TOML",
-        description="Print a random, valid problem file; the same seed gives the same file.")
+        description="Print a random, valid problem file; the same seed gives the same file. "
+                    "--structure random: a random precedence DAG; --structure product: "
+                    "sub-assemblies as in-trees joined into one final assembly task, as a "
+                    "bill of materials gives.")
     gen.add_argument("--tasks", type=_bounded_int(1, MAX_TASKS), required=True,
                      help=f"number of tasks (1 to {MAX_TASKS}; 'stats' and 'solve' take up to "
                           f"{MAX_SOLVER_TASKS})")
     gen.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
+    gen.add_argument("--structure", choices=["random", "product"], default="random",
+                     help="the precedence graph: a random DAG or a product's in-tree "
+                          "(default: random)")
+    gen.add_argument("--subassemblies", type=_bounded_int(0, MAX_TASKS - 1), default=None,
+                     help="product: sub-assemblies under the final assembly, 1 to tasks - 1 "
+                          "(default: about sqrt(tasks) / 1.5)")
     gen.add_argument("--tools", type=_bounded_int(1, MAX_TOOL), default=None,
                      help=f"number of tools, 1 to {MAX_TOOL} (default: tasks // 3, between 1 "
                           "and 4)")
-    gen.add_argument("--edge-probability", type=_probability, default=0.2,
-                     help="chance of each precedence edge (default: 0.2)")
-    gen.add_argument("--correction-density", type=_probability, default=0.15,
-                     help="chance of each time correction (default: 0.15)")
+    gen.add_argument("--edge-probability", type=_probability, default=None,
+                     help="random: chance of each precedence edge (default: 0.2)")
+    gen.add_argument("--correction-density", type=_probability, default=None,
+                     help="chance of each time correction between tasks whose order is free "
+                          "(default: 0.15; product: 0.4 inside a sub-assembly, a twentieth "
+                          "of it across)")
     gen.add_argument("--preferences", type=_bounded_int(0, MAX_PREFERENCES), default=2,
                      help=f"number of preference rules to try, 0 to {MAX_PREFERENCES} "
                           "(default: 2)")

@@ -24,7 +24,8 @@ from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
 #: Preference rules tried at most (each try is a bounded search for a wanted sequence).
 MAX_PREFERENCES = 1000
 
-_DELTAS = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0)
+#: The time corrections a generated problem draws from (t.u.).
+CORRECTION_DELTAS = (-2.0, -1.5, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0)
 
 
 def generate(
@@ -45,17 +46,14 @@ def generate(
     sequence are dropped. Counts beyond what a problem may hold (``MAX_TASKS`` tasks,
     ``MAX_TOOL`` tools) raise :class:`~hrc_asp.errors.ConfigurationError` before any work.
     """
-    _check_count("n_tasks", n_tasks, 1, MAX_TASKS)
+    check_count("n_tasks", n_tasks, 1, MAX_TASKS)
     if n_tools is None:
         n_tools = max(1, min(4, n_tasks // 3))
-    _check_count("n_tools", n_tools, 1, MAX_TOOL)
-    _check_count("n_preferences", n_preferences, 0, MAX_PREFERENCES)
-    for label, value in (("edge_probability", edge_probability),
-                         ("correction_density", correction_density)):
-        if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
-            raise ConfigurationError(f"{label} must be between 0 and 1, got {value!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+    check_count("n_tools", n_tools, 1, MAX_TOOL)
+    check_count("n_preferences", n_preferences, 0, MAX_PREFERENCES)
+    check_fraction("edge_probability", edge_probability)
+    check_fraction("correction_density", correction_density)
+    check_seed(seed)
     rng = np.random.default_rng(seed)
 
     order = [int(i) + 1 for i in rng.permutation(n_tasks)]
@@ -83,7 +81,7 @@ def generate(
             # Skip pairs where k can never be done before i (the correction would never apply).
             if k == i or i in ancestors[k] or rng.random() >= correction_density:
                 continue
-            delta = float(rng.choice(_DELTAS))
+            delta = float(rng.choice(CORRECTION_DELTAS))
             if delta < 0 and lowest[i] + delta < 1.0:
                 continue  # keep every task time >= 1 t.u.
             if delta < 0:
@@ -98,16 +96,39 @@ def generate(
         corrections=tuple(corrections),
         source=f"generate({n_tasks}, seed={seed})",
     )
+    return add_preferences(problem, rng, n_preferences)
+
+
+def add_preferences(problem: AssemblyProblem, rng: np.random.Generator,
+                    n_preferences: int) -> AssemblyProblem:
+    """``problem`` with up to ``n_preferences`` random preference rules drawn from ``rng``.
+
+    Each try draws one rule (a position, "before" or adjacency rule over uniformly chosen
+    tasks); a rule that would leave no wanted sequence (or whose bounded search gives up) is
+    dropped, so the result always has a wanted sequence when ``problem`` has one.
+    """
     rules: list[PreferenceRule] = []
     for _ in range(n_preferences):
-        rule = _random_rule(rng, n_tasks)
+        rule = _random_rule(rng, problem.n_tasks)
         candidate = problem.replace(preferences=(*rules, rule))
         if has_wanted_sequence(candidate, max_work=WANTED_SEARCH_WORK):
             rules.append(rule)
     return problem.replace(preferences=tuple(rules))
 
 
-def _check_count(label: str, value: object, low: int, high: int) -> None:
+def check_fraction(label: str, value: object) -> None:
+    """Refuse a probability outside 0..1 before any work."""
+    if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+        raise ConfigurationError(f"{label} must be between 0 and 1, got {value!r}")
+
+
+def check_seed(seed: object) -> None:
+    """Refuse a seed that is not a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+
+
+def check_count(label: str, value: object, low: int, high: int) -> None:
     """Refuse a count outside ``low..high`` before any work (the problem's own limits)."""
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ConfigurationError(f"{label} must be between {low} and {high}, got {value!r}")

@@ -1,17 +1,31 @@
 """Exact references: the best wanted sequence and the statistics of all sequences.
 
-The solver's limits are :data:`hrc_asp.solver.limits.MAX_SOLVER_TASKS` and
-:data:`~hrc_asp.solver.limits.MAX_LAYER_STATES` (set them there to change them).
+The DP's limits are :data:`hrc_asp.solver.limits.MAX_SOLVER_TASKS`,
+:data:`~hrc_asp.solver.limits.MAX_LAYER_STATES` and a memory budget checked by
+:func:`~hrc_asp.solver.limits.estimate_dp` before it runs; beyond them
+:func:`~hrc_asp.solver.cpsat.solve_cpsat` (CP-SAT) gives the best wanted sequence with a
+proven bound, and :func:`solve_reference` chooses between the two.
 """
 
 from hrc_asp.errors import SolverLimitError
+from hrc_asp.solver.cpsat import ReferenceSolution, solve_cpsat
 from hrc_asp.solver.dp import Solution, enumerate_sequences, solve
-from hrc_asp.solver.limits import check_solver_limits
+from hrc_asp.solver.limits import DPEstimate, check_solver_limits, estimate_dp
+from hrc_asp.solver.sampling import SampledStats, sample_stats
+from hrc_asp.solver.select import choose_method, solve_reference
 
 __all__ = [
+    "DPEstimate",
+    "ReferenceSolution",
+    "SampledStats",
     "Solution",
     "SolverLimitError",
     "check_solver_limits",
+    "choose_method",
     "enumerate_sequences",
+    "estimate_dp",
+    "sample_stats",
     "solve",
+    "solve_cpsat",
+    "solve_reference",
 ]

@@ -349,14 +349,22 @@ class _DynamicProgram:
         return ids[:limit]
 
 
-def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100) -> Solution:
+def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100,
+          memory_limit: int | None = None) -> Solution:
     """Exact statistics, optimum and best wanted sequence of a problem (deterministic times).
 
     ``max_sequences`` caps how many optimal sequences are listed; ``optimal_count`` is exact.
     Raises :class:`SolverLimitError` for a problem too large (before spending the memory).
+    With ``memory_limit`` (bytes), the DP's memory is first estimated
+    (:func:`~hrc_asp.solver.limits.estimate_dp`) and a problem over it refused.
     """
     problem = load_problem(problem)
     check_solver_limits(problem)
+    if memory_limit is not None:
+        estimate = limits.estimate_dp(problem, memory_limit)
+        if not estimate.fits:
+            raise SolverLimitError(f"{problem.source}: {estimate.reason}; the exact solver "
+                                   f"cannot handle this problem within the memory limit")
     n = problem.n_tasks
     times = _IntegerTimes(problem)
     everything = _DynamicProgram(problem, None, times)

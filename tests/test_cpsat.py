@@ -1,0 +1,154 @@
+"""CP-SAT against the DP: the same best wanted time, valid wanted sequences, infeasibility."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hrc_asp
+from hrc_asp.cli import main as cli_main
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import AdjacentRule, BeforeRule, Correction, PositionRule, Task
+from hrc_asp.solver import choose_method, solve_cpsat, solve_reference
+
+AIRPLANE = hrc_asp.load_problem("airplane")
+
+
+def check_against_dp(problem: AssemblyProblem) -> None:
+    exact = hrc_asp.solve(problem)
+    found = solve_cpsat(problem, num_workers=1, time_limit=30)
+    if exact.best_wanted_time is None:
+        assert (found.status, found.optimal, found.sequence, found.time) == (
+            "infeasible", True, None, None)
+        return
+    assert found.status == "optimal" and found.optimal
+    assert found.time == exact.best_wanted_time == found.lower_bound
+    actions = [problem.index_of[i] for i in found.sequence]
+    assert problem.is_feasible(actions) and not problem.is_unwanted(found.sequence)
+    assert problem.sequence_time(actions) == found.time
+
+
+@st.composite
+def small_problems(draw):
+    """Generated problems of up to 7 tasks, with every preference kind among the examples."""
+    n = draw(st.integers(1, 7))
+    problem = hrc_asp.generate(n, draw(st.integers(0, 10_000)),
+                               edge_probability=draw(st.sampled_from([0.0, 0.2, 0.5])),
+                               correction_density=draw(st.sampled_from([0.0, 0.4, 0.9])),
+                               n_preferences=draw(st.integers(0, 4)))
+    if draw(st.booleans()):
+        problem = problem.replace(first_pickup_is_change=True)
+    return problem
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_problems())
+def test_cpsat_and_dp_agree_on_the_best_wanted_time(problem):
+    check_against_dp(problem)
+
+
+@pytest.mark.parametrize("rules", [
+    (AdjacentRule(7, 1), PositionRule(7, 1)),
+    (BeforeRule(1, 2), AdjacentRule(8, 4)),
+    (PositionRule(1, 2), PositionRule(7, 2), BeforeRule(4, 5)),
+])
+def test_every_rule_kind_on_the_airplane(rules):
+    check_against_dp(AIRPLANE.replace(preferences=rules))
+
+
+def test_the_first_pickup_option_and_corrections_across_precedence():
+    # 1 -> 3 fixed by precedence (its correction always applies), 2 free.
+    tasks = (Task(1, "a", 2.0, 1), Task(2, "b", 3.0, 2), Task(3, "c", 1.5, 1, (1,)))
+    corrections = (Correction(1, 3, 0.5), Correction(2, 3, -1.0), Correction(3, 2, 2.0))
+    for first in (False, True):
+        check_against_dp(AssemblyProblem("small", tasks, 1.5, corrections=corrections,
+                                         first_pickup_is_change=first))
+
+
+def test_every_sequence_unwanted_is_reported_infeasible(capsys):
+    # Two tasks: "1 before 2" and "2 before 1" are both unwanted.
+    tasks = (Task(1, "a", 1.0, 1), Task(2, "b", 1.0, 1))
+    problem = AssemblyProblem("none", tasks, 1.0,
+                              preferences=(BeforeRule(1, 2), BeforeRule(2, 1)))
+    found = solve_cpsat(problem, num_workers=1)
+    assert (found.status, found.optimal, found.time, found.sequence) == (
+        "infeasible", True, None, None)
+    check_against_dp(problem.replace(preferences=(AdjacentRule(1, 2), AdjacentRule(2, 1))))
+
+
+def test_the_same_call_gives_the_same_answer_with_one_worker():
+    problem = hrc_asp.generate(12, 3, edge_probability=0.1, n_preferences=3)
+    first = solve_cpsat(problem, num_workers=1, seed=4)
+    assert solve_cpsat(problem, num_workers=1, seed=4).sequence == first.sequence
+
+
+def test_bad_arguments_are_configuration_errors():
+    with pytest.raises(ConfigurationError, match="time_limit"):
+        solve_cpsat(AIRPLANE, time_limit=0)
+    with pytest.raises(ConfigurationError, match="num_workers"):
+        solve_cpsat(AIRPLANE, num_workers=-1)
+    with pytest.raises(ConfigurationError, match="method"):
+        solve_reference(AIRPLANE, method="mip")
+    with pytest.raises(ConfigurationError, match="memory_limit"):
+        solve_reference(AIRPLANE, memory_limit=0)
+
+
+def test_auto_picks_the_dp_for_the_airplane_and_cpsat_when_memory_is_tiny():
+    assert choose_method(AIRPLANE) == "dp"
+    assert choose_method(AIRPLANE, memory_limit=1024) == "cp-sat"
+    with pytest.raises(hrc_asp.SolverLimitError, match="memory"):
+        choose_method(AIRPLANE, "dp", memory_limit=1024)
+    dp = solve_reference(AIRPLANE)
+    assert (dp.method, dp.optimal, dp.lower_bound, dp.time) == ("dp", True, 67.0, 67.0)
+    assert dp.sequence == hrc_asp.solve(AIRPLANE, max_sequences=1).best_wanted_sequence
+    assert dp.wanted_sequences == 2580
+    cp = solve_reference(AIRPLANE, memory_limit=1024, num_workers=1)
+    assert (cp.method, cp.optimal, cp.lower_bound, cp.time) == ("cp-sat", True, 67.0, 67.0)
+    assert cp.wanted_sequences is None
+    # Too many tasks in any order for the DP: auto goes to CP-SAT without trying it.
+    free = hrc_asp.generate(25, 0, edge_probability=0.0)
+    assert choose_method(free) == "cp-sat"
+
+
+def run(capsys, *argv):
+    code = cli_main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_solve_json_fields(capsys):
+    for extra, method, wanted in (((), "dp", 2580),
+                                  (("--method", "cp-sat", "--workers", "1"), "cp-sat", None)):
+        code, out, err = run(capsys, "solve", "airplane", "--json", *extra)
+        doc = json.loads(out)
+        assert code == 0 and err == ""
+        assert set(doc) == {"time", "sequence", "optimal", "lower_bound", "method", "status",
+                            "gap", "wanted_sequences"}
+        assert (doc["time"], doc["optimal"], doc["lower_bound"], doc["method"]) == (
+            67.0, True, 67.0, method)
+        assert (doc["status"], doc["gap"], doc["wanted_sequences"]) == ("optimal", 0.0, wanted)
+    code, out, _ = run(capsys, "solve", "airplane", "--memory-limit", "1KiB", "--workers", "1",
+                       "--json")
+    assert code == 0 and json.loads(out)["method"] == "cp-sat"
+
+
+@pytest.mark.parametrize("argv", [
+    ["--method", "mip"], ["--time-limit", "0"], ["--time-limit", "x"], ["--memory-limit", "0"],
+    ["--memory-limit", "2XB"], ["--memory-limit", "-1GiB"], ["--workers", "-1"],
+    ["--seed", "-1"],
+])
+def test_solve_bad_arguments_exit_2(capsys, argv):
+    with pytest.raises(SystemExit) as caught:
+        cli_main(["solve", "airplane", *argv])
+    assert caught.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("hrc-asp solve: error:")
+
+
+def test_solve_method_dp_over_the_budget_is_refused_in_one_line(capsys):
+    code, out, err = run(capsys, "solve", "airplane", "--method", "dp", "--memory-limit", "1KiB")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "limit 1.0 KiB" in err and "cp-sat" in err
