@@ -4,6 +4,7 @@ CP-SAT references shown as bounds, and bad input (on tiny studies)."""
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 import shutil
@@ -14,6 +15,7 @@ import pytest
 
 from hrc_asp.cli import main
 from hrc_asp.errors import ConfigurationError, StudyError
+from hrc_asp.experiments import scaling
 from hrc_asp.experiments.metrics import trial_metrics
 from hrc_asp.experiments.scaling import (
     ScalingConfig,
@@ -152,13 +154,14 @@ def test_same_command_gives_identical_trial_logs(tiny_run, tmp_path):
     assert len(again) == 8 and again == trial_logs(tiny_run)
 
 
-def test_cpsat_reference_is_a_bound_and_the_report_says_so(tmp_path):
+def test_cpsat_reference_is_a_bound_and_the_report_says_so(tmp_path, monkeypatch):
     # A 1 MB DP budget keeps the 6-task problem on the DP (about 3 kB) and sends the 24-task
-    # one (about 9 MB) to CP-SAT, which cannot close it within half a second (its bound stays
-    # several percent below). The DP, not a CP-SAT proof within a wall-clock limit, gives the
-    # small one's optimum, so a loaded machine cannot change what this test sees there.
+    # one (about 9 MB) to CP-SAT. CP-SAT stops on a deterministic work limit, not the clock, so
+    # any machine sees the same answer: a sequence (189.5) and a bound several percent below it.
+    monkeypatch.setattr(scaling, "solve_reference",
+                        functools.partial(scaling.solve_reference, deterministic_limit=0.2))
     config = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6, 24), seeds=(0,),
-                           episodes=100, time_limit=0.5, memory_limit=1_000_000, workers=1)
+                           episodes=100, time_limit=60, memory_limit=1_000_000, workers=1)
     out = tmp_path / "run"
     run_scaling(config, out, jobs=1)
     small, large = (json.loads((size_folder(out, s) / "reference.json").read_text())

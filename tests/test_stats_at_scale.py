@@ -39,6 +39,15 @@ def test_a_chain_has_exactly_one_sequence_in_every_sample():
     assert (s.sequences, s.sequences_standard_error, s.mean_time) == (1.0, 0.0, 5.0)
 
 
+def test_counts_beyond_a_float_are_given_as_a_power_of_ten():
+    # 180 tasks in any order: 180! (about 10^330.3) sequences, every sample weighs exactly that
+    problem = hrc_asp.generate(180, 0, edge_probability=0.0, n_preferences=0)
+    s = sample_stats(problem, 3)
+    assert s.sequences is None and s.sequences_standard_error == 0.0
+    assert s.log10_sequences == pytest.approx(math.lgamma(181) / math.log(10))
+    assert math.isfinite(s.mean_time) and s.unwanted_fraction == 0.0
+
+
 def test_bad_sample_counts_are_refused():
     with pytest.raises(ConfigurationError, match="samples"):
         sample_stats(AIRPLANE, 0)
@@ -64,7 +73,7 @@ def test_stats_samples_are_labelled_estimates(capsys, large):
     doc = json.loads(out)
     assert code == 0 and err == ""
     assert doc["estimate"] is True and doc["samples"] == 200 and doc["seed"] == 3
-    assert set(doc["sequences"]) == {"estimate", "standard_error"}
+    assert set(doc["sequences"]) == {"estimate", "standard_error", "log10_estimate"}
     assert set(doc["time"]) == {"mean_estimate", "sampled_min", "sampled_max"}
     assert 0.0 <= doc["unwanted_fraction_estimate"] <= 1.0
     assert math.isfinite(doc["sequences"]["estimate"]) and doc["sequences"]["estimate"] > 1e20

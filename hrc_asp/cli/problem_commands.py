@@ -80,7 +80,12 @@ def _cmd_stats_sampled(args: argparse.Namespace) -> int:
     print(f"problem            {terminal_safe(s.problem)} ({s.tasks} tasks)")
     print(f"ESTIMATES from {s.samples} random sequences (seed {s.seed}); the exact DP does not "
           "fit")
-    print(f"sequences (est.)   {s.sequences:.4g} +- {s.sequences_standard_error:.2g}")
+    if s.sequences is None:
+        print(f"sequences (est.)   10^{s.log10_sequences:.2f}")
+    else:
+        error = s.sequences_standard_error
+        print(f"sequences (est.)   {s.sequences:.4g} +- "
+              f"{'beyond a float' if error is None else format(error, '.2g')}")
     print(f"mean time (est.)   {s.mean_time:.4g} t.u.")
     print(f"sampled min/max    {s.sampled_min_time:g} / {s.sampled_max_time:g} t.u. "
           "(of the samples)")

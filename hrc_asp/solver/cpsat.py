@@ -95,25 +95,34 @@ class ReferenceSolution:
 
 
 def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_TIME_LIMIT,
-                num_workers: int = 0, seed: int = 0, log: bool = False) -> ReferenceSolution:
+                num_workers: int = 0, seed: int = 0, log: bool = False,
+                deterministic_limit: float | None = None) -> ReferenceSolution:
     """The best wanted sequence by CP-SAT, within ``time_limit`` seconds (see the module doc).
 
-    ``num_workers=0`` lets CP-SAT use every core. Raises :class:`SolverLimitError` when CP-SAT
-    rejects the model (times whose exact integers are too large for it).
+    ``num_workers=0`` lets CP-SAT use every core. ``deterministic_limit`` also bounds CP-SAT's
+    deterministic time (its machine-independent measure of work): with one worker and the
+    search stopped by it, the same call gives the same answer on any machine. Raises
+    :class:`SolverLimitError` when CP-SAT rejects the model (times whose exact integers are too
+    large for it).
     """
     if not (isinstance(time_limit, int | float) and time_limit > 0 and math.isfinite(time_limit)):
         raise ConfigurationError(f"time_limit must be a positive number, got {time_limit!r}")
     if isinstance(num_workers, bool) or not isinstance(num_workers, int) or num_workers < 0:
         raise ConfigurationError(f"num_workers must be a non-negative integer, got "
                                  f"{num_workers!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+        raise ConfigurationError(f"CP-SAT's seed must be an integer from 0 to {2**31 - 1} (a "
+                                 f"32-bit signed integer), got {seed!r}")
     from ortools.sat.python import cp_model
 
     problem = load_problem(problem)
     check_task_count(problem)
     start = time_module.perf_counter()
     times = _IntegerTimes(problem)
+    share = None if deterministic_limit is None else ORDER_BOUND_SHARE * deterministic_limit
     order_bound, order_hint = _order_relaxation(problem, times, cp_model,
-                                                ORDER_BOUND_SHARE * time_limit, num_workers, seed)
+                                                ORDER_BOUND_SHARE * time_limit, num_workers, seed,
+                                                share)
     model = _Model(problem, times, cp_model, order_bound, order_hint)
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = max(
@@ -121,6 +130,9 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
     solver.parameters.num_workers = num_workers
     solver.parameters.random_seed = int(seed)
     solver.parameters.log_search_progress = log
+    if deterministic_limit is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_limit) * (
+            1 - ORDER_BOUND_SHARE)
     status = solver.Solve(model.model)
     names = {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
              cp_model.INFEASIBLE: "infeasible", cp_model.UNKNOWN: "unknown"}
@@ -133,7 +145,7 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
     if status in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         order = sorted(range(problem.n_tasks), key=lambda i: solver.Value(model.position[i]))
         sequence = tuple(problem.ids_of(order))
-        value = round(solver.ObjectiveValue())
+        value = int(solver.Value(model.objective))  # exact (ObjectiveValue is a double)
         time = model.times.to_time(value)
         bound = time if status == cp_model.OPTIMAL else model.times.to_time(
             min(value, math.ceil(solver.BestObjectiveBound() - 1e-6)))
@@ -249,11 +261,13 @@ class _Model:
         if order_hint is not None:
             for i, value in enumerate(order_hint):
                 model.AddHint(p[i], value)
-        model.Minimize(changes + corrections + constant)
+        self.objective = changes + corrections + constant
+        model.Minimize(self.objective)
 
 
 def _order_relaxation(problem: AssemblyProblem, times: _IntegerTimes, cp_model: object,
-                      time_limit: float, num_workers: int, seed: int
+                      time_limit: float, num_workers: int, seed: int,
+                      deterministic_limit: float | None = None
                       ) -> tuple[int | None, list[int] | None]:
     """A proven lower bound on the corrections' sum (with their constant part), and an order.
 
@@ -304,6 +318,8 @@ def _order_relaxation(problem: AssemblyProblem, times: _IntegerTimes, cp_model: 
     solver.parameters.max_time_in_seconds = max(0.01, time_limit)
     solver.parameters.num_workers = num_workers
     solver.parameters.random_seed = int(seed)
+    if deterministic_limit is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_limit)
     status = solver.Solve(model)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return None, None

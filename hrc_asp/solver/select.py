@@ -61,14 +61,17 @@ def reference_from_dp(solution: Solution) -> ReferenceSolution:
 def solve_reference(problem: AssemblyProblem | str, *, method: str = "auto",
                     time_limit: float = DEFAULT_TIME_LIMIT,
                     memory_limit: int = DEFAULT_MEMORY_LIMIT, num_workers: int = 0,
-                    seed: int = 0) -> ReferenceSolution:
+                    seed: int = 0, deterministic_limit: float | None = None
+                    ) -> ReferenceSolution:
     """The best wanted sequence by the exact DP where it fits ``memory_limit``, else by CP-SAT.
 
-    ``method`` forces one (``"dp"`` or ``"cp-sat"``); ``time_limit`` (seconds), ``num_workers``
-    and ``seed`` are CP-SAT's (see :func:`~hrc_asp.solver.cpsat.solve_cpsat`). The DP's answer
-    is the one ``solve(problem, max_sequences=1)`` gives.
+    ``method`` forces one (``"dp"`` or ``"cp-sat"``); ``time_limit`` (seconds), ``num_workers``,
+    ``seed`` and ``deterministic_limit`` are CP-SAT's (see
+    :func:`~hrc_asp.solver.cpsat.solve_cpsat`). The DP's answer is the one
+    ``solve(problem, max_sequences=1)`` gives.
     """
     problem = load_problem(problem)
     if choose_method(problem, method, memory_limit) == "dp":
         return reference_from_dp(solve(problem, max_sequences=1))
-    return solve_cpsat(problem, time_limit=time_limit, num_workers=num_workers, seed=seed)
+    return solve_cpsat(problem, time_limit=time_limit, num_workers=num_workers, seed=seed,
+                       deterministic_limit=deterministic_limit)
