@@ -139,7 +139,7 @@ def test_solve_json_fields(capsys):
 @pytest.mark.parametrize("argv", [
     ["--method", "mip"], ["--time-limit", "0"], ["--time-limit", "x"], ["--memory-limit", "0"],
     ["--memory-limit", "2XB"], ["--memory-limit", "-1GiB"], ["--workers", "-1"],
-    ["--seed", "-1"],
+    ["--seed", "-1"], ["--memory-limit", "0.5"],
 ])
 def test_solve_bad_arguments_exit_2(capsys, argv):
     with pytest.raises(SystemExit) as caught:

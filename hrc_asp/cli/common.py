@@ -45,6 +45,35 @@ def problem_help() -> str:
 # ----------------------------------------------------------------------------- argument types
 
 
+_UNITS = {"": 1, "b": 1, "k": 2**10, "kib": 2**10, "m": 2**20, "mib": 2**20, "g": 2**30,
+          "gib": 2**30, "kb": 10**3, "mb": 10**6, "gb": 10**9}
+
+
+def _memory_size(text: str) -> int:
+    """A memory size: bytes, or a number with a unit (``512MiB``, ``2GiB``, ``1.5GB``)."""
+    number = text.strip().rstrip("BbIiKkMmGg")
+    unit = text.strip()[len(number):].lower()
+    try:
+        value = float(number)
+    except ValueError:
+        value = -1.0
+    if unit not in _UNITS or not 1 <= value * _UNITS.get(unit, 0) <= 2**50:
+        raise argparse.ArgumentTypeError(f"expected a memory size such as 2GiB or 512MiB, got "
+                                         f"{text!r}")
+    return int(value * _UNITS[unit])
+
+
+def _seconds(text: str) -> float:
+    """A positive number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 < value < 1e7:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
 def _shown(text: str) -> str:
     """A piece of a command-line argument quoted for an error message (short, escaped)."""
     quoted = repr(text)

@@ -11,8 +11,10 @@ from typing import Any
 from hrc_asp.cli.common import (
     SEED_HELP,
     _bounded_int,
+    _memory_size,
     _positive_int,
     _probability,
+    _seconds,
     _seed,
     warn,
 )
@@ -36,35 +38,6 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     print(f"{terminal_safe(problem.source)}: valid ({problem.n_tasks} tasks, "
           f"{len(problem.corrections)} corrections, {len(problem.preferences)} preference rules)")
     return 0
-
-
-_UNITS = {"": 1, "b": 1, "k": 2**10, "kib": 2**10, "m": 2**20, "mib": 2**20, "g": 2**30,
-          "gib": 2**30, "kb": 10**3, "mb": 10**6, "gb": 10**9}
-
-
-def _memory_size(text: str) -> int:
-    """A memory size: bytes, or a number with a unit (``512MiB``, ``2GiB``, ``1.5GB``)."""
-    number = text.strip().rstrip("BbIiKkMmGg")
-    unit = text.strip()[len(number):].lower()
-    try:
-        value = float(number)
-    except ValueError:
-        value = -1.0
-    if unit not in _UNITS or not value > 0 or value * _UNITS[unit] > 2**50:
-        raise argparse.ArgumentTypeError(f"expected a memory size such as 2GiB or 512MiB, got "
-                                         f"{text!r}")
-    return int(value * _UNITS[unit])
-
-
-def _seconds(text: str) -> float:
-    """A positive number of seconds."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0 < value < 1e7:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
 
 
 def _cmd_stats_sampled(args: argparse.Namespace) -> int:

@@ -12,13 +12,14 @@ from hrc_asp.cli.common import (
     MAX_SEED,
     MAX_SEEDS,
     _bounded_int,
+    _memory_size,
     _names,
     _positive_int,
+    _seconds,
     _seed,
     _seeds,
     limit_threads,
 )
-from hrc_asp.cli.problem_commands import _memory_size, _seconds
 from hrc_asp.experiments.scaling import (
     DEFAULT_TIME_LIMIT,
     LEARNERS,
