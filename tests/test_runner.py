@@ -163,3 +163,66 @@ def test_results_folders_that_cannot_be_read_are_study_errors(tmp_path):
     with pytest.raises(StudyError, match="no HRC trial results"):
         write_hrc_report(tmp_path)
     assert issubclass(StudyError, HrcAspError) and issubclass(StudyError, ValueError)
+
+
+@dataclass(frozen=True)
+class ToyWithFile(Toy):
+    """A toy trial that also keeps a file beside its log, as saved policies are."""
+
+    def produce(self, out: Path) -> TrialOutput:
+        (out / "extras").mkdir(parents=True, exist_ok=True)
+        (out / "extras" / f"{self.name}.txt").write_text(f"kept by {self.name}\n")
+        return super().produce(out)
+
+
+def test_a_detached_trial_writes_the_same_files_as_one_written_in_place(tmp_path):
+    # what a Ray task sends back and the driver writes equals what a local worker writes
+    in_place, detached = tmp_path / "in-place", tmp_path / "detached"
+    for seed in (0, 1):
+        runner.run_trial(ToyWithFile(seed), in_place)
+        files = runner.produce_detached(ToyWithFile(seed), runner.run_trial)
+        assert sorted(files) == ["extras/" + ToyWithFile(seed).name + ".txt",
+                                 f"trials/{ToyWithFile(seed).name}.csv",
+                                 f"trials/{ToyWithFile(seed).name}.json"]
+        record = runner.write_detached(detached, ToyWithFile(seed), files)
+        assert record == json.loads(trial_paths(detached, ToyWithFile(seed))[1].read_text())
+        assert is_complete(detached, ToyWithFile(seed))
+
+    def contents(folder: Path) -> dict[str, bytes]:
+        return {p.relative_to(folder).as_posix(): p.read_bytes()
+                for p in sorted(folder.rglob("*")) if p.is_file() and p.suffix != ".json"}
+
+    assert contents(in_place) == contents(detached) and len(contents(detached)) == 4
+    for seed in (0, 1):  # the records differ only in what the trial itself put there
+        records = [json.loads(trial_paths(folder, ToyWithFile(seed))[1].read_text())
+                   for folder in (in_place, detached)]
+        assert records[0] == records[1]
+
+
+def test_files_sent_back_must_be_the_trial_s_and_inside_the_results_folder(tmp_path):
+    files = runner.produce_detached(Toy(0), runner.run_trial)
+    log = trial_paths(tmp_path, Toy(0))[0].relative_to(tmp_path).as_posix()
+    with pytest.raises(StudyError, match="no log and record"):
+        runner.write_detached(tmp_path / "a", Toy(0), {log: files[log]})
+    for bad in ("../outside.txt", "/tmp/outside.txt", "extras/../../outside.txt"):
+        with pytest.raises(StudyError, match="outside the results folder"):
+            runner.write_detached(tmp_path / "b", Toy(0), {"extras/ok.txt": b"x", **files,
+                                                           bad: b"x"})
+        assert not (tmp_path / "b").exists()  # nothing written before the check
+    assert not (tmp_path / "outside.txt").exists()
+
+
+def test_backend_arguments_are_checked_before_any_work(tmp_path):
+    with pytest.raises(ConfigurationError, match="unknown backend"):
+        run_trials([Toy(0)], tmp_path / "x", jobs=1, backend="dask")  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="--backend ray"):
+        run_trials([Toy(0)], tmp_path / "x", jobs=1, address="auto")
+    assert not (tmp_path / "x").exists() and not PRODUCED
+
+
+def test_a_ray_run_with_nothing_pending_starts_no_ray(tmp_path):
+    ray = pytest.importorskip("ray")
+    run_trials([Toy(0), Toy(1)], tmp_path, jobs=1)
+    PRODUCED.clear()
+    facts = run_trials([Toy(0), Toy(1)], tmp_path, backend="ray")
+    assert (facts.ran, facts.jobs) == (0, 1) and not PRODUCED and not ray.is_initialized()

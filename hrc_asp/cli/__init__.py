@@ -1,7 +1,8 @@
-"""The ``hrc-asp`` command line: one sub-command per job, in three groups.
+"""The ``hrc-asp`` command line: one sub-command per job, in four groups.
 
 :mod:`~hrc_asp.cli.problem_commands` (``validate``, ``stats``, ``solve``, ``generate``),
-:mod:`~hrc_asp.cli.study_commands` (``reproduce``, ``train``, ``sequence``, ``plot``) and
+:mod:`~hrc_asp.cli.study_commands` (``reproduce``, ``train``, ``sequence``, ``plot``),
+:mod:`~hrc_asp.cli.scale_commands` (``scale``) and
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``play``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
 written), 2 bad input, 130 interrupted.
@@ -18,6 +19,7 @@ from hrc_asp import __version__
 from hrc_asp.cli.common import error, problem_help, show_warning, shown_line
 from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.problem_commands import add_problem_commands
+from hrc_asp.cli.scale_commands import add_scale_commands
 from hrc_asp.cli.study_commands import add_study_commands
 from hrc_asp.errors import HrcAspError
 
@@ -33,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     shared_help = problem_help()
     add_problem_commands(commands, shared_help)
     add_study_commands(commands, shared_help)
+    add_scale_commands(commands, shared_help)
     add_hrc_commands(commands, shared_help)
     return parser
 

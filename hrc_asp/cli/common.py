@@ -16,6 +16,7 @@ from typing import Any, TextIO
 
 from threadpoolctl import threadpool_limits
 
+from hrc_asp.experiments.runner import BACKENDS, check_backend
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
 from hrc_asp.seeding import MAX_SEED
@@ -33,6 +34,26 @@ def limit_threads(threads: int) -> None:
 
     torch.set_num_threads(threads)
     threadpool_limits(limits=threads)
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--backend local|ray`` and ``--address ADDR`` to a study command's parser (check
+    them with :func:`check_backend_arguments`)."""
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the trials run: a local process pool (default) or Ray "
+                             "(pip install 'hrc-asp[ray]'); --jobs bounds the trials in "
+                             "flight on either")
+    parser.add_argument("--address", default=None, metavar="ADDR",
+                        help="with --backend ray: the cluster to use (HOST:PORT as 'ray start "
+                             "--head' prints it, ray://HOST:PORT or auto; default: start a "
+                             "local Ray with --jobs CPUs)")
+
+
+def check_backend_arguments(args: argparse.Namespace) -> None:
+    """Refuse ``--address`` without ``--backend ray``, a malformed address, or the Ray backend
+    without Ray installed, as a :class:`~hrc_asp.errors.ConfigurationError` (one line, exit
+    2), before any work starts."""
+    check_backend(args.backend, args.address)
 
 
 def problem_help() -> str:

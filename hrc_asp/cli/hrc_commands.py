@@ -16,6 +16,8 @@ from hrc_asp.cli.common import (
     _positive_int,
     _seed,
     _seeds,
+    add_backend_arguments,
+    check_backend_arguments,
     limit_threads,
 )
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
@@ -51,12 +53,14 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
 
 
 def _cmd_hrc_study(args: argparse.Namespace) -> int:
+    check_backend_arguments(args)
     kwargs = _human_args(args)
     config = HRCStudyConfig(problem=args.problem, seeds=args.seeds, robot_steps=args.robot_steps,
                             joint_steps=args.joint_steps, episodes=args.episodes, **kwargs)
     with tqdm(total=len(config.seeds), unit="seed", dynamic_ncols=True) as bar:
         facts = run_hrc_study(config, args.out, jobs=args.jobs,
-                              on_done=lambda seed, record: bar.update(1))
+                              on_done=lambda seed, record: bar.update(1),
+                              backend=args.backend, address=args.address)
     report = write_hrc_report(args.out)
     print(f"ran {facts['ran']} seed(s) in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
@@ -125,6 +129,7 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                        help="run folder (default: runs/hrc-study)")
     study.add_argument("--jobs", type=_positive_int, default=None,
                        help="parallel workers (default: one per core)")
+    add_backend_arguments(study)
     study.set_defaults(run=_cmd_hrc_study)
 
     play_cmd = commands.add_parser(

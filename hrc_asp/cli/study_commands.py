@@ -18,6 +18,8 @@ from hrc_asp.cli.common import (
     _positive_int,
     _seed,
     _seeds,
+    add_backend_arguments,
+    check_backend_arguments,
     error,
     limit_threads,
     shown_line,
@@ -37,6 +39,7 @@ HISTORY_HELP = ("also observe the last task and whether a preference rule is alr
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
 
+    check_backend_arguments(args)
     base = QUICK if args.quick else StudyConfig()
     config = StudyConfig(
         algorithms=args.algorithms or base.algorithms,
@@ -57,7 +60,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             bar.set_postfix_str(trial.name + ("" if summary else " (done before)"))
             bar.update(1)
 
-        facts = run_study(config, out, jobs=args.jobs, on_done=done)
+        facts = run_study(config, out, jobs=args.jobs, on_done=done, backend=args.backend,
+                          address=args.address)
     report = write_report(out, config.problem)
     print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
@@ -180,6 +184,7 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     rep.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
     rep.add_argument("--jobs", type=_positive_int, default=None,
                      help="parallel workers (default: one per core)")
+    add_backend_arguments(rep)
     rep.set_defaults(run=_cmd_reproduce)
 
     train = commands.add_parser("train", help="train one algorithm once and save the policy",

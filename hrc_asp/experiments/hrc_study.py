@@ -184,18 +184,21 @@ def _run_seed_trial(trial: HRCTrial, out: Path) -> dict[str, Any]:
 
 def run_hrc_study(config: HRCStudyConfig, out: Path, jobs: int | None = None,
                   on_done: Callable[[int, dict[str, Any] | None], None] | None = None,
+                  backend: runner.Backend = "local", address: str | None = None,
                   ) -> dict[str, Any]:
     """Run every seed not yet complete in ``out`` (in parallel over ``jobs`` processes).
 
     ``on_done(seed, record)`` is called after each seed (``record`` is None for a seed that
-    was already complete).
+    was already complete). ``backend`` and ``address``: as for
+    :func:`~hrc_asp.experiments.runner.run_trials`.
     """
     def done(trial: HRCTrial, record: dict[str, Any] | None) -> None:
         if on_done is not None:
             on_done(trial.seed, record)
 
     trials = [HRCTrial(config, seed) for seed in config.seeds]
-    ran = runner.run_trials(trials, out, jobs, done, run=_run_seed_trial)
+    ran = runner.run_trials(trials, out, jobs, done, run=_run_seed_trial, backend=backend,
+                            address=address)
     facts = {"config": asdict(config), "ran": ran.ran, "jobs": ran.jobs,
              "wall_time_s": ran.wall_time_s}
     runner.write_json(out / "hrc_study.json", facts)

@@ -9,6 +9,13 @@ signature and describes the log beside it, and produces the others again, so an 
 study resumes; since a trial's numbers depend only on its own seed, the trial logs equal an
 uninterrupted run's byte for byte (the records differ only in their wall times).
 
+Two backends run the pending trials: the local process pool (``backend="local"``, the
+default), whose workers write their trials into ``out`` themselves, and Ray
+(``backend="ray"``, :mod:`hrc_asp.experiments.ray_backend`), whose tasks write into a
+temporary folder on their own machine and send every file back, which this process then writes
+into ``out`` the same way, the trial's record last. The same code makes the bytes in both, so
+the logs are the same.
+
 Reading back, :func:`recorded_logs` trusts a log only when its record vouches for it, and names
 the files it leaves out.
 """
@@ -20,14 +27,15 @@ import hashlib
 import io
 import json
 import os
+import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any, ClassVar, Protocol, TypeVar
+from typing import Any, ClassVar, Literal, Protocol, TypeVar
 
-from hrc_asp.errors import StudyError
+from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.parallel import run_parallel
 from hrc_asp.output import terminal_safe, write_atomically
 
@@ -157,25 +165,85 @@ def run_trial(trial: Trial, out: Path) -> dict[str, Any]:
     return write_trial(out, trial, trial.produce(out))
 
 
+#: How :func:`run_trials` runs the pending trials.
+Backend = Literal["local", "ray"]
+BACKENDS: tuple[str, ...] = ("local", "ray")
+
+
+def produce_detached(trial: Trial, run: Callable[[Trial, Path], dict[str, Any]],
+                     ) -> dict[str, bytes]:
+    """Run ``run(trial, folder)`` into a fresh temporary folder and return every file it wrote,
+    by path relative to the folder (POSIX separators): what a worker on another machine sends
+    back for :func:`write_detached`."""
+    with tempfile.TemporaryDirectory(prefix="hrc-asp-trial-") as tmp:
+        folder = Path(tmp)
+        run(trial, folder)
+        return {path.relative_to(folder).as_posix(): path.read_bytes()
+                for path in sorted(folder.rglob("*")) if path.is_file()}
+
+
+def write_detached(out: Path, trial: Trial, files: dict[str, bytes]) -> dict[str, Any]:
+    """Write the files :func:`produce_detached` returned into ``out`` (each atomically; the
+    trial's log next to last and its record last, so a record vouches only for a whole trial);
+    return the record."""
+    log, meta = (path.relative_to(out).as_posix() for path in trial_paths(out, trial))
+    if log not in files or meta not in files:
+        raise StudyError(f"trial {trial.name}: a worker sent back no log and record")
+    root = out.resolve()
+    for name in files:
+        if Path(name).is_absolute() or not (out / name).resolve().is_relative_to(root):
+            raise StudyError(f"trial {trial.name}: a worker sent back a file outside the "
+                             f"results folder: {terminal_safe(name)}")
+    for name in [*(n for n in files if n not in (log, meta)), log, meta]:
+        write_atomically(out / name, files[name])
+    record = json.loads(files[meta])
+    return record if isinstance(record, dict) else {}
+
+
 @dataclass(frozen=True)
 class RunFacts:
     """What one pass of :func:`run_trials` did."""
 
     ran: int  # trials produced (the others were complete)
-    jobs: int  # worker processes used
+    jobs: int  # worker processes (or Ray tasks in flight) used
     wall_time_s: float
+
+
+def check_backend(backend: str, address: str | None) -> None:
+    """Refuse an unknown backend, an address without the Ray backend, or for Ray a missing Ray
+    or an address that is not one or does not answer, as a
+    :class:`~hrc_asp.errors.ConfigurationError`."""
+    if backend not in BACKENDS:
+        raise ConfigurationError(f"unknown backend {backend!r} (known: {', '.join(BACKENDS)})")
+    if backend == "local":
+        if address is not None:
+            raise ConfigurationError("an address is for the Ray backend only (--backend ray)")
+        return
+    from hrc_asp.experiments import ray_backend
+
+    ray_backend.require_ray()
+    if address is not None:
+        ray_backend.check_reachable(address)
 
 
 def run_trials(trials: Sequence[T], out: Path, jobs: int | None = None,
                on_done: Callable[[T, dict[str, Any] | None], None] | None = None,
-               run: Callable[[T, Path], dict[str, Any]] = run_trial) -> RunFacts:
+               run: Callable[[T, Path], dict[str, Any]] = run_trial,
+               backend: Backend = "local", address: str | None = None) -> RunFacts:
     """Run every trial not already complete in ``out``, over ``jobs`` processes (default: one
     per core, at most one per trial).
 
     ``on_done(trial, record)`` is called in this process after each trial (``record`` is None
     for a trial that was already complete). ``run(trial, out)`` produces and writes one trial;
-    it must be a module-level function when ``jobs`` exceeds one.
+    it must be a module-level function when ``jobs`` exceeds one or the backend is Ray.
+
+    :param backend: ``"local"`` (a pool of spawned processes, or this process for one job) or
+        ``"ray"``: Ray tasks, at most ``jobs`` in flight, on a local Ray of ``jobs`` CPUs
+        started here, or with ``address`` on that cluster (default ``jobs`` there: one per
+        CPU of the cluster). Both write the same logs.
+    :param address: the Ray cluster (``HOST:PORT``, ``ray://HOST:PORT`` or ``auto``; Ray only).
     """
+    check_backend(backend, address)
     out.mkdir(parents=True, exist_ok=True)
     complete = [is_complete(out, trial) for trial in trials]
     pending = [trial for trial, done in zip(trials, complete, strict=True) if not done]
@@ -183,8 +251,11 @@ def run_trials(trials: Sequence[T], out: Path, jobs: int | None = None,
         for trial, done in zip(trials, complete, strict=True):
             if done:
                 on_done(trial, None)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending) or 1))
     start = time.perf_counter()
+    if backend == "ray":
+        used = _run_on_ray(pending, out, jobs, address, on_done, run) if pending else 1
+        return RunFacts(len(pending), used, time.perf_counter() - start)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending) or 1))
     if jobs == 1:
         for trial in pending:
             record = run(trial, out)
@@ -193,6 +264,23 @@ def run_trials(trials: Sequence[T], out: Path, jobs: int | None = None,
     elif pending:
         run_parallel(partial(run, out=out), pending, jobs, on_done)
     return RunFacts(len(pending), jobs, time.perf_counter() - start)
+
+
+def _run_on_ray(pending: list[T], out: Path, jobs: int | None, address: str | None,
+                on_done: Callable[[T, dict[str, Any] | None], None] | None,
+                run: Callable[[T, Path], dict[str, Any]]) -> int:
+    """The Ray backend of :func:`run_trials`: tasks produce detached, this process writes."""
+    from hrc_asp.experiments.ray_backend import run_on_ray
+
+    if address is None:  # a local Ray: as many CPUs as the local pool would have processes
+        jobs = max(1, min(jobs or os.cpu_count() or 1, len(pending)))
+
+    def write(trial: T, files: dict[str, bytes]) -> None:
+        record = write_detached(out, trial, files)
+        if on_done is not None:
+            on_done(trial, record)
+
+    return run_on_ray(partial(produce_detached, run=run), pending, jobs, address, write)
 
 
 def read_rows(log: Path, columns: Sequence[str] | None = None) -> list[dict[str, str]]:

@@ -21,6 +21,7 @@ from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.metrics import TrialLog, reference_solution
 from hrc_asp.experiments.runner import (
+    Backend,
     TrialOutput,
     ignored_note,
     read_rows,
@@ -181,17 +182,19 @@ def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
 
 def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
               on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
-              ) -> dict[str, Any]:
+              backend: Backend = "local", address: str | None = None) -> dict[str, Any]:
     """Run every trial of ``config`` not already complete in ``out``; return timing facts.
 
     ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
-    that was already complete), e.g. to advance a progress bar.
+    that was already complete), e.g. to advance a progress bar. ``backend`` and ``address``:
+    as for :func:`~hrc_asp.experiments.runner.run_trials`.
     """
     # The report measures against the exact optimum: a problem the solver refuses fails here,
     # in one line, before any training.
     reference_solution(config.problem)
     trials = config.trials()
-    ran = run_trials(trials, out, jobs, on_done, run=run_trial)
+    ran = run_trials(trials, out, jobs, on_done, run=run_trial, backend=backend,
+                     address=address)
     facts = {"config": asdict(config), "trials": len(trials), "ran": ran.ran, "jobs": ran.jobs,
              "wall_time_s": ran.wall_time_s}
     write_json(out / "study.json", facts)

@@ -1,0 +1,123 @@
+"""The scaling command of ``hrc-asp``: ``scale``, the study over product-like problem sizes."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from hrc_asp.cli.common import (
+    MAX_SEED,
+    MAX_SEEDS,
+    _bounded_int,
+    _names,
+    _positive_int,
+    _seed,
+    _seeds,
+    add_backend_arguments,
+    check_backend_arguments,
+    limit_threads,
+)
+from hrc_asp.cli.problem_commands import _memory_size, _seconds
+from hrc_asp.experiments.scaling import (
+    DEFAULT_TIME_LIMIT,
+    LEARNERS,
+    MAX_SIZE,
+    MIN_SIZE,
+    SIZES,
+    ScalingConfig,
+    run_scaling,
+)
+from hrc_asp.output import terminal_safe
+from hrc_asp.policies import ALGORITHMS
+from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    """A comma-separated list of problem sizes (tasks), each from MIN_SIZE to MAX_SIZE;
+    repeats are dropped and the list is sorted."""
+    parse = _bounded_int(MIN_SIZE, MAX_SIZE)
+    parts = [part.strip() for part in text.split(",")]
+    if not any(parts):
+        raise argparse.ArgumentTypeError("expected a comma-separated list of task counts")
+    return tuple(sorted({parse(part) for part in parts if part}))
+
+
+def _cmd_scale(args: argparse.Namespace) -> int:
+    from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
+
+    check_backend_arguments(args)
+    limit_threads(1)  # the references' DP and the report in this process; trials set their own
+    config = ScalingConfig(learners=args.learners, sizes=args.sizes, seeds=args.seeds,
+                           episodes=args.episodes, problem_seed=args.problem_seed,
+                           time_limit=args.time_limit, memory_limit=args.memory_limit,
+                           workers=args.workers)
+    out = args.out
+    total = len(config.learners) * len(config.sizes) * len(config.seeds)
+    print(f"{total} trials ({len(config.learners)} learners x {len(config.sizes)} sizes x "
+          f"{len(config.seeds)} seeds x {config.episodes} episodes) -> {terminal_safe(out)}")
+
+    def reference(size: int, found: dict[str, Any], now: bool) -> None:
+        kind = "optimum" if found.get("optimal") else "bound"
+        value = found.get("time") if found.get("optimal") else found.get("lower_bound")
+        how = f"{found.get('method')}, {found.get('wall_time_s', 0.0):.1f} s" if now else \
+            "recorded"
+        print(f"{size} tasks: {kind} {value:g} t.u. ({how})")
+
+    with tqdm(total=total, unit="trial", dynamic_ncols=True) as bar:
+        def done(trial: Any, record: dict[str, Any] | None) -> None:
+            bar.set_postfix_str(f"{Path(trial.problem).parent.name}/{trial.name}"
+                                + ("" if record else " (done before)"))
+            bar.update(1)
+
+        facts = run_scaling(config, out, jobs=args.jobs, on_done=done, on_reference=reference,
+                            backend=args.backend, address=args.address)
+    report = write_scaling_report(out)
+    print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
+          f"{terminal_safe(report)}")
+    return 0
+
+
+def add_scale_commands(commands: Any, problem_help: str) -> None:
+    """Add ``scale`` to the ``hrc-asp`` parser.
+
+    :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
+    :param problem_help: the help text of a problem argument (unused: the problems are
+        generated)
+    """
+    scale = commands.add_parser(
+        "scale", help="run the scaling study over product-like problem sizes",
+        description="Learners x product-like problem sizes x seeds x episodes: each size's "
+                    "problem is generated into the run folder, its reference (exact DP, or "
+                    "CP-SAT's best sequence and proven bound) computed once, and its trials "
+                    "run as 'reproduce' runs them; an interrupted run resumes. Default: "
+                    f"{', '.join(LEARNERS)} x {', '.join(map(str, SIZES))} tasks x 5 seeds x "
+                    "10000 episodes.")
+    scale.add_argument("--learners", type=_names, default=LEARNERS,
+                       help=f"comma-separated, from: {', '.join(ALGORITHMS)}")
+    scale.add_argument("--sizes", type=_sizes, default=SIZES,
+                       help=f"comma-separated task counts, {MIN_SIZE} to {MAX_SIZE} "
+                            f"(default: {','.join(map(str, SIZES))})")
+    scale.add_argument("--seeds", type=_seeds, default=tuple(range(5)),
+                       help=f"a count (5), a list (1,3,7) or a range (0-4); at most {MAX_SEEDS} "
+                            f"seeds, each 0 to {MAX_SEED} (default: 5)")
+    scale.add_argument("--episodes", type=_positive_int, default=10_000,
+                       help="episodes per trial, at least 100 (default: 10000)")
+    scale.add_argument("--problem-seed", type=_seed, default=0,
+                       help="the generator's seed for every size (default: 0)")
+    scale.add_argument("--out", type=Path, default=Path("runs") / "scaling",
+                       help="run folder (default: runs/scaling)")
+    scale.add_argument("--jobs", type=_positive_int, default=None,
+                       help="parallel workers (default: one per core)")
+    add_backend_arguments(scale)
+    scale.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT,
+                       help="CP-SAT's time limit per reference, in seconds (default: "
+                            f"{DEFAULT_TIME_LIMIT:g})")
+    scale.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
+                       help="the DP's memory budget for a reference (default: 2GiB); over it, "
+                            "CP-SAT")
+    scale.add_argument("--workers", type=_bounded_int(0, 1024), default=0,
+                       help="CP-SAT threads (default: 0, every core)")
+    scale.set_defaults(run=_cmd_scale)

@@ -1,0 +1,332 @@
+"""The scaling study's report: one table over learners and problem sizes, its CSV and figures.
+
+Per learner and size, over the seeds: the gap of the final wanted time to the reference, the
+episodes to within 1 % of it, the cumulative unwanted assemblies and the wall time per trial
+(each trial's record holds it). The gap and the episodes to 1 % are :mod:`metrics`' own
+(:func:`~hrc_asp.experiments.metrics.trial_metrics`). The reference is the exact optimum (the
+best wanted time) where the DP or CP-SAT proved it, and else CP-SAT's proven lower bound on it:
+a gap to a bound is an upper bound on the true gap, and the gap to the best sequence CP-SAT
+found is a lower one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+
+from hrc_asp.errors import StudyError
+from hrc_asp.experiments.metrics import NEAR, WINDOW, Summary, report_order, summarize
+from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
+from hrc_asp.experiments.scaling import (
+    RECORD,
+    config_from_record,
+    read_reference,
+    read_scaling_record,
+    reference_value,
+    size_folder,
+)
+from hrc_asp.experiments.study import read_trial
+from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+
+
+@dataclass(frozen=True)
+class ProblemReference:
+    """One size's problem and what its learners are measured against."""
+
+    tasks: int
+    name: str
+    method: str  # "dp" or "cp-sat"
+    status: str  # the solver's: optimal, feasible, unknown
+    optimal: bool
+    best_time: float | None  # the best wanted sequence found (None: none found)
+    lower_bound: float | None
+    value: float  # what gaps are measured against: the optimum, else the bound
+    solve_time_s: float | None
+    trials: int  # complete trials
+    expected: int  # trials of the configuration
+
+    @property
+    def against(self) -> str:
+        """``"optimum"`` or ``"bound"``."""
+        return "optimum" if self.optimal else "bound"
+
+
+@dataclass(frozen=True)
+class ScalingRow:
+    """One learner on one problem size, mean and standard deviation over its seeds."""
+
+    learner: str
+    tasks: int
+    against: str  # "optimum" or "bound"
+    summary: Summary  # metrics' summary against the reference value
+    gap_to_best_found: tuple[float, float] | None  # for a bound: the gap to CP-SAT's best
+    wall_time_s: tuple[float, float]  # per trial (NaN: a record without its wall time)
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    if not values:
+        return math.nan, math.nan
+    mean = sum(values) / len(values)
+    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+
+
+def _number(value: Any) -> float | None:
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
+        else None
+
+
+def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow]]:
+    """The references and the table rows of the scaling run in ``out``: only the trials of
+    its configuration whose records match them (signature, log length and checksum) count.
+
+    Raises :class:`~hrc_asp.errors.StudyError` when ``out`` is not a scaling run, a size has
+    no usable reference, or no trial is complete.
+    """
+    config = config_from_record(read_scaling_record(out))
+    references, rows = [], []
+    for size in sorted(config.sizes):
+        folder = size_folder(out, size)
+        record = read_reference(out, size)
+        value = None if record is None else reference_value(record["reference"])
+        if record is None or value is None:
+            raise StudyError(f"{terminal_safe(folder)}: no usable reference.json (rerun "
+                             "'hrc-asp scale' with the same arguments)")
+        reference = record["reference"]
+        logs, walls = [], {}
+        trials = config.trials(size, out)
+        for trial in trials:
+            if not is_complete(folder, trial):
+                continue
+            log_path, _ = trial_paths(folder, trial)
+            logs.append(read_trial(log_path))
+            wall = _number((read_record(log_path) or {}).get("wall_time_s"))
+            walls.setdefault(trial.algorithm, []).append(math.nan if wall is None else wall)
+        optimal = reference.get("optimal") is True
+        best = _number(reference.get("time"))
+        references.append(ProblemReference(
+            size, str(reference.get("problem", folder.name)), str(reference.get("method")),
+            str(reference.get("status")), optimal, best, _number(reference.get("lower_bound")),
+            value, _number(reference.get("wall_time_s")), len(logs), len(trials)))
+        if not logs:
+            continue
+        to_best = {} if optimal or best is None else {
+            s.algorithm: s.gap_percent for s in summarize(logs, best)}
+        for summary in summarize(logs, value):
+            rows.append(ScalingRow(summary.algorithm, size, "optimum" if optimal else "bound",
+                                   summary, to_best.get(summary.algorithm),
+                                   _mean_std(walls[summary.algorithm])))
+    if not rows:
+        raise StudyError(f"{terminal_safe(out)}: no complete trial of the scaling study yet")
+    rows.sort(key=lambda r: (report_order((r.learner, r.summary.setting)), r.tasks))
+    return references, rows
+
+
+def _pm(value: tuple[float, float] | None, digits: int = 2) -> str:
+    if value is None or not math.isfinite(value[0]):
+        return "-"
+    return f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
+
+
+def _maybe(value: float | None, digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def references_table(references: list[ProblemReference]) -> str:
+    """One row per problem size: its reference and how many trials are complete."""
+    header = ["tasks", "problem", "method", "status", "best wanted time found [t.u.]",
+              "proven bound [t.u.]", "solver gap [%]", "gaps measured against",
+              "solve time [s]", "trials"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in references:
+        gap = None if r.best_time is None or r.lower_bound is None or not r.best_time else \
+            100 * (r.best_time - r.lower_bound) / r.best_time
+        against = f"optimum {r.value:g}" if r.optimal else f"**bound {r.value:g}**"
+        cells = [str(r.tasks), markdown_text(r.name), r.method, r.status,
+                 "-" if r.best_time is None else f"{r.best_time:g}",
+                 "-" if r.lower_bound is None else f"{r.lower_bound:g}", _maybe(gap, 2),
+                 against, _maybe(r.solve_time_s), f"{r.trials}/{r.expected}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def scaling_table(rows: list[ScalingRow]) -> str:
+    """One row per learner and size (mean ± std over seeds)."""
+    header = ["learner", "tasks", "seeds", "against", "gap [%]", "gap to best found [%]",
+              f"unwanted in last {WINDOW}", f"episodes to {100 * NEAR:g} %", "unwanted",
+              "wall time per trial [s]"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        s = row.summary
+        reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
+                 if s.episodes_to_near else f"never (0/{s.seeds})")
+        gap = _pm(s.gap_percent)
+        if row.against == "bound" and gap != "-":
+            gap = f"≤ {gap}"
+        cells = [row.learner, str(row.tasks), str(s.seeds), row.against, gap,
+                 _pm(row.gap_to_best_found) if row.against == "bound" else "=",
+                 _pm(s.final_unwanted, 1), reach, _pm(s.unwanted, 1), _pm(row.wall_time_s, 1)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def scaling_csv(rows: list[ScalingRow], references: list[ProblemReference]) -> str:
+    """``scaling.csv``: one row per learner and size, means and standard deviations."""
+    values = {r.tasks: r.value for r in references}
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["learner", "tasks", "seeds", "against", "reference_time",
+                     "gap_percent_mean", "gap_percent_std", "gap_to_best_found_mean",
+                     "gap_to_best_found_std", "final_unwanted_mean", "episodes_to_near_mean",
+                     "episodes_to_near_std", "reached_near", "unwanted_mean", "unwanted_std",
+                     "wall_time_s_mean", "wall_time_s_std"])
+    nan = (math.nan, math.nan)
+    for row in rows:
+        s = row.summary
+        to_best = row.gap_to_best_found if row.against == "bound" else s.gap_percent
+        writer.writerow([row.learner, row.tasks, s.seeds, row.against, values[row.tasks],
+                         *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
+                         *(s.episodes_to_near or nan), s.reached_near, *s.unwanted,
+                         *row.wall_time_s])
+    return buffer.getvalue()
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    plt.close(fig)
+    write_atomically(path, buffer.getvalue())
+    return path
+
+
+def _by_learner(rows: list[ScalingRow]) -> dict[str, list[ScalingRow]]:
+    groups: dict[str, list[ScalingRow]] = {}
+    for row in rows:
+        groups.setdefault(row.learner, []).append(row)
+    return groups
+
+
+def _size_axis(ax: plt.Axes, sizes: list[int]) -> None:
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator(sizes))
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FixedFormatter([str(s) for s in sizes]))
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.set_xlabel("tasks")
+    ax.grid(True, which="major", alpha=0.3)
+
+
+def gap_figure(path: Path, rows: list[ScalingRow]) -> Path:
+    """Gap to the reference against problem size, one line per learner (mean ± std; hollow
+    markers where the reference is a bound, so the gap is an upper bound)."""
+    sizes = sorted({r.tasks for r in rows})
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for learner, group in _by_learner(rows).items():
+        x = [r.tasks for r in group]
+        y = [r.summary.gap_percent[0] for r in group]
+        err = [r.summary.gap_percent[1] for r in group]
+        (line,) = ax.plot(x, y, label=learner, linewidth=1.2)
+        ax.errorbar(x, y, yerr=err, fmt="none", ecolor=line.get_color(), alpha=0.5)
+        for r, value in zip(group, y, strict=True):
+            ax.plot([r.tasks], [value], "o", color=line.get_color(),
+                    markerfacecolor="white" if r.against == "bound" else line.get_color())
+    _size_axis(ax, sizes)
+    ax.set_yscale("symlog", linthresh=1.0)  # 0 (on the optimum) up to tens of percent
+    # No wanted time beats the optimum, nor the bound below it: 0 is the floor, shown just
+    # above the axis so that markers on it stay whole.
+    ax.set_ylim(bottom=-0.15)
+    ax.set_ylabel(f"gap of the final wanted time [%] (last {WINDOW} episodes)")
+    ax.set_title("Gap to the optimum (hollow: to a proven bound, an upper bound on the gap)",
+                 fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def wall_time_figure(path: Path, rows: list[ScalingRow]) -> Path:
+    """Wall time per trial against problem size, one line per learner, both axes logarithmic."""
+    sizes = sorted({r.tasks for r in rows})
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for learner, group in _by_learner(rows).items():
+        points = [(r.tasks, *r.wall_time_s) for r in group
+                  if math.isfinite(r.wall_time_s[0]) and r.wall_time_s[0] > 0]
+        if points:
+            x, y, err = zip(*points, strict=True)
+            ax.errorbar(x, y, yerr=err, marker="o", label=learner, linewidth=1.2, capsize=2)
+    _size_axis(ax, sizes)
+    ax.set_yscale("log")
+    ax.set_ylabel("wall time per trial [s]")
+    ax.set_title("Training wall time per trial", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def write_scaling_report(out: Path) -> Path:
+    """Summarize the scaling run in ``out``: ``report.md``, ``scaling.csv`` and
+    ``figures/gap.png``, ``figures/wall_time.png``; return the report's path."""
+    record = read_scaling_record(out)
+    config = config_from_record(record)
+    references, rows = collect(out)
+    missing = [r for r in references if r.trials < r.expected]
+    if missing:
+        warnings.warn(f"{terminal_safe(out)}: trials not complete yet: " + ", ".join(
+            f"{r.tasks} tasks {r.trials}/{r.expected}" for r in missing), stacklevel=2)
+    figures = {"gap": gap_figure(out / "figures" / "gap.png", rows),
+               "wall time": wall_time_figure(out / "figures" / "wall_time.png", rows)}
+    bounded = [r for r in references if not r.optimal]
+    wall = record.get("wall_time_s")
+    lines = [
+        "# Scaling study",
+        "",
+        f"Learners {', '.join(config.learners)} on product-like problems of "
+        f"{', '.join(map(str, sorted(config.sizes)))} tasks, {len(config.seeds)} seed(s) "
+        f"({', '.join(map(str, config.seeds))}), {config.episodes} episodes per trial, "
+        f"deterministic setting, each learner with its study hyperparameters. Problem k is "
+        f"`hrc-asp generate --structure product --tasks k --seed {config.problem_seed}` (its "
+        f"file is `tasks-kk/problem.toml`, the generator's arguments are in `{RECORD}`).",
+        "",
+        "## References",
+        "",
+        "The exact DP where its memory estimate fits "
+        f"{config.memory_limit / 2**30:g} GiB, else CP-SAT within {config.time_limit:g} s. "
+        "Gaps are measured against the optimum (the best wanted time) where it is proven, "
+        "else against CP-SAT's proven lower bound on it (**bound**).",
+        "",
+        references_table(references),
+        "## Learners",
+        "",
+        f"Gap: of the mean deterministic time of the wanted episodes among the last {WINDOW} "
+        "finished ones to the reference, in percent (mean ± std over seeds; -: a seed had no "
+        "wanted one among them). "
+        + ("Against a bound (≤, rows marked `bound`) the gap is an **upper bound on the true "
+           "gap**, and the gap to the best sequence CP-SAT found is a lower bound on it: the "
+           "true gap lies between the two. " if bounded else "")
+        + f"Unwanted in last {WINDOW}: unwanted episodes among those. Episodes to "
+        f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average of "
+        f"the deterministic time is within {100 * NEAR:g} % of the reference (mean over the "
+        "seeds that got there; against a bound it may never get there). Unwanted: cumulative "
+        "unwanted assemblies over the run. Wall time: training time of one trial (its record's "
+        "`wall_time_s`), on one worker each. The same numbers are in `scaling.csv`.",
+        "",
+        scaling_table(rows),
+    ]
+    if isinstance(wall, int | float) and not isinstance(wall, bool):
+        lines += [f"Wall time of the last `hrc-asp scale` pass: {wall / 60:.1f} min for "
+                  f"{record.get('ran')} of {record.get('trials')} trials on "
+                  f"{record.get('jobs')} worker(s).", ""]
+    lines += ["## Figures", ""]
+    lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
+    write_atomically(out / "report.md", "\n".join(lines) + "\n")
+    write_atomically(out / "scaling.csv", scaling_csv(rows, references))
+    return out / "report.md"

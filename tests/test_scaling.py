@@ -1,0 +1,246 @@
+"""The scaling study (``hrc-asp scale``): folder layout, report numbers, resume, determinism,
+CP-SAT references shown as bounds, and bad input (on tiny studies)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hrc_asp.cli import main
+from hrc_asp.errors import ConfigurationError, StudyError
+from hrc_asp.experiments.metrics import trial_metrics
+from hrc_asp.experiments.scaling import (
+    ScalingConfig,
+    problem_path,
+    reference_matches,
+    reference_value,
+    run_scaling,
+    size_folder,
+)
+from hrc_asp.experiments.scaling_report import write_scaling_report
+from hrc_asp.experiments.study import read_trial
+from hrc_asp.problem.io import load_problem
+from hrc_asp.solver import solve
+
+TINY = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6, 8), seeds=(0, 1),
+                     episodes=150, workers=1)
+
+
+def trial_logs(out: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(out)): p.read_bytes()
+            for p in sorted(out.glob("tasks-*/trials/*.csv"))}
+
+
+def csv_rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("scaling") / "run"
+    facts = run_scaling(TINY, out, jobs=1)
+    assert facts["ran"] == facts["trials"] == 2 * 2 * 2
+    assert facts["references_solved"] == 2
+    write_scaling_report(out)
+    return out
+
+
+def test_run_folder_holds_problems_references_and_trials(tiny_run, tmp_path, capsys):
+    record = json.loads((tiny_run / "scaling.json").read_text())
+    assert record["config"]["sizes"] == [6, 8]
+    for size, problem in zip((6, 8), record["problems"], strict=True):
+        folder = size_folder(tiny_run, size)
+        assert problem["folder"] == folder.name == f"tasks-{size:02d}"
+        assert problem["arguments"] == {"n_tasks": size, "seed": 0}
+        # The recorded command prints the very file the study ran on.
+        assert main(["generate", "--structure", "product", "--tasks", str(size), "--seed", "0",
+                     "--out", str(tmp_path / "p.toml")]) == 0
+        assert problem["command"].endswith(f"--tasks {size} --seed 0")
+        assert (tmp_path / "p.toml").read_bytes() == problem_path(tiny_run, size).read_bytes()
+        reference = json.loads((folder / "reference.json").read_text())["reference"]
+        assert reference["method"] == "dp" and reference["optimal"] is True
+        assert reference["lower_bound"] == reference["time"] == \
+            solve(load_problem(problem_path(tiny_run, size))).best_wanted_time
+        assert problem["reference"] == reference
+        names = sorted(p.name for p in (folder / "trials").iterdir())
+        assert names == sorted(f"{a}-deterministic-seed0{s}.{kind}" for a in TINY.learners
+                               for s in (0, 1) for kind in ("csv", "json"))
+        assert json.loads((folder / "study.json").read_text())["trials"] == 4
+    for name in ("report.md", "scaling.csv", "figures/gap.png", "figures/wall_time.png"):
+        assert (tiny_run / name).stat().st_size > 0
+
+
+def episodes_to_near(times: list[float], optimum: float) -> int | None:
+    """First episode (1-based) whose trailing 100-episode mean is within 1 % (written out)."""
+    for end in range(100, len(times) + 1):
+        if sum(times[end - 100:end]) / 100 <= optimum * 1.01:
+            return end
+    return None
+
+
+def test_report_numbers_agree_with_the_trial_logs(tiny_run):
+    table = {(r["learner"], int(r["tasks"])): r for r in csv_rows(tiny_run / "scaling.csv")}
+    assert len(table) == 4
+    report = (tiny_run / "report.md").read_text()
+    reached_somewhere = never_somewhere = False
+    for size in (6, 8):
+        folder = size_folder(tiny_run, size)
+        optimum = solve(load_problem(problem_path(tiny_run, size))).best_wanted_time
+        for learner in TINY.learners:
+            gaps, unwanted, walls, reach = [], [], [], []
+            for seed in (0, 1):
+                log = folder / "trials" / f"{learner}-deterministic-seed0{seed}.csv"
+                rows = csv_rows(log)
+                assert len(rows) == 150 and all(r["finished"] == "True" for r in rows)
+                times = [float(r["deterministic_time"]) for r in rows]
+                wanted = [t for t, r in zip(times[-100:], rows[-100:], strict=True)
+                          if r["unwanted"] == "False"]
+                gaps.append(100 * (sum(wanted) / len(wanted) - optimum) / optimum)
+                unwanted.append(sum(r["unwanted"] == "True" for r in rows))
+                walls.append(json.loads(log.with_suffix(".json").read_text())["wall_time_s"])
+                reach.append(episodes_to_near(times, optimum))
+            row = table[(learner, size)]
+            assert row["against"] == "optimum" and float(row["reference_time"]) == optimum
+            assert float(row["gap_percent_mean"]) == pytest.approx(np.mean(gaps), abs=1e-9)
+            assert float(row["gap_percent_std"]) == pytest.approx(np.std(gaps), abs=1e-9)
+            assert float(row["unwanted_mean"]) == pytest.approx(np.mean(unwanted))
+            assert float(row["wall_time_s_mean"]) == pytest.approx(np.mean(walls))
+            reached = [e for e in reach if e is not None]
+            assert int(row["reached_near"]) == len(reached)
+            if reached:
+                reached_somewhere = True
+                assert float(row["episodes_to_near_mean"]) == pytest.approx(np.mean(reached))
+            else:
+                never_somewhere = True
+                assert math.isnan(float(row["episodes_to_near_mean"]))
+            gap = f"{np.mean(gaps):.2f} ± {np.std(gaps):.2f}"
+            assert f"| {learner} | {size} | 2 | optimum | {gap} | = |" in report
+    assert reached_somewhere and never_somewhere  # both kinds of cell are checked
+
+
+def test_resume_reruns_only_the_missing_trial(tiny_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(tiny_run, out)
+    before = trial_logs(out)
+    lost = size_folder(out, 8) / "trials" / "qlearning-deterministic-seed01.csv"
+    lost.unlink()
+    ran = []
+    facts = run_scaling(TINY, out, jobs=1,
+                        on_done=lambda trial, record: record and ran.append(trial))
+    assert [(Path(t.problem).parent.name, t.name) for t in ran] == \
+        [("tasks-08", "qlearning-deterministic-seed01")]
+    assert facts["ran"] == 1 and facts["references_solved"] == 0
+    assert trial_logs(out) == before
+    # The command line resumes the same way: nothing left to do, the report is rewritten.
+    (out / "report.md").unlink()
+    assert main(["scale", "--learners", "greedy,qlearning", "--sizes", "8,6", "--seeds", "2",
+                 "--episodes", "150", "--workers", "1", "--jobs", "1", "--out", str(out)]) == 0
+    assert "ran 0 trials" in capsys.readouterr().out
+    assert (out / "report.md").is_file()
+
+
+def test_same_command_gives_identical_trial_logs(tiny_run, tmp_path):
+    run_scaling(TINY, tmp_path / "again", jobs=1)
+    again = trial_logs(tmp_path / "again")
+    assert len(again) == 8 and again == trial_logs(tiny_run)
+
+
+def test_cpsat_reference_is_a_bound_and_the_report_says_so(tmp_path):
+    # A one-byte DP budget sends both problems to CP-SAT: 6 tasks it proves at once, 24 tasks
+    # it cannot close within half a second (its bound stays several percent below).
+    config = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6, 24), seeds=(0,),
+                           episodes=100, time_limit=0.5, memory_limit=1, workers=1)
+    out = tmp_path / "run"
+    run_scaling(config, out, jobs=1)
+    small, large = (json.loads((size_folder(out, s) / "reference.json").read_text())
+                    ["reference"] for s in (6, 24))
+    assert small["method"] == "cp-sat" and small["optimal"] is True
+    assert large["method"] == "cp-sat" and large["optimal"] is False
+    optimum = solve(load_problem(problem_path(out, 24))).best_wanted_time  # the DP's
+    assert large["lower_bound"] <= optimum <= large["time"]
+    assert large["lower_bound"] < large["time"]
+    write_scaling_report(out)
+    table = {(r["learner"], int(r["tasks"])): r for r in csv_rows(out / "scaling.csv")}
+    assert table[("greedy", 6)]["against"] == "optimum"
+    report = (out / "report.md").read_text()
+    assert f"**bound {large['lower_bound']:g}**" in report
+    assert "upper bound on the true gap" in report
+    for learner in config.learners:
+        row = table[(learner, 24)]
+        assert row["against"] == "bound"
+        assert float(row["reference_time"]) == large["lower_bound"]
+        log = read_trial(size_folder(out, 24) / "trials" / f"{learner}-deterministic-seed00.csv")
+        to_bound = float(row["gap_percent_mean"])
+        assert to_bound == pytest.approx(trial_metrics(log, large["lower_bound"]).gap_percent)
+        # The true gap lies between the gap to the best found sequence and the gap to the bound.
+        true_gap = trial_metrics(log, optimum).gap_percent
+        assert float(row["gap_to_best_found_mean"]) <= true_gap <= to_bound
+        assert f"| {learner} | 24 | 1 | bound | ≤ {to_bound:.2f} ± 0.00 |" in report
+
+
+def test_references_are_reused_only_when_they_still_hold():
+    settings = {"time_limit": 300.0, "memory_limit": 1, "workers": 0, "seed": 0}
+    other = {**settings, "time_limit": 600.0}
+    bound = {"problem_sha256": "a", "solver": settings,
+             "reference": {"optimal": False, "time": 10.0, "lower_bound": 9.0}}
+    exact = {**bound, "reference": {"optimal": True, "time": 10.0, "lower_bound": 10.0}}
+    assert reference_matches(bound, "a", settings)
+    assert not reference_matches(bound, "a", other)  # a longer search may bound it better
+    assert reference_matches(exact, "a", other)  # nothing beats a proven optimum
+    assert not reference_matches(exact, "b", settings)  # another problem file
+    assert not reference_matches(None, "a", settings)
+    assert reference_value(bound["reference"]) == 9.0
+    assert reference_value(exact["reference"]) == 10.0
+    assert reference_value({"optimal": False, "time": None, "lower_bound": 0.0}) is None
+    assert reference_value({"optimal": True, "time": None, "lower_bound": None}) is None
+
+
+def test_a_folder_without_a_scaling_record_is_refused(tmp_path):
+    with pytest.raises(StudyError, match="not a scaling study"):
+        write_scaling_report(tmp_path)
+
+
+@pytest.mark.parametrize("config", [
+    {"sizes": ()}, {"sizes": (1,)}, {"sizes": (61,)}, {"sizes": (8, 8)}, {"seeds": ()},
+    {"learners": ("nope",)}, {"episodes": 99}, {"problem_seed": -1}, {"time_limit": 0},
+    {"memory_limit": 0}, {"workers": -1},
+])
+def test_bad_configurations_are_refused(config):
+    with pytest.raises(ConfigurationError):
+        ScalingConfig(**config)
+
+
+@pytest.mark.parametrize("argv", [
+    ["--sizes", "1"], ["--sizes", "61"], ["--sizes", "8,x"], ["--sizes", ","],
+    ["--seeds", "0"], ["--episodes", "0"], ["--problem-seed", "-1"], ["--time-limit", "0"],
+    ["--memory-limit", "lots"], ["--jobs", "0"], ["--workers", "-1"],
+])
+def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
+    with pytest.raises(SystemExit) as caught:
+        main(["scale", *argv, "--out", str(tmp_path / "run")])
+    assert caught.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert "Traceback" not in err and lines[0].startswith("usage: hrc-asp scale")
+    assert [line for line in lines if ": error: " in line] == [lines[-1]]
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--learners", "greedy,nope"], "unknown algorithm 'nope'"),
+    (["--episodes", "50"], "episodes must be at least 100"),
+    (["--address", "127.0.0.1:6379"], "an address is for the Ray backend only"),
+])
+def test_bad_values_are_one_line_errors(argv, message, capsys, tmp_path):
+    assert main(["scale", *argv, "--out", str(tmp_path / "run")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1
+    assert err.startswith("hrc-asp: error: ") and message in err
+    assert not (tmp_path / "run").exists()
