@@ -241,6 +241,7 @@ def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
 @pytest.mark.parametrize(("argv", "message"), [
     (["--learners", "greedy,nope"], "unknown algorithm 'nope'"),
     (["--episodes", "50"], "episodes must be at least 100"),
+    (["--address", "127.0.0.1:6379"], "an address is for the Ray backend only"),
 ])
 def test_bad_values_are_one_line_errors(argv, message, capsys, tmp_path):
     assert main(["scale", *argv, "--out", str(tmp_path / "run")]) == 2

@@ -18,6 +18,8 @@ from hrc_asp.cli.common import (
     _seconds,
     _seed,
     _seeds,
+    add_backend_arguments,
+    check_backend_arguments,
     limit_threads,
 )
 from hrc_asp.experiments.scaling import (
@@ -47,6 +49,7 @@ def _sizes(text: str) -> tuple[int, ...]:
 def _cmd_scale(args: argparse.Namespace) -> int:
     from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
 
+    check_backend_arguments(args)
     limit_threads(1)  # the references' DP and the report in this process; trials set their own
     config = ScalingConfig(learners=args.learners, sizes=args.sizes, seeds=args.seeds,
                            episodes=args.episodes, problem_seed=args.problem_seed,
@@ -70,7 +73,8 @@ def _cmd_scale(args: argparse.Namespace) -> int:
                                 + ("" if record else " (done before)"))
             bar.update(1)
 
-        facts = run_scaling(config, out, jobs=args.jobs, on_done=done, on_reference=reference)
+        facts = run_scaling(config, out, jobs=args.jobs, on_done=done, on_reference=reference,
+                            backend=args.backend, address=args.address)
     report = write_scaling_report(out)
     print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
@@ -108,6 +112,7 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
                        help="run folder (default: runs/scaling)")
     scale.add_argument("--jobs", type=_positive_int, default=None,
                        help="parallel workers (default: one per core)")
+    add_backend_arguments(scale)
     scale.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT,
                        help="CP-SAT's time limit per reference, in seconds (default: "
                             f"{DEFAULT_TIME_LIMIT:g})")

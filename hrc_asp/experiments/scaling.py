@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import ConfigurationError, StudyError
-from hrc_asp.experiments.runner import run_trials, write_json
+from hrc_asp.experiments.runner import Backend, run_trials, write_json
 from hrc_asp.experiments.study import StudyConfig, Trial, run_trial
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import check_seed
@@ -260,13 +260,14 @@ def config_from_record(record: dict[str, Any]) -> ScalingConfig:
 def run_scaling(config: ScalingConfig, out: Path, jobs: int | None = None,
                 on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
                 on_reference: Callable[[int, dict[str, Any], bool], None] | None = None,
-                ) -> dict[str, Any]:
+                backend: Backend = "local", address: str | None = None) -> dict[str, Any]:
     """Run every part of ``config`` not already done in ``out``; return its timing facts.
 
     First every problem is generated and its reference computed (``on_reference(size,
     reference, solved_now)`` after each), so a problem without a usable reference fails before
     any training; then each size's trials run through the study runner over ``jobs`` workers,
-    smallest problem first (``on_done`` as for :func:`~hrc_asp.experiments.study.run_study`).
+    smallest problem first (``on_done`` as for :func:`~hrc_asp.experiments.study.run_study`;
+    ``backend`` and ``address`` as for :func:`~hrc_asp.experiments.runner.run_trials`).
     """
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -285,7 +286,8 @@ def run_scaling(config: ScalingConfig, out: Path, jobs: int | None = None,
         folder = size_folder(out, size)
         study = config.study(size, out)
         trials = study.trials()
-        facts = run_trials(trials, folder, jobs, on_done, run=run_trial)
+        facts = run_trials(trials, folder, jobs, on_done, run=run_trial, backend=backend,
+                           address=address)
         write_json(folder / "study.json", {
             "config": asdict(study), "trials": len(trials), "ran": facts.ran,
             "jobs": facts.jobs, "wall_time_s": facts.wall_time_s})
