@@ -51,6 +51,28 @@ def test_cpsat_and_dp_agree_on_the_best_wanted_time(problem):
     check_against_dp(problem)
 
 
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(9, 13), st.integers(0, 10_000), st.booleans())
+def test_a_search_stopped_early_still_brackets_the_optimum(n, seed, first_pickup):
+    """Stopped by a small deterministic work limit (so most answers are not optimal), CP-SAT's
+    proven bound is at most the DP's optimum, and its sequence (if any) wanted, feasible and no
+    quicker than it."""
+    problem = hrc_asp.generate(n, seed, edge_probability=0.1, correction_density=0.6,
+                               n_preferences=4).replace(first_pickup_is_change=first_pickup)
+    best = hrc_asp.solve(problem).best_wanted_time
+    found = solve_cpsat(problem, num_workers=1, time_limit=30, deterministic_limit=0.05)
+    if best is None:
+        assert found.time is None and found.sequence is None
+        return
+    assert found.lower_bound is None or found.lower_bound <= best
+    if found.sequence is not None:
+        actions = [problem.index_of[i] for i in found.sequence]
+        assert problem.is_feasible(actions) and not problem.is_unwanted(found.sequence)
+        assert found.time == problem.sequence_time(actions) >= best
+        if found.optimal:
+            assert found.time == best
+
+
 @pytest.mark.parametrize("rules", [
     (AdjacentRule(7, 1), PositionRule(7, 1)),
     (BeforeRule(1, 2), AdjacentRule(8, 4)),
