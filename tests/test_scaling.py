@@ -215,7 +215,10 @@ def test_a_folder_without_a_scaling_record_is_refused(tmp_path):
 @pytest.mark.parametrize("config", [
     {"sizes": ()}, {"sizes": (1,)}, {"sizes": (61,)}, {"sizes": (8, 8)}, {"seeds": ()},
     {"learners": ("nope",)}, {"episodes": 99}, {"problem_seed": -1}, {"time_limit": 0},
-    {"memory_limit": 0}, {"workers": -1},
+    {"memory_limit": 0}, {"workers": -1}, {"max_episodes": {"nope": 200}},
+    {"max_episodes": {"greedy": 99}}, {"max_episodes": {"greedy": 2.5e3}},
+    {"hyperparameters": {"model-based": {"nope": 1}}}, {"hyperparameters": {"nope": {}}},
+    {"hyperparameters": {"qlearning": 0.3}},
 ])
 def test_bad_configurations_are_refused(config):
     with pytest.raises(ConfigurationError):
@@ -226,6 +229,8 @@ def test_bad_configurations_are_refused(config):
     ["--sizes", "1"], ["--sizes", "61"], ["--sizes", "8,x"], ["--sizes", ","],
     ["--seeds", "0"], ["--episodes", "0"], ["--problem-seed", "-1"], ["--time-limit", "0"],
     ["--memory-limit", "lots"], ["--jobs", "0"], ["--workers", "-1"],
+    ["--max-episodes", "greedy"], ["--max-episodes", "greedy=50"], ["--max-episodes", "x=200"],
+    ["--set", "greedy"], ["--set", "nope.x=1"], ["--set", "qlearning=1"],
 ])
 def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
     with pytest.raises(SystemExit) as caught:
@@ -242,6 +247,7 @@ def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
     (["--learners", "greedy,nope"], "unknown algorithm 'nope'"),
     (["--episodes", "50"], "episodes must be at least 100"),
     (["--address", "127.0.0.1:6379"], "an address is for the Ray backend only"),
+    (["--set", "model-based.nope=1"], "unknown model-based hyperparameter 'nope'"),
 ])
 def test_bad_values_are_one_line_errors(argv, message, capsys, tmp_path):
     assert main(["scale", *argv, "--out", str(tmp_path / "run")]) == 2
@@ -249,3 +255,45 @@ def test_bad_values_are_one_line_errors(argv, message, capsys, tmp_path):
     assert out == "" and len(err.splitlines()) == 1
     assert err.startswith("hrc-asp: error: ") and message in err
     assert not (tmp_path / "run").exists()
+
+
+def test_episode_caps_and_hyperparameters_reach_each_trial_and_its_signature(tmp_path):
+    config = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6,), seeds=(0,),
+                           episodes=150, max_episodes={"qlearning": 120, "dqn": 100},
+                           hyperparameters={"qlearning": {"learning_rate": 0.05}})
+    scaling.write_problem(config, tmp_path, 6)  # a signature holds the problem
+    trials = {t.algorithm: t for t in config.trials(6, tmp_path)}
+    assert trials["greedy"].episodes == 150 and trials["qlearning"].episodes == 120
+    assert config.episodes_of("qlearning") == 120 and config.episodes_of("greedy") == 150
+    facts = trials["qlearning"].signature_facts()
+    assert facts["episodes"] == 120 and facts["hyperparameters"]["learning_rate"] == 0.05
+    # the other study hyperparameters stay as the learner's TOML gives them
+    assert facts["hyperparameters"]["epsilon_decay_fraction"] == 0.6
+    plain = ScalingConfig(learners=("qlearning",), sizes=(6,), seeds=(0,), episodes=150,
+                          hyperparameters={})
+    assert plain.trials(6, tmp_path)[0].signature() != trials["qlearning"].signature()
+    # a cap above the study's episodes changes nothing
+    assert ScalingConfig(learners=("greedy",), sizes=(6,), seeds=(0,), episodes=150,
+                         max_episodes={"greedy": 500}).trials(6, tmp_path)[0].episodes == 150
+    # the defaults: the model-based learner capped and planning with a smaller exact DP
+    default = ScalingConfig()
+    assert default.episodes_of("model-based") == 1000 < default.episodes
+    assert default.hyperparameters["model-based"] == {"max_states": 2000, "beam_width": 500}
+
+
+def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["scale", "--learners", "greedy,qlearning", "--sizes", "6", "--seeds", "1",
+                 "--episodes", "150", "--max-episodes", "greedy=100", "--set",
+                 "qlearning.learning_rate=0.05", "--workers", "1", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    logs = {path.name: len(csv_rows(path)) for path in out.glob("tasks-06/trials/*.csv")}
+    assert logs == {"greedy-deterministic-seed00.csv": 100,
+                    "qlearning-deterministic-seed00.csv": 150}
+    config = json.loads((out / "scaling.json").read_text())["config"]
+    assert config["max_episodes"] == {"greedy": 100}
+    assert config["hyperparameters"]["qlearning"] == {"learning_rate": 0.05}
+    assert config["hyperparameters"]["model-based"] == {"max_states": 2000, "beam_width": 500}
+    report = (out / "report.md").read_text()
+    assert "(fewer for greedy 100)" in report and "`learning_rate = 0.05`" in report

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,9 @@ from hrc_asp.cli.common import (
 )
 from hrc_asp.experiments.scaling import (
     DEFAULT_TIME_LIMIT,
+    HYPERPARAMETERS,
     LEARNERS,
+    MAX_EPISODES,
     MAX_SIZE,
     MIN_SIZE,
     SIZES,
@@ -46,6 +49,47 @@ def _sizes(text: str) -> tuple[int, ...]:
     return tuple(sorted({parse(part) for part in parts if part}))
 
 
+def _max_episodes(text: str) -> dict[str, int]:
+    """``LEARNER=N[,LEARNER=N...]``: at most N episodes for that learner's trials ("" or
+    ``none``: no learner capped)."""
+    caps: dict[str, int] = {}
+    if text.strip().lower() in ("", "none"):
+        return caps
+    parse = _bounded_int(100, 10**9)
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        name = name.strip()
+        if not sep or name not in ALGORITHMS:
+            raise argparse.ArgumentTypeError(
+                f"expected LEARNER=EPISODES with a learner from {', '.join(ALGORITHMS)}, got "
+                f"{part.strip()!r}")
+        caps[name] = parse(value.strip())
+    return caps
+
+
+def _setting(text: str) -> tuple[str, str, object]:
+    """``LEARNER.KEY=VALUE`` with VALUE a TOML value (a bare word is taken as a string)."""
+    target, sep, value = text.partition("=")
+    learner, dot, key = target.strip().partition(".")
+    if not sep or not dot or not key or learner not in ALGORITHMS:
+        raise argparse.ArgumentTypeError(
+            f"expected LEARNER.KEY=VALUE with a learner from {', '.join(ALGORITHMS)}, got "
+            f"{text!r}")
+    try:
+        parsed = tomllib.loads(f"value = {value.strip()}")["value"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return learner, key.strip(), parsed
+
+
+def _hyperparameters(settings: list[tuple[str, str, object]] | None) -> dict[str, dict]:
+    """The study's per-learner hyperparameters with the command line's ``--set`` over them."""
+    merged = {name: dict(given) for name, given in HYPERPARAMETERS.items()}
+    for learner, key, value in settings or ():
+        merged.setdefault(learner, {})[key] = value
+    return merged
+
+
 def _cmd_scale(args: argparse.Namespace) -> int:
     from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
 
@@ -54,7 +98,8 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     config = ScalingConfig(learners=args.learners, sizes=args.sizes, seeds=args.seeds,
                            episodes=args.episodes, problem_seed=args.problem_seed,
                            time_limit=args.time_limit, memory_limit=args.memory_limit,
-                           workers=args.workers)
+                           workers=args.workers, max_episodes=args.max_episodes,
+                           hyperparameters=_hyperparameters(args.set))
     out = args.out
     total = len(config.learners) * len(config.sizes) * len(config.seeds)
     print(f"{total} trials ({len(config.learners)} learners x {len(config.sizes)} sizes x "
@@ -106,6 +151,16 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
                             f"seeds, each 0 to {MAX_SEED} (default: 5)")
     scale.add_argument("--episodes", type=_positive_int, default=10_000,
                        help="episodes per trial, at least 100 (default: 10000)")
+    default_caps = ",".join(f"{name}={cap}" for name, cap in MAX_EPISODES.items())
+    scale.add_argument("--max-episodes", type=_max_episodes, default=dict(MAX_EPISODES),
+                       metavar="LEARNER=N[,...]",
+                       help="at most N episodes for a learner's trials, 'none' for no cap "
+                            f"(default: {default_caps})")
+    default_set = " ".join(f"{name}.{key}={value}" for name, given in HYPERPARAMETERS.items()
+                           for key, value in given.items())
+    scale.add_argument("--set", type=_setting, action="append", metavar="LEARNER.KEY=VALUE",
+                       help="a hyperparameter over the learner's study ones, repeatable "
+                            f"(the study already sets: {default_set})")
     scale.add_argument("--problem-seed", type=_seed, default=0,
                        help="the generator's seed for every size (default: 0)")
     scale.add_argument("--out", type=Path, default=Path("runs") / "scaling",

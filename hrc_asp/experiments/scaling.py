@@ -27,7 +27,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.runner import Backend, run_trials, write_json
 from hrc_asp.experiments.study import StudyConfig, Trial, run_trial
 from hrc_asp.output import terminal_safe, write_atomically
+from hrc_asp.policies import get_algorithm
 from hrc_asp.problem.generator import check_seed
 from hrc_asp.problem.io import problem_to_toml
 from hrc_asp.problem.product import generate_product
@@ -52,6 +53,16 @@ MIN_SIZE = 2
 MAX_SIZE = MAX_SOLVER_TASKS
 #: CP-SAT's time limit for a reference, in seconds (computed once per problem).
 DEFAULT_TIME_LIMIT = 300.0
+#: Learners whose trials stop earlier than the study's episodes (at most this many): the
+#: model-based learner is on its plateau within a few hundred episodes (docs/sample-efficiency)
+#: while its planning grows with the problem (about 0.3 s an episode at 48 tasks), so 10 000
+#: of its episodes would cost more than every other trial of the study together.
+MAX_EPISODES: dict[str, int] = {"model-based": 1000}
+#: Hyperparameters over a learner's study ones in this study: the model-based planner plans
+#: exactly up to 2 000 states per layer and keeps a beam of 500 beyond (its defaults, 20 000 and
+#: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly).
+HYPERPARAMETERS: dict[str, dict[str, Any]] = {"model-based": {"max_states": 2_000,
+                                                              "beam_width": 500}}
 #: The only setting: the reference is the best wanted time of the deterministic problem.
 SETTING = "deterministic"
 #: The study record in the run folder.
@@ -62,9 +73,10 @@ REFERENCE = "reference.json"
 
 @dataclass(frozen=True)
 class ScalingConfig:
-    """Which scaling study to run: learners x sizes x seeds x episodes, and the references'
-    solver settings (CP-SAT's ``time_limit`` in seconds, ``workers`` threads, 0: every core;
-    the DP's ``memory_limit`` in bytes)."""
+    """Which scaling study to run: learners x sizes x seeds x episodes (``max_episodes``:
+    fewer for some learners; ``hyperparameters``: per learner, over its study ones), and the
+    references' solver settings (CP-SAT's ``time_limit`` in seconds, ``workers`` threads, 0:
+    every core; the DP's ``memory_limit`` in bytes)."""
 
     learners: tuple[str, ...] = LEARNERS
     sizes: tuple[int, ...] = SIZES
@@ -74,6 +86,9 @@ class ScalingConfig:
     time_limit: float = DEFAULT_TIME_LIMIT
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     workers: int = 0
+    max_episodes: dict[str, int] = field(default_factory=lambda: dict(MAX_EPISODES))
+    hyperparameters: dict[str, dict[str, Any]] = field(
+        default_factory=lambda: {name: dict(given) for name, given in HYPERPARAMETERS.items()})
 
     def __post_init__(self) -> None:
         if not self.sizes:
@@ -98,6 +113,26 @@ class ScalingConfig:
             raise ConfigurationError(f"workers must be a non-negative integer, got "
                                      f"{self.workers!r}")
         self.study(self.sizes[0], Path("."))  # learners, seeds and episodes, as a study's
+        self._check_learner_settings()
+
+    def _check_learner_settings(self) -> None:
+        """Per-learner episode caps and hyperparameters name known learners and valid values
+        (a learner outside ``learners`` may have them: they are unused then)."""
+        if not isinstance(self.max_episodes, dict) or not isinstance(self.hyperparameters, dict):
+            raise ConfigurationError("max_episodes and hyperparameters must map learner names "
+                                     "to values")
+        for name, cap in self.max_episodes.items():
+            get_algorithm(name)
+            if isinstance(cap, bool) or not isinstance(cap, int) or cap < 100:
+                raise ConfigurationError(f"max_episodes[{name!r}] must be an integer of at "
+                                         f"least 100 (the report averages the last 100), got "
+                                         f"{cap!r}")
+        for name, given in self.hyperparameters.items():
+            algorithm = get_algorithm(name)
+            if not isinstance(given, dict):
+                raise ConfigurationError(f"hyperparameters[{name!r}] must be a table of "
+                                         f"values, got {given!r}")
+            algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
 
     def study(self, size: int, out: Path) -> StudyConfig:
         """The paper study's configuration of one problem of this study (its file in ``out``)."""
@@ -105,8 +140,17 @@ class ScalingConfig:
                            episodes=self.episodes, problem=str(problem_path(out, size)))
 
     def trials(self, size: int, out: Path) -> list[Trial]:
-        """The trials of one problem size (the study's, in its cost order)."""
-        return self.study(size, out).trials()
+        """The trials of one problem size: the study's, in its cost order, with this study's
+        episode caps and hyperparameters (both in each trial's signature)."""
+        return [replace(trial, episodes=min(trial.episodes, self.max_episodes.get(
+                            trial.algorithm, trial.episodes)),
+                        hyperparameters={**trial.hyperparameters,
+                                         **self.hyperparameters.get(trial.algorithm, {})})
+                for trial in self.study(size, out).trials()]
+
+    def episodes_of(self, learner: str) -> int:
+        """The episodes of one learner's trials."""
+        return min(self.episodes, self.max_episodes.get(learner, self.episodes))
 
     def solver_settings(self) -> dict[str, Any]:
         """What decides a reference besides the problem (recorded beside it)."""
@@ -285,11 +329,12 @@ def run_scaling(config: ScalingConfig, out: Path, jobs: int | None = None,
     for size in sorted(config.sizes):
         folder = size_folder(out, size)
         study = config.study(size, out)
-        trials = study.trials()
+        trials = config.trials(size, out)
         facts = run_trials(trials, folder, jobs, on_done, run=run_trial, backend=backend,
                            address=address)
         write_json(folder / "study.json", {
-            "config": asdict(study), "trials": len(trials), "ran": facts.ran,
+            "config": asdict(study), "max_episodes": config.max_episodes,
+            "hyperparameters": config.hyperparameters, "trials": len(trials), "ran": facts.ran,
             "jobs": facts.jobs, "wall_time_s": facts.wall_time_s})
         ran, total, used_jobs = ran + facts.ran, total + len(trials), max(used_jobs, facts.jobs)
     facts_all = {"trials": total, "ran": ran, "references_solved": solved, "jobs": used_jobs,

@@ -31,6 +31,7 @@ from hrc_asp.experiments.metrics import NEAR, WINDOW, Summary, report_order, sum
 from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
 from hrc_asp.experiments.scaling import (
     RECORD,
+    ScalingConfig,
     config_from_record,
     read_reference,
     read_scaling_record,
@@ -272,6 +273,19 @@ def wall_time_figure(path: Path, rows: list[ScalingRow]) -> Path:
     return _save(fig, path)
 
 
+def _caps_text(config: ScalingConfig) -> str:
+    caps = [f"{name} {config.episodes_of(name)}" for name in config.learners
+            if config.episodes_of(name) < config.episodes]
+    return f" (fewer for {', '.join(caps)})" if caps else ""
+
+
+def _overrides_text(config: ScalingConfig) -> str:
+    parts = [f"{name}: " + ", ".join(f"`{key} = {value!r}`" for key, value in given.items())
+             for name, given in config.hyperparameters.items()
+             if name in config.learners and given]
+    return f" (and over them, {'; '.join(parts)})" if parts else ""
+
+
 def write_scaling_report(out: Path) -> Path:
     """Summarize the scaling run in ``out``: ``report.md``, ``scaling.csv`` and
     ``figures/gap.png``, ``figures/wall_time.png``; return the report's path."""
@@ -291,8 +305,9 @@ def write_scaling_report(out: Path) -> Path:
         "",
         f"Learners {', '.join(config.learners)} on product-like problems of "
         f"{', '.join(map(str, sorted(config.sizes)))} tasks, {len(config.seeds)} seed(s) "
-        f"({', '.join(map(str, config.seeds))}), {config.episodes} episodes per trial, "
-        f"deterministic setting, each learner with its study hyperparameters. Problem k is "
+        f"({', '.join(map(str, config.seeds))}), {config.episodes} episodes per trial"
+        f"{_caps_text(config)}, deterministic setting, each learner with its study "
+        f"hyperparameters{_overrides_text(config)}. Problem k is "
         f"`hrc-asp generate --structure product --tasks k --seed {config.problem_seed}` (its "
         f"file is `tasks-kk/problem.toml`, the generator's arguments are in `{RECORD}`).",
         "",
