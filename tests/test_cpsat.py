@@ -174,3 +174,34 @@ def test_solve_method_dp_over_the_budget_is_refused_in_one_line(capsys):
     code, out, err = run(capsys, "solve", "airplane", "--method", "dp", "--memory-limit", "1KiB")
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "limit 1.0 KiB" in err and "cp-sat" in err
+
+
+def test_tool_change_relaxation_counts_the_changes_precedence_forces():
+    from ortools.sat.python import cp_model
+
+    from hrc_asp.solver import cpsat
+    from hrc_asp.solver.dp import IntegerTimes
+
+    # Chain a(1) -> b(2) -> c(1) -> d(2) beside a free e(2): 3 changes are forced where "every
+    # tool entered once" proves 1; e can join a tool-2 run, so 3 is also achievable.
+    tasks = (Task(1, "a", 1.0, 1), Task(2, "b", 1.0, 2, (1,)), Task(3, "c", 1.0, 1, (2,)),
+             Task(4, "d", 1.0, 2, (3,)), Task(5, "e", 1.0, 2))
+    for first, forced in ((False, 3), (True, 4)):
+        problem = AssemblyProblem("chain", tasks, 2.0, first_pickup_is_change=first)
+        times = IntegerTimes(problem)
+        solver = cpsat._solver(cp_model, 10.0, 1, 0, None)
+        assert cpsat._change_relaxation(problem, times, cp_model, solver) == forced * times.change
+        check_against_dp(problem)
+    # No tool change time: nothing to bound.
+    free = AssemblyProblem("chain", tasks, 0.0)
+    assert cpsat._change_relaxation(free, IntegerTimes(free), cp_model,
+                                    cpsat._solver(cp_model, 10.0, 1, 0, None)) is None
+
+
+def test_before_rules_join_the_precedence_of_wanted_sequences():
+    # 2 waits for 1; "3 before 2" is unwanted, so a wanted sequence does 2 before 3.
+    tasks = (Task(1, "a", 1.0, 1), Task(2, "b", 1.0, 1, (1,)), Task(3, "c", 1.0, 1))
+    problem = AssemblyProblem("rules", tasks, 1.0, preferences=(BeforeRule(3, 2),))
+    assert problem.prerequisite_masks == (0b000, 0b001, 0b000)
+    assert problem.constraints.wanted_prerequisites == (0b000, 0b001, 0b010)
+    check_against_dp(problem)

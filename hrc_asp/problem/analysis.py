@@ -25,8 +25,7 @@ def has_wanted_sequence(problem: AssemblyProblem, max_work: int | None = None) -
     """
     rules = problem.constraints
     n = problem.n_tasks
-    prereq = [p | need for p, need in zip(problem.prerequisite_masks, rules.must_be_done,
-                                          strict=True)]
+    prereq = list(rules.wanted_prerequisites)
     full = problem.full_mask
 
     # Shortcut 1: the precedences of wanted sequences must be acyclic.

@@ -48,7 +48,7 @@ def generate(
     """
     check_count("n_tasks", n_tasks, 1, MAX_TASKS)
     if n_tools is None:
-        n_tools = max(1, min(4, n_tasks // 3))
+        n_tools = default_tool_count(n_tasks)
     check_count("n_tools", n_tools, 1, MAX_TOOL)
     check_count("n_preferences", n_preferences, 0, MAX_PREFERENCES)
     check_fraction("edge_probability", edge_probability)
@@ -126,6 +126,11 @@ def check_seed(seed: object) -> None:
     """Refuse a seed that is not a non-negative integer."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+
+
+def default_tool_count(n_tasks: int) -> int:
+    """The generators' tool count when none is given: a third of the tasks, from 1 to 4."""
+    return max(1, min(4, n_tasks // 3))
 
 
 def check_count(label: str, value: object, low: int, high: int) -> None:

@@ -52,6 +52,10 @@ class PreferenceConstraints:
             else:
                 a = idx[rule.then]
                 self.forbidden_after[a] |= {idx[rule.first]}
+        #: The precedence of wanted sequences: each action's prerequisites with the tasks its
+        #: "before" rules demand first (bit masks over action indices).
+        self.wanted_prerequisites: tuple[int, ...] = tuple(
+            p | m for p, m in zip(problem.prerequisite_masks, self.must_be_done, strict=True))
         #: Whether judging a step needs the previous action (adjacency rules exist).
         self.track_last = any(self.forbidden_after)
         #: Actions that some rule concerns; steps with other actions never break a rule.

@@ -35,6 +35,7 @@ from hrc_asp.problem.generator import (
     check_count,
     check_fraction,
     check_seed,
+    default_tool_count,
 )
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import Correction, Task
@@ -85,7 +86,7 @@ def generate_product(
         n_subassemblies = default_subassemblies(n_tasks)
     check_count("n_subassemblies", n_subassemblies, min(1, n_tasks - 1), n_tasks - 1)
     if n_tools is None:
-        n_tools = max(1, min(4, n_tasks // 3))
+        n_tools = default_tool_count(n_tasks)
     check_count("n_tools", n_tools, 1, MAX_TOOL)
     check_count("n_preferences", n_preferences, 0, MAX_PREFERENCES)
     check_fraction("correction_density", correction_density)

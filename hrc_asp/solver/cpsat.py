@@ -17,12 +17,14 @@ The deterministic problem (eq. 17-18) is a sequencing problem with sequence-depe
   constraints, since the model looks for the best *wanted* sequence: an "adjacent" rule
   removes its arc, a "before" rule (``first`` before ``then`` is unwanted) adds ``p[then] <
   p[first]``, a "position" rule forbids that value of the task's position;
-- two redundant bounds that make the proven lower bound useful: every tool is entered at
-  least once, so at least (tools - 1) changes are paid; and the corrections alone form a
-  linear ordering problem, solved first as its own CP-SAT model (a quarter of the time
-  limit) whose proven bound caps the corrections' sum from below and whose order is a hint.
+- redundant bounds that make the proven lower bound useful: every tool is entered at least
+  once, so at least (tools - 1) changes are paid; the corrections alone form a linear
+  ordering problem, solved first as its own CP-SAT model (a quarter of the time limit) whose
+  proven bound caps the corrections' sum from below and whose order is a hint; and the tool
+  changes alone (the model without corrections, 15 % of the time limit) give a bound on the
+  changes' sum that counts what precedence forces.
 
-Times are the DP's exact integers (:class:`~hrc_asp.solver.dp._IntegerTimes`), so the
+Times are the DP's exact integers (:class:`~hrc_asp.solver.dp.IntegerTimes`), so the
 objective, its proven bound and the DP's optimum compare exactly. CP-SAT runs with a fixed
 random seed: with one worker the same call gives the same answer; with several workers (the
 default: all cores) its search path depends on thread timing, so the sequence and, when it
@@ -40,13 +42,15 @@ from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.problem.graph import ancestor_masks
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.solver.dp import _IntegerTimes
+from hrc_asp.solver.dp import IntegerTimes
 from hrc_asp.solver.limits import check_task_count
 
 #: Default time limit of a CP-SAT solve, in seconds.
 DEFAULT_TIME_LIMIT = 60.0
 #: Share of the time limit the order relaxation (the bound on the corrections) may use.
 ORDER_BOUND_SHARE = 0.25
+#: Share of the time limit the tool-change relaxation (the bound on the changes) may use.
+CHANGE_BOUND_SHARE = 0.15
 
 
 @dataclass(frozen=True)
@@ -118,21 +122,21 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
     problem = load_problem(problem)
     check_task_count(problem)
     start = time_module.perf_counter()
-    times = _IntegerTimes(problem)
-    share = None if deterministic_limit is None else ORDER_BOUND_SHARE * deterministic_limit
+    times = IntegerTimes(problem)
+
+    def solver_for(share: float, seconds: float | None = None) -> object:
+        """A solver with ``share`` of the limits (``seconds``: the wall time left instead)."""
+        return _solver(cp_model, share * time_limit if seconds is None else seconds,
+                       num_workers, seed,
+                       None if deterministic_limit is None else share * deterministic_limit)
+
     order_bound, order_hint = _order_relaxation(problem, times, cp_model,
-                                                ORDER_BOUND_SHARE * time_limit, num_workers, seed,
-                                                share)
-    model = _Model(problem, times, cp_model, order_bound, order_hint)
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = max(
-        0.01, float(time_limit) - (time_module.perf_counter() - start))
-    solver.parameters.num_workers = num_workers
-    solver.parameters.random_seed = int(seed)
+                                                solver_for(ORDER_BOUND_SHARE))
+    change_bound = _change_relaxation(problem, times, cp_model, solver_for(CHANGE_BOUND_SHARE))
+    model = _Model(problem, times, cp_model, order_bound, order_hint, change_bound)
+    solver = solver_for(1 - ORDER_BOUND_SHARE - CHANGE_BOUND_SHARE,
+                        float(time_limit) - (time_module.perf_counter() - start))
     solver.parameters.log_search_progress = log
-    if deterministic_limit is not None:
-        solver.parameters.max_deterministic_time = float(deterministic_limit) * (
-            1 - ORDER_BOUND_SHARE)
     status = solver.Solve(model.model)
     names = {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
              cp_model.INFEASIBLE: "infeasible", cp_model.UNKNOWN: "unknown"}
@@ -160,13 +164,21 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
 class _Model:
     """The CP-SAT model of the best wanted sequence (see the module doc)."""
 
-    def __init__(self, problem: AssemblyProblem, times: _IntegerTimes, cp_model: object,
-                 order_bound: int | None, order_hint: list[int] | None) -> None:
+    def __init__(self, problem: AssemblyProblem, times: IntegerTimes, cp_model: object,
+                 order_bound: int | None, order_hint: list[int] | None,
+                 change_bound: int | None = None, with_corrections: bool = True) -> None:
+        """``with_corrections=False`` leaves them out: the objective is then the changes' sum
+        alone (the tool-change relaxation)."""
         n = problem.n_tasks
         self.times = times
         rules = problem.constraints
         model = self.model = cp_model.CpModel()
-        ancestors = ancestor_masks(problem.prerequisite_masks)
+        # The precedence of wanted sequences ("before" rules included): it fixes more orders,
+        # removes more arcs and narrows the positions. Cyclic, it leaves no wanted sequence;
+        # the real precedence then shapes the model and the constraints below prove that.
+        ancestors = ancestor_masks(rules.wanted_prerequisites)
+        if any(ancestors[i] >> i & 1 for i in range(n)):
+            ancestors = ancestor_masks(problem.prerequisite_masks)
         # before[i][j]: precedence puts i before j.
         before = [[bool(ancestors[j] >> i & 1) for j in range(n)] for i in range(n)]
         n_descendants = [sum(before[i]) for i in range(n)]
@@ -205,19 +217,13 @@ class _Model:
         model.AddCircuit(arcs)
         model.AddAllDifferent(p)
 
-        # Precedence (direct prerequisites suffice: the rest follows).
-        for j, mask in enumerate(problem.prerequisite_masks):
+        # Precedence, with the "before" rules as more of it (first before then is unwanted);
+        # direct prerequisites suffice: the rest follows.
+        for j, mask in enumerate(rules.wanted_prerequisites):
             for i in range(n):
                 if mask >> i & 1:
                     model.Add(p[i] < p[j])
-        # Preference rules: "before" (first before then is unwanted) and "position".
-        for first in range(n):
-            rest = rules.must_be_done[first]
-            while rest:
-                low = rest & -rest
-                then = low.bit_length() - 1
-                rest ^= low
-                model.Add(p[then] < p[first])
+        # Preference rules: "position".
         for i in range(n):
             for position in rules.forbidden_positions[i]:
                 model.Add(p[i] != position)
@@ -225,7 +231,7 @@ class _Model:
         # Corrections (eq. 18): y_k = k done before i.
         order: dict[tuple[int, int], object] = {}
         correction_terms: list[tuple[object, int]] = []
-        for k in range(n):
+        for k in range(n if with_corrections else 0):
             for i in range(n):
                 delta = int(times.corrections[k, i])
                 if not delta or before[i][k]:
@@ -256,6 +262,12 @@ class _Model:
                                                       [t[1] for t in correction_terms])
         if times.change:
             model.Add(changes >= (len(entering) - 1) * times.change + first_change)
+        if change_bound is not None:
+            model.Add(changes >= change_bound)
+        if not with_corrections:
+            self.objective = changes
+            model.Minimize(changes)
+            return
         if order_bound is not None:
             model.Add(corrections >= order_bound - (constant - sum(times.base)))
         if order_hint is not None:
@@ -265,10 +277,39 @@ class _Model:
         model.Minimize(self.objective)
 
 
-def _order_relaxation(problem: AssemblyProblem, times: _IntegerTimes, cp_model: object,
-                      time_limit: float, num_workers: int, seed: int,
-                      deterministic_limit: float | None = None
-                      ) -> tuple[int | None, list[int] | None]:
+def _solver(cp_model: object, time_limit: float, num_workers: int, seed: int,
+            deterministic_limit: float | None) -> object:
+    """A CP-SAT solver with these limits, threads and seed."""
+    solver = cp_model.CpSolver()
+    solver.parameters.max_time_in_seconds = max(0.01, float(time_limit))
+    solver.parameters.num_workers = num_workers
+    solver.parameters.random_seed = int(seed)
+    if deterministic_limit is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_limit)
+    return solver
+
+
+def _change_relaxation(problem: AssemblyProblem, times: IntegerTimes, cp_model: object,
+                       solver: object) -> int | None:
+    """A proven lower bound on the tool changes' sum (first pickup included), or None.
+
+    The full model without corrections is a sequencing problem over tools alone; its proven
+    bound counts the changes that precedence forces (on product-like problems about twice the
+    "every tool entered once" bound), which the full model's bound reaches slowly. It is added
+    to the full model as a redundant constraint.
+    """
+    if not times.change:
+        return None
+    relaxed = _Model(problem, times, cp_model, None, None, with_corrections=False)
+    status = solver.Solve(relaxed.model)
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE, cp_model.UNKNOWN) or \
+            not math.isfinite(solver.BestObjectiveBound()):
+        return None
+    return math.ceil(solver.BestObjectiveBound() - 1e-6)
+
+
+def _order_relaxation(problem: AssemblyProblem, times: IntegerTimes, cp_model: object,
+                      solver: object) -> tuple[int | None, list[int] | None]:
     """A proven lower bound on the corrections' sum (with their constant part), and an order.
 
     The corrections of eq. 18 alone make a linear ordering problem: one boolean per pair of
@@ -279,10 +320,7 @@ def _order_relaxation(problem: AssemblyProblem, times: _IntegerTimes, cp_model: 
     Returns ``(None, None)`` when there are no free corrections or the relaxation is infeasible.
     """
     n = problem.n_tasks
-    rules = problem.constraints
-    prerequisites = [p | m for p, m in zip(problem.prerequisite_masks, rules.must_be_done,
-                                           strict=True)]
-    ancestors = ancestor_masks(prerequisites)
+    ancestors = ancestor_masks(problem.constraints.wanted_prerequisites)
     if any(ancestors[i] >> i & 1 for i in range(n)):
         return None, None  # a precedence cycle through "before" rules: the full model says so
     matrix = times.corrections
@@ -314,12 +352,6 @@ def _order_relaxation(problem: AssemblyProblem, times: _IntegerTimes, cp_model: 
     objective = sum(int(matrix[k, i]) * precedes(k, i)
                     for k in range(n) for i in range(n) if matrix[k, i])
     model.Minimize(objective)
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = max(0.01, time_limit)
-    solver.parameters.num_workers = num_workers
-    solver.parameters.random_seed = int(seed)
-    if deterministic_limit is not None:
-        solver.parameters.max_deterministic_time = float(deterministic_limit)
     status = solver.Solve(model)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return None, None

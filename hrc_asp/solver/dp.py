@@ -7,7 +7,7 @@ sequences. For the optimum among *wanted* sequences the state also remembers the
 when a preference rule is about adjacency; "before" and "position" rules are decided by the
 done-set and its size. The layers (done-sets of equal size) are processed as NumPy arrays.
 
-Times are summed exactly, as integers (see :class:`_IntegerTimes`), so "equally fast" means
+Times are summed exactly, as integers (see :class:`IntegerTimes`), so "equally fast" means
 equal, whatever the times' magnitude.
 
 Full enumeration (:func:`enumerate_sequences`) is only for small problems, e.g. to plot the
@@ -29,12 +29,9 @@ from hrc_asp.problem.graph import is_open
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem, PreferenceConstraints
 from hrc_asp.solver import limits
-from hrc_asp.solver.limits import check_solver_limits
+from hrc_asp.solver.limits import INT64_COUNT_LAYERS, check_solver_limits
 
-#: Sequences reaching a state with k tasks done number at most k!, and 20! < 2**63: layers up
-#: to this size count in int64, larger ones in Python ints (object arrays, slower).
-INT64_COUNT_LAYERS = 20
-#: Largest |sum of times| allowed in the integer units of :class:`_IntegerTimes`.
+#: Largest |sum of times| allowed in the integer units of :class:`IntegerTimes`.
 _MAX_EXACT_SUM = 2**62
 
 
@@ -54,7 +51,7 @@ def _scaled(value: float, digits: int) -> int:
     return round(Fraction(Decimal(repr(float(value)))) * Fraction(10) ** digits)
 
 
-class _IntegerTimes:
+class IntegerTimes:
     """The problem's times as int64 integers in units of ``10**-digits`` time units.
 
     Times in problem files are decimals (``12.5``, ``0.1``); a float holds such a decimal only
@@ -166,13 +163,13 @@ class _DynamicProgram:
     """The forward DP, over (done, tool) or, for adjacency rules, (done, last task)."""
 
     def __init__(self, problem: AssemblyProblem, rules: PreferenceConstraints | None,
-                 times: _IntegerTimes | None = None) -> None:
+                 times: IntegerTimes | None = None) -> None:
         limits.check_task_count(problem)
         n = problem.n_tasks
         self.problem = problem
         self.rules = rules
         self.track_last = rules is not None and rules.track_last
-        self.times = _IntegerTimes(problem) if times is None else times
+        self.times = IntegerTimes(problem) if times is None else times
         # Tools as dense indices 1..T (0 = none held), whatever their ids.
         tool_ids = sorted(set(problem.tools))
         self.task_tool = np.array([1 + tool_ids.index(tool) for tool in problem.tools],
@@ -202,12 +199,11 @@ class _DynamicProgram:
     def allowed(self, i: int, done: np.ndarray, memory: np.ndarray, position: int) -> np.ndarray:
         """Which states may do task ``i`` next (precedence, and the rules for wanted ones).
 
-        For wanted sequences a "before" rule acts as one more prerequisite: the tasks of
-        ``must_be_done[i]`` must be done before ``i``.
+        For wanted sequences a "before" rule acts as one more prerequisite
+        (:attr:`~hrc_asp.problem.model.PreferenceConstraints.wanted_prerequisites`).
         """
-        prerequisites = self.problem.prerequisite_masks[i]
-        if self.rules is not None:
-            prerequisites |= self.rules.must_be_done[i]
+        prerequisites = self.problem.prerequisite_masks[i] if self.rules is None else \
+            self.rules.wanted_prerequisites[i]
         ok = is_open(i, done, prerequisites)
         if self.rules is not None:
             if position in self.rules.forbidden_positions[i]:
@@ -366,7 +362,7 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100,
             raise SolverLimitError(f"{problem.source}: {estimate.reason}; the exact solver "
                                    f"cannot handle this problem within the memory limit")
     n = problem.n_tasks
-    times = _IntegerTimes(problem)
+    times = IntegerTimes(problem)
     everything = _DynamicProgram(problem, None, times)
     layers = everything.run()
     final = layers[n]

@@ -61,8 +61,9 @@ OBJECT_COUNT_BYTES = 48
 CANDIDATE_BYTES = 176
 #: The same for the layers whose counts are Python integers (float copies and new ints).
 OBJECT_CANDIDATE_BYTES = 240
-#: Layers past this size count in Python integers (mirrors ``dp.INT64_COUNT_LAYERS``).
-_INT64_COUNT_LAYERS = 20
+#: Sequences reaching a state with k tasks done number at most k!, and 20! < 2**63: the DP's
+#: layers up to this size count in int64, larger ones in Python ints (object arrays, slower).
+INT64_COUNT_LAYERS = 20
 
 
 @dataclass(frozen=True)
@@ -160,9 +161,7 @@ def estimate_dp(problem: AssemblyProblem, memory_limit: int = DEFAULT_MEMORY_LIM
     counters = [_Counter(problem, list(problem.prerequisite_masks), False, None, None)]
     if problem.preferences:
         rules = problem.constraints
-        prerequisites = [p | m for p, m in zip(problem.prerequisite_masks, rules.must_be_done,
-                                               strict=True)]
-        counters.append(_Counter(problem, prerequisites, rules.track_last,
+        counters.append(_Counter(problem, list(rules.wanted_prerequisites), rules.track_last,
                                  rules.forbidden_positions, rules.forbidden_after))
     kept = states = largest = peak = 0
     for counter in counters:
@@ -171,7 +170,7 @@ def estimate_dp(problem: AssemblyProblem, memory_limit: int = DEFAULT_MEMORY_LIM
             last, memory = counter.memory_counts(done, position)
             states += int(memory.sum())
             largest = max(largest, int(memory.sum()))
-            objects = position > _INT64_COUNT_LAYERS
+            objects = position > INT64_COUNT_LAYERS
             kept += int(memory.sum()) * (STATE_BYTES + (OBJECT_COUNT_BYTES if objects else 0))
             moves = counter.moves(done, position)
             candidates = 0
@@ -181,7 +180,7 @@ def estimate_dp(problem: AssemblyProblem, memory_limit: int = DEFAULT_MEMORY_LIM
                     candidates += int(allowed.sum()) if position else int(ok.sum())
                 else:
                     candidates += int(memory[ok].sum())
-            per = OBJECT_CANDIDATE_BYTES if position + 1 > _INT64_COUNT_LAYERS else CANDIDATE_BYTES
+            per = OBJECT_CANDIDATE_BYTES if position + 1 > INT64_COUNT_LAYERS else CANDIDATE_BYTES
             peak = max(peak, kept + per * candidates)
             reason = ""
             if candidates > MAX_LAYER_STATES:
@@ -199,7 +198,7 @@ def estimate_dp(problem: AssemblyProblem, memory_limit: int = DEFAULT_MEMORY_LIM
         else:
             last, memory = counter.memory_counts(done, problem.n_tasks)
             states += int(memory.sum())
-            objects = problem.n_tasks > _INT64_COUNT_LAYERS
+            objects = problem.n_tasks > INT64_COUNT_LAYERS
             kept += int(memory.sum()) * (STATE_BYTES + (OBJECT_COUNT_BYTES if objects else 0))
             peak = max(peak, kept)
     fits = peak <= memory_limit
