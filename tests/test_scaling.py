@@ -297,3 +297,21 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
     assert config["hyperparameters"]["model-based"] == {"max_states": 2000, "beam_width": 500}
     report = (out / "report.md").read_text()
     assert "(fewer for greedy 100)" in report and "`learning_rate = 0.05`" in report
+
+
+def test_plot_redraws_a_scaling_report_from_its_folder(tiny_run, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(tiny_run, copy)
+    before = {name: (copy / name).read_bytes() for name in ("report.md", "scaling.csv")}
+    for name in before:
+        (copy / name).unlink()
+    assert main(["plot", str(copy)]) == 0
+    assert capsys.readouterr().out.strip() == f"report: {copy / 'report.md'}"
+    assert {name: (copy / name).read_bytes() for name in before} == before
+    assert (copy / "figures" / "gap.png").is_file()
+    assert main(["plot", str(copy), "--problem", "airplane"]) == 2
+    assert "records its own problems" in capsys.readouterr().err
+    (copy / "scaling.json").write_text("[]")
+    assert main(["plot", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "not a scaling study" in err

@@ -26,6 +26,7 @@ from hrc_asp.cli.common import (
 )
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
+from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
 from hrc_asp.experiments.study import QUICK, StudyConfig, make_env, run_study
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS, get_algorithm, load_policy, rollout
@@ -140,8 +141,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
 
     run_dir = args.run_dir
+    if (run_dir / SCALING_RECORD).is_file():
+        return _plot_scaling(args)
     if not (run_dir / "trials").is_dir():
-        return error(f"{run_dir}: no trials/ folder (not a study run)")
+        return error(f"{run_dir}: no trials/ folder (not a study run, nor a scaling run)")
     if args.problem is not None:
         load_problem(args.problem)  # a bad --problem is named as such, before any reading
     try:
@@ -150,6 +153,21 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         raise
     except HrcAspError as exc:  # a log or study.json that is not what 'reproduce' writes
         return error(exc, run_dir, what="not a readable study run")
+    print(f"report: {terminal_safe(report)}")
+    return 0
+
+
+def _plot_scaling(args: argparse.Namespace) -> int:
+    """``plot`` on a folder written by ``hrc-asp scale``: its report over the trials done."""
+    from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
+
+    if args.problem is not None:
+        return error(f"{args.run_dir}: a scaling run records its own problems; --problem is "
+                     "for a study run")
+    try:
+        report = write_scaling_report(args.run_dir)
+    except HrcAspError as exc:
+        return error(exc, args.run_dir, what="not a readable scaling run")
     print(f"report: {terminal_safe(report)}")
     return 0
 
@@ -213,7 +231,10 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
 
     plot = commands.add_parser("plot", help="redraw a study's report and figures",
                                description="Rebuild report.md, summary.csv and figures/ from "
-                                           "a run folder's saved trial logs.")
-    plot.add_argument("run_dir", type=Path, help="a folder written by 'hrc-asp reproduce'")
+                                           "a run folder's saved trial logs (a scaling run's: "
+                                           "report.md, scaling.csv and figures/, over the "
+                                           "trials done so far).")
+    plot.add_argument("run_dir", type=Path,
+                      help="a folder written by 'hrc-asp reproduce' or 'hrc-asp scale'")
     plot.add_argument("--problem", default=None, help="default: the one the study used")
     plot.set_defaults(run=_cmd_plot)
