@@ -57,7 +57,9 @@ def n_step_return_bounds(n_steps: int, gamma: float,
     worst below 0, by a margin eq. 16 does not bound, so those rare returns are clipped.
     With ``invalid_penalty`` (an unmasked agent, invalid actions penalized
     and the episode going on) every step of the window can be an invalid action, so the
-    return reaches ``min(invalid_penalty, -1) * sum_{k<n} gamma^k``.
+    return reaches ``min(invalid_penalty, -1) * sum_{k<n} gamma^k``. These bound the n rewards
+    only: the target adds ``gamma^n`` times the next state's value, which a longer run of
+    invalid actions pushes below them too (clipped to ``v_min``, so such runs look alike).
     """
     if invalid_penalty is None:
         return -1.0, 1.0
