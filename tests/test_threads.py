@@ -14,9 +14,12 @@ def blas_threads(_: object = None) -> list[int]:
     return [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
 
 
-def test_a_study_worker_runs_one_blas_thread():
+def test_a_study_worker_runs_one_blas_thread(monkeypatch):
     # NumPy (and its BLAS) is loaded in a spawned worker before the pool's initializer runs,
-    # so OMP_NUM_THREADS alone would not reach it
+    # so OMP_NUM_THREADS alone would not reach it. The worker inherits two BLAS threads from
+    # this environment, so the test fails without the worker's limit whatever BLAS would pick.
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(name, "2")
     seen: list[list[int]] = []
     run_parallel(blas_threads, [0], jobs=1, on_done=lambda item, threads: seen.append(threads))
     assert seen and seen[0] and all(threads == 1 for threads in seen[0]), seen
