@@ -370,6 +370,10 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100,
     total_count = int(final.count.sum())
     optimal_time = times.to_time(target)
     optimal = everything.backtrack(layers, max_sequences)
+    max_time = times.to_time(final.worst.max())
+    mean_time = times.float_to_time(math.fsum(final.total.tolist()) / total_count)
+    optimal_count = int(sum(final.best_count[final.best == target]))
+    del layers, final  # the wanted DP below needs the memory, not these layers
 
     if problem.preferences:
         wanted = _DynamicProgram(problem, problem.constraints, times)
@@ -389,10 +393,10 @@ def solve(problem: AssemblyProblem | str, *, max_sequences: int = 100,
         tasks=n,
         sequences=total_count,
         min_time=optimal_time,
-        max_time=times.to_time(final.worst.max()),
-        mean_time=times.float_to_time(math.fsum(final.total.tolist()) / total_count),
+        max_time=max_time,
+        mean_time=mean_time,
         optimal_time=optimal_time,
-        optimal_count=int(sum(final.best_count[final.best == target])),
+        optimal_count=optimal_count,
         optimal_sequences=tuple(optimal),
         wanted_sequences=wanted_count,
         best_wanted_time=best_wanted_time,

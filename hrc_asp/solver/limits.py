@@ -71,7 +71,11 @@ class DPEstimate:
     """What the exact DP of :func:`~hrc_asp.solver.dp.solve` would need, counted before it runs.
 
     ``states`` and ``bytes`` cover both of ``solve``'s DPs (all sequences; the wanted ones when
-    the problem has preference rules), whose layers are all kept until the end. For the DP
+    the problem has preference rules), as if the first one's layers were still kept while the
+    second runs. ``solve`` frees them before, so this overestimates where the wanted DP is
+    large; it is kept so because the single-DP prediction alone falls a few percent short of
+    the measured peak on large problems (1.37 GB predicted, 1.46 GB traced on a 24-task one),
+    and a budget must not be passed. For the DP
     over all sequences the states are exact; for the wanted sequences they are an upper bound
     (an adjacency rule removes states the count keeps). ``bytes`` is the predicted peak of the
     DP's arrays, not counting the interpreter. When counting stopped early because the budget
