@@ -75,7 +75,8 @@ def test_run_folder_holds_problems_references_and_trials(tiny_run, tmp_path, cap
         assert names == sorted(f"{a}-deterministic-seed0{s}.{kind}" for a in TINY.learners
                                for s in (0, 1) for kind in ("csv", "json"))
         assert json.loads((folder / "study.json").read_text())["trials"] == 4
-    for name in ("report.md", "scaling.csv", "figures/gap.png", "figures/wall_time.png"):
+    for name in ("report.md", "scaling.csv", "trials.csv", "figures/gap.png",
+                 "figures/wall_time.png"):
         assert (tiny_run / name).stat().st_size > 0
 
 
@@ -90,6 +91,9 @@ def episodes_to_near(times: list[float], optimum: float) -> int | None:
 def test_report_numbers_agree_with_the_trial_logs(tiny_run):
     table = {(r["learner"], int(r["tasks"])): r for r in csv_rows(tiny_run / "scaling.csv")}
     assert len(table) == 4
+    per_trial = {(r["learner"], int(r["tasks"]), int(r["seed"])): r
+                 for r in csv_rows(tiny_run / "trials.csv")}
+    assert len(per_trial) == 8
     report = (tiny_run / "report.md").read_text()
     reached_somewhere = never_somewhere = False
     for size in (6, 8):
@@ -108,6 +112,13 @@ def test_report_numbers_agree_with_the_trial_logs(tiny_run):
                 unwanted.append(sum(r["unwanted"] == "True" for r in rows))
                 walls.append(json.loads(log.with_suffix(".json").read_text())["wall_time_s"])
                 reach.append(episodes_to_near(times, optimum))
+                one = per_trial[(learner, size, seed)]
+                assert (int(one["episodes"]), one["against"], float(one["reference_time"])) == (
+                    150, "optimum", optimum)
+                assert float(one["gap_percent"]) == pytest.approx(gaps[-1], rel=1e-5)
+                assert int(one["unwanted"]) == unwanted[-1]
+                assert float(one["wall_time_s"]) == pytest.approx(walls[-1], abs=1e-3)
+                assert one["episodes_to_near"] == ("" if reach[-1] is None else str(reach[-1]))
             row = table[(learner, size)]
             assert row["against"] == "optimum" and float(row["reference_time"]) == optimum
             assert float(row["gap_percent_mean"]) == pytest.approx(np.mean(gaps), abs=1e-9)
@@ -302,7 +313,8 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
 def test_plot_redraws_a_scaling_report_from_its_folder(tiny_run, tmp_path, capsys):
     copy = tmp_path / "copy"
     shutil.copytree(tiny_run, copy)
-    before = {name: (copy / name).read_bytes() for name in ("report.md", "scaling.csv")}
+    before = {name: (copy / name).read_bytes()
+              for name in ("report.md", "scaling.csv", "trials.csv")}
     for name in before:
         (copy / name).unlink()
     assert main(["plot", str(copy)]) == 0

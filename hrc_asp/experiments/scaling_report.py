@@ -27,7 +27,15 @@ import matplotlib.pyplot as plt
 import matplotlib.ticker
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.metrics import NEAR, WINDOW, Summary, report_order, summarize
+from hrc_asp.experiments.metrics import (
+    NEAR,
+    WINDOW,
+    Summary,
+    TrialMetrics,
+    report_order,
+    summarize,
+    trial_metrics,
+)
 from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
 from hrc_asp.experiments.scaling import (
     RECORD,
@@ -76,6 +84,20 @@ class ScalingRow:
     wall_time_s: tuple[float, float]  # per trial (NaN: a record without its wall time)
 
 
+@dataclass(frozen=True)
+class TrialRow:
+    """One trial's own numbers against its size's reference (``trials.csv``)."""
+
+    learner: str
+    tasks: int
+    seed: int
+    episodes: int
+    against: str
+    reference: float
+    metrics: TrialMetrics
+    wall_time_s: float | None
+
+
 def _mean_std(values: list[float]) -> tuple[float, float]:
     if not values:
         return math.nan, math.nan
@@ -88,15 +110,16 @@ def _number(value: Any) -> float | None:
         else None
 
 
-def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow]]:
-    """The references and the table rows of the scaling run in ``out``: only the trials of
-    its configuration whose records match them (signature, log length and checksum) count.
+def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow], list[TrialRow]]:
+    """The references, the table rows and the trials of the scaling run in ``out``: only the
+    trials of its configuration whose records match them (signature, log length and checksum)
+    count.
 
     Raises :class:`~hrc_asp.errors.StudyError` when ``out`` is not a scaling run, a size has
     no usable reference, or no trial is complete.
     """
     config = config_from_record(read_scaling_record(out))
-    references, rows = [], []
+    references, rows, trial_rows = [], [], []
     for size in sorted(config.sizes):
         folder = size_folder(out, size)
         record = read_reference(out, size)
@@ -114,6 +137,10 @@ def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow]]:
             logs.append(read_trial(log_path))
             wall = _number((read_record(log_path) or {}).get("wall_time_s"))
             walls.setdefault(trial.algorithm, []).append(math.nan if wall is None else wall)
+            trial_rows.append(TrialRow(
+                trial.algorithm, size, trial.seed, trial.episodes,
+                "optimum" if reference.get("optimal") is True else "bound", value,
+                trial_metrics(logs[-1], value), wall))
         optimal = reference.get("optimal") is True
         best = _number(reference.get("time"))
         references.append(ProblemReference(
@@ -131,7 +158,8 @@ def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow]]:
     if not rows:
         raise StudyError(f"{terminal_safe(out)}: no complete trial of the scaling study yet")
     rows.sort(key=lambda r: (report_order((r.learner, r.summary.setting)), r.tasks))
-    return references, rows
+    trial_rows.sort(key=lambda r: (report_order((r.learner, "deterministic")), r.tasks, r.seed))
+    return references, rows, trial_rows
 
 
 def _pm(value: tuple[float, float] | None, digits: int = 2) -> str:
@@ -200,6 +228,23 @@ def scaling_csv(rows: list[ScalingRow], references: list[ProblemReference]) -> s
                          *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
                          *(s.episodes_to_near or nan), s.reached_near, *s.unwanted,
                          *row.wall_time_s])
+    return buffer.getvalue()
+
+
+def trials_csv(trials: list[TrialRow]) -> str:
+    """``trials.csv``: one row per complete trial, its numbers against its reference (what
+    the table's means are over, without the logs)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["learner", "tasks", "seed", "episodes", "against", "reference_time",
+                     "gap_percent", "final_unwanted", "episodes_to_near", "unwanted",
+                     "unfinished", "wall_time_s"])
+    for t in trials:
+        m = t.metrics
+        writer.writerow([t.learner, t.tasks, t.seed, t.episodes, t.against, t.reference,
+                         f"{m.gap_percent:.6g}", m.final_unwanted,
+                         "" if m.episodes_to_near is None else m.episodes_to_near, m.unwanted,
+                         m.unfinished, "" if t.wall_time_s is None else f"{t.wall_time_s:.3f}"])
     return buffer.getvalue()
 
 
@@ -287,11 +332,11 @@ def _overrides_text(config: ScalingConfig) -> str:
 
 
 def write_scaling_report(out: Path) -> Path:
-    """Summarize the scaling run in ``out``: ``report.md``, ``scaling.csv`` and
+    """Summarize the scaling run in ``out``: ``report.md``, ``scaling.csv``, ``trials.csv`` and
     ``figures/gap.png``, ``figures/wall_time.png``; return the report's path."""
     record = read_scaling_record(out)
     config = config_from_record(record)
-    references, rows = collect(out)
+    references, rows, trials = collect(out)
     missing = [r for r in references if r.trials < r.expected]
     if missing:
         warnings.warn(f"{terminal_safe(out)}: trials not complete yet: " + ", ".join(
@@ -332,7 +377,8 @@ def write_scaling_report(out: Path) -> Path:
         f"the deterministic time is within {100 * NEAR:g} % of the reference (mean over the "
         "seeds that got there; against a bound it may never get there). Unwanted: cumulative "
         "unwanted assemblies over the run. Wall time: training time of one trial (its record's "
-        "`wall_time_s`), on one worker each. The same numbers are in `scaling.csv`.",
+        "`wall_time_s`), on one worker each. The same numbers are in `scaling.csv`; each trial's "
+        "own are in `trials.csv`.",
         "",
         scaling_table(rows),
     ]
@@ -344,4 +390,5 @@ def write_scaling_report(out: Path) -> Path:
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
     write_atomically(out / "report.md", "\n".join(lines) + "\n")
     write_atomically(out / "scaling.csv", scaling_csv(rows, references))
+    write_atomically(out / "trials.csv", trials_csv(trials))
     return out / "report.md"
