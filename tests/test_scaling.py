@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hrc_asp.cli import main
+from hrc_asp.cli import main, scale_commands
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments import scaling
 from hrc_asp.experiments.metrics import trial_metrics
@@ -134,7 +134,7 @@ def test_report_numbers_agree_with_the_trial_logs(tiny_run):
                 never_somewhere = True
                 assert math.isnan(float(row["episodes_to_near_mean"]))
             gap = f"{np.mean(gaps):.2f} ± {np.std(gaps):.2f}"
-            assert f"| {learner} | {size} | 2 | optimum | {gap} | = |" in report
+            assert f"| {learner} | {size} | 2 | 150 | optimum | {gap} | = |" in report
     assert reached_somewhere and never_somewhere  # both kinds of cell are checked
 
 
@@ -198,7 +198,8 @@ def test_cpsat_reference_is_a_bound_and_the_report_says_so(tmp_path, monkeypatch
         # The true gap lies between the gap to the best found sequence and the gap to the bound.
         true_gap = trial_metrics(log, optimum).gap_percent
         assert float(row["gap_to_best_found_mean"]) <= true_gap <= to_bound
-        assert f"| {learner} | 24 | 1 | bound | ≤ {to_bound:.2f} ± 0.00 |" in report
+        assert f"| {learner} | 24 | 1 | {config.episodes} | bound | ≤ {to_bound:.2f} ± 0.00 |" \
+            in report
 
 
 def test_references_are_reused_only_when_they_still_hold():
@@ -230,6 +231,11 @@ def test_a_folder_without_a_scaling_record_is_refused(tmp_path):
     {"max_episodes": {"greedy": 99}}, {"max_episodes": {"greedy": 2.5e3}},
     {"hyperparameters": {"model-based": {"nope": 1}}}, {"hyperparameters": {"nope": {}}},
     {"hyperparameters": {"qlearning": 0.3}},
+    {"hyperparameters": {"model-based": {"max_states": "2,000"}}},
+    {"hyperparameters": {"model-based": {"max_states": 1.5}}},
+    {"hyperparameters": {"model-based": {"max_states": True}}},
+    {"hyperparameters": {"qlearning": {"learning_rate": "fast"}}},
+    {"hyperparameters": {"greedy": {"foo": 1}}},
 ])
 def test_bad_configurations_are_refused(config):
     with pytest.raises(ConfigurationError):
@@ -242,6 +248,9 @@ def test_bad_configurations_are_refused(config):
     ["--memory-limit", "lots"], ["--jobs", "0"], ["--workers", "-1"],
     ["--max-episodes", "greedy"], ["--max-episodes", "greedy=50"], ["--max-episodes", "x=200"],
     ["--set", "greedy"], ["--set", "nope.x=1"], ["--set", "qlearning=1"],
+    ["--set", "model-based.max_states=2,000"], ["--set", "dqn.net_arch=[64, 64"],
+    ["--set", "dqn.gamma="], ["--max-episodes", "greedy=200,greedy=300"],
+    ["--max-episodes", "greedy=200,none"],
 ])
 def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
     with pytest.raises(SystemExit) as caught:
@@ -259,6 +268,9 @@ def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
     (["--episodes", "50"], "episodes must be at least 100"),
     (["--address", "127.0.0.1:6379"], "an address is for the Ray backend only"),
     (["--set", "model-based.nope=1"], "unknown model-based hyperparameter 'nope'"),
+    (["--set", "model-based.max_states=1.5"], "must be of the type of its default"),
+    (["--set", "greedy.foo=1"], "greedy takes no hyperparameters"),
+    (["--set", "dqn.gamma=0.9", "--set", "dqn.gamma=0.8"], "--set dqn.gamma is given twice"),
 ])
 def test_bad_values_are_one_line_errors(argv, message, capsys, tmp_path):
     assert main(["scale", *argv, "--out", str(tmp_path / "run")]) == 2
@@ -280,9 +292,12 @@ def test_episode_caps_and_hyperparameters_reach_each_trial_and_its_signature(tmp
     assert facts["episodes"] == 120 and facts["hyperparameters"]["learning_rate"] == 0.05
     # the other study hyperparameters stay as the learner's TOML gives them
     assert facts["hyperparameters"]["epsilon_decay_fraction"] == 0.6
-    plain = ScalingConfig(learners=("qlearning",), sizes=(6,), seeds=(0,), episodes=150,
-                          hyperparameters={})
-    assert plain.trials(6, tmp_path)[0].signature() != trials["qlearning"].signature()
+    same_cap = {"qlearning": 120}
+    plain, tuned = (ScalingConfig(learners=("qlearning",), sizes=(6,), seeds=(0,),
+                                  episodes=150, max_episodes=same_cap, hyperparameters=given)
+                    for given in ({}, {"qlearning": {"learning_rate": 0.05}}))
+    assert plain.trials(6, tmp_path)[0].signature() != tuned.trials(6, tmp_path)[0].signature()
+    assert tuned.trials(6, tmp_path)[0].signature() == trials["qlearning"].signature()
     # a cap above the study's episodes changes nothing
     assert ScalingConfig(learners=("greedy",), sizes=(6,), seeds=(0,), episodes=150,
                          max_episodes={"greedy": 500}).trials(6, tmp_path)[0].episodes == 150
@@ -303,11 +318,39 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
     assert logs == {"greedy-deterministic-seed00.csv": 100,
                     "qlearning-deterministic-seed00.csv": 150}
     config = json.loads((out / "scaling.json").read_text())["config"]
-    assert config["max_episodes"] == {"greedy": 100}
+    assert config["max_episodes"] == {"model-based": 1000, "greedy": 100}  # over the caps
     assert config["hyperparameters"]["qlearning"] == {"learning_rate": 0.05}
     assert config["hyperparameters"]["model-based"] == {"max_states": 2000, "beam_width": 500}
     report = (out / "report.md").read_text()
-    assert "(fewer for greedy 100)" in report and "`learning_rate = 0.05`" in report
+    assert "150 episodes per trial (greedy 100)" in report
+    assert "`learning_rate = 0.05`" in report and "`max_states = 2000`" not in report
+    assert "| greedy | 6 | 1 | 100 | optimum |" in report
+
+
+@pytest.mark.parametrize(("argv", "caps"), [
+    ([], {"model-based": 1000}),
+    (["--max-episodes", "greedy=200"], {"model-based": 1000, "greedy": 200}),
+    (["--max-episodes", "model-based=none"], {}),
+    (["--max-episodes", "none"], {}),
+    (["--max-episodes", "none", "--max-episodes", "dqn=300"], {"dqn": 300}),
+    (["--max-episodes", "model-based=2000,dqn=300"], {"model-based": 2000, "dqn": 300}),
+])
+def test_max_episodes_changes_the_study_caps(argv, caps, monkeypatch, tmp_path):
+    seen = {}
+    monkeypatch.setattr(scale_commands, "run_scaling",
+                        lambda config, *a, **k: seen.setdefault("config", config) and 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        main(["scale", *argv, "--out", str(tmp_path / "run")])
+    assert seen["config"].max_episodes == caps
+
+
+def test_a_record_from_before_the_learner_settings_reads_as_uncapped():
+    record = {"config": {"learners": ["model-based"], "sizes": [8], "seeds": [0],
+                         "episodes": 10_000, "problem_seed": 0, "time_limit": 300.0,
+                         "memory_limit": 2**31, "workers": 0}}
+    config = scaling.config_from_record(record)
+    assert config.max_episodes == {} and config.hyperparameters == {}
+    assert config.episodes_of("model-based") == 10_000
 
 
 def test_plot_redraws_a_scaling_report_from_its_folder(tiny_run, tmp_path, capsys):

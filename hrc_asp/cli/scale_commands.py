@@ -23,6 +23,7 @@ from hrc_asp.cli.common import (
     check_backend_arguments,
     limit_threads,
 )
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.scaling import (
     DEFAULT_TIME_LIMIT,
     HYPERPARAMETERS,
@@ -49,21 +50,41 @@ def _sizes(text: str) -> tuple[int, ...]:
     return tuple(sorted({parse(part) for part in parts if part}))
 
 
-def _max_episodes(text: str) -> dict[str, int]:
-    """``LEARNER=N[,LEARNER=N...]``: at most N episodes for that learner's trials ("" or
-    ``none``: no learner capped)."""
-    caps: dict[str, int] = {}
-    if text.strip().lower() in ("", "none"):
-        return caps
+#: What ``--max-episodes none`` stands for: no learner capped.
+_NO_CAPS = "*"
+
+
+def _max_episodes(text: str) -> dict[str, int | None]:
+    """``LEARNER=N[,LEARNER=N...]``: at most N episodes for that learner's trials
+    (``LEARNER=none``: that learner uncapped; ``none`` alone: every learner uncapped)."""
+    if text.strip().lower() == "none":
+        return {_NO_CAPS: None}
+    caps: dict[str, int | None] = {}
     parse = _bounded_int(100, 10**9)
     for part in text.split(","):
         name, sep, value = part.partition("=")
         name = name.strip()
         if not sep or name not in ALGORITHMS:
             raise argparse.ArgumentTypeError(
-                f"expected LEARNER=EPISODES with a learner from {', '.join(ALGORITHMS)}, got "
-                f"{part.strip()!r}")
-        caps[name] = parse(value.strip())
+                f"expected LEARNER=EPISODES or LEARNER=none with a learner from "
+                f"{', '.join(ALGORITHMS)}, got {part.strip()!r}")
+        if name in caps:
+            raise argparse.ArgumentTypeError(f"{name} is given twice")
+        caps[name] = None if value.strip().lower() == "none" else parse(value.strip())
+    return caps
+
+
+def _caps(given: list[dict[str, int | None]] | None) -> dict[str, int]:
+    """The study's episode caps with the command line's ``--max-episodes`` over them."""
+    caps = dict(MAX_EPISODES)
+    for changes in given or ():
+        for name, cap in changes.items():
+            if name == _NO_CAPS:
+                caps.clear()
+            elif cap is None:
+                caps.pop(name, None)
+            else:
+                caps[name] = cap
     return caps
 
 
@@ -71,13 +92,19 @@ def _setting(text: str) -> tuple[str, str, object]:
     """``LEARNER.KEY=VALUE`` with VALUE a TOML value (a bare word is taken as a string)."""
     target, sep, value = text.partition("=")
     learner, dot, key = target.strip().partition(".")
-    if not sep or not dot or not key or learner not in ALGORITHMS:
+    if not sep or not dot or not key or learner not in ALGORITHMS or not value.strip():
         raise argparse.ArgumentTypeError(
             f"expected LEARNER.KEY=VALUE with a learner from {', '.join(ALGORITHMS)}, got "
             f"{text!r}")
     try:
         parsed = tomllib.loads(f"value = {value.strip()}")["value"]
     except tomllib.TOMLDecodeError:
+        # A bare word is a string (e.g. noise_resample=episode); anything else that TOML
+        # cannot read (2,000, [64, 64, True) is refused here.
+        if not value.strip().replace("_", "").replace("-", "").isalpha():
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the value must be a TOML value (a number, true/false, a "
+                f"\"string\" or a [list]), or a bare word") from None
         parsed = value.strip()
     return learner, key.strip(), parsed
 
@@ -85,7 +112,11 @@ def _setting(text: str) -> tuple[str, str, object]:
 def _hyperparameters(settings: list[tuple[str, str, object]] | None) -> dict[str, dict]:
     """The study's per-learner hyperparameters with the command line's ``--set`` over them."""
     merged = {name: dict(given) for name, given in HYPERPARAMETERS.items()}
+    seen: set[tuple[str, str]] = set()
     for learner, key, value in settings or ():
+        if (learner, key) in seen:
+            raise ConfigurationError(f"--set {learner}.{key} is given twice")
+        seen.add((learner, key))
         merged.setdefault(learner, {})[key] = value
     return merged
 
@@ -98,12 +129,12 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     config = ScalingConfig(learners=args.learners, sizes=args.sizes, seeds=args.seeds,
                            episodes=args.episodes, problem_seed=args.problem_seed,
                            time_limit=args.time_limit, memory_limit=args.memory_limit,
-                           workers=args.workers, max_episodes=args.max_episodes,
+                           workers=args.workers, max_episodes=_caps(args.max_episodes),
                            hyperparameters=_hyperparameters(args.set))
     out = args.out
     total = len(config.learners) * len(config.sizes) * len(config.seeds)
     print(f"{total} trials ({len(config.learners)} learners x {len(config.sizes)} sizes x "
-          f"{len(config.seeds)} seeds x {config.episodes} episodes) -> {terminal_safe(out)}")
+          f"{len(config.seeds)} seeds x {config.episodes_text()}) -> {terminal_safe(out)}")
 
     def reference(size: int, found: dict[str, Any], now: bool) -> None:
         kind = "optimum" if found.get("optimal") else "bound"
@@ -152,10 +183,11 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
     scale.add_argument("--episodes", type=_positive_int, default=10_000,
                        help="episodes per trial, at least 100 (default: 10000)")
     default_caps = ",".join(f"{name}={cap}" for name, cap in MAX_EPISODES.items())
-    scale.add_argument("--max-episodes", type=_max_episodes, default=dict(MAX_EPISODES),
+    scale.add_argument("--max-episodes", type=_max_episodes, action="append",
                        metavar="LEARNER=N[,...]",
-                       help="at most N episodes for a learner's trials, 'none' for no cap "
-                            f"(default: {default_caps})")
+                       help="at most N episodes for a learner's trials, over the study's "
+                            "caps; LEARNER=none uncaps one, 'none' alone every learner; "
+                            f"repeatable (the study caps: {default_caps})")
     default_set = " ".join(f"{name}.{key}={value}" for name, given in HYPERPARAMETERS.items()
                            for key, value in given.items())
     scale.add_argument("--set", type=_setting, action="append", metavar="LEARNER.KEY=VALUE",

@@ -232,8 +232,8 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     plot = commands.add_parser("plot", help="redraw a study's report and figures",
                                description="Rebuild report.md, summary.csv and figures/ from "
                                            "a run folder's saved trial logs (a scaling run's: "
-                                           "report.md, scaling.csv and figures/, over the "
-                                           "trials done so far).")
+                                           "report.md, scaling.csv, trials.csv and figures/, "
+                                           "over the trials done so far).")
     plot.add_argument("run_dir", type=Path,
                       help="a folder written by 'hrc-asp reproduce' or 'hrc-asp scale'")
     plot.add_argument("--problem", default=None, help="default: the one the study used")

@@ -10,7 +10,8 @@ setting (the reference is the deterministic problem's). A run folder holds::
     scaling.json                 the configuration, the generator's arguments, the problems
     tasks-08/problem.toml        the generated problem (one folder per size)
     tasks-08/reference.json      its reference and the solver settings that gave it
-    tasks-08/study.json          as ``hrc-asp reproduce`` writes it
+    tasks-08/study.json          the paper study's configuration of that size, with the
+                                 per-learner episode caps and hyperparameters over it
     tasks-08/trials/*.csv|json   the trial logs and records of the study runner
 
 Everything resumes: a problem file is rewritten only when the generator gives another text, a
@@ -132,7 +133,13 @@ class ScalingConfig:
             if not isinstance(given, dict):
                 raise ConfigurationError(f"hyperparameters[{name!r}] must be a table of "
                                          f"values, got {given!r}")
+            if given and algorithm.defaults is None:
+                raise ConfigurationError(f"{name} takes no hyperparameters, got "
+                                         f"{', '.join(map(repr, given))}")
+            defaults = algorithm.merged_hyperparameters({})  # unknown keys raise below
             algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
+            for key, value in given.items():
+                check_value_type(name, key, value, defaults[key])
 
     def study(self, size: int, out: Path) -> StudyConfig:
         """The paper study's configuration of one problem of this study (its file in ``out``)."""
@@ -152,6 +159,13 @@ class ScalingConfig:
         """The episodes of one learner's trials."""
         return min(self.episodes, self.max_episodes.get(learner, self.episodes))
 
+    def episodes_text(self, unit: str = "") -> str:
+        """``"10000 episodes"`` + ``unit``, then the learners that run fewer, e.g.
+        ``" (model-based 1000)"``."""
+        fewer = [f"{name} {self.episodes_of(name)}" for name in self.learners
+                 if self.episodes_of(name) < self.episodes]
+        return f"{self.episodes} episodes{unit}" + (f" ({', '.join(fewer)})" if fewer else "")
+
     def solver_settings(self) -> dict[str, Any]:
         """What decides a reference besides the problem (recorded beside it)."""
         return {"time_limit": float(self.time_limit), "memory_limit": self.memory_limit,
@@ -165,6 +179,27 @@ class ScalingConfig:
     def generate_command(self, size: int) -> str:
         """The ``hrc-asp generate`` command that prints the same problem."""
         return f"hrc-asp generate --structure product --tasks {size} --seed {self.problem_seed}"
+
+
+def check_value_type(learner: str, key: str, value: object, default: object) -> None:
+    """Refuse a hyperparameter whose type is not its default's (an integer may stand for a
+    float; a default of None takes anything), so a typo fails before any reference or trial."""
+    if default is None:
+        return
+    if isinstance(default, bool) or isinstance(value, bool):
+        ok = isinstance(value, bool) and isinstance(default, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int)
+    elif isinstance(default, float):
+        ok = isinstance(value, int | float)
+    elif isinstance(default, list | tuple):
+        ok = isinstance(value, list | tuple)
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise ConfigurationError(f"{learner} hyperparameter {key!r} must be of the type of its "
+                                 f"default {default!r} ({type(default).__name__}), got {value!r} "
+                                 f"({type(value).__name__})")
 
 
 def size_folder(out: Path, size: int) -> Path:
@@ -293,7 +328,8 @@ def read_scaling_record(out: Path) -> dict[str, Any]:
 
 def config_from_record(record: dict[str, Any]) -> ScalingConfig:
     """The :class:`ScalingConfig` a ``scaling.json`` holds (lists back to tuples)."""
-    data = record["config"]
+    # Records from before the per-learner settings ran every learner uncapped, as studied.
+    data = {"max_episodes": {}, "hyperparameters": {}, **record["config"]}
     try:
         return ScalingConfig(**{key: tuple(value) if isinstance(value, list) else value
                                 for key, value in data.items()})

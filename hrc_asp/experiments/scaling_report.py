@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -78,6 +79,7 @@ class ScalingRow:
 
     learner: str
     tasks: int
+    episodes: int  # per trial (some learners run fewer than the study's)
     against: str  # "optimum" or "bound"
     summary: Summary  # metrics' summary against the reference value
     gap_to_best_found: tuple[float, float] | None  # for a bound: the gap to CP-SAT's best
@@ -152,7 +154,8 @@ def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow], list[T
         to_best = {} if optimal or best is None else {
             s.algorithm: s.gap_percent for s in summarize(logs, best)}
         for summary in summarize(logs, value):
-            rows.append(ScalingRow(summary.algorithm, size, "optimum" if optimal else "bound",
+            rows.append(ScalingRow(summary.algorithm, size, config.episodes_of(summary.algorithm),
+                                   "optimum" if optimal else "bound",
                                    summary, to_best.get(summary.algorithm),
                                    _mean_std(walls[summary.algorithm])))
     if not rows:
@@ -192,7 +195,8 @@ def references_table(references: list[ProblemReference]) -> str:
 
 def scaling_table(rows: list[ScalingRow]) -> str:
     """One row per learner and size (mean ± std over seeds)."""
-    header = ["learner", "tasks", "seeds", "against", "gap [%]", "gap to best found [%]",
+    header = ["learner", "tasks", "seeds", "episodes", "against", "gap [%]",
+              "gap to best found [%]",
               f"unwanted in last {WINDOW}", f"episodes to {100 * NEAR:g} %", "unwanted",
               "wall time per trial [s]"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -203,7 +207,7 @@ def scaling_table(rows: list[ScalingRow]) -> str:
         gap = _pm(s.gap_percent)
         if row.against == "bound" and gap != "-":
             gap = f"≤ {gap}"
-        cells = [row.learner, str(row.tasks), str(s.seeds), row.against, gap,
+        cells = [row.learner, str(row.tasks), str(s.seeds), str(row.episodes), row.against, gap,
                  _pm(row.gap_to_best_found) if row.against == "bound" else "=",
                  _pm(s.final_unwanted, 1), reach, _pm(s.unwanted, 1), _pm(row.wall_time_s, 1)]
         lines.append("| " + " | ".join(cells) + " |")
@@ -215,7 +219,7 @@ def scaling_csv(rows: list[ScalingRow], references: list[ProblemReference]) -> s
     values = {r.tasks: r.value for r in references}
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["learner", "tasks", "seeds", "against", "reference_time",
+    writer.writerow(["learner", "tasks", "seeds", "episodes", "against", "reference_time",
                      "gap_percent_mean", "gap_percent_std", "gap_to_best_found_mean",
                      "gap_to_best_found_std", "final_unwanted_mean", "episodes_to_near_mean",
                      "episodes_to_near_std", "reached_near", "unwanted_mean", "unwanted_std",
@@ -224,7 +228,8 @@ def scaling_csv(rows: list[ScalingRow], references: list[ProblemReference]) -> s
     for row in rows:
         s = row.summary
         to_best = row.gap_to_best_found if row.against == "bound" else s.gap_percent
-        writer.writerow([row.learner, row.tasks, s.seeds, row.against, values[row.tasks],
+        writer.writerow([row.learner, row.tasks, s.seeds, row.episodes, row.against,
+                         values[row.tasks],
                          *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
                          *(s.episodes_to_near or nan), s.reached_near, *s.unwanted,
                          *row.wall_time_s])
@@ -257,9 +262,12 @@ def _save(fig: plt.Figure, path: Path) -> Path:
 
 
 def _by_learner(rows: list[ScalingRow]) -> dict[str, list[ScalingRow]]:
+    """Rows per learner, keyed by its legend label (with its episodes where it runs fewer)."""
+    most = max(row.episodes for row in rows)
     groups: dict[str, list[ScalingRow]] = {}
     for row in rows:
-        groups.setdefault(row.learner, []).append(row)
+        label = row.learner if row.episodes == most else f"{row.learner} ({row.episodes} ep.)"
+        groups.setdefault(label, []).append(row)
     return groups
 
 
@@ -318,14 +326,9 @@ def wall_time_figure(path: Path, rows: list[ScalingRow]) -> Path:
     return _save(fig, path)
 
 
-def _caps_text(config: ScalingConfig) -> str:
-    caps = [f"{name} {config.episodes_of(name)}" for name in config.learners
-            if config.episodes_of(name) < config.episodes]
-    return f" (fewer for {', '.join(caps)})" if caps else ""
-
-
 def _overrides_text(config: ScalingConfig) -> str:
-    parts = [f"{name}: " + ", ".join(f"`{key} = {value!r}`" for key, value in given.items())
+    parts = [f"{name}: " + ", ".join(f"`{key} = {json.dumps(value)}`"
+                                     for key, value in given.items())
              for name, given in config.hyperparameters.items()
              if name in config.learners and given]
     return f" (and over them, {'; '.join(parts)})" if parts else ""
@@ -350,8 +353,8 @@ def write_scaling_report(out: Path) -> Path:
         "",
         f"Learners {', '.join(config.learners)} on product-like problems of "
         f"{', '.join(map(str, sorted(config.sizes)))} tasks, {len(config.seeds)} seed(s) "
-        f"({', '.join(map(str, config.seeds))}), {config.episodes} episodes per trial"
-        f"{_caps_text(config)}, deterministic setting, each learner with its study "
+        f"({', '.join(map(str, config.seeds))}), {config.episodes_text(' per trial')}, "
+        f"deterministic setting, each learner with its study "
         f"hyperparameters{_overrides_text(config)}. Problem k is "
         f"`hrc-asp generate --structure product --tasks k --seed {config.problem_seed}` (its "
         f"file is `tasks-kk/problem.toml`, the generator's arguments are in `{RECORD}`).",
@@ -376,7 +379,8 @@ def write_scaling_report(out: Path) -> Path:
         f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average of "
         f"the deterministic time is within {100 * NEAR:g} % of the reference (mean over the "
         "seeds that got there; against a bound it may never get there). Unwanted: cumulative "
-        "unwanted assemblies over the run. Wall time: training time of one trial (its record's "
+        "unwanted assemblies over the run (of the learner's own episodes: see `episodes`). "
+        "Wall time: training time of one trial (its record's "
         "`wall_time_s`), on one worker each. The same numbers are in `scaling.csv`; each trial's "
         "own are in `trials.csv`.",
         "",

@@ -124,18 +124,20 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
     start = time_module.perf_counter()
     times = IntegerTimes(problem)
 
-    def solver_for(share: float, seconds: float | None = None) -> object:
-        """A solver with ``share`` of the limits (``seconds``: the wall time left instead)."""
-        return _solver(cp_model, share * time_limit if seconds is None else seconds,
-                       num_workers, seed,
+    def solver_for(share: float) -> object:
+        """A solver for a relaxation, with ``share`` of the limits."""
+        return _solver(cp_model, share * time_limit, num_workers, seed,
                        None if deterministic_limit is None else share * deterministic_limit)
 
-    order_bound, order_hint = _order_relaxation(problem, times, cp_model,
-                                                solver_for(ORDER_BOUND_SHARE))
-    change_bound = _change_relaxation(problem, times, cp_model, solver_for(CHANGE_BOUND_SHARE))
+    relaxations = solver_for(ORDER_BOUND_SHARE), solver_for(CHANGE_BOUND_SHARE)
+    order_bound, order_hint = _order_relaxation(problem, times, cp_model, relaxations[0])
+    change_bound = _change_relaxation(problem, times, cp_model, relaxations[1])
     model = _Model(problem, times, cp_model, order_bound, order_hint, change_bound)
-    solver = solver_for(1 - ORDER_BOUND_SHARE - CHANGE_BOUND_SHARE,
-                        float(time_limit) - (time_module.perf_counter() - start))
+    # The search gets what the relaxations left: of the wall time, and of the deterministic
+    # time (machine-independent, so one worker stays reproducible).
+    solver = _solver(cp_model, float(time_limit) - (time_module.perf_counter() - start),
+                     num_workers, seed, None if deterministic_limit is None else
+                     float(deterministic_limit) - sum(map(_deterministic_time, relaxations)))
     solver.parameters.log_search_progress = log
     status = solver.Solve(model.model)
     names = {cp_model.OPTIMAL: "optimal", cp_model.FEASIBLE: "feasible",
@@ -167,8 +169,8 @@ class _Model:
     def __init__(self, problem: AssemblyProblem, times: IntegerTimes, cp_model: object,
                  order_bound: int | None, order_hint: list[int] | None,
                  change_bound: int | None = None, with_corrections: bool = True) -> None:
-        """``with_corrections=False`` leaves them out: the objective is then the changes' sum
-        alone (the tool-change relaxation)."""
+        """Build the model; ``with_corrections=False`` leaves the corrections out, so the
+        objective is the changes' sum alone (the tool-change relaxation)."""
         n = problem.n_tasks
         self.times = times
         rules = problem.constraints
@@ -285,8 +287,16 @@ def _solver(cp_model: object, time_limit: float, num_workers: int, seed: int,
     solver.parameters.num_workers = num_workers
     solver.parameters.random_seed = int(seed)
     if deterministic_limit is not None:
-        solver.parameters.max_deterministic_time = float(deterministic_limit)
+        solver.parameters.max_deterministic_time = max(0.001, float(deterministic_limit))
     return solver
+
+
+def _deterministic_time(solver: object) -> float:
+    """The deterministic time a relaxation's solver spent (0 when it had nothing to solve)."""
+    try:
+        return float(solver.deterministic_time)
+    except RuntimeError:  # never solved: the relaxation returned before building its model
+        return 0.0
 
 
 def _change_relaxation(problem: AssemblyProblem, times: IntegerTimes, cp_model: object,

@@ -50,7 +50,7 @@ DEFAULT_MEMORY_LIMIT = 2 * 2**30
 #: Bytes a kept DP state holds: seven 8-byte columns (done, memory, best, worst, count, total,
 #: best count; see ``solver.dp._Layer``).
 STATE_BYTES = 7 * 8
-#: Extra bytes per kept state in layers past ``dp.INT64_COUNT_LAYERS``, whose two counts are
+#: Extra bytes per kept state in layers past :data:`INT64_COUNT_LAYERS`, whose two counts are
 #: Python integers (a count of more than 2**63 sequences takes about 36 bytes; a best count is
 #: mostly small and shared).
 OBJECT_COUNT_BYTES = 48
