@@ -370,3 +370,22 @@ def test_plot_redraws_a_scaling_report_from_its_folder(tiny_run, tmp_path, capsy
     assert main(["plot", str(copy)]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "not a scaling study" in err
+
+
+def test_unwanted_share_is_counted_or_estimated_and_reported(tiny_run, monkeypatch):
+    from hrc_asp.solver.sampling import sample_stats
+
+    report = (tiny_run / "report.md").read_text()
+    for size in (6, 8):
+        path = problem_path(tiny_run, size)
+        counts = solve(load_problem(path))
+        share = scaling.unwanted_share(path)
+        assert share == {"fraction": 1 - counts.wanted_sequences / counts.sequences,
+                         "exact": True}
+        assert f"| {size} | product\\-{size}\\-0 | {100 * share['fraction']:.2f} | dp |" in report
+    monkeypatch.setattr(scaling, "SHARE_EXACT_MEMORY", 1)  # the DP does not fit: sampled
+    path = problem_path(tiny_run, 8)
+    sampled = scaling.unwanted_share(path)
+    assert sampled == {"fraction": sample_stats(load_problem(path), 2000, 0).unwanted_fraction,
+                       "exact": False, "samples": 2000}
+    assert scaling.unwanted_share(path) == sampled  # seeded: the same every time

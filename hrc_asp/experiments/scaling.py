@@ -38,10 +38,11 @@ from hrc_asp.experiments.study import StudyConfig, Trial, run_trial
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.policies import get_algorithm
 from hrc_asp.problem.generator import check_seed
-from hrc_asp.problem.io import problem_to_toml
+from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.product import generate_product
-from hrc_asp.solver import ReferenceSolution, solve_reference
-from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_SOLVER_TASKS
+from hrc_asp.solver import ReferenceSolution, solve, solve_reference
+from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_SOLVER_TASKS, estimate_dp
+from hrc_asp.solver.sampling import sample_stats
 
 #: The learners of the scaling study (the paper's three deep and tabular learners beside
 #: PPO, masked Rainbow, the model-based learner and the greedy floor).
@@ -64,6 +65,10 @@ MAX_EPISODES: dict[str, int] = {"model-based": 1000}
 #: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly).
 HYPERPARAMETERS: dict[str, dict[str, Any]] = {"model-based": {"max_states": 2_000,
                                                               "beam_width": 500}}
+#: The unwanted share of a problem's sequences is counted exactly where the DP fits this...
+SHARE_EXACT_MEMORY = 256 * 2**20
+#: ...and else estimated from this many random sequences (with seed 0, so always the same).
+SHARE_SAMPLES = 2_000
 #: The only setting: the reference is the best wanted time of the deterministic problem.
 SETTING = "deterministic"
 #: The study record in the run folder.
@@ -294,6 +299,18 @@ def reference_value(reference: dict[str, Any]) -> float | None:
     if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0:
         return None
     return float(value)
+
+
+def unwanted_share(path: Path) -> dict[str, Any]:
+    """What share of a problem's feasible sequences are unwanted: exact (the DP's counts) where
+    the DP fits :data:`SHARE_EXACT_MEMORY`, else Knuth's estimate from :data:`SHARE_SAMPLES`
+    random sequences. A learner that explores at random meets wanted sequences this rarely."""
+    problem = load_problem(path)
+    if estimate_dp(problem, SHARE_EXACT_MEMORY).fits:
+        counts = solve(problem, max_sequences=1)
+        return {"fraction": 1.0 - counts.wanted_sequences / counts.sequences, "exact": True}
+    return {"fraction": sample_stats(problem, SHARE_SAMPLES, seed=0).unwanted_fraction,
+            "exact": False, "samples": SHARE_SAMPLES}
 
 
 def _record(config: ScalingConfig, out: Path, references: dict[int, dict[str, Any]],

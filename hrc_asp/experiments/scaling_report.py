@@ -40,12 +40,15 @@ from hrc_asp.experiments.metrics import (
 from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
 from hrc_asp.experiments.scaling import (
     RECORD,
+    SHARE_SAMPLES,
     ScalingConfig,
     config_from_record,
+    problem_path,
     read_reference,
     read_scaling_record,
     reference_value,
     size_folder,
+    unwanted_share,
 )
 from hrc_asp.experiments.study import read_trial
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
@@ -64,6 +67,7 @@ class ProblemReference:
     lower_bound: float | None
     value: float  # what gaps are measured against: the optimum, else the bound
     solve_time_s: float | None
+    unwanted_share: dict[str, Any]  # of the sequences (see scaling.unwanted_share)
     trials: int  # complete trials
     expected: int  # trials of the configuration
 
@@ -148,7 +152,8 @@ def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow], list[T
         references.append(ProblemReference(
             size, str(reference.get("problem", folder.name)), str(reference.get("method")),
             str(reference.get("status")), optimal, best, _number(reference.get("lower_bound")),
-            value, _number(reference.get("wall_time_s")), len(logs), len(trials)))
+            value, _number(reference.get("wall_time_s")),
+            unwanted_share(problem_path(out, size)), len(logs), len(trials)))
         if not logs:
             continue
         to_best = {} if optimal or best is None else {
@@ -177,15 +182,18 @@ def _maybe(value: float | None, digits: int = 1) -> str:
 
 def references_table(references: list[ProblemReference]) -> str:
     """One row per problem size: its reference and how many trials are complete."""
-    header = ["tasks", "problem", "method", "status", "best wanted time found [t.u.]",
-              "proven bound [t.u.]", "solver gap [%]", "gaps measured against",
-              "solve time [s]", "trials"]
+    header = ["tasks", "problem", "unwanted sequences [%]", "method", "status",
+              "best wanted time found [t.u.]", "proven bound [t.u.]", "solver gap [%]",
+              "gaps measured against", "solve time [s]", "trials"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in references:
         gap = None if r.best_time is None or r.lower_bound is None or not r.best_time else \
             100 * (r.best_time - r.lower_bound) / r.best_time
         against = f"optimum {r.value:g}" if r.optimal else f"**bound {r.value:g}**"
-        cells = [str(r.tasks), markdown_text(r.name), r.method, r.status,
+        share = 100 * r.unwanted_share["fraction"]
+        cells = [str(r.tasks), markdown_text(r.name),
+                 f"{share:.2f}" if r.unwanted_share["exact"] else f"≈ {share:.1f}",
+                 r.method, r.status,
                  "-" if r.best_time is None else f"{r.best_time:g}",
                  "-" if r.lower_bound is None else f"{r.lower_bound:g}", _maybe(gap, 2),
                  against, _maybe(r.solve_time_s), f"{r.trials}/{r.expected}"]
@@ -364,7 +372,10 @@ def write_scaling_report(out: Path) -> Path:
         "The exact DP where its memory estimate fits "
         f"{config.memory_limit / 2**30:g} GiB, else CP-SAT within {config.time_limit:g} s. "
         "Gaps are measured against the optimum (the best wanted time) where it is proven, "
-        "else against CP-SAT's proven lower bound on it (**bound**).",
+        "else against CP-SAT's proven lower bound on it (**bound**). Unwanted sequences: "
+        "their share of all feasible sequences, counted by the DP, or (≈) estimated from "
+        f"{SHARE_SAMPLES} random sequences where it does not fit; an agent exploring at random "
+        "meets a wanted sequence this rarely.",
         "",
         references_table(references),
         "## Learners",
