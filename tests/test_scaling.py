@@ -389,3 +389,21 @@ def test_unwanted_share_is_counted_or_estimated_and_reported(tiny_run, monkeypat
     assert sampled == {"fraction": sample_stats(load_problem(path), 2000, 0).unwanted_fraction,
                        "exact": False, "samples": 2000}
     assert scaling.unwanted_share(path) == sampled  # seeded: the same every time
+
+
+def test_gap_figure_marks_rows_without_a_gap(tiny_run, tmp_path, monkeypatch):
+    import dataclasses
+
+    from hrc_asp.experiments import scaling_report
+
+    _, rows, _ = scaling_report.collect(tiny_run)
+    blank = dataclasses.replace(rows[0], summary=dataclasses.replace(
+        rows[0].summary, gap_percent=(math.nan, math.nan)))
+    drawn = {}
+    monkeypatch.setattr(scaling_report, "_save", lambda fig, path: drawn.setdefault("fig", fig))
+    scaling_report.gap_figure(tmp_path / "gap.png", [blank, *rows[1:]])
+    (ax,) = drawn["fig"].axes
+    crosses = [line for line in ax.lines if line.get_marker() == "x"]
+    assert len(crosses) == 1 and crosses[0].get_xdata()[0] == blank.tasks
+    assert crosses[0].get_ydata()[0] == ax.get_ylim()[1]  # on the top edge
+    scaling_report.plt.close(drawn["fig"])

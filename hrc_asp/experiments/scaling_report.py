@@ -290,9 +290,11 @@ def _size_axis(ax: plt.Axes, sizes: list[int]) -> None:
 
 def gap_figure(path: Path, rows: list[ScalingRow]) -> Path:
     """Gap to the reference against problem size, one line per learner (mean ± std; hollow
-    markers where the reference is a bound, so the gap is an upper bound)."""
+    markers where the reference is a bound, so the gap is an upper bound; a cross on the top
+    edge where some seed had no wanted episode among the last ones, so there is no gap)."""
     sizes = sorted({r.tasks for r in rows})
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    no_gap: list[tuple[int, str]] = []
     for learner, group in _by_learner(rows).items():
         x = [r.tasks for r in group]
         y = [r.summary.gap_percent[0] for r in group]
@@ -300,6 +302,9 @@ def gap_figure(path: Path, rows: list[ScalingRow]) -> Path:
         (line,) = ax.plot(x, y, label=learner, linewidth=1.2)
         ax.errorbar(x, y, yerr=err, fmt="none", ecolor=line.get_color(), alpha=0.5)
         for r, value in zip(group, y, strict=True):
+            if not math.isfinite(value):
+                no_gap.append((r.tasks, line.get_color()))
+                continue
             ax.plot([r.tasks], [value], "o", color=line.get_color(),
                     markerfacecolor="white" if r.against == "bound" else line.get_color())
     _size_axis(ax, sizes)
@@ -307,6 +312,14 @@ def gap_figure(path: Path, rows: list[ScalingRow]) -> Path:
     # No wanted time beats the optimum, nor the bound below it: 0 is the floor, shown just
     # above the axis so that markers on it stay whole.
     ax.set_ylim(bottom=-0.15)
+    if no_gap:
+        top = ax.get_ylim()[1]
+        same_size: dict[int, int] = {}
+        for n, (tasks, color) in enumerate(no_gap):
+            k = same_size[tasks] = same_size.get(tasks, -1) + 1
+            ax.plot([tasks * 1.025**k], [top], "x", color=color, markersize=7, clip_on=False,
+                    label=f"no wanted episode in the last {WINDOW}" if n == 0 else None)
+        ax.set_ylim(top=top)
     ax.set_ylabel(f"gap of the final wanted time [%] (last {WINDOW} episodes)")
     ax.set_title("Gap to the optimum (hollow: to a proven bound, an upper bound on the gap)",
                  fontsize=10)
