@@ -407,3 +407,22 @@ def test_gap_figure_marks_rows_without_a_gap(tiny_run, tmp_path, monkeypatch):
     assert len(crosses) == 1 and crosses[0].get_xdata()[0] == blank.tasks
     assert crosses[0].get_ydata()[0] == ax.get_ylim()[1]  # on the top edge
     scaling_report.plt.close(drawn["fig"])
+
+
+@pytest.mark.parametrize(("given", "ok"), [
+    ({"steps": 3}, True), ({"rate": 1}, True), ({"rate": 0.5}, True), ({"flag": False}, True),
+    ({"arch": [32, 32]}, True), ({"arch": (32,)}, True), ({"mode": "episode"}, True),
+    ({"limit": "anything"}, True), ({"steps": 3.0}, False), ({"steps": True}, False),
+    ({"rate": "fast"}, False), ({"rate": True}, False), ({"flag": 1}, False),
+    ({"arch": 32}, False), ({"mode": 1}, False),
+])
+def test_every_trainer_refuses_a_hyperparameter_of_the_wrong_type(given, ok):
+    from hrc_asp.policies.base import merge_hyperparameters
+
+    defaults = {"steps": 8, "rate": 1e-3, "flag": True, "arch": [64], "mode": "step",
+                "limit": None}
+    if ok:
+        assert merge_hyperparameters("x", defaults, given) == {**defaults, **given}
+    else:
+        with pytest.raises(ConfigurationError, match="must be of the type of its default"):
+            merge_hyperparameters("x", defaults, given)

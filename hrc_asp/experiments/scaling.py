@@ -141,10 +141,8 @@ class ScalingConfig:
             if given and algorithm.defaults is None:
                 raise ConfigurationError(f"{name} takes no hyperparameters, got "
                                          f"{', '.join(map(repr, given))}")
-            defaults = algorithm.merged_hyperparameters({})  # unknown keys raise below
+            # Unknown keys and values of the wrong type raise here, before any trial.
             algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
-            for key, value in given.items():
-                check_value_type(name, key, value, defaults[key])
 
     def study(self, size: int, out: Path) -> StudyConfig:
         """The paper study's configuration of one problem of this study (its file in ``out``)."""
@@ -154,8 +152,7 @@ class ScalingConfig:
     def trials(self, size: int, out: Path) -> list[Trial]:
         """The trials of one problem size: the study's, in its cost order, with this study's
         episode caps and hyperparameters (both in each trial's signature)."""
-        return [replace(trial, episodes=min(trial.episodes, self.max_episodes.get(
-                            trial.algorithm, trial.episodes)),
+        return [replace(trial, episodes=self.episodes_of(trial.algorithm),
                         hyperparameters={**trial.hyperparameters,
                                          **self.hyperparameters.get(trial.algorithm, {})})
                 for trial in self.study(size, out).trials()]
@@ -184,27 +181,6 @@ class ScalingConfig:
     def generate_command(self, size: int) -> str:
         """The ``hrc-asp generate`` command that prints the same problem."""
         return f"hrc-asp generate --structure product --tasks {size} --seed {self.problem_seed}"
-
-
-def check_value_type(learner: str, key: str, value: object, default: object) -> None:
-    """Refuse a hyperparameter whose type is not its default's (an integer may stand for a
-    float; a default of None takes anything), so a typo fails before any reference or trial."""
-    if default is None:
-        return
-    if isinstance(default, bool) or isinstance(value, bool):
-        ok = isinstance(value, bool) and isinstance(default, bool)
-    elif isinstance(default, int):
-        ok = isinstance(value, int)
-    elif isinstance(default, float):
-        ok = isinstance(value, int | float)
-    elif isinstance(default, list | tuple):
-        ok = isinstance(value, list | tuple)
-    else:
-        ok = isinstance(value, type(default))
-    if not ok:
-        raise ConfigurationError(f"{learner} hyperparameter {key!r} must be of the type of its "
-                                 f"default {default!r} ({type(default).__name__}), got {value!r} "
-                                 f"({type(value).__name__})")
 
 
 def size_folder(out: Path, size: int) -> Path:

@@ -119,13 +119,37 @@ Trainer = Callable[..., TrainResult]
 
 def merge_hyperparameters(name: str, defaults: dict[str, Any],
                           given: dict[str, Any] | None) -> dict[str, Any]:
-    """``defaults`` with ``given`` merged over them; an unknown key raises, naming it."""
+    """``defaults`` with ``given`` merged over them; an unknown key, or a value whose type is
+    not its default's, raises, naming it."""
     merged = {**defaults, **(given or {})}
     unknown = sorted(set(merged) - set(defaults))
     if unknown:
         raise ConfigurationError(f"unknown {name} hyperparameter {unknown[0]!r} "
                                  f"(known: {', '.join(defaults)})")
+    for key, value in (given or {}).items():
+        check_hyperparameter_type(name, key, value, defaults[key])
     return merged
+
+
+def check_hyperparameter_type(name: str, key: str, value: object, default: object) -> None:
+    """Refuse a hyperparameter whose type is not its default's (an integer may stand for a
+    float; a default of None takes anything), so a typo fails before any training."""
+    if default is None:
+        return
+    if isinstance(default, bool) or isinstance(value, bool):
+        ok = isinstance(value, bool) and isinstance(default, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int)
+    elif isinstance(default, float):
+        ok = isinstance(value, int | float)
+    elif isinstance(default, list | tuple):
+        ok = isinstance(value, list | tuple)
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise ConfigurationError(f"{name} hyperparameter {key!r} must be of the type of its "
+                                 f"default {default!r} ({type(default).__name__}), got {value!r} "
+                                 f"({type(value).__name__})")
 
 
 def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
