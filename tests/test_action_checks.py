@@ -206,14 +206,24 @@ BAD_MAX_STEPS = [True, 1.0, 1.5, math.nan, math.inf, -1, 0, "10", None]
 
 @pytest.mark.parametrize("max_steps", [m for m in BAD_MAX_STEPS if m is not None],
                          ids=ids([m for m in BAD_MAX_STEPS if m is not None]))
-@pytest.mark.parametrize("make", [
-    lambda **kw: AssemblySequenceEnv(ONE_TASK, **kw),
-    lambda **kw: hrc_assembly_v0.parallel_env(problem=ONE_TASK, **kw),
-    lambda **kw: RobotAssistEnv(ONE_TASK, **kw),
+@pytest.mark.parametrize("make, expected", [
+    # The single-agent env needs room for all N tasks; the team envs take any limit >= 1
+    # (PettingZoo's max_cycles), which here, with N = 1, is the same bound.
+    (lambda **kw: AssemblySequenceEnv(ONE_TASK, **kw),
+     r"max_steps must be an integer >= the number of tasks \(1\), got"),
+    (lambda **kw: hrc_assembly_v0.parallel_env(problem=ONE_TASK, **kw),
+     r"max_steps must be an integer >= 1, got"),
+    (lambda **kw: RobotAssistEnv(ONE_TASK, **kw), r"max_steps must be an integer >= 1, got"),
 ], ids=["AssemblySequenceEnv", "parallel_env", "RobotAssistEnv"])
-def test_max_steps_must_be_an_integer_of_at_least_n(make, max_steps):
-    with pytest.raises(ValueError, match="max_steps must be an integer >= the number of tasks"):
+def test_max_steps_must_be_an_integer_of_at_least_n(make, expected, max_steps):
+    with pytest.raises(ValueError, match=expected):
         make(max_steps=max_steps)
+
+
+@pytest.mark.parametrize("max_cycles", [True, 1.5, 0, -1, "4"])
+def test_max_cycles_is_checked_under_its_own_name(max_cycles):
+    with pytest.raises(ValueError, match=r"max_cycles must be an integer >= 1, got"):
+        hrc_assembly_v0.parallel_env(max_cycles=max_cycles)
 
 
 def test_max_steps_takes_numpy_integers():

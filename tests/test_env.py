@@ -98,7 +98,7 @@ def test_final_info_of_a_finished_episode():
     _, reward, terminated, truncated, info = play(env, [7, 1, 8, 4, 5, 2, 6, 3], seed=0)
     assert terminated and not truncated
     assert info["finished"] is True
-    assert info["sequence"] == [7, 1, 8, 4, 5, 2, 6, 3]
+    assert env.sequence() == [7, 1, 8, 4, 5, 2, 6, 3]
     assert info["assembly_time"] == pytest.approx(67.0)
     assert info["deterministic_time"] == pytest.approx(67.0)
     assert info["unwanted"] is False
@@ -124,7 +124,7 @@ def test_penalize_mode_keeps_the_state_and_truncates():
         assert reward == -1.0 and not terminated
         assert np.array_equal(new_obs, obs)
         assert truncated == (step == 10)
-    assert info["finished"] is False and info["sequence"] == []
+    assert info["finished"] is False and env.sequence() == []
     with pytest.raises(InvalidActionError, match="reset"):
         env.step(0)
 
@@ -135,7 +135,7 @@ def test_terminate_mode_ends_the_episode():
     env.step(AIRPLANE.index_of[1])
     _, reward, terminated, truncated, info = env.step(AIRPLANE.index_of[1])  # done already
     assert (reward, terminated, truncated) == (-1.0, True, False)
-    assert info["finished"] is False and info["sequence"] == [1]
+    assert info["finished"] is False and env.sequence() == [1]
 
 
 def test_raise_mode_names_the_action_and_the_reason():
@@ -157,7 +157,7 @@ def test_actions_outside_the_space_always_raise(bad):
 
 
 @pytest.mark.parametrize("kwargs", [{"invalid_action": "ignore"}, {"max_steps": 3},
-                                    {"render_mode": "rgb_array"}, {"problem": "no-such"}])
+                                    {"render_mode": "rgb"}, {"problem": "no-such"}])
 def test_bad_constructor_arguments(kwargs):
     with pytest.raises(ValueError):
         AssemblySequenceEnv(**kwargs)

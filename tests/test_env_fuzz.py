@@ -123,13 +123,14 @@ def test_assembly_sequence_env_under_fuzzed_actions(problem, mode, stochastic, h
         else:
             assert core.mdp.sequence == before[1] and reward == -1.0
         mask = info["action_mask"]
-        expected = open_tasks(problem, done) if len(done) < n else set()
-        assert set(np.flatnonzero(mask).tolist()) == expected, "mask = precedence rules"
         all_done = len(done) == n
         assert terminated == (all_done or (mode == "terminate" and int(action) not in allowed))
         assert truncated == (not terminated and steps == max_steps)
         assert steps <= max_steps
         ended = terminated or truncated
+        # Running: the precedence rules; on the last step every action (the mask convention).
+        expected = set(range(n)) if ended else open_tasks(problem, done)
+        assert set(np.flatnonzero(mask).tolist()) == expected, "mask = precedence rules"
     event("finished" if len(done) == n else "cut off")
     value = draw_action(data, np.zeros(n, dtype=bool))
     try:
@@ -193,7 +194,10 @@ def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic
         assert all(math.isfinite(r) for r in rewards.values())
         for agent in AGENTS:
             assert observations[agent] in env.observation_space(agent)
-        check_team_masks(env, observations)
+        if env.agents:
+            check_team_masks(env, observations)
+        else:  # the last step marks every action (the mask convention)
+            assert all(observations[agent]["action_mask"].all() for agent in AGENTS)
         finished = team.done_mask == problem.full_mask
         assert set(terms.values()) == {finished}
         assert set(truncs.values()) == {not finished and steps == max_steps}

@@ -7,6 +7,7 @@ import pytest
 
 import hrc_asp
 from hrc_asp import AssemblyMDP, RewardNormalizer
+from hrc_asp.envs.gantt import sequence_schedule
 from hrc_asp.mdp.times import MIN_TIME_FRACTION
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -65,6 +66,12 @@ def test_task_times_and_assembly_time_by_hand(ids, expected, unwanted):
     assert mdp.assembly_time == pytest.approx(sum(expected))
     assert mdp.unwanted is unwanted
     assert AIRPLANE.sequence_time(actions(ids)) == pytest.approx(sum(expected))
+    assert AIRPLANE.sequence_task_times(actions(ids)) == pytest.approx(expected)
+    # The single-agent env's picture draws the same times, end to end.
+    (rows,) = sequence_schedule(AIRPLANE, actions(ids)).values()
+    assert [tid for tid, _, _ in rows] == ids
+    assert [end - start for _, start, end in rows] == pytest.approx(expected)
+    assert all(rows[k][2] == rows[k + 1][1] for k in range(len(rows) - 1))
 
 
 def test_first_pickup_as_tool_change_adds_tool_change_time_once():

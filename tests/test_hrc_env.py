@@ -137,8 +137,8 @@ def test_team_reward_final_info_and_render():
         observations, rewards, terms, _, infos = env.step(actions)
     assert terms == {ROBOT: True, HUMAN: True} and rewards[ROBOT] == rewards[HUMAN]
     info = infos[ROBOT]
-    assert set(info) >= {"makespan", "schedule", "peak_fatigue", "unwanted", "sequence"}
-    ends = [end for rows in info["schedule"].values() for _, _, end in rows]
+    assert set(info) >= {"makespan", "peak_fatigue", "unwanted", "finished", "conflicts"}
+    ends = [end for rows in env.schedule().values() for _, _, end in rows]
     assert info["makespan"] == max(ends)
     text = env.render()
     assert "robot |" in text and "human |" in text and "8/8 tasks finished" in text

@@ -170,7 +170,8 @@ ENVS = {
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("render_mode", "video", "render_mode must be one of"),
     ("invalid_action", "ignore", "invalid_action must be "),
-    ("max_steps", 3, "max_steps must be an integer >= the number of tasks (8), got 3"),
+    # (the bound differs: the single-agent env's N, the team envs' 1; test_action_checks)
+    ("max_steps", 0, "max_steps must be an integer >= "),
     ("invalid_penalty", float("nan"), "invalid_penalty must be a finite number, got nan"),
 ])
 def test_every_environment_refuses_bad_options_as_configuration_errors(make, option, value,
@@ -187,8 +188,8 @@ def test_option_messages_name_the_choices():
             "invalid_action must be 'penalize' or 'raise', got 'terminate'")):
         hrc_assembly_v0.parallel_env(invalid_action="terminate")
     with pytest.raises(ConfigurationError, match=re.escape(
-            "render_mode must be one of ['ansi', 'human'] or None, got 'rgb_array'")):
-        AssemblySequenceEnv(render_mode="rgb_array")
+            "render_mode must be one of ['ansi', 'human', 'rgb_array'] or None, got 'video'")):
+        AssemblySequenceEnv(render_mode="video")
     assert check_invalid_action("raise", ("raise",)) == "raise"
     assert check_render_mode(None, ["ansi"]) is None
     assert check_max_steps(None, 8) == 80 and type(check_max_steps(np.int64(9), 8)) is int

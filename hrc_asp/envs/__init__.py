@@ -1,8 +1,10 @@
 """Environments built on the assembly MDP; ``register_envs`` makes them known to Gymnasium.
 
 ``hrc_asp/AssemblySequence-v0`` is the paper's single-agent MDP; ``hrc_asp/RobotAssist-v0``
-the robot's view of the human-robot team. The PettingZoo team environment is
-:mod:`hrc_asp.envs.hrc_assembly_v0` (imported on demand: it needs PettingZoo).
+the robot's view of the human-robot team. Both truncate their episodes themselves (their
+``spec.max_episode_steps`` says when), so no ``TimeLimit`` wrapper is registered.
+The PettingZoo team environment is :mod:`hrc_asp.envs.hrc_assembly_v0` (imported on demand:
+it needs PettingZoo).
 """
 
 import gymnasium as gym

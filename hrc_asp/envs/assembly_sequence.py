@@ -8,7 +8,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hrc_asp.envs.formats import (
+    BOX_FORMATS,
+    ObservationPacker,
+    OneHot,
+    check_observation_format,
+    not_started,
+    observation_space_for,
+)
 from hrc_asp.envs.options import (
+    RENDER_MODES,
+    OwnStepLimit,
     check_invalid_action,
     check_invalid_penalty,
     check_max_steps,
@@ -25,7 +35,7 @@ InvalidActionMode = Literal["raise", "penalize", "terminate"]
 INVALID_ACTION_MODES: tuple[InvalidActionMode, ...] = ("raise", "penalize", "terminate")
 
 
-class AssemblySequenceEnv(gym.Env):
+class AssemblySequenceEnv(OwnStepLimit, gym.Env):
     """Choose the order of an assembly's tasks to minimize its time and respect user preferences.
 
     The environment of Neves & Neto (2022), section 4.2: one episode is one assembly, one step
@@ -33,17 +43,38 @@ class AssemblySequenceEnv(gym.Env):
 
     ## Action space
     ``Discrete(N)``: action ``a`` does the ``a``-th task of the problem file. A task is valid
-    when it is not done and every task in its ``after`` list is done. The valid actions are in
-    ``info["action_mask"]`` and :meth:`action_masks` (sb3-contrib's ``MaskablePPO``
-    convention), and, with ``dict_observation=True``, in the observation.
+    when it is not done and every task in its ``after`` list is done.
 
     ## Observation space
-    ``MultiDiscrete([2] * N + [n_tools + 1])``: one digit per task (1 = done), then the held
-    tool (0 = none yet). With ``observe_history=True`` two digits follow: the last task done
-    (0 = none yet, else action + 1) and whether a preference rule is already broken (1) -- the
-    paper's observation does not show either, so adjacency preferences make it a partially
-    observed problem; these two digits make the state Markov. With ``dict_observation=True``:
-    ``Dict({"observation": <that>, "action_mask": MultiBinary(N)})``.
+    The state ``MultiDiscrete([2] * N + [n_tools + 1])``: one digit per task (1 = done), then
+    the held tool (0 = none yet). With ``observe_history=True`` two digits follow: the last task
+    done (0 = none yet, else action + 1) and whether a preference rule is already broken (1) --
+    the paper's observation does not show either, so adjacency preferences make it a partially
+    observed problem; these two digits make the state Markov. ``observation_format`` says how
+    the state and the action mask are handed out:
+
+    * ``"flat"`` (default): the state alone (Stable-Baselines3, sb3-contrib's ``MaskablePPO``
+      with :meth:`action_masks`, unmasked Tianshou);
+    * ``"box"``: the state one-hot encoded, ``Box(0, 1, (2N + n_tools + 1,), float32)`` (one
+      0/1 per digit value, as SB3 encodes the ``MultiDiscrete`` state; ``3N + n_tools + 4``
+      with ``observe_history``): SuperSuit's ``Box``-only wrappers, RLlib's default encoders;
+    * ``"dict"``: ``Dict({"observation": state, "action_mask": MultiBinary(N)})`` (int8 0/1);
+    * ``"tianshou"``: ``Dict({"obs": state, "mask": Box(0, 1, (N,), bool)})`` (Tianshou's
+      masked DQN, Rainbow and random policy read ``obs.mask``);
+    * ``"rllib"``: ``Dict({"observations": <the "box" vector>, "action_mask": Box(0, 1, (N,),
+      int8)})`` (RLlib's action-masking module).
+
+    ``dict_observation=True`` is the older spelling of ``observation_format="dict"``.
+
+    ## Action mask
+    ``info["action_mask"]`` (bool, length N) at reset and after every step, the same as
+    :meth:`action_masks` (sb3-contrib's convention) and as the mask in a Dict observation.
+    While the episode runs it marks the valid actions. On the last step (terminated or
+    truncated) every action is marked valid: nothing is done with the next action (Gymnasium's
+    vector autoreset discards it), and a masked sampler never meets an empty mask. The same
+    convention holds for every environment of :mod:`hrc_asp.envs`. A learner that bootstraps
+    from a truncated last step (invalid actions until ``max_steps``) should not take its
+    maximum over that mask.
 
     ## Rewards
     Eq. 16, only at the end of an assembly: -1 if the finished sequence breaks a user
@@ -55,29 +86,43 @@ class AssemblySequenceEnv(gym.Env):
     ## Episode end
     Terminated when every task is done (after exactly N valid steps). ``invalid_action`` says
     what an invalid action does: ``"penalize"`` (the default) leaves the state unchanged, and the
-    episode is truncated after ``max_steps`` steps (default ``10 * N``); ``"terminate"`` ends the
-    episode; ``"raise"`` raises :class:`~hrc_asp.InvalidActionError`, a guard for agents that
-    are meant to always follow the mask (Gymnasium's ``check_env`` sends random actions, so it
-    checks the other two modes). An action outside the action space always raises, in every
-    mode: an integer out of range, or a value that is not an integer (a float, string,
-    ``None``, bool or array; Python and NumPy integers and 0-d integer arrays are integers).
-    A refused action is not a step: it changes nothing and does not count towards
-    ``max_steps``.
+    episode is truncated after ``max_steps`` steps (default ``10 * N``; ``spec.max_episode_steps``
+    says so, no ``TimeLimit`` wrapper is needed); ``"terminate"`` ends the episode; ``"raise"``
+    raises :class:`~hrc_asp.InvalidActionError`, a guard for agents that are meant to always
+    follow the mask (Gymnasium's ``check_env`` sends random actions, so it checks the other two
+    modes). An action outside the action space always raises, in every mode: an integer out of
+    range, or a value that is not an integer (a float, string, ``None``, bool or array; Python
+    and NumPy integers and 0-d integer arrays are integers). A refused action is not a step: it
+    changes nothing and does not count towards ``max_steps``. ``step()`` or
+    :meth:`action_masks` before the first ``reset()`` raise Gymnasium's
+    :class:`~gymnasium.error.ResetNeeded` (also an ``InvalidActionError``); ``step()`` after the
+    end raises ``InvalidActionError``.
 
     ## Info
-    Every step: ``action_mask``. When an episode ends, also ``finished`` (all tasks done),
-    ``sequence`` (task ids in order), ``assembly_time`` (experienced: drawn times when
-    stochastic), ``deterministic_time`` (eq. 17 deterministic for the same sequence) and
-    ``unwanted``; for an unfinished episode the times are those of the tasks done so far.
+    The same keys, of fixed shapes, at reset and after every step (replay buffers that store
+    infos need that): ``action_mask``, ``finished`` (every task done), ``tasks_done`` (int),
+    ``assembly_time`` (experienced so far: drawn times when stochastic), ``deterministic_time``
+    (eq. 17 deterministic for the same tasks so far) and ``unwanted`` (the verdict of eq. 16:
+    False until the assembly is finished, and for an assembly cut off unfinished). The task ids
+    done so far, in order, are :meth:`sequence` (until the next reset); with
+    ``ragged_info=True`` the last info of an episode also holds them as ``sequence``.
+
+    ## Rendering
+    ``render_mode`` ``"ansi"`` (:meth:`render` returns the text picture: sequence, tool, clock,
+    next possible tasks), ``"human"`` (the text is printed at reset and after every step;
+    :meth:`render` prints it and returns None) or ``"rgb_array"`` (a one-lane Gantt chart of the
+    sequence so far with eq. 18's deterministic task times, an ``(H, W, 3)`` uint8 frame of the
+    same size for every call).
 
     ## Arguments
     ``problem`` (built-in name, TOML path or :class:`~hrc_asp.AssemblyProblem`, default
     ``"airplane"``), ``stochastic`` (eq. 17's normal task times), ``invalid_action``,
-    ``max_steps``, ``invalid_penalty``, ``observe_history``, ``dict_observation``, ``normalizer``,
-    ``render_mode`` (``"ansi"`` or ``"human"``).
+    ``max_steps`` (at least N), ``invalid_penalty``, ``observe_history``,
+    ``observation_format``, ``dict_observation``, ``ragged_info``, ``normalizer``,
+    ``render_mode``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "human"], "render_fps": 4}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 4}
 
     def __init__(
         self,
@@ -88,34 +133,46 @@ class AssemblySequenceEnv(gym.Env):
         max_steps: int | None = None,
         invalid_penalty: float = -1.0,
         observe_history: bool = False,
-        dict_observation: bool = False,
+        observation_format: str | None = None,
+        dict_observation: bool | None = None,
+        ragged_info: bool = False,
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
     ) -> None:
         self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.observation_format = check_observation_format(observation_format,
+                                                           dict_observation, "flat")
         self.mdp = AssemblyMDP(problem, stochastic=stochastic, normalizer=normalizer)
         self.problem = self.mdp.problem
         n = self.problem.n_tasks
         self.max_steps = check_max_steps(max_steps, n)
         self.invalid_penalty = check_invalid_penalty(invalid_penalty)
         self.observe_history = bool(observe_history)
-        self.dict_observation = bool(dict_observation)
+        self.dict_observation = self.observation_format == "dict"
+        self.ragged_info = bool(ragged_info)
 
         self.action_space = spaces.Discrete(n)
         digits = [2] * n + [self.problem.n_tools + 1] + ([n + 1, 2] if self.observe_history else [])
-        state_space = spaces.MultiDiscrete(digits)
-        if self.dict_observation:
-            self.observation_space: spaces.Space = spaces.Dict(
-                {"observation": state_space, "action_mask": spaces.MultiBinary(n)})
-        else:
-            self.observation_space = state_space
+        state_space: spaces.Space = spaces.MultiDiscrete(digits)
+        encode = None
+        if self.observation_format in BOX_FORMATS:
+            encode = OneHot(digits)
+            state_space = encode.space
+        self.observation_space: spaces.Space = observation_space_for(
+            self.observation_format, state_space, n, spaces.MultiBinary(n))
+        self._pack = ObservationPacker(self.observation_format, encode)
+        self._flat = self._pack.is_flat
+        self._all_valid = np.ones(n, dtype=bool)
+        self._all_valid.setflags(write=False)
         # State key -> read-only (state, mask); callers get copies. One look-up per step.
         self._arrays: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}  # remember()
         # The last arrays made, with their key and valid mask: a new state's arrays are made
         # from them by changing the digits that differ (one step changes a few).
         self._made: tuple[tuple[int, ...], int, np.ndarray, np.ndarray] | None = None
         self._steps = 0
+        self._started = False
+        self.mdp.finished = True  # no step before the first reset
 
     @property
     def normalizer(self) -> RewardNormalizer:
@@ -167,23 +224,24 @@ class AssemblySequenceEnv(gym.Env):
         return state, mask
 
     def action_masks(self) -> np.ndarray:
-        """Valid actions now, as booleans (sb3-contrib's ``action_masks()`` convention)."""
+        """Valid actions now, as booleans (sb3-contrib's ``action_masks()`` convention); after
+        the last step every action (see the class docstring)."""
+        if self.mdp.finished:
+            if not self._started:
+                raise not_started("action_masks()")
+            return self._all_valid.copy()
         return self._current_arrays()[1].copy()
 
-    def _observation_and_mask(self) -> tuple[np.ndarray | dict[str, np.ndarray], np.ndarray]:
-        """Fresh copies, which the caller may keep or change."""
-        state, mask = self._current_arrays()
-        mask = mask.copy()
-        if self.dict_observation:
-            return {"observation": state.copy(), "action_mask": mask.astype(np.int8)}, mask
-        return state.copy(), mask
+    def sequence(self) -> list[int]:
+        """The task ids done so far in this episode, in order (valid until the next reset)."""
+        return self.mdp.sequence_ids
 
-    def _final_info(self, info: dict[str, Any]) -> dict[str, Any]:
+    def _info(self, mask: np.ndarray) -> dict[str, Any]:
+        """The info of every step: fixed keys and shapes (scalars read off the MDP)."""
         mdp = self.mdp
-        info.update(finished=mdp.finished, sequence=mdp.sequence_ids,
-                    assembly_time=mdp.assembly_time, deterministic_time=mdp.deterministic_time,
-                    unwanted=mdp.unwanted)
-        return info
+        return {"action_mask": mask, "finished": mdp.finished, "tasks_done": len(mdp.sequence),
+                "assembly_time": mdp.assembly_time,
+                "deterministic_time": mdp.deterministic_time, "unwanted": mdp.unwanted}
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(
@@ -192,18 +250,22 @@ class AssemblySequenceEnv(gym.Env):
         super().reset(seed=seed)
         self.mdp.reset(rng=self.np_random)
         self._steps = 0
-        observation, mask = self._observation_and_mask()
+        self._started = True
+        state, mask = self._current_arrays()
         # The episode's first new state is then made from the start state (a one-digit change).
         key = (0, 0, 0, 0) if self.observe_history else (0, 0)
         self._made = (key, self.mdp.valid_mask, *self._arrays[key])
         if self.render_mode == "human":
             self.render()
-        return observation, {"action_mask": mask}
+        mask = mask.copy()
+        return self._pack(state.copy(), mask), self._info(mask)
 
     def step(
         self, action: int
     ) -> tuple[np.ndarray | dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         mdp = self.mdp
+        if not self._started:  # before anything else, as Gymnasium's order enforcing does
+            raise not_started("step()")
         if type(action) is not int:  # the common case needs no call
             action = action_index(action, mdp.n_tasks)
         if not 0 <= action < mdp.n_tasks:
@@ -222,17 +284,47 @@ class AssemblySequenceEnv(gym.Env):
             self._steps += 1
             reward, terminated = self.invalid_penalty, self.invalid_action == "terminate"
         truncated = not terminated and self._steps >= self.max_steps
-        observation, mask = self._observation_and_mask()
-        info: dict[str, Any] = {"action_mask": mask}
         if terminated or truncated:
-            self._final_info(info)
+            state = self._current_arrays()[0].copy()
+            mask = self._all_valid.copy()  # the last step: every action (class docstring)
+            info = self._info(mask)
+            if self.ragged_info:
+                info["sequence"] = mdp.sequence_ids
             if not mdp.finished:
                 mdp.finished = True  # a cut-off episode takes no more steps
+        else:
+            state, mask = self._current_arrays()
+            state, mask = state.copy(), mask.copy()
+            info = {"action_mask": mask, "finished": False, "tasks_done": len(mdp.sequence),
+                    "assembly_time": mdp.assembly_time,
+                    "deterministic_time": mdp.deterministic_time, "unwanted": False}
         if self.render_mode == "human":
             self.render()
-        return observation, float(reward), terminated, truncated, info
+        if self._flat:
+            return state, float(reward), terminated, truncated, info
+        return self._pack(state, mask), float(reward), terminated, truncated, info
 
-    def render(self) -> str | None:
+    def render(self) -> str | np.ndarray | None:
+        """The picture of the assembly so far: text (``"ansi"``, printed for ``"human"``) or
+        a one-lane Gantt chart of the sequence (``"rgb_array"``); None without a mode."""
+        mdp = self.mdp
+        if self.render_mode == "rgb_array":
+            from hrc_asp.envs.gantt import gantt_rgb, sequence_schedule
+
+            title = (f"{self.problem.name}: {len(mdp.sequence)}/{self.problem.n_tasks} tasks, "
+                     f"clock {mdp.assembly_time:.1f} t.u.")
+            done = mdp.finished and len(mdp.sequence) == self.problem.n_tasks
+            return gantt_rgb(sequence_schedule(self.problem, mdp.sequence), title,
+                             mdp.deterministic_time if done else None)
+        if self.render_mode is None:
+            return None
+        text = self._text()
+        if self.render_mode == "human":
+            print(text, end="")
+            return None
+        return text
+
+    def _text(self) -> str:
         """A text picture of the assembly so far: sequence, held tool, clock, valid actions."""
         mdp = self.mdp
         n = self.problem.n_tasks
@@ -245,11 +337,9 @@ class AssemblySequenceEnv(gym.Env):
         ]
         if mdp.finished and len(ids) == n:
             lines.append("finished: " + ("UNWANTED" if mdp.unwanted else "wanted"))
+        elif mdp.finished:
+            lines.append("cut off unfinished" if self._started else "not started: call reset()")
         else:
             valid = [self.problem.tasks[a].id for a in mdp.valid_actions()]
             lines.append("next possible tasks: " + " ".join(map(str, valid)))
-        text = "\n".join(lines) + "\n"
-        if self.render_mode == "human":
-            print(text, end="")
-            return None
-        return text
+        return "\n".join(lines) + "\n"

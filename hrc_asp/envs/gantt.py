@@ -13,6 +13,19 @@ from hrc_asp.output import write_atomically
 Schedule = Mapping[str, Sequence[tuple[int, float, float]]]  # agent -> (task id, start, end)
 
 
+def sequence_schedule(problem: Any, actions: Sequence[int],
+                      lane: str = "sequence") -> dict[str, list[tuple[int, float, float]]]:
+    """A single-agent sequence as a one-lane schedule, each task its eq. 18 deterministic time.
+
+    :param problem: the :class:`~hrc_asp.AssemblyProblem`; ``actions`` are its task indices.
+    """
+    rows, clock = [], 0.0
+    for a, duration in zip(actions, problem.sequence_task_times(actions), strict=True):
+        rows.append((problem.task_ids[a], clock, clock + duration))
+        clock += duration
+    return {lane: rows}
+
+
 def gantt_text(schedule: Schedule, clock: float, width: int = 72,
                running: Mapping[str, int] | None = None) -> str:
     """One row per agent; each task is a bar labelled with its id, to scale with the clock."""

@@ -20,14 +20,38 @@ an integer (a float, string, ``None``, bool or array; Python and NumPy integers 
 integer arrays are integers). ``step`` takes a dict; a missing agent waits.
 
 ## Observation space
-``Dict({"observation": Box(0, 1, (3N + 2T + 7,)), "action_mask": Box(0, 1, (N + 1,), int8)})``
-(PettingZoo's masking convention) with ``T`` tools. The observation holds, in order: the
-finished tasks (N), the tasks the other agent is doing (N), the agent's own tool and the
+The observation vector ``Box(0, 1, (3N + 2T + 7,), float32)`` with ``T`` tools holds, in order:
+the finished tasks (N), the tasks the other agent is doing (N), the agent's own tool and the
 other's (one-hot, T + 1 each, index 0 = none), the other agent's remaining time, a 1 for the
 human (so one shared policy can play both), the human's fatigue, the last task started
 (one-hot, N + 1, index 0 = none) and the clock. Times are divided by the sum of all tasks'
 longer base times and clipped at 1; fatigue is clipped to [0, 1]. An agent's own task is not
-in its observation (a busy agent can only WAIT).
+in its observation (a busy agent can only WAIT). ``observation_format`` says how the vector
+and the action mask are handed out (the same space object for both agents):
+
+* ``"dict"`` (default): ``Dict({"observation": vector, "action_mask": Box(0, 1, (N + 1,),
+  int8)})``, PettingZoo's masking convention (Tianshou's ``PettingZooEnv`` reads it);
+* ``"flat"``: the vector alone, the mask in the info and :meth:`raw_env.action_mask`
+  (SuperSuit's ``flatten_v0``, ``dtype_v0``, ``pad_observations_v0``, ``black_death_v3``;
+  RLlib's default model); ``"box"`` is the same here (the vector is a ``Box`` already; it
+  one-hot encodes the single-agent environment's ``MultiDiscrete`` state);
+* ``"tianshou"``: ``Dict({"obs": vector, "mask": Box(0, 1, (N + 1,), bool)})``;
+* ``"rllib"``: ``Dict({"observations": vector, "action_mask": Box(0, 1, (N + 1,),
+  int8)})``, the keys of RLlib's action-masking module (its logarithm of the mask turns the
+  0/1 integers into 0 and -inf).
+
+``observation_spaces`` and ``action_spaces`` are the per-agent dicts; ``state()`` is both
+vectors side by side (``state_space``).
+
+## Action mask
+Each agent's info holds ``action_mask`` (int8 0/1, N + 1: PettingZoo's convention, which
+Gymnasium's ``action_space(agent).sample(mask=...)`` takes) at reset and after every step, the
+same as the mask of a Dict observation and as :meth:`raw_env.action_mask` (bool). While the
+episode runs it marks the agent's valid actions. On the last step (terminated or truncated)
+every action is marked valid: nothing is done with the next action, so a masked sampler never
+meets an empty mask (the convention of every environment of :mod:`hrc_asp.envs`). A learner
+that bootstraps from a truncated last step (``max_cycles`` below what the episode needs)
+should not take its maximum over that mask.
 
 ## Rewards
 One team reward for both agents, only at the end: eq. 16 on the makespan, -1 if the human
@@ -36,21 +60,34 @@ fatigue limit). The normalizer's history persists across episodes.
 
 ## Episode end
 Terminated for both when every task is finished (at most N steps with valid actions: each
-step ends with a completion); truncated after ``max_steps`` steps (default ``10 N``), a guard
-against invalid actions in ``"penalize"`` mode.
+step ends with a completion); truncated after ``max_cycles`` steps (default ``10 N``; below
+N an episode is cut off before it can finish), a guard against invalid actions in
+``"penalize"`` mode. ``step()`` before the first ``reset()`` raises Gymnasium's
+:class:`~gymnasium.error.ResetNeeded` (also an ``InvalidActionError``); after the end it raises
+``InvalidActionError`` ("the episode has ended").
 
 ## Info
-At the end, for both agents: ``makespan``, ``schedule`` (each agent's ``(task id, start,
-end)`` list), ``sequence`` (task ids in start order), ``peak_fatigue``, ``unwanted``,
-``finished``, ``conflicts`` (times both picked the same task) and ``invalid_actions`` per
-agent.
+Each agent's info has the same keys, of fixed shapes, at reset and after every step (replay
+buffers that store infos need that): ``action_mask``, ``finished``, ``tasks_done`` (int),
+``makespan`` (the clock so far), ``peak_fatigue``, ``unwanted`` (the human model's verdict:
+False until the end), ``conflicts`` (times both picked the same task) and ``invalid_actions``
+(``{"robot": int, "human": int}``). The ragged results are methods, valid until the next
+reset: :meth:`raw_env.schedule` (each agent's ``(task id, start, end)`` list) and
+:meth:`raw_env.sequence` (task ids in start order); with ``ragged_info=True`` the last infos
+also hold them as ``schedule`` and ``sequence``.
+
+## Rendering
+``render_mode`` ``"ansi"`` (a text Gantt chart), ``"human"`` (that text printed at reset and
+after every step; :meth:`raw_env.render` prints it and returns None) or ``"rgb_array"`` (its
+picture, an ``(H, W, 3)`` uint8 frame of the same size for every call).
 
 ## Arguments
-``problem`` (name, path or object; default ``"airplane"``), ``human_model`` (a registered
-name, an entry-point name, ``module:Class``, a class, or an instance for this problem, which
-each environment copies; default: the problem's ``[human] model``), ``human_options`` (the
-model's parameters), ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_steps``,
-``normalizer``, ``render_mode`` (``"ansi"`` text Gantt chart, ``"rgb_array"`` picture).
+``problem`` (name, path or object; default ``"airplane"``; the only positional argument:
+``env("airplane")``), ``human_model`` (a registered name, an entry-point name,
+``module:Class``, a class, or an instance for this problem, which each environment copies;
+default: the problem's ``[human] model``), ``human_options`` (the model's parameters),
+``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_cycles`` (``max_steps`` is its
+older name), ``observation_format``, ``ragged_info``, ``normalizer``, ``render_mode``.
 """
 
 from __future__ import annotations
@@ -63,15 +100,23 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from hrc_asp.envs.formats import (
+    ObservationPacker,
+    check_observation_format,
+    not_started,
+    observation_space_for,
+)
 from hrc_asp.envs.options import (
+    RENDER_MODES,
     check_invalid_action,
     check_invalid_penalty,
-    check_max_steps,
+    check_max_cycles,
     check_render_mode,
     human_for,
 )
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import HumanModel
+from hrc_asp.mdp.cache import remember
 from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
@@ -82,14 +127,14 @@ from hrc_asp.problem.model import AssemblyProblem
 INVALID_ACTION_MODES = ("penalize", "raise")
 
 
-def env(**kwargs: Any):
+def env(*args: Any, **kwargs: Any):
     """The AEC environment (PettingZoo's order-enforcing conversion of the Parallel one)."""
-    return parallel_to_aec(raw_env(**kwargs))
+    return parallel_to_aec(raw_env(*args, **kwargs))
 
 
-def parallel_env(**kwargs: Any) -> raw_env:
+def parallel_env(*args: Any, **kwargs: Any) -> raw_env:
     """The Parallel environment."""
-    return raw_env(**kwargs)
+    return raw_env(*args, **kwargs)
 
 
 class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
@@ -97,7 +142,7 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "hrc_assembly_v0",
-        "render_modes": ["ansi", "rgb_array"],
+        "render_modes": RENDER_MODES,
         "is_parallelizable": True,
         "render_fps": 2,
     }
@@ -111,19 +156,24 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         stochastic: bool = False,
         invalid_action: str = "penalize",
         invalid_penalty: float = -1.0,
+        max_cycles: int | None = None,
         max_steps: int | None = None,
+        observation_format: str | None = None,
+        ragged_info: bool = False,
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
     ) -> None:
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
         self.invalid_penalty = check_invalid_penalty(invalid_penalty)
+        self.observation_format = check_observation_format(observation_format, None, "dict")
+        self.ragged_info = bool(ragged_info)
         self.problem = load_problem(problem)
         human = human_for(self.problem, human_model, human_options)
         self.team = TeamAssembly(self.problem, human, stochastic=stochastic,
                                  normalizer=normalizer)
         n, tools = self.problem.n_tasks, self.problem.n_tools
-        self.max_steps = check_max_steps(max_steps, n)
+        self.max_cycles = self.max_steps = check_max_cycles(max_cycles, max_steps, n)
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self._size = 3 * n + 2 * tools + 7
@@ -131,13 +181,21 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
                                      zip(self.problem.base_times, self.problem.robot_times,
                                          strict=True)))
         self._steps = 0
+        self._started = False
         self._rng = np.random.default_rng()
-        self._space = spaces.Dict({
-            "observation": spaces.Box(0.0, 1.0, (self._size,), dtype=np.float32),
-            "action_mask": spaces.Box(0, 1, (n + 1,), dtype=np.int8),
-        })
+        vector = spaces.Box(0.0, 1.0, (self._size,), dtype=np.float32)
+        self._space = observation_space_for(self.observation_format, vector, n + 1)
+        self._pack = ObservationPacker(self.observation_format)
         self._action_space = spaces.Discrete(n + 1)
+        self.observation_spaces = {agent: self._space for agent in self.possible_agents}
+        self.action_spaces = {agent: self._action_space for agent in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (2 * self._size,), dtype=np.float32)
+        self._all_valid = np.ones(n + 1, dtype=bool)
+        self._masks: dict[str, np.ndarray] = {}
+        # Bit sets -> read-only arrays (copied out): the done tasks' digits, and the masks
+        # (task bits, WAIT bit at N). Bounded by remember().
+        self._done_digits: dict[int, np.ndarray] = {}
+        self._mask_arrays: dict[int, np.ndarray] = {}
 
     @property
     def human(self) -> HumanModel:
@@ -154,15 +212,38 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
     def action_space(self, agent: str) -> spaces.Space:
         return self._action_space
 
+    def action_mask(self, agent: str) -> np.ndarray:
+        """The agent's action mask now, as booleans (the one of its info; all True after the
+        last step)."""
+        mask = self._masks.get(agent)
+        if mask is None:
+            if not self._started:
+                raise not_started("action_mask()")
+            raise InvalidActionError(f"unknown agent {agent!r} (agents: "
+                                     f"{', '.join(self.possible_agents)})")
+        return mask.copy()
+
+    def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
+        """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
+        return self.team.schedule()
+
+    def sequence(self) -> list[int]:
+        """The task ids started so far, in start order (valid until the next reset)."""
+        return self.problem.ids_of(self.team.started)
+
     # ------------------------------------------------------------------ observations
-    def observe_agent(self, agent: str) -> dict[str, np.ndarray]:
-        """The agent's observation now (a fresh array)."""
+    def _vector(self, agent: str) -> np.ndarray:
+        """The agent's observation vector now (a fresh array)."""
         team = self.team
         n, tools = self.problem.n_tasks, self.problem.n_tools
         other = HUMAN if agent == ROBOT else ROBOT
         vector = np.zeros(self._size, dtype=np.float32)
-        for a in range(n):
-            vector[a] = team.done_mask >> a & 1
+        digits = self._done_digits.get(team.done_mask)
+        if digits is None:
+            done = team.done_mask
+            digits = np.array([done >> a & 1 for a in range(n)], dtype=np.float32)
+            remember(self._done_digits, done, digits)
+        vector[:n] = digits
         work = team.running.get(other)
         if work is not None:
             vector[n + work.action] = 1.0
@@ -178,10 +259,41 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         last = team.works[-1].action + 1 if team.works else 0
         vector[k + 3 + last] = 1.0
         vector[k + 4 + n] = min(1.0, team.clock / self._time_scale)
-        return {"observation": vector, "action_mask": team.action_mask(agent).astype(np.int8)}
+        return vector
 
-    def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        return {agent: self.observe_agent(agent) for agent in self.possible_agents}
+    def observe_agent(self, agent: str) -> dict[str, np.ndarray]:
+        """The agent's vector and action mask now in the ``"dict"`` format (fresh arrays)."""
+        return {"observation": self._vector(agent),
+                "action_mask": self.team.action_mask(agent).astype(np.int8)}
+
+    def _mask_now(self, agent: str) -> np.ndarray:
+        """``team.action_mask(agent)`` (a fresh bool array), built once per bit set."""
+        team = self.team
+        bits = team.task_mask(agent) | int(team.can_wait(agent)) << self.problem.n_tasks
+        mask = self._mask_arrays.get(bits)
+        if mask is None:
+            mask = remember(self._mask_arrays, bits, team.action_mask(agent))
+            mask.setflags(write=False)
+        return mask.copy()
+
+    def _outputs(self, last: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Both agents' observations and infos now (``last``: the episode's last step)."""
+        team = self.team
+        facts = {"finished": team.finished, "tasks_done": team.done_mask.bit_count(),
+                 "makespan": team.clock, "peak_fatigue": team.peak_fatigue,
+                 "unwanted": team.unwanted, "conflicts": team.conflicts}
+        observations, infos = {}, {}
+        pack, masks = None if self._pack.is_flat else self._pack, self._masks
+        for agent in self.possible_agents:
+            mask = self._all_valid.copy() if last else self._mask_now(agent)
+            masks[agent] = mask
+            vector = self._vector(agent)
+            observations[agent] = vector if pack is None else pack(vector, mask)
+            info = {"action_mask": mask.astype(np.int8)}
+            info.update(facts)
+            info["invalid_actions"] = dict(team.invalid_actions)
+            infos[agent] = info
+        return observations, infos
 
     # ------------------------------------------------------------------ PettingZoo API
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -190,10 +302,16 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         self.team.reset(self._rng)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        return self._observations(), {agent: {} for agent in self.agents}
+        self._started = True
+        outputs = self._outputs(last=False)
+        if self.render_mode == "human":
+            self.render()
+        return outputs
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
+            if not self._started:
+                raise not_started("step()")
             raise InvalidActionError("the episode has ended; call reset() before step()")
         if type(actions) is not dict and not isinstance(actions, Mapping):
             raise InvalidActionError(f"actions must be a dict of agent -> action, got "
@@ -211,21 +329,24 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         reward, finished = self.team.step(checked, penalize=self.invalid_action == "penalize")
         self._steps += 1
         truncated = not finished and self._steps >= self.max_steps
-        observations = self._observations()
+        observations, infos = self._outputs(last=finished or truncated)
         rewards = {agent: float(reward) for agent in self.agents}
         for agent in self.team.invalid_agents:
             rewards[agent] += self.invalid_penalty
         terminations = {agent: finished for agent in self.agents}
         truncations = {agent: truncated for agent in self.agents}
-        infos: dict[str, dict[str, Any]] = {agent: {} for agent in self.agents}
         if finished or truncated:
-            summary = self.team.summary()
-            infos = {agent: dict(summary) for agent in self.agents}
+            if self.ragged_info:
+                for info in infos.values():
+                    info["schedule"], info["sequence"] = self.schedule(), self.sequence()
             self.agents = []
+        if self.render_mode == "human":
+            self.render()
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> str | np.ndarray | None:
-        """A text Gantt chart (``ansi``) or its picture (``rgb_array``) of the schedule so far."""
+        """A text Gantt chart (``ansi``; printed for ``human``) or its picture (``rgb_array``)
+        of the schedule so far."""
         from hrc_asp.envs.gantt import gantt_rgb, gantt_text
 
         team = self.team
@@ -233,20 +354,24 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         if self.render_mode == "rgb_array":
             return gantt_rgb(schedule, f"{self.problem.name}: clock {team.clock:.1f} t.u.",
                              team.clock if team.finished else None)
-        if self.render_mode == "ansi":
-            ids = self.problem.task_ids
-            running = {agent: ids[w.action] for agent, w in team.running.items()}
-            head = (f"{self.problem.name}: clock {team.clock:.1f} t.u., "
-                    f"{team.done_mask.bit_count()}/{self.problem.n_tasks} tasks finished, "
-                    f"human fatigue {team.human.fatigue:.2f}")
-            if team.finished:
-                head += ", " + ("UNWANTED" if team.unwanted else "wanted")
-            return head + "\n" + gantt_text(schedule, team.clock, running=running)
-        return None
+        if self.render_mode is None:
+            return None
+        ids = self.problem.task_ids
+        running = {agent: ids[w.action] for agent, w in team.running.items()}
+        head = (f"{self.problem.name}: clock {team.clock:.1f} t.u., "
+                f"{team.done_mask.bit_count()}/{self.problem.n_tasks} tasks finished, "
+                f"human fatigue {team.human.fatigue:.2f}")
+        if team.finished:
+            head += ", " + ("UNWANTED" if team.unwanted else "wanted")
+        text = head + "\n" + gantt_text(schedule, team.clock, running=running)
+        if self.render_mode == "human":
+            print(text, end="")
+            return None
+        return text
 
     def close(self) -> None:
         return None
 
     def state(self) -> np.ndarray:
         """The robot's and the human's observations side by side (for centralized critics)."""
-        return np.concatenate([self.observe_agent(a)["observation"] for a in self.possible_agents])
+        return np.concatenate([self._vector(a) for a in self.possible_agents])

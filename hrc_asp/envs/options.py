@@ -10,6 +10,7 @@ reward normalizer's settings) in :mod:`hrc_asp.mdp`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -17,6 +18,9 @@ from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import HumanModel, make_human
 from hrc_asp.mdp.checks import finite_number, integer_at_least
 from hrc_asp.problem.model import AssemblyProblem
+
+#: The render modes of every environment: text, text printed, picture.
+RENDER_MODES = ["ansi", "human", "rgb_array"]
 
 
 def _choices(values: Sequence[str]) -> str:
@@ -52,6 +56,43 @@ def check_max_steps(max_steps: object, n_tasks: int) -> int:
     if max_steps is None:
         max_steps = 10 * n_tasks
     return integer_at_least(max_steps, n_tasks, "max_steps", f"the number of tasks ({n_tasks})")
+
+
+def check_max_cycles(max_cycles: object, max_steps: object, n_tasks: int) -> int:
+    """The team environment's step limit as an int >= 1 (below ``n_tasks`` an episode is cut
+    off before it can finish); ``max_cycles`` is PettingZoo's name for it, ``max_steps`` the
+    older one; neither given means ``10 * n_tasks``."""
+    if max_cycles is not None and max_steps is not None:
+        raise ConfigurationError("give max_cycles or max_steps (its older name), not both")
+    value = max_cycles if max_cycles is not None else max_steps
+    if value is None:
+        return 10 * n_tasks
+    return integer_at_least(value, 1, "max_cycles" if max_cycles is not None else "max_steps")
+
+
+class OwnStepLimit:
+    """Mixin of a Gymnasium environment that truncates its episodes itself after
+    ``max_steps`` steps: its ``spec.max_episode_steps`` says so.
+
+    ``gymnasium.make`` sets the spec after building the environment; the limit is filled in
+    then, so the registration needs no ``max_episode_steps`` (which would add a ``TimeLimit``
+    wrapper, with one limit for every problem size). ``gymnasium.make(env.spec)`` re-makes
+    the environment with a ``TimeLimit`` at that same limit, which changes nothing; pass other
+    ``kwargs`` (another problem) to ``gymnasium.make`` with the id, not with the spec.
+    """
+
+    max_steps: int
+    _spec: Any = None
+
+    @property
+    def spec(self) -> Any:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: Any) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_steps)
+        self._spec = value
 
 
 def check_robot_has_tasks(problem: AssemblyProblem) -> None:

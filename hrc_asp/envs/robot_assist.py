@@ -8,8 +8,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hrc_asp.envs.formats import (
+    ObservationPacker,
+    check_observation_format,
+    not_started,
+    observation_space_for,
+)
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
-from hrc_asp.envs.options import check_robot_has_tasks
+from hrc_asp.envs.options import RENDER_MODES, OwnStepLimit, check_robot_has_tasks
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import HumanModel
 from hrc_asp.mdp.checks import action_index
@@ -18,7 +24,7 @@ from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.problem.model import AssemblyProblem
 
 
-class RobotAssistEnv(gym.Env):
+class RobotAssistEnv(OwnStepLimit, gym.Env):
     """Decide the robot's tasks while a simulated human works beside it.
 
     The team assembly of ``hrc_asp.envs.hrc_assembly_v0`` seen by the robot alone: at every
@@ -27,33 +33,54 @@ class RobotAssistEnv(gym.Env):
     so each step here is a real choice of the robot.
 
     ## Action space
-    ``Discrete(N + 1)``: start task ``a`` (``a < N``) or WAIT (``N``). The valid actions are in
-    ``info["action_mask"]`` and :meth:`action_masks` (sb3-contrib's convention), and, with
-    ``dict_observation=True``, in the observation. An action outside the space (an integer
-    out of range, or not an integer: see the PettingZoo environment) raises
+    ``Discrete(N + 1)``: start task ``a`` (``a < N``) or WAIT (``N``). An action outside the
+    space (an integer out of range, or not an integer: see the PettingZoo environment) raises
     :class:`~hrc_asp.InvalidActionError` in both modes, as does an invalid one in ``"raise"``
     mode, before the simulated human moves.
 
     ## Observation space
-    The robot's observation vector of the PettingZoo environment, ``Box(0, 1, (3N + 2T + 7,))``
-    (see its docstring); with ``dict_observation=True`` a ``Dict`` with ``"action_mask"``.
+    The robot's observation vector of the PettingZoo environment, ``Box(0, 1, (3N + 2T + 7,),
+    float32)`` (see its docstring). ``observation_format``: ``"flat"`` (default, the vector
+    alone; ``"box"`` is the same here), ``"dict"`` (``{"observation", "action_mask"}``, int8
+    mask), ``"tianshou"`` (``{"obs", "mask"}``, bool mask) or ``"rllib"``
+    (``{"observations", "action_mask"}``, int8 mask); ``dict_observation=True`` is the older
+    spelling of ``"dict"``.
+
+    ## Action mask
+    ``info["action_mask"]`` (bool, N + 1) at reset and after every step, the same as
+    :meth:`action_masks` (sb3-contrib's convention) and as the mask of a Dict observation.
+    While the episode runs it marks the robot's valid actions; on the last step (terminated or
+    truncated) every action is marked valid, so a masked sampler never meets an empty mask
+    (the convention of every environment of :mod:`hrc_asp.envs`).
 
     ## Rewards
     The team reward: eq. 16 on the makespan at the end, -1 if the human judges the assembly
     unwanted; ``invalid_penalty`` (-1) for an invalid action in ``"penalize"`` mode.
 
     ## Episode end
-    Terminated when every task is finished; truncated after ``max_steps`` team steps.
-    The last info holds ``makespan``, ``schedule``, ``sequence``, ``peak_fatigue``,
-    ``unwanted``, ``finished``, ``conflicts`` and ``invalid_actions``.
+    Terminated when every task is finished; truncated after ``max_steps`` team steps (default
+    ``10 N``; ``spec.max_episode_steps`` says so, without a ``TimeLimit`` wrapper). ``step()``
+    or :meth:`action_masks` before the first ``reset()`` raise Gymnasium's
+    :class:`~gymnasium.error.ResetNeeded` (also an ``InvalidActionError``).
+
+    ## Info
+    The robot's info of the PettingZoo environment, the same keys of fixed shapes at reset and
+    every step: ``action_mask``, ``finished``, ``tasks_done``, ``makespan``, ``peak_fatigue``,
+    ``unwanted``, ``conflicts``, ``invalid_actions``. The ragged results are
+    :meth:`schedule` and :meth:`sequence` (until the next reset), and with ``ragged_info=True``
+    also the last info's ``schedule`` and ``sequence``.
+
+    ## Rendering
+    ``render_mode`` ``"ansi"`` (text Gantt chart), ``"human"`` (printed after every team step)
+    or ``"rgb_array"`` (its picture, frames of one size).
 
     ## Arguments
     Those of the PettingZoo environment (``problem``, ``human_model``, ``human_options``,
-    ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_steps``, ``normalizer``,
-    ``render_mode``), and ``dict_observation``.
+    ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_steps``, ``ragged_info``,
+    ``normalizer``, ``render_mode``), ``observation_format`` and ``dict_observation``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 2}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 2}
 
     def __init__(
         self,
@@ -66,21 +93,29 @@ class RobotAssistEnv(gym.Env):
         invalid_penalty: float = -1.0,
         max_steps: int | None = None,
         normalizer: RewardNormalizer | None = None,
-        dict_observation: bool = False,
+        observation_format: str | None = None,
+        dict_observation: bool | None = None,
+        ragged_info: bool = False,
         render_mode: str | None = None,
     ) -> None:
+        self.observation_format = check_observation_format(observation_format,
+                                                           dict_observation, "flat")
         self.team_env = raw_env(problem, human_model=human_model, human_options=human_options,
                                 stochastic=stochastic, invalid_action=invalid_action,
                                 invalid_penalty=invalid_penalty, max_steps=max_steps,
-                                normalizer=normalizer, render_mode=render_mode)
+                                ragged_info=ragged_info, normalizer=normalizer,
+                                render_mode=render_mode)
         self.problem = self.team_env.problem
         check_robot_has_tasks(self.problem)
+        self.max_steps = self.team_env.max_steps
         self.render_mode = render_mode
-        self.dict_observation = bool(dict_observation)
-        space = self.team_env.observation_space(ROBOT)
-        self.observation_space = space if self.dict_observation else space["observation"]
-        self.action_space = spaces.Discrete(self.problem.n_tasks + 1)
-        self._last: dict[str, np.ndarray] = {}
+        self.dict_observation = self.observation_format == "dict"
+        n = self.problem.n_tasks
+        vector = self.team_env.observation_space(ROBOT)["observation"]
+        self.observation_space = observation_space_for(self.observation_format, vector, n + 1)
+        self._pack = ObservationPacker(self.observation_format)
+        self.action_space = spaces.Discrete(n + 1)
+        self._mask: np.ndarray | None = None
 
     @property
     def team(self):
@@ -91,17 +126,25 @@ class RobotAssistEnv(gym.Env):
         return self.team_env.human
 
     def action_masks(self) -> np.ndarray:
-        """The robot's valid actions now, as booleans."""
-        return self._last["action_mask"].astype(bool)
+        """The robot's valid actions now, as booleans (all True after the last step)."""
+        if self._mask is None:
+            raise not_started("action_masks()")
+        return self._mask.copy()
 
-    def _output(self, observation: dict[str, np.ndarray]):
-        """The observation to return (the arrays are fresh; the mask is kept, read-only)."""
-        self._last = observation
-        observation["action_mask"].setflags(write=False)
-        if self.dict_observation:
-            return {"observation": observation["observation"],
-                    "action_mask": observation["action_mask"].copy()}
-        return observation["observation"]
+    def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
+        """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
+        return self.team_env.schedule()
+
+    def sequence(self) -> list[int]:
+        """The task ids started so far, in start order (valid until the next reset)."""
+        return self.team_env.sequence()
+
+    def _output(self, observation: dict[str, np.ndarray], info: dict[str, Any]):
+        """The observation to return, and the info with the robot's bool mask."""
+        mask = info["action_mask"].astype(bool)
+        info["action_mask"] = mask
+        self._mask = mask.copy()
+        return self._pack(observation["observation"], mask), info
 
     def _play_through(self, observations, reward: float, info: dict[str, Any]):
         """Step the team while the robot can only WAIT; return the robot's next outputs."""
@@ -120,19 +163,19 @@ class RobotAssistEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        observations, _ = self.team_env.reset(seed=seed)  # its generator drives human and times
-        observations, _, _, _, info = self._play_through(observations, 0.0, {})
+        observations, infos = self.team_env.reset(seed=seed)  # its generator drives it all
+        observations, _, _, _, info = self._play_through(observations, 0.0, infos[ROBOT])
         if not self.team_env.agents:
             raise RuntimeError(f"{self.problem.name}: the simulated human finished the assembly "
                                "before the robot could start any task; there is no decision "
                                "for the robot to learn")
-        info = dict(info)
-        info["action_mask"] = observations[ROBOT]["action_mask"].astype(bool)
-        return self._output(observations[ROBOT]), info
+        return self._output(observations[ROBOT], info)
 
     def step(self, action: int):
         env = self.team_env
         if not env.agents:
+            if self._mask is None:
+                raise not_started("step()")
             raise InvalidActionError("the episode has ended; call reset() before step()")
         n = self.problem.n_tasks
         action = action_index(action, n + 1, ROBOT)  # checked before the human moves
@@ -148,9 +191,8 @@ class RobotAssistEnv(gym.Env):
         if not (terminated or truncated):
             observations, reward, terminated, truncated, info = self._play_through(
                 observations, reward, info)
-        info = dict(info)
-        info["action_mask"] = observations[ROBOT]["action_mask"].astype(bool)
-        return self._output(observations[ROBOT]), float(reward), terminated, truncated, info
+        observation, info = self._output(observations[ROBOT], info)
+        return observation, float(reward), terminated, truncated, info
 
     def render(self):
         return self.team_env.render()

@@ -132,7 +132,8 @@ def robot_controller(spec: str, problem: Any, seed: int = 0, *, observation_spac
 
 def play_team_episode(env: Any, robot: Controller, human: Controller | None,
                       seed: int | None) -> dict[str, Any]:
-    """One episode of the PettingZoo environment; ``human=None``: the human model chooses."""
+    """One episode of the PettingZoo environment (``human=None``: the human model chooses);
+    the final info with the episode's ``schedule`` and ``sequence``."""
     observations, _ = env.reset(seed=seed)
     team = env.team
     infos: dict[str, Any] = {}
@@ -146,7 +147,7 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
                 actions[agent] = controller(team, obs["observation"],
                                             obs["action_mask"].astype(bool))
         observations, _, _, _, infos = env.step(actions)
-    return infos[ROBOT]
+    return {**infos[ROBOT], "schedule": env.schedule(), "sequence": env.sequence()}
 
 
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,

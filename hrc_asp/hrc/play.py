@@ -78,7 +78,7 @@ def play(env: Any, robot: Controller, seed: int | None = None,
         robot_action = robot(env.team, robot_obs["observation"],
                              robot_obs["action_mask"].astype(bool))
         observations, _, _, _, infos = env.step({HUMAN: choice, ROBOT: robot_action})
-    summary = infos[HUMAN]
+    summary = {**infos[HUMAN], "schedule": env.schedule(), "sequence": env.sequence()}
     write(_screen(env.render()))
     verdict = "UNWANTED" if summary["unwanted"] else "wanted"
     write(f"finished in {summary['makespan']:.1f} t.u.; peak fatigue "

@@ -257,7 +257,8 @@ class TeamAssembly:
                 for agent in AGENTS}
 
     def summary(self) -> dict[str, object]:
-        """The final facts of an episode (the environments' last infos)."""
+        """The facts of the episode so far (the team environments' infos hold the fixed-shape
+        ones; ``schedule`` and ``sequence`` are the ragged ones)."""
         return {"finished": self.finished, "makespan": self.clock,
                 "schedule": self.schedule(), "peak_fatigue": self.peak_fatigue,
                 "unwanted": self.unwanted, "conflicts": self.conflicts,

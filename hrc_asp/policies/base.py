@@ -1,9 +1,11 @@
 """The one interface every algorithm trains through, and saved policies.
 
-A trainer is ``train(env_factory, seed, episodes, hyperparameters, progress=None)``: it builds
-the environment with ``env_factory()``, wraps it in the shared
+A trainer is ``train(env_factory, seed, episodes, hyperparameters, progress=None, *,
+telemetry=None)``: it builds the environment with ``env_factory()``, wraps it in the shared
 :class:`~hrc_asp.policies.episode_log.EpisodeLogger`, trains for exactly ``episodes``
-episodes and returns a :class:`TrainResult` (the policy and the logger's records).
+episodes and returns a :class:`TrainResult` (the policy and the logger's records). With a
+:class:`~hrc_asp.policies.telemetry.Telemetry` it also writes TensorBoard scalars (the
+results are the same without).
 """
 
 from __future__ import annotations
@@ -160,13 +162,14 @@ def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
 
 
 def rollout(policy: Policy, env: gym.Env, seed: int | None = None) -> dict[str, Any]:
-    """Run one greedy episode; return the final info (sequence, times, unwanted)."""
+    """Run one greedy episode; return the final info (times, unwanted) with the episode's
+    ``sequence`` of task ids."""
     observation, info = env.reset(seed=seed)
     while True:
         action = policy.act(observation, info["action_mask"])
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
-            return info
+            return {**info, "sequence": env.unwrapped.sequence()}
 
 
 __all__ = [

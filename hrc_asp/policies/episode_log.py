@@ -82,7 +82,7 @@ class EpisodeLogger(gym.Wrapper):
         self._return += float(reward)
         if terminated or truncated:
             self.records.append(EpisodeRecord(
-                episode=len(self.records), sequence=tuple(info["sequence"]),
+                episode=len(self.records), sequence=tuple(self.env.unwrapped.sequence()),
                 assembly_time=float(info["assembly_time"]),
                 deterministic_time=float(info["deterministic_time"]),
                 unwanted=bool(info["unwanted"]), finished=bool(info["finished"]),

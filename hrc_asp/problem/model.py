@@ -236,14 +236,18 @@ class AssemblyProblem:
             t += self.tool_change_time if change is None else change
         return float(t)
 
-    def sequence_time(self, actions: Sequence[int]) -> float:
-        """Deterministic assembly time (eq. 17) of a sequence of action indices."""
-        done, tool, total = 0, 0, 0.0
+    def sequence_task_times(self, actions: Sequence[int]) -> list[float]:
+        """Each task's deterministic time (eq. 18) when the tasks are done in this order."""
+        done, tool, times = 0, 0, []
         for a in actions:
-            total += self.task_time(a, done, tool)
+            times.append(self.task_time(a, done, tool))
             done |= 1 << a
             tool = self.tools[a]
-        return total
+        return times
+
+    def sequence_time(self, actions: Sequence[int]) -> float:
+        """Deterministic assembly time (eq. 17) of a sequence of action indices."""
+        return sum(self.sequence_task_times(actions), 0.0)
 
     def is_feasible(self, actions: Sequence[int]) -> bool:
         """Whether a sequence of action indices does every task once, respecting precedence."""

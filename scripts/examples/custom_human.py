@@ -48,7 +48,7 @@ def main() -> None:
             observations, _, _, _, infos = env.step(actions)
         final = infos["robot"]
         schedule = {agent: [task for task, _, _ in work]
-                    for agent, work in final["schedule"].items()}
+                    for agent, work in env.schedule().items()}
         print(f"episode {episode}: makespan {final['makespan']:.2f} t.u., "
               f"robot {schedule['robot']}, human {schedule['human']}")
 

@@ -33,7 +33,7 @@ def main() -> None:
         observation, _, terminated, truncated, info = env.step(int(action))
         done = terminated or truncated
     print(f"after {args.steps} steps: {info['deterministic_time']:g} t.u., sequence "
-          f"{info['sequence']}{' (unwanted)' if info['unwanted'] else ''}")
+          f"{env.unwrapped.sequence()}{' (unwanted)' if info['unwanted'] else ''}")
 
 
 if __name__ == "__main__":
