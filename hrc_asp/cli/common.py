@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import re
 import sys
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
 from threadpoolctl import threadpool_limits
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
@@ -209,6 +212,101 @@ def _option(text: str) -> tuple[str, Any]:
         except ValueError:
             pass
     return key, value
+
+
+def toml_value(value: str, text: str) -> object:
+    """VALUE of a ``--set`` argument ``text``: a TOML value, or a bare word as a string."""
+    try:
+        return tomllib.loads(f"value = {value.strip()}")["value"]
+    except tomllib.TOMLDecodeError:
+        # A bare word is a string (e.g. noise_resample=episode); anything else that TOML
+        # cannot read (2,000, [64, 64, True) is refused here.
+        if not value.strip().replace("_", "").replace("-", "").isalpha():
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: the value must be a TOML value (a number, true/false, a "
+                f"\"string\" or a [list]), or a bare word") from None
+        return value.strip()
+
+
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _hyperparameter(text: str) -> tuple[str, object]:
+    """``KEY=VALUE``: a hyperparameter's bare name and a TOML value (:func:`toml_value`)."""
+    key, sep, value = text.partition("=")
+    if not sep or not _KEY.fullmatch(key.strip()) or not value.strip():
+        raise argparse.ArgumentTypeError(
+            f"expected KEY=VALUE with KEY a hyperparameter's name (e.g. learning_rate=3e-4), "
+            f"got {_shown(text)}")
+    return key.strip(), toml_value(value, text)
+
+
+def add_hyperparameter_arguments(parser: argparse.ArgumentParser, scope: str = "") -> None:
+    """Add ``--hyperparameters FILE`` and ``--set KEY=VALUE`` to a training command (read
+    them with :func:`hyperparameter_overrides`); ``scope`` ends their help (e.g. which
+    learners they apply to)."""
+    parser.add_argument("--hyperparameters", type=Path, default=None, metavar="FILE",
+                        help="a TOML file whose [params] table sets hyperparameters over the "
+                             "study's (the format of hrc_asp/policies/hyperparameters/*.toml)")
+    parser.add_argument("--set", type=_hyperparameter, action="append", metavar="KEY=VALUE",
+                        help="a hyperparameter over the study's and the file's, VALUE in TOML "
+                             "syntax (learning_rate=3e-4, net_arch=[128,128]); repeatable"
+                             + scope)
+
+
+def _parameters_file(path: Path) -> dict[str, Any]:
+    """The ``[params]`` table of a hyperparameter file (bad files raise, naming it)."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigurationError(f"{path}: cannot read the hyperparameter file "
+                                 f"({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigurationError(f"{path}: not a TOML file ({exc})") from None
+    params = data.get("params")
+    if not isinstance(params, dict):
+        raise ConfigurationError(f"{path}: no [params] table of hyperparameters")
+    return dict(params)
+
+
+def hyperparameter_overrides(args: argparse.Namespace,
+                             check: Callable[[dict[str, Any]], object]) -> dict[str, Any]:
+    """The hyperparameters a command sets: ``--hyperparameters FILE``'s, then ``--set`` over
+    them, each checked by ``check`` (which raises
+    :class:`~hrc_asp.errors.ConfigurationError` naming a bad key or value), before any
+    training; the file's own problems name the file."""
+    overrides: dict[str, Any] = {}
+    if args.hyperparameters is not None:
+        overrides = _parameters_file(args.hyperparameters)
+        try:
+            check(overrides)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{args.hyperparameters}: {exc}") from None
+    given: set[str] = set()
+    for key, value in args.set or ():
+        if key in given:
+            raise ConfigurationError(f"--set {key} is given twice")
+        given.add(key)
+        overrides[key] = value
+    check(overrides)
+    return overrides
+
+
+def add_tensorboard_argument(parser: argparse.ArgumentParser, layout: str) -> None:
+    """Add ``--tensorboard DIR`` (check it with :func:`check_tensorboard`)."""
+    parser.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                        help=f"write TensorBoard scalars (losses, entropy, exploration rate, "
+                             f"episode metrics) under DIR/{layout} (pip install "
+                             f"'hrc-asp[tensorboard]')")
+
+
+def check_tensorboard(args: argparse.Namespace) -> None:
+    """Refuse ``--tensorboard`` without TensorBoard installed (one line, exit 2), before
+    any work starts."""
+    if args.tensorboard is not None:
+        from hrc_asp.policies.telemetry import require_tensorboard  # SB3, here only
+
+        require_tensorboard()
 
 
 # ----------------------------------------------------------------------------- messages

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,11 @@ from hrc_asp.cli.common import (
     _seed,
     _seeds,
     add_backend_arguments,
+    add_hyperparameter_arguments,
+    add_tensorboard_argument,
     check_backend_arguments,
+    check_tensorboard,
+    hyperparameter_overrides,
     limit_threads,
 )
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
@@ -38,15 +43,25 @@ def _human_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_train_hrc(args: argparse.Namespace) -> int:
-    from hrc_asp.hrc.training import train_joint, train_robot  # torch and SB3
+    from hrc_asp.hrc.training import PPO_DEFAULTS, train_joint, train_robot  # torch and SB3
+    from hrc_asp.policies.base import merge_hyperparameters
+    from hrc_asp.policies.telemetry import Telemetry, run_folder
 
+    check_tensorboard(args)
     kwargs = _human_args(args)
+    overrides = hyperparameter_overrides(
+        args, lambda given: merge_hyperparameters("PPO", PPO_DEFAULTS, given))
     limit_threads(args.threads)
     trainer = train_robot if args.mode == "robot" else train_joint
-    with tqdm(total=args.steps, unit="step", dynamic_ncols=True) as bar:
-        model = trainer(args.problem, args.steps, args.seed, progress=bar, **kwargs)
+    events = None if args.tensorboard is None else Telemetry(run_folder(
+        args.tensorboard, f"ppo-{args.mode}", load_problem(args.problem).name, args.seed))
+    with contextlib.nullcontext() if events is None else events as telemetry, \
+            tqdm(total=args.steps, unit="step", dynamic_ncols=True) as bar:
+        model = trainer(args.problem, args.steps, args.seed, progress=bar,
+                        hyperparameters=overrides, telemetry=telemetry, **kwargs)
     facts = {"problem": args.problem, "mode": args.mode,
-             "timesteps": args.steps, "seed": args.seed, **kwargs}
+             "timesteps": args.steps, "seed": args.seed, **kwargs,
+             "hyperparameters": merge_hyperparameters("PPO", PPO_DEFAULTS, overrides)}
     folder = save_hrc_policy(model, args.out, facts)
     print(f"saved the {args.mode} policy to {terminal_safe(folder)}")
     return 0
@@ -108,6 +123,8 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     train.add_argument("--threads", type=_positive_int, default=1,
                        help="torch and BLAS threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
+    add_hyperparameter_arguments(train)
+    add_tensorboard_argument(train, "ppo-MODE/PROBLEM/seedK")
     train.set_defaults(run=_cmd_train_hrc)
 
     study = commands.add_parser(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from hrc_asp.cli.common import (
     add_backend_arguments,
     check_backend_arguments,
     limit_threads,
+    toml_value,
 )
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.scaling import (
@@ -96,17 +96,7 @@ def _setting(text: str) -> tuple[str, str, object]:
         raise argparse.ArgumentTypeError(
             f"expected LEARNER.KEY=VALUE with a learner from {', '.join(ALGORITHMS)}, got "
             f"{text!r}")
-    try:
-        parsed = tomllib.loads(f"value = {value.strip()}")["value"]
-    except tomllib.TOMLDecodeError:
-        # A bare word is a string (e.g. noise_resample=episode); anything else that TOML
-        # cannot read (2,000, [64, 64, True) is refused here.
-        if not value.strip().replace("_", "").replace("-", "").isalpha():
-            raise argparse.ArgumentTypeError(
-                f"{text!r}: the value must be a TOML value (a number, true/false, a "
-                f"\"string\" or a [list]), or a bare word") from None
-        parsed = value.strip()
-    return learner, key.strip(), parsed
+    return learner, key.strip(), toml_value(value, text)
 
 
 def _hyperparameters(settings: list[tuple[str, str, object]] | None) -> dict[str, dict]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 from pathlib import Path
@@ -19,15 +20,27 @@ from hrc_asp.cli.common import (
     _seed,
     _seeds,
     add_backend_arguments,
+    add_hyperparameter_arguments,
+    add_tensorboard_argument,
     check_backend_arguments,
+    check_tensorboard,
     error,
+    hyperparameter_overrides,
     limit_threads,
     shown_line,
 )
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
 from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
-from hrc_asp.experiments.study import QUICK, StudyConfig, make_env, run_study
+from hrc_asp.experiments.study import (
+    QUICK,
+    StudyConfig,
+    Trial,
+    check_hyperparameters,
+    check_telemetry_backend,
+    make_env,
+    run_study,
+)
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS, get_algorithm, load_policy, rollout
 from hrc_asp.problem.io import load_problem, problem_to_toml
@@ -40,15 +53,27 @@ HISTORY_HELP = ("also observe the last task and whether a preference rule is alr
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
 
+    check_tensorboard(args)
+    if args.tensorboard is not None:
+        check_telemetry_backend(args.backend, args.address)
     check_backend_arguments(args)
     base = QUICK if args.quick else StudyConfig()
+    algorithms = args.algorithms or base.algorithms
+    for name in algorithms:
+        get_algorithm(name)  # an unknown name is named as such, before its hyperparameters
+
+    def check(given: dict[str, Any]) -> None:
+        for name in algorithms:
+            check_hyperparameters(name, given)
+
     config = StudyConfig(
-        algorithms=args.algorithms or base.algorithms,
+        algorithms=algorithms,
         settings=args.settings or base.settings,
         seeds=args.seeds or base.seeds,
         episodes=args.episodes or base.episodes,
         problem=args.problem,
         observe_history=args.observe_history,
+        hyperparameters=hyperparameter_overrides(args, check),
     )
     load_problem(config.problem)
     out = args.out or Path("runs") / ("quick" if args.quick else "study")
@@ -62,7 +87,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             bar.update(1)
 
         facts = run_study(config, out, jobs=args.jobs, on_done=done, backend=args.backend,
-                          address=args.address)
+                          address=args.address, tensorboard=args.tensorboard)
     report = write_report(out, config.problem)
     print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
@@ -70,15 +95,31 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    from hrc_asp.policies.telemetry import Telemetry  # SB3, for the training commands only
+
+    check_tensorboard(args)
     limit_threads(args.threads)
     problem = load_problem(args.problem)
     algorithm = get_algorithm(args.algorithm)
+    overrides = hyperparameter_overrides(
+        args, functools.partial(check_hyperparameters, args.algorithm))
     factory = functools.partial(make_env, problem, args.stochastic, algorithm.invalid_action,
                                 args.observe_history)
-    with tqdm(total=args.episodes, unit="episode", dynamic_ncols=True) as bar:
+    setting = "stochastic" if args.stochastic else "deterministic"
+    # The run's events go where a study trial of the same learner, setting and seed puts them.
+    run = Trial(args.algorithm, setting, args.seed, args.episodes, str(args.problem),
+                observe_history=args.observe_history,
+                tensorboard=None if args.tensorboard is None else str(args.tensorboard))
+    events = run.telemetry_folder()
+    with contextlib.nullcontext() if events is None else Telemetry(events) as telemetry, \
+            tqdm(total=args.episodes, unit="episode", dynamic_ncols=True) as bar:
         result = algorithm.load_trainer()(factory, args.seed, args.episodes,
-                                          algorithm.hyperparameters(), bar)
-    folder = result.policy.save(args.out)
+                                          {**algorithm.hyperparameters(), **overrides}, bar,
+                                          telemetry=telemetry)
+    folder = result.policy.save(args.out, trained_on={
+        "algorithm": args.algorithm, "problem": problem.name, "setting": setting,
+        "seed": args.seed, "episodes": args.episodes, "observe_history": args.observe_history,
+        "hyperparameters": result.hyperparameters, "overrides": overrides})
     write_atomically(folder / "problem.toml", problem_to_toml(problem))
     write_atomically(folder / ENVIRONMENT_FILE,
                      json.dumps({"observe_history": args.observe_history}) + "\n")
@@ -203,6 +244,8 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     rep.add_argument("--jobs", type=_positive_int, default=None,
                      help="parallel workers (default: one per core)")
     add_backend_arguments(rep)
+    add_hyperparameter_arguments(rep, "; for every algorithm of the study, each must know it")
+    add_tensorboard_argument(rep, "ALGORITHM/SETTING/seedK, one run per trial")
     rep.set_defaults(run=_cmd_reproduce)
 
     train = commands.add_parser("train", help="train one algorithm once and save the policy",
@@ -219,6 +262,8 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     train.add_argument("--threads", type=_positive_int, default=1,
                        help="torch and BLAS threads (default: 1)")
     train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
+    add_hyperparameter_arguments(train)
+    add_tensorboard_argument(train, "ALGORITHM/SETTING/seedK")
     train.set_defaults(run=_cmd_train)
 
     seq = commands.add_parser("sequence", help="the assembly sequence of a saved policy",

@@ -6,11 +6,12 @@ record :mod:`hrc_asp.experiments.runner` writes, skips when complete and reads b
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any, ClassVar
@@ -33,6 +34,7 @@ from hrc_asp.experiments.runner import (
 )
 from hrc_asp.output import terminal_safe
 from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
+from hrc_asp.policies.telemetry import Telemetry, require_tensorboard, run_folder
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import check_seeds
@@ -63,6 +65,17 @@ def _versions() -> dict[str, str]:
     return versions
 
 
+def check_hyperparameters(name: str, given: dict[str, Any]) -> dict[str, Any]:
+    """What algorithm ``name`` trains with when ``given`` goes over its study hyperparameters;
+    an unknown key, a value of the wrong type, or any for an algorithm without hyperparameters
+    raises :class:`~hrc_asp.errors.ConfigurationError` naming it."""
+    algorithm = get_algorithm(name)
+    if given and algorithm.defaults is None:
+        raise ConfigurationError(f"{name} takes no hyperparameters, got "
+                                 f"{', '.join(map(repr, given))}")
+    return algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
+
+
 @dataclass(frozen=True)
 class Trial:
     """One training run of the study (a :class:`~hrc_asp.experiments.runner.Trial`)."""
@@ -76,11 +89,25 @@ class Trial:
     problem: str
     hyperparameters: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
     observe_history: bool = False  # the environment's observe_history (last task, broken rule)
+    #: The TensorBoard folder of the study (None: no telemetry); not part of the signature nor
+    #: the record: it changes no number.
+    tensorboard: str | None = field(default=None, compare=False)
 
     @property
     def name(self) -> str:
-        suffix = "-history" if self.observe_history else ""
-        return f"{self.algorithm}{suffix}-{self.setting}-seed{self.seed:02d}"
+        return f"{self.learner}-{self.setting}-seed{self.seed:02d}"
+
+    @property
+    def learner(self) -> str:
+        """The algorithm, marked when the environment observes the history."""
+        return self.algorithm + ("-history" if self.observe_history else "")
+
+    def telemetry_folder(self) -> Path | None:
+        """Where the trial's TensorBoard events go: ``<tensorboard>/<learner>/<setting>/
+        seed<k>`` (None without a TensorBoard folder)."""
+        if self.tensorboard is None:
+            return None
+        return run_folder(self.tensorboard, self.learner, self.setting, self.seed)
 
     @property
     def expected_rows(self) -> int:
@@ -112,8 +139,10 @@ class Trial:
         return signature_of(self.signature_facts())
 
     def identity(self) -> dict[str, Any]:
-        """The record's first field: the trial itself."""
-        return {"trial": asdict(self)}
+        """The record's first field: the trial itself (its TensorBoard folder left out)."""
+        trial = asdict(self)
+        trial.pop("tensorboard")
+        return {"trial": trial}
 
     def produce(self, out: Path | None = None, progress: Any = None) -> TrialOutput:
         """Train the trial's algorithm; its episode log and the record's fields.
@@ -127,9 +156,12 @@ class Trial:
         algorithm = get_algorithm(self.algorithm)
         factory = functools.partial(make_env, self.problem, self.setting == "stochastic",
                                     algorithm.invalid_action, self.observe_history)
+        folder = self.telemetry_folder()
         start = time.perf_counter()
-        result = algorithm.load_trainer()(factory, self.seed, self.episodes,
-                                          dict(self.hyperparameters), progress)
+        with contextlib.nullcontext() if folder is None else Telemetry(folder) as telemetry:
+            result = algorithm.load_trainer()(factory, self.seed, self.episodes,
+                                              dict(self.hyperparameters), progress,
+                                              telemetry=telemetry)
         wall = time.perf_counter() - start
         rows = [{"algorithm": self.algorithm, "setting": self.setting, "seed": self.seed,
                  **record.as_row()} for record in result.records]
@@ -148,10 +180,18 @@ class StudyConfig:
     episodes: int = 10_000
     problem: str = "airplane"
     observe_history: bool = False
+    #: Hyperparameters over each algorithm's study ones (its ``hyperparameters/*.toml``), the
+    #: same for every algorithm of the study; part of each trial's signature.
+    hyperparameters: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         for name in self.algorithms:
-            get_algorithm(name)
+            get_algorithm(name)  # an unknown name raises
+            # Unknown keys and values of the wrong type raise here, before any trial. (Without
+            # overrides there is nothing to check: the shipped files are, by the tests, and
+            # the check imports the trainer, torch included.)
+            if self.hyperparameters:
+                check_hyperparameters(name, self.hyperparameters)
         for setting in self.settings:
             if setting not in SETTINGS:
                 raise ConfigurationError(f"unknown setting {setting!r} (known: "
@@ -166,7 +206,8 @@ class StudyConfig:
     def trials(self) -> list[Trial]:
         order = {name: n for n, name in enumerate(_COST_ORDER)}
         algorithms = sorted(self.algorithms, key=lambda a: order.get(a, -1))
-        return [Trial(a, s, seed, self.episodes, self.problem, get_algorithm(a).hyperparameters(),
+        return [Trial(a, s, seed, self.episodes, self.problem,
+                      {**get_algorithm(a).hyperparameters(), **self.hyperparameters},
                       self.observe_history)
                 for a in algorithms for s in self.settings for seed in self.seeds]
 
@@ -180,19 +221,36 @@ def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
     return write_trial(out, trial, trial.produce(out, progress))
 
 
+def check_telemetry_backend(backend: Backend, address: str | None) -> None:
+    """Refuse telemetry on a Ray cluster: events are written where a trial runs and are not
+    sent back with its files."""
+    if backend == "ray" and address is not None:
+        raise ConfigurationError("--tensorboard writes each trial's events on the machine "
+                                 "that runs it: not with --address (a Ray cluster); use a "
+                                 "local Ray (no --address) or the local pool")
+
+
 def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
               on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
-              backend: Backend = "local", address: str | None = None) -> dict[str, Any]:
+              backend: Backend = "local", address: str | None = None,
+              tensorboard: str | Path | None = None) -> dict[str, Any]:
     """Run every trial of ``config`` not already complete in ``out``; return timing facts.
 
     ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
     that was already complete), e.g. to advance a progress bar. ``backend`` and ``address``:
-    as for :func:`~hrc_asp.experiments.runner.run_trials`.
+    as for :func:`~hrc_asp.experiments.runner.run_trials`. ``tensorboard``: a folder for each
+    trial run's TensorBoard events (:meth:`Trial.telemetry_folder`; the logs are the same
+    without).
     """
     # The report measures against the exact optimum: a problem the solver refuses fails here,
     # in one line, before any training.
     reference_solution(config.problem)
     trials = config.trials()
+    if tensorboard is not None:
+        require_tensorboard()
+        check_telemetry_backend(backend, address)
+        root = str(Path(tensorboard).resolve())  # an absolute path for the worker processes
+        trials = [replace(trial, tensorboard=root) for trial in trials]
     ran = run_trials(trials, out, jobs, on_done, run=run_trial, backend=backend,
                      address=address)
     facts = {"config": asdict(config), "trials": len(trials), "ran": ran.ran, "jobs": ran.jobs,

@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.policies.base import merge_hyperparameters
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import spawn_seeds, trial_seeds
 
@@ -144,6 +145,52 @@ class _Progress(BaseCallback):
         return True
 
 
+#: The final-info keys of the human-robot environments recorded per episode, when present.
+TEAM_METRICS = ("makespan", "peak_fatigue", "unwanted", "conflicts", "finished",
+                "invalid_actions")
+
+
+class VecEpisodeTelemetry(BaseCallback):
+    """Records each finished episode of an SB3 vector environment without an
+    :class:`EpisodeLogger` (the human-robot trainers): its return and the final info's
+    :data:`TEAM_METRICS`, averaged over the slots that finished at the same step, then dumps.
+    """
+
+    def __init__(self, telemetry: Telemetry) -> None:
+        super().__init__()
+        self.telemetry = telemetry
+        self._returns: np.ndarray | None = None
+
+    def _on_step(self) -> bool:
+        rewards = np.asarray(self.locals["rewards"], dtype=float).reshape(-1)
+        if self._returns is None:
+            self._returns = np.zeros_like(rewards)
+        self._returns += rewards
+        dones = np.asarray(self.locals["dones"], dtype=bool).reshape(-1)
+        if dones.any():
+            finished = np.flatnonzero(dones)
+            infos = self.locals["infos"]
+            self.telemetry.record("episode/reward", float(self._returns[finished].mean()))
+            for key in TEAM_METRICS:
+                values = [_number(infos[i].get(key)) for i in finished]
+                present = [v for v in values if v is not None]
+                if present:
+                    self.telemetry.record(f"episode/{key}", float(np.mean(present)))
+            self._returns[finished] = 0.0
+            self.telemetry.dump(self.num_timesteps)
+        return True
+
+
+def _number(value: Any) -> float | None:
+    """A final-info value as a number (a dict of counts: their sum; None: not a number)."""
+    if isinstance(value, dict):
+        parts = [_number(v) for v in value.values()]
+        return None if any(p is None for p in parts) else float(sum(parts))  # type: ignore[arg-type]
+    if isinstance(value, bool | int | float | np.number | np.bool_):
+        return float(value)
+    return None
+
+
 def _env_kwargs(human_model: Any, human_options: dict[str, Any] | None,
                 stochastic: bool) -> dict[str, Any]:
     return {"human_model": human_model, "human_options": human_options,
@@ -188,26 +235,37 @@ def _ppo(venv: VecEnv, seed: int, hyperparameters: dict[str, Any] | None) -> Mas
     return model
 
 
+def _learn(model: MaskablePPO, timesteps: int, progress: Any,
+           telemetry: Telemetry | None) -> MaskablePPO:
+    """``model.learn``, advancing ``progress``; with ``telemetry``, SB3's scalars and each
+    episode's return and final-info metrics go there."""
+    callbacks: list[BaseCallback] = [] if progress is None else [_Progress(progress)]
+    if telemetry is not None:
+        model.set_logger(telemetry.logger)
+        callbacks.append(VecEpisodeTelemetry(telemetry))
+    model.learn(timesteps, callback=callbacks or None)
+    return model
+
+
 def train_robot(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
                 stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
-                progress: Any = None) -> MaskablePPO:
+                progress: Any = None, telemetry: Telemetry | None = None) -> MaskablePPO:
     """Train the robot on ``RobotAssist-v0`` (the human played by its model)."""
     venv = robot_vec_env(problem, human_model, human_options, stochastic, seed)
     model = _ppo(venv, seed, hyperparameters)
-    model.learn(timesteps, callback=_Progress(progress) if progress is not None else None)
-    return model
+    return _learn(model, timesteps, progress, telemetry)
 
 
 def train_joint(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
                 stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
-                copies: int = PAIR_COPIES, progress: Any = None) -> MaskablePPO:
+                copies: int = PAIR_COPIES, progress: Any = None,
+                telemetry: Telemetry | None = None) -> MaskablePPO:
     """Train one shared policy for robot and human on the PettingZoo environment (SuperSuit)."""
     venv = joint_vec_env(problem, human_model, human_options, stochastic, copies, seed)
     model = _ppo(venv, seed, hyperparameters)
-    model.learn(timesteps, callback=_Progress(progress) if progress is not None else None)
-    return model
+    return _learn(model, timesteps, progress, telemetry)
 
 
 def masked_action(model: MaskablePPO, observation: np.ndarray,

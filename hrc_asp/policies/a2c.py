@@ -27,6 +27,7 @@ from hrc_asp.policies.actor_critic import (
 )
 from hrc_asp.policies.base import EnvFactory, Progress, TrainResult
 from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.telemetry import Telemetry
 
 # Defaults (SB3's A2C), overridden by hyperparameters/a2c.toml (the study's choice) and then by
 # the caller's dict.
@@ -75,9 +76,10 @@ def a2c_model_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
 
 def train_a2c(env_factory: EnvFactory, seed: int, episodes: int,
               hyperparameters: dict[str, Any] | None = None,
-              progress: Progress | None = None) -> TrainResult:
+              progress: Progress | None = None, *,
+              telemetry: Telemetry | None = None) -> TrainResult:
     """A2C with action masks: ``MaskablePPO`` configured to perform the A2C update."""
     hp = actor_critic_hyperparameters("A2C", A2C_DEFAULTS, hyperparameters)
     model, records = learn_masked_actor_critic("a2c", a2c_model_kwargs(hp), hp, env_factory,
-                                               seed, episodes, progress)
+                                               seed, episodes, progress, telemetry)
     return TrainResult("a2c", SB3Policy(model, "a2c"), records, hp)

@@ -32,6 +32,7 @@ from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
 from hrc_asp.policies.sb3_policy import ACTIVATIONS, register_policy_class
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.seeding import trial_seeds
 
 _HUGE_NEG = -1e8  # sb3-contrib's MaskableCategorical logit for a masked action
@@ -141,6 +142,7 @@ class EntropySchedule(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         self.model.ent_coef = self.coefficient()  # type: ignore[attr-defined]
+        self.logger.record("train/ent_coef", self.model.ent_coef)  # type: ignore[attr-defined]
 
     def _on_step(self) -> bool:
         return True
@@ -158,7 +160,7 @@ def actor_critic_hyperparameters(name: str, defaults: dict[str, Any],
 
 def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[str, Any],
                               env_factory: EnvFactory, seed: int, episodes: int,
-                              progress: Progress | None
+                              progress: Progress | None, telemetry: Telemetry | None = None
                               ) -> tuple[MaskablePPO, list[EpisodeRecord]]:
     """Train ``MaskablePPO`` with :class:`MaskedActorCriticPolicy` for exactly ``episodes``.
 
@@ -166,6 +168,7 @@ def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[
     :param model_kwargs: ``MaskablePPO``'s arguments (``policy_kwargs`` merged over the
         network's: ``net_arch``, ``activation_fn`` and ``ortho_init`` of ``hp``)
     :param hp: the merged hyperparameters (:func:`actor_critic_hyperparameters`)
+    :param telemetry: where SB3's scalars and the episode metrics go (None: nowhere)
     :return: the trained model and the episode records
     """
     env = logged_env(env_factory, episodes)
@@ -181,10 +184,12 @@ def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[
     model = MaskablePPO(MaskedActorCriticPolicy, vec_env, policy_kwargs=policy_kwargs,
                         seed=seeds.learner, device="cpu", verbose=0, **model_kwargs)
     vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
+    if telemetry is not None:
+        model.set_logger(telemetry.logger)
     # Masked learners take exactly n_tasks steps an episode; one rollout more than the budget
     # lets the episode budget, not the step limit, end training.
     n_tasks = env.unwrapped.problem.n_tasks
-    callbacks: list[BaseCallback] = [EpisodeBudgetCallback(env, progress)]
+    callbacks: list[BaseCallback] = [EpisodeBudgetCallback(env, progress, telemetry)]
     if hp["ent_coef_final"] is not None:
         callbacks.append(EntropySchedule(env, float(hp["ent_coef"]), float(hp["ent_coef_final"]),
                                          float(hp["ent_decay_fraction"])))

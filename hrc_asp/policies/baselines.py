@@ -10,6 +10,7 @@ import numpy as np
 
 from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.saved import file_in_folder
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import trial_seeds
@@ -79,7 +80,7 @@ class GreedyPolicy(Policy):
 
 
 def _play(policy: Policy, env_factory: EnvFactory, env_seed: int, episodes: int,
-          progress: Progress | None) -> TrainResult:
+          progress: Progress | None, telemetry: Telemetry | None = None) -> TrainResult:
     env = logged_env(env_factory, episodes)
     reset_seed: int | None = env_seed  # the first reset only; later ones continue the stream
     while not env.exhausted:
@@ -92,20 +93,26 @@ def _play(policy: Policy, env_factory: EnvFactory, env_seed: int, episodes: int,
                 break
         if progress is not None:
             progress.update(1)
+        if telemetry is not None:
+            telemetry.episodes(env.records)
     return TrainResult(policy.algorithm, policy, env.records, {})
 
 
 def train_random(env_factory: EnvFactory, seed: int, episodes: int,
                  hyperparameters: dict[str, Any] | None = None,
-                 progress: Progress | None = None) -> TrainResult:
+                 progress: Progress | None = None, *,
+                 telemetry: Telemetry | None = None) -> TrainResult:
     """Play ``episodes`` episodes with uniformly random valid actions (nothing to learn)."""
     seeds = trial_seeds(seed)  # the policy's draws are not the environment's
-    return _play(RandomPolicy(seeds.learner), env_factory, seeds.env, episodes, progress)
+    return _play(RandomPolicy(seeds.learner), env_factory, seeds.env, episodes, progress,
+                 telemetry)
 
 
 def train_greedy(env_factory: EnvFactory, seed: int, episodes: int,
                  hyperparameters: dict[str, Any] | None = None,
-                 progress: Progress | None = None) -> TrainResult:
+                 progress: Progress | None = None, *,
+                 telemetry: Telemetry | None = None) -> TrainResult:
     """Play ``episodes`` episodes with the greedy heuristic (nothing to learn)."""
     problem = env_factory().unwrapped.problem
-    return _play(GreedyPolicy(problem), env_factory, trial_seeds(seed).env, episodes, progress)
+    return _play(GreedyPolicy(problem), env_factory, trial_seeds(seed).env, episodes, progress,
+                 telemetry)

@@ -7,20 +7,30 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from hrc_asp.policies.episode_log import EpisodeLogger
+from hrc_asp.policies.telemetry import Telemetry
 
 
 class EpisodeBudgetCallback(BaseCallback):
-    """Stops Stable-Baselines3 training when the logger's episode budget is used up."""
+    """Stops Stable-Baselines3 training when the logger's episode budget is used up.
 
-    def __init__(self, logger: EpisodeLogger, progress: Any = None) -> None:
+    With ``telemetry``, each finished episode's metrics are recorded and the model's logger
+    (the telemetry's, with the learner's own scalars) dumped, once per episode.
+    """
+
+    def __init__(self, logger: EpisodeLogger, progress: Any = None,
+                 telemetry: Telemetry | None = None) -> None:
         super().__init__()
         self.episode_logger = logger
         self.progress = progress  # anything with update(n), e.g. a tqdm bar
+        self.telemetry = telemetry
         self._seen = 0
 
     def _on_step(self) -> bool:
         done = len(self.episode_logger.records)
-        if self.progress is not None and done > self._seen:
-            self.progress.update(done - self._seen)
+        if done > self._seen:
+            if self.progress is not None:
+                self.progress.update(done - self._seen)
+            if self.telemetry is not None:
+                self.telemetry.episodes(self.episode_logger.records)
         self._seen = done
         return not self.episode_logger.exhausted

@@ -54,6 +54,7 @@ from hrc_asp.policies.masking import (
     valid_action_mask,
 )
 from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.seeding import trial_seeds
 
 DEFAULTS: dict[str, Any] = {  # SB3 DQN's; hyperparameters/dqn.toml holds the study's
@@ -193,8 +194,10 @@ class MaskedDQN(DQN):
 
 def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
               hyperparameters: dict[str, Any] | None = None,
-              progress: Progress | None = None) -> TrainResult:
-    """SB3 DQN with masked greedy selection, exploration and target max."""
+              progress: Progress | None = None, *,
+              telemetry: Telemetry | None = None) -> TrainResult:
+    """SB3 DQN with masked greedy selection, exploration and target max (``telemetry``:
+    SB3's scalars and the episode metrics, see :mod:`hrc_asp.policies.telemetry`)."""
     hp = merge_hyperparameters("DQN", DEFAULTS, hyperparameters)
     if hp["activation_fn"] not in ACTIVATIONS:
         raise ConfigurationError(f"DQN activation_fn must be one of {', '.join(ACTIVATIONS)}, "
@@ -221,10 +224,12 @@ def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
         max_grad_norm=float(hp["max_grad_norm"]), policy_kwargs=policy_kwargs,
         seed=seeds.learner, device="cpu", verbose=0)
     vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
+    if telemetry is not None:
+        model.set_logger(telemetry.logger)
     # Masked learners take exactly n_tasks steps an episode; a little more than the budget lets
     # the episode budget, not the step limit, end training (the schedules hardly notice).
     model.learn(total_timesteps=episodes * problem.n_tasks + int(hp["train_freq"]),
-                callback=EpisodeBudgetCallback(env, progress))
+                callback=EpisodeBudgetCallback(env, progress, telemetry))
     if len(env.records) != episodes:
         raise RuntimeError(f"dqn: {len(env.records)} episodes logged, expected {episodes}")
     return TrainResult("dqn", SB3Policy(model, "dqn"), env.records, hp)

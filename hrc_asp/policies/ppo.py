@@ -14,6 +14,7 @@ from hrc_asp.policies.actor_critic import (
 )
 from hrc_asp.policies.base import EnvFactory, Progress, TrainResult
 from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.telemetry import Telemetry
 
 # Defaults (sb3-contrib's MaskablePPO), overridden by hyperparameters/ppo.toml (the study's
 # choice) and then by the caller's dict.
@@ -45,10 +46,11 @@ _MODEL_KEYS = ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "g
 
 def train_ppo(env_factory: EnvFactory, seed: int, episodes: int,
               hyperparameters: dict[str, Any] | None = None,
-              progress: Progress | None = None) -> TrainResult:
+              progress: Progress | None = None, *,
+              telemetry: Telemetry | None = None) -> TrainResult:
     """sb3-contrib ``MaskablePPO`` (clipped PPO with action masks), a modern reference."""
     hp = actor_critic_hyperparameters("PPO", PPO_DEFAULTS, hyperparameters)
     kwargs = {key: hp[key] for key in _MODEL_KEYS}
     model, records = learn_masked_actor_critic("ppo", kwargs, hp, env_factory, seed, episodes,
-                                               progress)
+                                               progress, telemetry)
     return TrainResult("ppo", SB3Policy(model, "ppo"), records, hp)

@@ -35,6 +35,7 @@ from hrc_asp.policies.saved import (
     one_line,
     write_npz,
 )
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
 from hrc_asp.seeding import trial_seeds
 
@@ -213,8 +214,14 @@ def _check_keys(path: Path, policy: QTablePolicy, keys: np.ndarray) -> None:
 
 def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
                     hyperparameters: dict[str, Any] | None = None,
-                    progress: Progress | None = None) -> TrainResult:
-    """Tabular Q-Learning: masked epsilon-greedy behaviour, eq. 5 update with a masked max."""
+                    progress: Progress | None = None, *,
+                    telemetry: Telemetry | None = None) -> TrainResult:
+    """Tabular Q-Learning: masked epsilon-greedy behaviour, eq. 5 update with a masked max.
+
+    With ``telemetry``, each episode records its epsilon (``rollout/exploration_rate``), the
+    mean squared TD error of its updates (``train/loss``), the table's size
+    (``train/states``) and the episode metrics.
+    """
     hp = merge_hyperparameters("Q-Learning", DEFAULTS, hyperparameters)
     env = logged_env(env_factory, episodes)
     n = env.unwrapped.problem.n_tasks
@@ -233,6 +240,7 @@ def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
         reset_seed = None
         state = state_key(observation, n)
         mask = info["action_mask"]
+        squared_td = 0.0
         while True:
             valid = np.flatnonzero(mask)
             q = policy.values(state)
@@ -248,11 +256,18 @@ def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
             else:
                 next_q = policy.values(next_state)
                 target = reward + gamma * float(next_q[mask].max()) if mask.any() else reward
+            if telemetry is not None:
+                squared_td += (target - q[action]) ** 2
             q[action] = (1.0 - alpha) * q[action] + alpha * target  # eq. 5
             state = next_state
             if terminated or truncated:
                 break
         if progress is not None:
             progress.update(1)
+        if telemetry is not None:
+            telemetry.episodes(env.records, **{
+                "rollout/exploration_rate": epsilon, "train/learning_rate": alpha,
+                "train/loss": squared_td / max(1, env.records[-1].steps),
+                "train/states": len(policy.table)})
     return TrainResult("qlearning", policy, env.records, hp)
 

@@ -54,6 +54,7 @@ from hrc_asp.policies.saved import (
     one_line,
     write_npz,
 )
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS, show_value
 from hrc_asp.seeding import trial_seeds
 
@@ -271,8 +272,15 @@ class _Learner:
 
 def train_model_based(env_factory: EnvFactory, seed: int, episodes: int,
                       hyperparameters: dict[str, Any] | None = None,
-                      progress: Progress | None = None) -> TrainResult:
-    """Thompson sampling on a learned time model and preference belief (see the module)."""
+                      progress: Progress | None = None, *,
+                      telemetry: Telemetry | None = None) -> TrainResult:
+    """Thompson sampling on a learned time model and preference belief (see the module).
+
+    With ``telemetry``, each episode records whether it followed a plan (``train/planned``),
+    the rules not yet ruled out (``train/live_rules``), the time model's error on the
+    episode's sequence before learning from it (``train/time_error``, t.u.) and the episode
+    metrics.
+    """
     hp = merge_hyperparameters("model-based", DEFAULTS, hyperparameters)
     env = logged_env(env_factory, episodes)
     n = int(env.action_space.n)
@@ -299,10 +307,19 @@ def train_model_based(env_factory: EnvFactory, seed: int, episodes: int,
             learner.tools[action] = _digits(observation, n)[1]
             if terminated or truncated:
                 break
+        scalars: dict[str, float] = {}
+        if telemetry is not None:
+            scalars = {"train/planned": planned is not None,
+                       "train/live_rules": int(learner.rules.live.sum())}
+            if terminated and learner.time is not None:  # the model's guess, before learning
+                guess = float(learner.time.mean() @ features(sequence, learner.tools))
+                scalars["train/time_error"] = abs(guess - float(info["assembly_time"]))
         if terminated:
             learner.learn(sequence, float(info["assembly_time"]), bool(info["unwanted"]))
         if progress is not None:
             progress.update(1)
+        if telemetry is not None:
+            telemetry.episodes(env.records, **scalars)
     policy = learner.policy()
     if not policy.found_wanted:
         warnings.warn(f"model-based: no wanted sequence found in {episodes} episodes (every "

@@ -128,9 +128,18 @@ class RainbowDQN(DQN):
         self._parameters = list(self.q_net.parameters())  # the trained ones (not the target's)
         self._actor = NumpyActor(self.q_net) if NumpyActor.supports(self.q_net) else None
         self._noise: np.ndarray | None = None
+        self._recording = False  # whether the logger writes anywhere (set when learning starts)
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        result = super()._setup_learn(*args, **kwargs)
+        # SB3's DQN records at every step and gradient step; here only when the logger has an
+        # output (TensorBoard, stdout, ...), so that training without one pays nothing.
+        self._recording = bool(self.logger.output_formats)
+        return result
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_rng", "_parameters", "_actor", "_noise"]
+        return [*super()._excluded_save_params(), "_rng", "_parameters", "_actor", "_noise",
+                "_recording"]
 
     # ------------------------------------------------------------------ schedules
     def _progress(self, episodes: int | None) -> float:
@@ -158,6 +167,8 @@ class RainbowDQN(DQN):
             polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
             polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
         self.exploration_rate = self._epsilon()
+        if self._recording:
+            self.logger.record("rollout/exploration_rate", self.exploration_rate)
 
     # ------------------------------------------------------------------ acting
     def _random_actions(self, obs: np.ndarray) -> np.ndarray:
@@ -212,7 +223,7 @@ class RainbowDQN(DQN):
         noise (noisy nets) or epsilon-greedy. Masked models only ever return valid actions."""
         if isinstance(observation, dict):
             raise ConfigurationError("RainbowDQN takes array observations "
-                                     "(dict_observation=False)")
+                                     "(observation_format='flat')")
         obs = np.asarray(observation)
         shape = self.observation_space.shape
         vectorized = obs.ndim > len(shape)
@@ -268,6 +279,7 @@ class RainbowDQN(DQN):
         buffer = self.replay_buffer
         prioritized = isinstance(buffer, PrioritizedReplayBuffer)
         beta = self.prioritized_beta()
+        losses_seen: list[th.Tensor] = []
         for _ in range(gradient_steps):
             if prioritized:
                 batch = buffer.sample_prioritized(batch_size, beta, env=self._vec_normalize_env)
@@ -286,5 +298,12 @@ class RainbowDQN(DQN):
             self.policy.optimizer.step()
             if prioritized:
                 buffer.update_priorities(batch.indices, priorities.cpu().numpy())
+            if self._recording:
+                losses_seen.append(loss.detach())
         self._n_updates += gradient_steps
+        if self._recording:  # SB3 DQN's scalars (learning_rate: _update_learning_rate)
+            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+            self.logger.record("train/loss", float(th.stack(losses_seen).mean()))
+            if prioritized:
+                self.logger.record("train/prioritized_beta", beta)
 

@@ -24,6 +24,7 @@ from hrc_asp.policies.masking import prerequisite_matrix
 from hrc_asp.policies.rainbow.agent import RainbowDQN, RainbowPolicy
 from hrc_asp.policies.rainbow.distributional import check_support
 from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.seeding import trial_seeds
 
 #: The trainers' hyperparameters (``hyperparameters/rainbow*.toml`` override them).
@@ -104,12 +105,13 @@ def build_rainbow(env: Any, hp: dict[str, Any], seed: int | None,
 
 
 def _train(name: str, masked: bool, env_factory: EnvFactory, seed: int, episodes: int,
-           hyperparameters: dict[str, Any] | None, progress: Progress | None) -> TrainResult:
+           hyperparameters: dict[str, Any] | None, progress: Progress | None,
+           telemetry: Telemetry | None = None) -> TrainResult:
     hp = rainbow_hyperparameters(hyperparameters)
     env = logged_env(env_factory, episodes)
     base = env.unwrapped
     if isinstance(env.observation_space, spaces.Dict):
-        raise ConfigurationError(f"{name} needs array observations (dict_observation=False)")
+        raise ConfigurationError(f"{name} needs array observations (observation_format='flat')")
     if not masked and getattr(base, "invalid_action", None) == "raise":
         raise ConfigurationError(f"{name} is unmasked: build its environment with "
                                  "invalid_action='penalize' (or 'terminate'), not 'raise'")
@@ -122,24 +124,30 @@ def _train(name: str, masked: bool, env_factory: EnvFactory, seed: int, episodes
     seeds = trial_seeds(seed)
     model = build_rainbow(env, hp, seeds.learner, prerequisites, episodes)
     model.get_env().seed(seeds.env)  # SB3 seeded the env with its own seed: give it its own
+    if telemetry is not None:
+        model.set_logger(telemetry.logger)
     # An upper bound on the steps; the callback stops training after exactly `episodes`.
     max_steps = int(getattr(base, "max_steps", 10 * base.problem.n_tasks))
     model.learn(total_timesteps=(episodes + 1) * max_steps,
-                callback=EpisodeBudgetCallback(env, progress), log_interval=None)
+                callback=EpisodeBudgetCallback(env, progress, telemetry), log_interval=None)
     assert len(env.records) == episodes, (len(env.records), episodes)
     return TrainResult(name, SB3Policy(model, name), env.records, hp)
 
 
 def train_rainbow(env_factory: EnvFactory, seed: int, episodes: int,
                   hyperparameters: dict[str, Any] | None = None,
-                  progress: Progress | None = None) -> TrainResult:
+                  progress: Progress | None = None, *,
+                  telemetry: Telemetry | None = None) -> TrainResult:
     """Rainbow without action masks, as in the paper (run the env with
     ``invalid_action="penalize"``: an invalid action costs -1 and changes nothing)."""
-    return _train("rainbow", False, env_factory, seed, episodes, hyperparameters, progress)
+    return _train("rainbow", False, env_factory, seed, episodes, hyperparameters, progress,
+                  telemetry)
 
 
 def train_rainbow_masked(env_factory: EnvFactory, seed: int, episodes: int,
                          hyperparameters: dict[str, Any] | None = None,
-                         progress: Progress | None = None) -> TrainResult:
+                         progress: Progress | None = None, *,
+                         telemetry: Telemetry | None = None) -> TrainResult:
     """Rainbow with action masks in selection, exploration and the target's next-action argmax."""
-    return _train("rainbow-masked", True, env_factory, seed, episodes, hyperparameters, progress)
+    return _train("rainbow-masked", True, env_factory, seed, episodes, hyperparameters, progress,
+                  telemetry)
