@@ -19,7 +19,7 @@ from hrc_asp.cli import build_parser, main
 from hrc_asp.seeding import MAX_SEED, check_seeds, spawn_seeds
 
 COMMANDS = ("validate", "stats", "solve", "generate", "reproduce", "train", "sequence", "plot",
-            "scale", "train-hrc", "hrc-study", "play")
+            "scale", "train-hrc", "hrc-study", "play", "tune")
 
 
 # ----------------------------------------------------------------------------- the package
@@ -156,3 +156,12 @@ def test_console_script_version() -> None:
     assert exe is not None
     result = subprocess.run([exe, "--version"], capture_output=True, text=True, check=False)
     assert result.returncode == 0 and result.stdout == f"hrc-asp {hrc_asp.__version__}\n"
+
+
+def test_the_command_line_starts_without_the_learning_libraries() -> None:
+    """`hrc-asp stats`, `validate` and `solve` must not pay for torch and SB3 at start-up."""
+    code = ("import sys, hrc_asp.cli; print(' '.join(m for m in ('torch', 'stable_baselines3', "
+            "'sb3_contrib', 'optuna', 'matplotlib', 'tensorboard') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == ""

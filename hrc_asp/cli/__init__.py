@@ -1,9 +1,10 @@
-"""The ``hrc-asp`` command line: one sub-command per job, in four groups.
+"""The ``hrc-asp`` command line: one sub-command per job, in five groups.
 
 :mod:`~hrc_asp.cli.problem_commands` (``validate``, ``stats``, ``solve``, ``generate``),
 :mod:`~hrc_asp.cli.study_commands` (``reproduce``, ``train``, ``sequence``, ``plot``),
 :mod:`~hrc_asp.cli.scale_commands` (``scale``) and
-:mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``play``); what they share is in
+:mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``play``) and
+:mod:`~hrc_asp.cli.tune_commands` (``tune``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
 written), 2 bad input, 130 interrupted.
 """
@@ -21,6 +22,7 @@ from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.problem_commands import add_problem_commands
 from hrc_asp.cli.scale_commands import add_scale_commands
 from hrc_asp.cli.study_commands import add_study_commands
+from hrc_asp.cli.tune_commands import add_tune_commands
 from hrc_asp.errors import HrcAspError
 
 
@@ -37,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_study_commands(commands, shared_help)
     add_scale_commands(commands, shared_help)
     add_hrc_commands(commands, shared_help)
+    add_tune_commands(commands, shared_help)
     return parser
 
 

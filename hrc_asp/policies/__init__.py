@@ -19,6 +19,7 @@ from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.base import Policy, TrainResult, merge_hyperparameters, rollout
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, one_line, read_policy_json
+from hrc_asp.policies.search_space import Dimension, parse_search_space
 
 
 @dataclass(frozen=True)
@@ -43,11 +44,34 @@ class Algorithm:
         return getattr(importlib.import_module(self.module), self.policy_class)
 
     def hyperparameters(self) -> dict[str, Any]:
-        """The study's hyperparameters (``hyperparameters/<name>.toml``, table ``[params]``)."""
+        """The study's hyperparameters (``hyperparameters/<name>.toml``, table ``[params]``;
+        its ``[search]`` table is for ``hrc-asp tune`` only, see :meth:`search_space`)."""
         path = resources.files("hrc_asp.policies") / "hyperparameters" / f"{self.name}.toml"
         if not path.is_file():
             return {}
         return dict(tomllib.loads(path.read_text(encoding="utf-8")).get("params", {}))
+
+    def search_space(self, file: str | Path | None = None) -> tuple[Dimension, ...]:
+        """The hyperparameters ``hrc-asp tune`` searches: the ``[search]`` table of ``file``
+        (default: the shipped ``hyperparameters/<name>.toml``), checked against the trainer's
+        defaults; empty when there is none. A malformed one raises
+        :class:`~hrc_asp.errors.ConfigurationError`, naming the file and the key."""
+        if file is None:
+            path: Any = resources.files("hrc_asp.policies") / "hyperparameters" / \
+                f"{self.name}.toml"
+            where = f"hyperparameters/{self.name}.toml"
+            if not path.is_file():
+                return ()
+        else:
+            path, where = Path(file), str(file)
+        try:
+            document = tomllib.loads(path.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigurationError(f"{where}: not valid TOML ({exc})") from None
+        table = document.get("search")
+        if table is None:
+            return ()
+        return parse_search_space(where, self.name, table, self.merged_hyperparameters())
 
     def merged_hyperparameters(self, given: dict[str, Any] | None = None) -> dict[str, Any]:
         """What the trainer runs with: its defaults, ``given`` over them (unknown keys raise)."""

@@ -1,0 +1,98 @@
+"""The tuning command of ``hrc-asp``: ``tune``, a resumable Optuna search of one learner."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from hrc_asp.cli.common import (
+    MAX_SEED,
+    MAX_SEEDS,
+    SEED_HELP,
+    _positive_int,
+    _seconds,
+    _seed,
+    _seeds,
+    limit_threads,
+)
+from hrc_asp.output import terminal_safe
+from hrc_asp.policies import ALGORITHMS
+
+
+def _shown_row(row: dict[str, Any], names: list[str]) -> str:
+    values = ", ".join(f"{name} = {row[name]:.4g}" if isinstance(row[name], float)
+                       else f"{name} = {row[name]}" for name in names)
+    return (f"gap {row['value']:.3f} t.u. (final time {row['final_time']:.3f}, unwanted "
+            f"{row['unwanted']:.1f} a seed): {values}")
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import optuna
+
+    from hrc_asp.experiments.tuning import (  # optuna: this command only
+        TuneConfig,
+        run_tune,
+        tunable_space,
+    )
+
+    limit_threads(1)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    config = TuneConfig(args.algorithm, args.problem, args.stochastic, args.episodes,
+                        args.seeds, args.trials, args.seed, args.timeout)
+    tunable_space(config.algorithm)  # a learner without a [search] table: one line, exit 2
+    out = args.out or Path("runs") / "tune" / config.study_name
+    print(f"study {config.study_name}: {config.trials} trials x {len(config.seeds)} seeds x "
+          f"{config.episodes} episodes -> {terminal_safe(out)}", flush=True)
+
+    def done(row: dict[str, Any]) -> None:
+        names = [k for k in row if k not in ("trial", "value", "final_time", "unwanted")]
+        print(f"trial {row['trial']}/{config.trials}: {_shown_row(row, names)}", flush=True)
+
+    result = run_tune(config, out, on_trial=done)
+    kept = result.complete - result.ran
+    print(f"{result.complete} trials complete ({result.ran} run now"
+          f"{f', {kept} kept from before' if kept else ''}) in "
+          f"{result.wall_time_s:.1f} s; optimum {result.optimum:g} t.u.")
+    if result.best is None:
+        print("no trial complete")
+        return 1
+    names = [k for k in result.best if k not in ("trial", "value", "final_time", "unwanted")]
+    print(f"best: trial {result.best['trial']}, {_shown_row(result.best, names)}")
+    print(f"wrote {terminal_safe(out / 'best.toml')} and {terminal_safe(out / 'trials.csv')}")
+    return 0
+
+
+def add_tune_commands(commands: Any, problem_help: str) -> None:
+    """Add ``tune`` to the ``hrc-asp`` parser.
+
+    :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
+    :param problem_help: the help text of a problem argument
+    """
+    tune = commands.add_parser(
+        "tune", help="search one learner's hyperparameters (Optuna, resumable)",
+        description="A TPE search over the [search] table of the learner's hyperparameter "
+                    "file: each trial trains with its values over the file's [params], once "
+                    "per seed, and scores the mean over seeds of the last 100 episodes' "
+                    "deterministic time minus the exact optimum. The study is kept in "
+                    "OUT/study.log, so a rerun of the same command resumes it (--trials is the "
+                    "total); OUT/trials.csv lists the trials, OUT/best.toml holds the best "
+                    "one's hyperparameters.")
+    tune.add_argument("algorithm", choices=list(ALGORITHMS), metavar="ALGO",
+                      help=f"one of: {', '.join(ALGORITHMS)} (with a [search] table)")
+    tune.add_argument("--problem", default="airplane", help=problem_help)
+    tune.add_argument("--stochastic", action="store_true", help="stochastic task times")
+    tune.add_argument("--episodes", type=_positive_int, default=10_000,
+                      help="training episodes per seed of a trial (default: 10000)")
+    tune.add_argument("--seeds", type=_seeds, default=(0, 1, 2),
+                      help=f"training seeds of every trial: a count (3), a list (1,3,7) or a "
+                           f"range (0-2; the default); at most {MAX_SEEDS}, each 0 to "
+                           f"{MAX_SEED}")
+    tune.add_argument("--trials", type=_positive_int, default=20,
+                      help="complete trials in all, earlier runs' included (default: 20)")
+    tune.add_argument("--seed", type=_seed, default=0, help="the sampler's " + SEED_HELP)
+    tune.add_argument("--out", type=Path, default=None,
+                      help="run folder (default: runs/tune/ALGO-SETTING)")
+    tune.add_argument("--timeout", type=_seconds, default=None, metavar="SECONDS",
+                      help="start no trial after this many seconds of this run")
+    tune.set_defaults(run=_cmd_tune)

@@ -1,0 +1,128 @@
+"""The hyperparameter search space a learner's TOML declares in its ``[search]`` table.
+
+Beside ``[params]`` (the values training uses), a hyperparameter file may hold ``[search]``:
+one entry per hyperparameter to search, each either a range or a list of choices::
+
+    [search]
+    learning_rate = { low = 1e-4, high = 1e-2, log = true }   # a float range, log-uniform
+    batch_size = { low = 32, high = 256, step = 32 }           # an integer range, on a grid
+    net_arch = { choices = [[64, 64], [128, 128]] }            # any values of the key's type
+
+A key must be a hyperparameter of that learner, and its bounds or choices of the type of the
+learner's default (an integer range for an integer, a float range for a float, choices for
+anything). Training ignores the table; ``hrc-asp tune`` searches it
+(:mod:`hrc_asp.experiments.tuning`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.policies.base import check_hyperparameter_type
+
+_RANGE_FIELDS = frozenset({"low", "high", "log", "step"})
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched hyperparameter: a range (``low``..``high``) or a list of ``choices``."""
+
+    name: str
+    kind: str  # "float", "int" or "choices"
+    low: float | int | None = None
+    high: float | int | None = None
+    log: bool = False
+    step: float | int | None = None
+    choices: tuple[Any, ...] = ()
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def parse_search_space(where: str, learner: str, table: object,
+                       defaults: dict[str, Any]) -> tuple[Dimension, ...]:
+    """The dimensions of a ``[search]`` table, checked against the learner's ``defaults``.
+
+    :param where: the file, for messages (every error names it and the key)
+    :param learner: the learner's name, for messages
+    :raises ConfigurationError: an unknown key, a malformed entry, or values not of the type
+        of the key's default
+    """
+    if not isinstance(table, dict):
+        raise ConfigurationError(f"{where}: [search] must be a table, got {type(table).__name__}")
+    dimensions = []
+    for key, spec in table.items():
+        def fail(why: str, key: str = key) -> ConfigurationError:
+            return ConfigurationError(f"{where}: [search] {key}: {why}")
+
+        if key not in defaults:
+            raise fail(f"not a {learner} hyperparameter (known: {', '.join(defaults)})")
+        if not isinstance(spec, dict):
+            raise fail("must be a table such as { low = 1e-4, high = 1e-2, log = true } or "
+                       "{ choices = [...] }")
+        default = defaults[key]
+        if "choices" in spec:
+            dimensions.append(_choices(key, spec, learner, default, fail))
+        else:
+            dimensions.append(_range(key, spec, default, fail))
+    return tuple(dimensions)
+
+
+def _choices(key: str, spec: dict[str, Any], learner: str, default: object, fail: Any
+             ) -> Dimension:
+    extra = sorted(set(spec) - {"choices"})
+    if extra:
+        raise fail(f"a list of choices takes no {extra[0]!r}")
+    choices = spec["choices"]
+    if not isinstance(choices, list) or not choices:
+        raise fail("choices must be a non-empty list")
+    for value in choices:
+        try:
+            check_hyperparameter_type(learner, key, value, default)
+        except ConfigurationError as exc:
+            raise fail(f"choice {value!r}: {exc}") from None
+    if len({repr(value) for value in choices}) != len(choices):
+        raise fail("choices repeat")
+    return Dimension(key, "choices", choices=tuple(choices))
+
+
+def _range(key: str, spec: dict[str, Any], default: object, fail: Any) -> Dimension:
+    extra = sorted(set(spec) - _RANGE_FIELDS)
+    if extra:
+        raise fail(f"unknown field {extra[0]!r} (a range has low, high, log, step; a list "
+                   "has choices)")
+    if "low" not in spec or "high" not in spec:
+        raise fail("a range needs low and high (or give choices)")
+    low, high, log, step = spec["low"], spec["high"], spec.get("log", False), spec.get("step")
+    if isinstance(default, bool) or not _number(default):
+        raise fail(f"its default {default!r} is not a number: give choices instead of a range")
+    if not isinstance(log, bool):
+        raise fail(f"log must be true or false, got {log!r}")
+    integer = isinstance(default, int)  # a float's range is a float range, 0 and 2 too
+    for name, value in (("low", low), ("high", high), ("step", step)):
+        if value is None:
+            continue
+        if not _number(value) or not math.isfinite(value):
+            raise fail(f"{name} must be a finite number, got {value!r}")
+        if isinstance(default, int) and not isinstance(value, int):
+            raise fail(f"{name} must be an integer like the default {default!r}, got {value!r}")
+    if not low < high:
+        raise fail(f"low must be below high, got {low!r} and {high!r}")
+    if log and low <= 0:
+        raise fail(f"a log range needs low > 0, got {low!r}")
+    if step is not None and step <= 0:
+        raise fail(f"step must be positive, got {step!r}")
+    if log and step is not None:
+        raise fail("a range takes log or step, not both")
+    if integer:
+        return Dimension(key, "int", int(low), int(high), log, None if step is None else
+                         int(step))
+    return Dimension(key, "float", float(low), float(high), log,
+                     None if step is None else float(step))
+
+
+__all__ = ["Dimension", "parse_search_space"]
