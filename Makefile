@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: run test lint bench clean wheel-check
+.PHONY: run test lint bench clean wheel-check rllib-check
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,23 @@ wheel-check: $(STAMP)
 	$(WHEEL_DIR)/venv/bin/pip install --quiet -c constraints.txt $(WHEEL_DIR)/dist/*.whl
 	cd $(WHEEL_DIR) && venv/bin/hrc-asp stats airplane
 
+# RLlib pins its own Gymnasium (ray[rllib] 2.61: gymnasium==1.2.2), so its example runs in a venv
+# of its own: the package with the [rllib] extra, the versions pip chose, then the RLlib tests
+# (tests/rllib, which the main suite does not collect) and the environments' tests under that
+# Gymnasium.
+RLLIB_VENV := .venv-rllib
+RLLIB_STAMP := $(RLLIB_VENV)/.installed-rllib
+$(RLLIB_STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(RLLIB_VENV)
+	$(RLLIB_VENV)/bin/pip install --quiet -c constraints.txt -e '.[rllib]' 'pytest>=8,<10' \
+		'hypothesis>=6.100,<7'
+	touch $(RLLIB_STAMP)
+
+rllib-check: $(RLLIB_STAMP)
+	$(RLLIB_VENV)/bin/python -c "import importlib.metadata as m; print(' '.join(f'{p} {m.version(p)}' for p in ('ray', 'gymnasium', 'pettingzoo', 'supersuit', 'torch', 'numpy')))"
+	$(RLLIB_VENV)/bin/pytest -q tests/rllib tests/test_env.py tests/test_hrc_env.py \
+		tests/test_env_conventions.py
+
 bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_env.py
 	$(BIN)/python scripts/benchmarks/bench_solver.py
@@ -39,4 +56,4 @@ bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_env_scale.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(RLLIB_VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,86 @@
+"""Train Tianshou's masked Rainbow on ``hrc_asp/AssemblySequence-v0``.
+
+    python scripts/examples/tianshou_rainbow.py [--steps 20000] [--seed 0]
+
+Rainbow as Tianshou offers it: a distributional (C51, 51 atoms) dueling network with noisy
+linear layers, 3-step returns, a target network and prioritized replay. The observations are
+``observation_format="tianshou"`` (``Dict(obs=..., mask=...)``), so the greedy action and the
+target's next action are taken among the valid tasks only; the rewards of eq. 16 lie in
+[-1, 1], hence the support [-2, 2].
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tianshou.algorithm.modelfree.c51 import C51Policy
+from tianshou.algorithm.modelfree.rainbow import RainbowDQN
+from tianshou.algorithm.optim import AdamOptimizerFactory
+from tianshou.data import Batch, Collector, PrioritizedVectorReplayBuffer
+from tianshou.env import DummyVectorEnv
+from tianshou.trainer import OffPolicyTrainerParams
+from tianshou.utils.net.common import Net
+from tianshou.utils.net.discrete import NoisyLinear
+
+import hrc_asp  # noqa: F401  (registers the environments)
+
+
+def make_env() -> gym.Env:
+    return gym.make("hrc_asp/AssemblySequence-v0", problem="airplane", invalid_action="raise",
+                    observation_format="tianshou")
+
+
+def noisy_linear(inputs: int, outputs: int) -> NoisyLinear:
+    return NoisyLinear(inputs, outputs, 0.1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    train_envs = DummyVectorEnv([make_env for _ in range(4)])
+    test_envs = DummyVectorEnv([make_env for _ in range(2)])
+    train_envs.seed(args.seed)
+    test_envs.seed(args.seed + 1)
+    env = make_env()
+
+    atoms = 51
+    net = Net(state_shape=env.observation_space["obs"].shape, action_shape=env.action_space.n,
+              hidden_sizes=[128, 128], softmax=True, num_atoms=atoms,
+              dueling_param=({"linear_layer": noisy_linear}, {"linear_layer": noisy_linear}))
+    # Noisy layers explore, so no epsilon.
+    policy = C51Policy(model=net, action_space=env.action_space, num_atoms=atoms,
+                       v_min=-2.0, v_max=2.0)
+    algorithm = RainbowDQN(policy=policy, optim=AdamOptimizerFactory(lr=1e-3), gamma=0.99,
+                           n_step_return_horizon=3, target_update_freq=100)
+    buffer = PrioritizedVectorReplayBuffer(20_000, len(train_envs), alpha=0.6, beta=0.4,
+                                           weight_norm=True)
+    algorithm.run_training(OffPolicyTrainerParams(
+        training_collector=Collector(algorithm, train_envs, buffer, exploration_noise=True),
+        test_collector=Collector(algorithm, test_envs),
+        max_epochs=1, epoch_num_steps=args.steps, collection_step_num_env_steps=16,
+        test_step_num_episodes=2, batch_size=64, update_step_num_gradient_steps_per_sample=0.25,
+        show_progress=False, verbose=False))
+
+    policy.eval()  # the greedy policy, once
+    observation, info = env.reset(seed=args.seed)
+    done = False
+    with torch.no_grad():
+        while not done:
+            batch = Batch(obs=Batch(obs=observation["obs"][None], mask=observation["mask"][None]),
+                          info={})
+            observation, _, terminated, truncated, info = env.step(int(policy(batch).act[0]))
+            done = terminated or truncated
+    print(f"Tianshou Rainbow after {args.steps} steps: {info['deterministic_time']:g} t.u., "
+          f"sequence {env.unwrapped.sequence()}{' (unwanted)' if info['unwanted'] else ''}")
+
+
+if __name__ == "__main__":
+    main()
