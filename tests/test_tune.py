@@ -12,6 +12,7 @@ from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 from hrc_asp.cli import main
+from hrc_asp.cli.common import _seeds
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.tuning import (
     BEST_FILE,
@@ -160,6 +161,24 @@ def test_another_study_in_the_same_folder_is_refused(tmp_path: Path) -> None:
     assert (tmp_path / TRIALS_FILE).read_text() == before
 
 
+def test_the_command_reports_a_broken_trial_and_goes_on(tmp_path: Path, monkeypatch,
+                                                        capsys) -> None:
+    import hrc_asp.experiments.tuning as tuning
+
+    def broken(config, hyperparameters, optimum):
+        raise ValueError("loss is NaN")
+
+    monkeypatch.setattr(tuning, "evaluate", broken)
+    out = tmp_path / "run"
+    assert main(["tune", "qlearning", "--episodes", "10", "--seeds", "0-0", "--trials", "2",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("training failed, scored worst (ValueError: loss is NaN)") == 3
+    rows = (out / TRIALS_FILE).read_text().splitlines()
+    assert rows[0].endswith(",error") and rows[1].endswith(",ValueError: loss is NaN")
+    assert "--seeds 0-0" in (out / BEST_FILE).read_text()
+
+
 def test_a_trial_whose_training_breaks_is_scored_worst_and_the_study_goes_on(
         tmp_path: Path, monkeypatch) -> None:
     import hrc_asp.experiments.tuning as tuning
@@ -184,13 +203,16 @@ def test_a_trial_whose_training_breaks_is_scored_worst_and_the_study_goes_on(
 def test_seeds_text_is_what_seeds_takes() -> None:
     assert seeds_text((0, 1, 2)) == "0-2"
     assert seeds_text((1, 3, 4, 5, 9)) == "1,3-5,9"
+    assert seeds_text((3,)) == "3-3" and _seeds("3-3") == (3,)  # "3" would mean 3 seeds
+    for seeds in ((0, 1, 2), (1, 3, 4, 5, 9), (7,), (0, 2)):
+        assert _seeds(seeds_text(seeds)) == seeds
 
 
 # ----------------------------------------------------------------------------- the command
 
 
 @pytest.mark.parametrize(("argv", "expected"), [
-    (["tune", "greedy"], "greedy.toml has no [search] table"),
+    (["tune", "greedy"], "argument ALGO: invalid choice: 'greedy'"),
     (["tune", "nosuch"], "argument ALGO: invalid choice"),
     (["tune", "qlearning", "--seeds", "3-1"], "argument --seeds: the range 3-1 is empty"),
     (["tune", "qlearning", "--trials", "0"], "argument --trials: expected a positive integer"),

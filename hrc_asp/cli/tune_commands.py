@@ -19,10 +19,15 @@ from hrc_asp.cli.common import (
 from hrc_asp.output import terminal_safe
 from hrc_asp.policies import ALGORITHMS
 
+SHOWN_APART = ("trial", "value", "final_time", "unwanted", "error")
 
-def _shown_row(row: dict[str, Any], names: list[str]) -> str:
-    values = ", ".join(f"{name} = {row[name]:.4g}" if isinstance(row[name], float)
-                       else f"{name} = {row[name]}" for name in names)
+
+def _shown_row(row: dict[str, Any]) -> str:
+    values = ", ".join(f"{name} = {value:.4g}" if isinstance(value, float)
+                       else f"{name} = {value}"
+                       for name, value in row.items() if name not in SHOWN_APART)
+    if row.get("error"):
+        return f"training failed, scored worst ({terminal_safe(row['error'])}): {values}"
     return (f"gap {row['value']:.3f} t.u. (final time {row['final_time']:.3f}, unwanted "
             f"{row['unwanted']:.1f} a seed): {values}")
 
@@ -46,8 +51,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
           f"{config.episodes} episodes -> {terminal_safe(out)}", flush=True)
 
     def done(row: dict[str, Any]) -> None:
-        names = [k for k in row if k not in ("trial", "value", "final_time", "unwanted")]
-        print(f"trial {row['trial']}/{config.trials}: {_shown_row(row, names)}", flush=True)
+        print(f"trial {row['trial']}/{config.trials}: {_shown_row(row)}", flush=True)
 
     result = run_tune(config, out, on_trial=done)
     kept = result.complete - result.ran
@@ -57,8 +61,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if result.best is None:
         print("no trial complete")
         return 1
-    names = [k for k in result.best if k not in ("trial", "value", "final_time", "unwanted")]
-    print(f"best: trial {result.best['trial']}, {_shown_row(result.best, names)}")
+    print(f"best: trial {result.best['trial']}, {_shown_row(result.best)}")
     print(f"wrote {terminal_safe(out / 'best.toml')} and {terminal_safe(out / 'trials.csv')}")
     return 0
 
@@ -78,8 +81,10 @@ def add_tune_commands(commands: Any, problem_help: str) -> None:
                     "OUT/study.log, so a rerun of the same command resumes it (--trials is the "
                     "total); OUT/trials.csv lists the trials, OUT/best.toml holds the best "
                     "one's hyperparameters.")
-    tune.add_argument("algorithm", choices=list(ALGORITHMS), metavar="ALGO",
-                      help=f"one of: {', '.join(ALGORITHMS)} (with a [search] table)")
+    tunable = [name for name, algorithm in ALGORITHMS.items() if algorithm.has_search_space()]
+    tune.add_argument("algorithm", choices=tunable, metavar="ALGO",
+                      help=f"one of: {', '.join(tunable)} (the learners whose hyperparameter "
+                           "file has a [search] table)")
     tune.add_argument("--problem", default="airplane", help=problem_help)
     tune.add_argument("--stochastic", action="store_true", help="stochastic task times")
     tune.add_argument("--episodes", type=_positive_int, default=10_000,

@@ -123,6 +123,8 @@ def seeds_text(seeds: Sequence[int]) -> str:
         if n + 1 == len(ordered) or ordered[n + 1] != seed + 1:
             parts.append(str(seed) if seed == start else f"{start}-{seed}")
             start = None
+    if len(parts) == 1 and "-" not in parts[0]:
+        return f"{parts[0]}-{parts[0]}"  # a lone number is a count of seeds to --seeds
     return ",".join(parts)
 
 
@@ -289,13 +291,14 @@ def trial_rows(trials: Sequence[FrozenTrial], space: Sequence[Dimension]
                                "unwanted": trial.user_attrs.get("unwanted")}
         for dimension in space:
             row[dimension.name] = trial.params.get(dimension.name)
+        row["error"] = trial.user_attrs.get("error", "")  # a trial whose training broke
         rows.append(row)
     return rows
 
 
 def _csv(rows: list[dict[str, Any]], space: Sequence[Dimension]) -> str:
     buffer = io.StringIO()
-    columns = ["trial", "value", "final_time", "unwanted", *(d.name for d in space)]
+    columns = ["trial", "value", "final_time", "unwanted", *(d.name for d in space), "error"]
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     writer.writerows({k: repr(v) if isinstance(v, float) else v for k, v in row.items()}
@@ -352,8 +355,8 @@ def tunable_space(algorithm: str) -> tuple[Dimension, ...]:
     :class:`~hrc_asp.errors.ConfigurationError`."""
     space = get_algorithm(algorithm).search_space()
     if not space:
-        raise ConfigurationError(f"hyperparameters/{algorithm}.toml has no [search] table: "
-                                 f"{algorithm} has nothing to tune")
+        raise ConfigurationError(f"{algorithm} has no search space (no [search] table in its "
+                                 "hyperparameter file): nothing to tune")
     return space
 
 

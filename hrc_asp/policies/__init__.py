@@ -51,6 +51,12 @@ class Algorithm:
             return {}
         return dict(tomllib.loads(path.read_text(encoding="utf-8")).get("params", {}))
 
+    def has_search_space(self) -> bool:
+        """Whether the shipped hyperparameter file has a ``[search]`` table (read, not
+        checked: that needs the trainer, see :meth:`search_space`)."""
+        path = resources.files("hrc_asp.policies") / "hyperparameters" / f"{self.name}.toml"
+        return path.is_file() and "search" in tomllib.loads(path.read_text(encoding="utf-8"))
+
     def search_space(self, file: str | Path | None = None) -> tuple[Dimension, ...]:
         """The hyperparameters ``hrc-asp tune`` searches: the ``[search]`` table of ``file``
         (default: the shipped ``hyperparameters/<name>.toml``), checked against the trainer's

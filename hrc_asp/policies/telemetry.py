@@ -5,11 +5,12 @@ One :class:`Telemetry` is one training run's folder of event files. Its ``logger
 learners (DQN, A2C, PPO, Rainbow, the human-robot PPO) get it through ``set_logger`` and record
 their own scalars into it (``train/loss``, ``train/entropy_loss``, ``rollout/exploration_rate``,
 ...); the library's own learners (Q-Learning, model-based) record theirs through the same
-``record`` calls. Every learner also records the episode metrics of the shared
-:class:`~hrc_asp.policies.episode_log.EpisodeLogger` once per episode (``episode/reward``,
-``episode/deterministic_time``, ``episode/unwanted``, ``episode/invalid_actions``, ...), and
-then the logger is dumped. The step of every scalar is the number of environment steps taken so
-far, as in SB3.
+``record`` calls. Every learner of the single-agent environment also records the episode
+metrics of the shared :class:`~hrc_asp.policies.episode_log.EpisodeLogger` once per episode
+(``episode/reward``, ``episode/deterministic_time``, ``episode/unwanted``,
+``episode/invalid_actions``, ...), and then the logger is dumped; the human-robot trainers
+record the team's (``hrc_asp.hrc.training``). The step of every scalar is the number of
+environment steps taken so far, as in SB3.
 
 Without telemetry, nothing here runs: the trainers add no callback and make no ``record`` call
 per step. Recording reads numbers and draws no random number, so a run's results are the same
