@@ -103,9 +103,11 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     def human_arguments(parser: argparse.ArgumentParser) -> None:
         parser.add_argument("--problem", default="airplane", help=problem_help)
         parser.add_argument("--human-model", default=None, metavar="MODEL",
-                            help="a registered human model (preference, fatigued, or an "
-                                 "installed plug-in) or module:Class (default: the problem's "
-                                 "[human] model)")
+                            help="a registered human model (preference, fatigued, "
+                                 "fatigued-fast, fatigued-slow, fatigued-slow-recovery, "
+                                 "fatigued-fast-recovery, boltzmann, boltzmann-fatigued, "
+                                 "randomized, or an installed plug-in) or module:Class "
+                                 "(default: the problem's [human] model)")
         parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                             help="a parameter of the human model (repeatable)")
         parser.add_argument("--stochastic", action="store_true", help="stochastic task times")

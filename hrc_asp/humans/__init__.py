@@ -1,7 +1,10 @@
 """Human models for human-robot collaboration: the protocol, built-ins and the plug-in registry."""
 
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
+from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
+from hrc_asp.humans.presets import FATIGUE_PRESETS
+from hrc_asp.humans.randomized import RandomizedHuman
 from hrc_asp.humans.registry import (
     ENTRY_POINT_GROUP,
     get_human_model,
@@ -12,11 +15,15 @@ from hrc_asp.humans.registry import (
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "FATIGUE_PRESETS",
+    "BoltzmannFatiguedHuman",
+    "BoltzmannHuman",
     "Decision",
     "FatiguedHuman",
     "FinishedAssembly",
     "HumanModel",
     "PreferenceHuman",
+    "RandomizedHuman",
     "get_human_model",
     "human_model_names",
     "make_human",

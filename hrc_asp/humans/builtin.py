@@ -52,12 +52,12 @@ class FatiguedHuman(HumanModel):
             value = self.options[key]
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not 0 <= value < math.inf:
-                raise ConfigurationError(f"human model 'fatigued': option {key!r} must be a "
+                raise ConfigurationError(f"human model {self.name!r}: option {key!r} must be a "
                                          f"finite number >= 0, got {value!r}")
             self.options[key] = float(value)
         for key in ("fatigue_limit", "rest_threshold"):
             if self.options[key] > 1:
-                raise ConfigurationError(f"human model 'fatigued': option {key!r} is a fatigue "
+                raise ConfigurationError(f"human model {self.name!r}: option {key!r} is a fatigue "
                                          f"level in [0, 1], got {self.options[key]!r}")
         self._loads = problem.ergonomic_loads
         self._fatigue = 0.0

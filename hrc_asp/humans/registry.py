@@ -21,7 +21,9 @@ from typing import Any
 
 from hrc_asp.errors import ConfigurationError, PluginError
 from hrc_asp.humans.base import HumanModel
+from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
+from hrc_asp.humans.presets import FATIGUE_PRESETS
 from hrc_asp.problem.model import AssemblyProblem
 
 ENTRY_POINT_GROUP = "hrc_asp.human_models"
@@ -106,3 +108,8 @@ def make_human(spec: str | type[HumanModel] | None, problem: AssemblyProblem,
 
 register_human_model(PreferenceHuman.name, PreferenceHuman)
 register_human_model(FatiguedHuman.name, FatiguedHuman)
+register_human_model(BoltzmannHuman.name, BoltzmannHuman)
+register_human_model(BoltzmannFatiguedHuman.name, BoltzmannFatiguedHuman)
+for _preset in FATIGUE_PRESETS:
+    register_human_model(_preset.name, _preset)
+# ``randomized`` registers itself (hrc_asp.humans.randomized looks models up here).
