@@ -191,11 +191,14 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         self.action_spaces = {agent: self._action_space for agent in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (2 * self._size,), dtype=np.float32)
         self._all_valid = np.ones(n + 1, dtype=bool)
-        self._masks: dict[str, np.ndarray] = {}
-        # Bit sets -> read-only arrays (copied out): the done tasks' digits, and the masks
-        # (task bits, WAIT bit at N). Bounded by remember().
+        self._last = False  # the episode's last step was taken (every action is then valid)
+        # Bit sets -> read-only arrays (copied out): a zero vector holding the done tasks'
+        # digits, and the masks (task bits, WAIT bit at N). Bounded by remember().
         self._done_digits: dict[int, np.ndarray] = {}
-        self._mask_arrays: dict[int, np.ndarray] = {}
+        self._mask_arrays: dict[int, dict[type, np.ndarray]] = {}
+        self._all_valid_as = {np.bool_: self._all_valid, np.int8: self._all_valid.astype(np.int8)}
+        # Offsets in the vector: other's task, own tool, other's tool, other's remaining time.
+        self._offsets = (n, 2 * n, 2 * n + tools + 1, 2 * n + 2 * tools + 2)
 
     @property
     def human(self) -> HumanModel:
@@ -215,13 +218,12 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
     def action_mask(self, agent: str) -> np.ndarray:
         """The agent's action mask now, as booleans (the one of its info; all True after the
         last step)."""
-        mask = self._masks.get(agent)
-        if mask is None:
-            if not self._started:
-                raise not_started("action_mask()")
+        if not self._started:
+            raise not_started("action_mask()")
+        if agent not in self.possible_agents:
             raise InvalidActionError(f"unknown agent {agent!r} (agents: "
                                      f"{', '.join(self.possible_agents)})")
-        return mask.copy()
+        return self._all_valid.copy() if self._last else self._mask_now(agent)
 
     def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
         """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
@@ -235,30 +237,30 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
     def _vector(self, agent: str) -> np.ndarray:
         """The agent's observation vector now (a fresh array)."""
         team = self.team
-        n, tools = self.problem.n_tasks, self.problem.n_tools
+        done = team.done_mask
+        base = self._done_digits.get(done)
+        if base is None:
+            n = self.problem.n_tasks
+            base = np.zeros(self._size, dtype=np.float32)
+            base[:n] = [done >> a & 1 for a in range(n)]
+            base.setflags(write=False)
+            remember(self._done_digits, done, base)
+        vector = base.copy()
         other = HUMAN if agent == ROBOT else ROBOT
-        vector = np.zeros(self._size, dtype=np.float32)
-        digits = self._done_digits.get(team.done_mask)
-        if digits is None:
-            done = team.done_mask
-            digits = np.array([done >> a & 1 for a in range(n)], dtype=np.float32)
-            remember(self._done_digits, done, digits)
-        vector[:n] = digits
+        busy, own_tool, other_tool, k = self._offsets
         work = team.running.get(other)
+        tools = team.tools
         if work is not None:
-            vector[n + work.action] = 1.0
-        k = 2 * n
-        vector[k + team.tools[agent]] = 1.0
-        k += tools + 1
-        vector[k + team.tools[other]] = 1.0
-        k += tools + 1
-        if work is not None:
+            vector[busy + work.action] = 1.0
             vector[k] = min(1.0, (work.end - team.clock) / self._time_scale)
-        vector[k + 1] = 1.0 if agent == HUMAN else 0.0
+        vector[own_tool + tools[agent]] = 1.0
+        vector[other_tool + tools[other]] = 1.0
+        if agent == HUMAN:
+            vector[k + 1] = 1.0
         vector[k + 2] = min(1.0, max(0.0, team.human.fatigue))
-        last = team.works[-1].action + 1 if team.works else 0
-        vector[k + 3 + last] = 1.0
-        vector[k + 4 + n] = min(1.0, team.clock / self._time_scale)
+        works = team.works
+        vector[k + 4 + works[-1].action if works else k + 3] = 1.0
+        vector[-1] = min(1.0, team.clock / self._time_scale)
         return vector
 
     def observe_agent(self, agent: str) -> dict[str, np.ndarray]:
@@ -268,47 +270,77 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
 
     def _mask_now(self, agent: str) -> np.ndarray:
         """``team.action_mask(agent)`` (a fresh bool array), built once per bit set."""
-        team = self.team
-        bits = team.task_mask(agent) | int(team.can_wait(agent)) << self.problem.n_tasks
-        mask = self._mask_arrays.get(bits)
-        if mask is None:
-            mask = remember(self._mask_arrays, bits, team.action_mask(agent))
-            mask.setflags(write=False)
-        return mask.copy()
+        return self._masks_now(agent)[np.bool_].copy()
 
-    def _outputs(self, last: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """Both agents' observations and infos now (``last``: the episode's last step)."""
+    def _masks_now(self, agent: str) -> dict[type, np.ndarray]:
+        """``team.action_mask(agent)`` as read-only arrays by dtype (bool, int8), built once
+        per bit set."""
+        bits = self.team.mask_bits(agent)
+        masks = self._mask_arrays.get(bits)
+        if masks is None:
+            mask = self.team.action_mask(agent)
+            masks = {np.bool_: mask, np.int8: mask.astype(np.int8)}
+            for array in masks.values():
+                array.setflags(write=False)
+            remember(self._mask_arrays, bits, masks)
+        return masks
+
+    def agent_output(self, agent: str, mask_dtype: type = np.int8,
+                     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """One agent's vector and info now, fresh objects (the info's mask, ``np.int8`` or
+        ``np.bool_``, holds every action after the last step; then with ``ragged_info`` the
+        info also holds ``schedule`` and ``sequence``)."""
         team = self.team
-        facts = {"finished": team.finished, "tasks_done": team.done_mask.bit_count(),
-                 "makespan": team.clock, "peak_fatigue": team.peak_fatigue,
-                 "unwanted": team.unwanted, "conflicts": team.conflicts}
+        masks = self._all_valid_as if self._last else self._masks_now(agent)
+        info = {"action_mask": masks[mask_dtype].copy(), "finished": team.finished,
+                "tasks_done": team.done_mask.bit_count(), "makespan": team.clock,
+                "peak_fatigue": team.peak_fatigue, "unwanted": team.unwanted,
+                "conflicts": team.conflicts, "invalid_actions": dict(team.invalid_actions)}
+        if self._last and self.ragged_info:
+            info["schedule"], info["sequence"] = self.schedule(), self.sequence()
+        return self._vector(agent), info
+
+    def _outputs(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Both agents' observations and infos now."""
         observations, infos = {}, {}
-        pack, masks = None if self._pack.is_flat else self._pack, self._masks
+        pack = None if self._pack.is_flat else self._pack
         for agent in self.possible_agents:
-            mask = self._all_valid.copy() if last else self._mask_now(agent)
-            masks[agent] = mask
-            vector = self._vector(agent)
-            observations[agent] = vector if pack is None else pack(vector, mask)
-            info = {"action_mask": mask.astype(np.int8)}
-            info.update(facts)
-            info["invalid_actions"] = dict(team.invalid_actions)
+            vector, info = self.agent_output(agent)
+            observations[agent] = vector if pack is None else pack(vector, info["action_mask"])
             infos[agent] = info
         return observations, infos
 
     # ------------------------------------------------------------------ PettingZoo API
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        self.reset_team(seed)
+        return self._outputs()
+
+    def reset_team(self, seed: int | None = None) -> None:
+        """:meth:`reset` without building the outputs (they are :meth:`agent_output`'s)."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         self.team.reset(self._rng)
         self.agents = list(self.possible_agents)
         self._steps = 0
         self._started = True
-        outputs = self._outputs(last=False)
+        self._last = False
         if self.render_mode == "human":
             self.render()
-        return outputs
 
     def step(self, actions: dict[str, int]):
+        reward, finished, truncated = self.step_team(actions)
+        observations, infos = self._outputs()
+        rewards = {agent: reward for agent in self.possible_agents}
+        for agent in self.team.invalid_agents:
+            rewards[agent] += self.invalid_penalty
+        terminations = {agent: finished for agent in self.possible_agents}
+        truncations = {agent: truncated for agent in self.possible_agents}
+        return observations, rewards, terminations, truncations, infos
+
+    def step_team(self, actions: dict[str, int]) -> tuple[float, bool, bool]:
+        """:meth:`step` without building the outputs: ``(team reward, terminated, truncated)``
+        (the invalid penalties are for :attr:`team`'s ``invalid_agents``); the outputs are
+        :meth:`agent_output`'s."""
         if not self.agents:
             if not self._started:
                 raise not_started("step()")
@@ -326,23 +358,20 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
             if not 0 <= index <= n:
                 raise InvalidActionError(f"{agent}: action {index} is outside Discrete({n + 1})")
             checked[agent] = index
+        return self.step_checked(checked)
+
+    def step_checked(self, checked: dict[str, int]) -> tuple[float, bool, bool]:
+        """:meth:`step_team` for actions already checked: Python ints in ``0..N`` by agent,
+        while the episode runs."""
         reward, finished = self.team.step(checked, penalize=self.invalid_action == "penalize")
         self._steps += 1
         truncated = not finished and self._steps >= self.max_steps
-        observations, infos = self._outputs(last=finished or truncated)
-        rewards = {agent: float(reward) for agent in self.agents}
-        for agent in self.team.invalid_agents:
-            rewards[agent] += self.invalid_penalty
-        terminations = {agent: finished for agent in self.agents}
-        truncations = {agent: truncated for agent in self.agents}
         if finished or truncated:
-            if self.ragged_info:
-                for info in infos.values():
-                    info["schedule"], info["sequence"] = self.schedule(), self.sequence()
+            self._last = True
             self.agents = []
         if self.render_mode == "human":
             self.render()
-        return observations, rewards, terminations, truncations, infos
+        return float(reward), finished, truncated
 
     def render(self) -> str | np.ndarray | None:
         """A text Gantt chart (``ansi``; printed for ``human``) or its picture (``rgb_array``)

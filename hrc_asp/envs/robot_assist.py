@@ -139,37 +139,47 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         """The task ids started so far, in start order (valid until the next reset)."""
         return self.team_env.sequence()
 
-    def _output(self, observation: dict[str, np.ndarray], info: dict[str, Any]):
-        """The observation to return, and the info with the robot's bool mask."""
-        mask = info["action_mask"].astype(bool)
-        info["action_mask"] = mask
+    def _output(self):
+        """The robot's observation now, and its info with the bool mask (only the robot's
+        outputs are built: the human's are never seen here)."""
+        vector, info = self.team_env.agent_output(ROBOT, np.bool_)
+        mask = info["action_mask"]
         self._mask = mask.copy()
-        return self._pack(observation["observation"], mask), info
+        return self._pack(vector, mask), info
 
-    def _play_through(self, observations, reward: float, info: dict[str, Any]):
-        """Step the team while the robot can only WAIT; return the robot's next outputs."""
-        env = self.team_env
-        terminated = truncated = False
-        while env.agents:
-            mask = observations[ROBOT]["action_mask"]
-            if mask[:-1].any():
-                break
-            observations, rewards, terms, truncs, infos = env.step(
-                {ROBOT: self.problem.n_tasks, HUMAN: self.human.choose(self.team.decision())})
-            reward += rewards[ROBOT]
-            terminated, truncated = terms[ROBOT], truncs[ROBOT]
-            info = infos[ROBOT]
-        return observations, reward, terminated, truncated, info
+    def _team_step(self, robot_action: int) -> tuple[float, bool, bool]:
+        """One team step, the human played by its model; the robot's reward (with its
+        invalid penalty), terminated, truncated. ``robot_action`` is a checked int."""
+        env, team = self.team_env, self.team
+        human_action = self.human.choose(team.decision())
+        actions = {ROBOT: robot_action, HUMAN: human_action}
+        if type(human_action) is int and 0 <= human_action <= self.problem.n_tasks:
+            reward, terminated, truncated = env.step_checked(actions)
+        else:  # the PettingZoo environment's checks and errors
+            reward, terminated, truncated = env.step_team(actions)
+        if ROBOT in team.invalid_agents:
+            reward += env.invalid_penalty
+        return reward, terminated, truncated
+
+    def _play_through(self, reward: float, terminated: bool = False, truncated: bool = False,
+                      ) -> tuple[float, bool, bool]:
+        """Step the team while the robot can only WAIT; the summed reward and the episode's
+        end."""
+        env, team, wait = self.team_env, self.team, self.problem.n_tasks
+        while env.agents and not team.task_mask(ROBOT):
+            step_reward, terminated, truncated = self._team_step(wait)
+            reward += step_reward
+        return reward, terminated, truncated
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        observations, infos = self.team_env.reset(seed=seed)  # its generator drives it all
-        observations, _, _, _, info = self._play_through(observations, 0.0, infos[ROBOT])
+        self.team_env.reset_team(seed=seed)  # its generator drives it all
+        self._play_through(0.0)
         if not self.team_env.agents:
             raise RuntimeError(f"{self.problem.name}: the simulated human finished the assembly "
                                "before the robot could start any task; there is no decision "
                                "for the robot to learn")
-        return self._output(observations[ROBOT], info)
+        return self._output()
 
     def step(self, action: int):
         env = self.team_env
@@ -183,15 +193,8 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
             raise InvalidActionError(f"{ROBOT}: action {action} is outside Discrete({n + 1})")
         if env.invalid_action == "raise" and not self.team.is_valid(ROBOT, action):
             raise InvalidActionError(self.team.why_invalid(ROBOT, action))
-        human_action = self.human.choose(self.team.decision())
-        observations, rewards, terms, truncs, infos = env.step({ROBOT: action,
-                                                               HUMAN: human_action})
-        reward, terminated, truncated = rewards[ROBOT], terms[ROBOT], truncs[ROBOT]
-        info = infos[ROBOT]
-        if not (terminated or truncated):
-            observations, reward, terminated, truncated, info = self._play_through(
-                observations, reward, info)
-        observation, info = self._output(observations[ROBOT], info)
+        reward, terminated, truncated = self._play_through(*self._team_step(action))
+        observation, info = self._output()
         return observation, float(reward), terminated, truncated, info
 
     def render(self):

@@ -23,6 +23,7 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,8 +80,11 @@ class TeamAssembly:
             capable |= int(ok) << a
         self._capable = {HUMAN: (1 << n) - 1, ROBOT: capable}
         self._tools = list(problem.tools)
-        # Done set -> the tasks open then (problem.open_tasks); bounded by remember().
+        # Bounded by remember(): done set -> the tasks open then (problem.open_tasks);
+        # (agent, action, done set, tool) -> eq. 18; mask bits -> read-only action mask.
         self._open: dict[int, int] = {}
+        self._nominal: dict[tuple[str, int, int, int], float] = {}
+        self._mask_arrays: dict[int, np.ndarray] = {}
         self.rng = np.random.default_rng()
         self.reset()
 
@@ -111,35 +115,59 @@ class TeamAssembly:
 
     @property
     def started(self) -> tuple[int, ...]:
-        return tuple(w.action for w in self.works)
+        return tuple([w.action for w in self.works])
 
     def task_mask(self, agent: str) -> int:
         """Bit ``a``: ``agent`` may start task ``a`` now (0 while it is busy)."""
-        if agent in self.running or self.finished:
+        running = self.running
+        if agent in running or self.finished:
             return 0
         done = self.done_mask
         open_tasks = self._open.get(done)
         if open_tasks is None:
             open_tasks = remember(self._open, done, self.problem.open_tasks(done))
-        return open_tasks & ~self.busy_mask & self._capable[agent]
+        busy = 0  # busy_mask
+        for work in running.values():
+            busy |= 1 << work.action
+        return open_tasks & ~busy & self._capable[agent]
+
+    def _wait_valid(self, agent: str, tasks: int) -> bool:
+        """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
+        return agent in self.running or bool(self.running) or not tasks
 
     def can_wait(self, agent: str) -> bool:
         """WAIT is valid for a busy agent, while a task is in progress, or with nothing to do."""
-        return agent in self.running or bool(self.running) or not self.task_mask(agent)
+        return self._wait_valid(agent, self.task_mask(agent))
+
+    def mask_bits(self, agent: str) -> int:
+        """:meth:`action_mask` as bits: the tasks of :meth:`task_mask`, WAIT at bit N."""
+        tasks = self.task_mask(agent)
+        return tasks | self._wait_valid(agent, tasks) << self.wait
 
     def action_mask(self, agent: str) -> np.ndarray:
         """Valid actions of ``agent`` as booleans, length N + 1 (WAIT last)."""
-        tasks = self.task_mask(agent)
-        mask = np.zeros(self.n_tasks + 1, dtype=bool)
-        for a in range(self.n_tasks):
-            mask[a] = bool(tasks >> a & 1)
-        mask[self.wait] = self.can_wait(agent)
-        return mask
+        return self._mask_array(self.mask_bits(agent))
+
+    def _mask_array(self, bits: int) -> np.ndarray:
+        """The action mask of :meth:`mask_bits` ``bits`` (a fresh bool array)."""
+        mask = self._mask_arrays.get(bits)
+        if mask is None:
+            mask = np.zeros(self.n_tasks + 1, dtype=bool)
+            for a in range(self.n_tasks + 1):
+                mask[a] = bool(bits >> a & 1)
+            mask.setflags(write=False)
+            remember(self._mask_arrays, bits, mask)
+        return mask.copy()
 
     def nominal_time(self, agent: str, action: int) -> float:
         """Eq. 18 for ``agent`` doing ``action`` now (its base time, tool, finished tasks)."""
-        return self.problem.task_time(action, self.done_mask, self.tools[agent],
-                                      base=self._base[agent][action], change=self._change[agent])
+        key = (agent, action, self.done_mask, self.tools[agent])
+        t = self._nominal.get(key)
+        if t is None:
+            t = remember(self._nominal, key, self.problem.task_time(
+                action, self.done_mask, self.tools[agent], base=self._base[agent][action],
+                change=self._change[agent]))
+        return t
 
     def expected_time(self, agent: str, action: int) -> float:
         """The deterministic time ``agent`` would take for ``action`` if started now."""
@@ -148,11 +176,18 @@ class TeamAssembly:
 
     def decision(self) -> Decision:
         """What the simulated human sees now."""
-        mask = self.action_mask(HUMAN)
-        durations = tuple(self.expected_time(HUMAN, a) if mask[a] else float("inf")
-                          for a in range(self.n_tasks))
-        return Decision(action_mask=mask, durations=durations, done_mask=self.done_mask,
-                        started=self.started, robot_busy=ROBOT in self.running, clock=self.clock)
+        bits = self.mask_bits(HUMAN)
+        n = self.n_tasks
+        times = [math.inf] * n
+        duration, tasks = self.human.duration, bits & ~(1 << n)
+        while tasks:  # the valid tasks' times (expected_time), in task order
+            low = tasks & -tasks
+            a = low.bit_length() - 1
+            times[a] = duration(a, self.nominal_time(HUMAN, a))
+            tasks ^= low
+        return Decision(action_mask=self._mask_array(bits), durations=tuple(times),
+                        done_mask=self.done_mask, started=self.started,
+                        robot_busy=ROBOT in self.running, clock=self.clock)
 
     # ------------------------------------------------------------------ dynamics
     def why_invalid(self, agent: str, action: int) -> str:
@@ -238,16 +273,18 @@ class TeamAssembly:
         self.tools[agent] = self._tools[action]
 
     def _advance(self) -> None:
-        end = min(w.end for w in self.running.values())
+        running, human = self.running, self.human
+        end = min([w.end for w in running.values()])
         dt = end - self.clock
-        if HUMAN in self.running:
-            self.human.work(self.running[HUMAN].action, dt)
+        work = running.get(HUMAN)
+        if work is not None:
+            human.work(work.action, dt)
         else:
-            self.human.rest(dt)
-        self.peak_fatigue = max(self.peak_fatigue, self.human.fatigue)
+            human.rest(dt)
+        self.peak_fatigue = max(self.peak_fatigue, human.fatigue)
         self.clock = end
-        for agent in [a for a, w in self.running.items() if w.end <= end]:
-            self.done_mask |= 1 << self.running.pop(agent).action
+        for agent in [a for a, w in running.items() if w.end <= end]:
+            self.done_mask |= 1 << running.pop(agent).action
 
     # ------------------------------------------------------------------ results
     def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
