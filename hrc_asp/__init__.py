@@ -7,6 +7,7 @@ Importing the package registers the Gymnasium environments ``hrc_asp/AssemblySeq
 from hrc_asp.envs import register_envs
 from hrc_asp.errors import HrcAspError, InvalidActionError, ProblemError, ProblemWarning
 from hrc_asp.mdp import AssemblyMDP, RewardNormalizer
+from hrc_asp.mdp.team_optimum import TeamSolution, solve_team
 from hrc_asp.problem import (
     AdjacentRule,
     AssemblyProblem,
@@ -43,6 +44,7 @@ __all__ = [
     "Solution",
     "SolverLimitError",
     "Task",
+    "TeamSolution",
     "builtin_problems",
     "enumerate_sequences",
     "generate",
@@ -50,4 +52,5 @@ __all__ = [
     "parse_problem",
     "problem_to_toml",
     "solve",
+    "solve_team",
 ]

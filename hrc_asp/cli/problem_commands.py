@@ -12,6 +12,7 @@ from hrc_asp.cli.common import (
     SEED_HELP,
     _bounded_int,
     _memory_size,
+    _option,
     _positive_int,
     _probability,
     _seconds,
@@ -19,6 +20,7 @@ from hrc_asp.cli.common import (
     warn,
 )
 from hrc_asp.errors import ConfigurationError, SolverLimitError
+from hrc_asp.mdp.team_optimum import solve_team
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
@@ -101,7 +103,32 @@ def _cmd_stats_exact(args: argparse.Namespace, problem: Any) -> int:
     return 0
 
 
+def _cmd_solve_team(args: argparse.Namespace) -> int:
+    if args.method != "auto" or args.workers != 0:
+        raise ConfigurationError("--method and --workers do not apply to --team (its search is "
+                                 "an exact branch-and-bound on one core)")
+    result = solve_team(args.problem, args.human_model, dict(args.human_option or []),
+                        time_limit=args.time_limit, seed=args.seed)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+        return 0
+    if result.makespan is None:
+        print("no wanted team assembly found" + ("" if result.optimal else
+              f" within {args.time_limit:g} s"))
+        return 1
+    proven = "optimal" if result.optimal else f"not proven optimal, >= {result.lower_bound:g}"
+    print(f"{result.makespan:g} t.u. ({proven}; peak fatigue {result.peak_fatigue:.3f}; "
+          f"{result.nodes} nodes, {result.wall_time_s:.2f} s)")
+    for agent, works in (result.schedule or {}).items():
+        print(f"{agent}: " + ", ".join(f"{tid} [{start:g}, {end:g}]" for tid, start, end in works))
+    return 0
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
+    if args.team:
+        return _cmd_solve_team(args)
+    if args.human_model is not None or args.human_option:
+        raise ConfigurationError("--human-model and --human-option apply to --team only")
     problem = load_problem(args.problem)
     if choose_method(problem, args.method, args.memory_limit) == "dp":
         result = reference_from_dp(solve(problem, max_sequences=1))
@@ -195,8 +222,19 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
     solve_cmd.add_argument("--workers", type=_bounded_int(0, 1024), default=0,
                            help="CP-SAT's worker threads (default: 0, every core; with more "
                                 "than one the answer may vary from run to run unless optimal)")
-    solve_cmd.add_argument("--seed", type=_seed, default=0, help="CP-SAT's random seed "
-                           "(default: 0)")
+    solve_cmd.add_argument("--seed", type=_seed, default=0, help="CP-SAT's random seed; with "
+                           "--team, the human model's (default: 0)")
+    solve_cmd.add_argument("--team", action="store_true",
+                           help="the best robot-and-human schedule under the team dynamics "
+                                "(deterministic times; branch-and-bound within --time-limit). "
+                                "The JSON answer holds makespan, schedule, optimal, lower_bound, "
+                                "unwanted, peak_fatigue, nodes, wall_time_s, human_model and "
+                                "actions")
+    solve_cmd.add_argument("--human-model", default=None, metavar="MODEL",
+                           help="with --team: a registered human model or module:Class "
+                                "(default: the problem's [human] model)")
+    solve_cmd.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
+                           help="with --team: a parameter of the human model (repeatable)")
     solve_cmd.set_defaults(run=_cmd_solve)
 
     gen = commands.add_parser(

@@ -1,0 +1,326 @@
+"""The exact team optimum: the best robot-and-human schedule under :class:`TeamAssembly`'s rules.
+
+:func:`solve_team` searches the team's joint decisions depth first, exactly as
+:class:`~hrc_asp.mdp.team.TeamAssembly` simulates them with deterministic times: each node is
+a copy of a ``TeamAssembly`` (its episode state and its human model's state), each edge one
+call of :meth:`~hrc_asp.mdp.team.TeamAssembly.step` with a joint action both agents' action
+masks allow. The dynamics (eq. 18 times, the human model's durations, fatigue and rests, the
+conflict rule, the human's verdict) are never re-derived: only the lower bound below and the
+early pruning of assemblies already judged unwanted read the problem's data.
+
+The objective is the smallest makespan (eq. 17's team counterpart, the clock when the last
+task finishes) among the assemblies the human model judges wanted; unwanted ones are not
+solutions.
+
+Lower bound (a node at clock ``c``; ``U`` the tasks not started, ``R`` the works running):
+
+- every running work must finish: ``max(end)``;
+- the critical path: a task of ``U`` starts no earlier than ``c`` and than each unfinished
+  prerequisite's finish (a running one's end, or that task's own earliest finish), and takes
+  at least ``m_a``;
+- the work: from ``c`` each of the two agents works at most ``T - c``, so
+  ``T >= c + (sum of the running works' remaining time + sum of m_a over U) / 2``;
+- the human's own work: the tasks the robot cannot do fall to the human, so
+  ``T >= c + (the human's remaining time) + sum of their human minimum``.
+
+``m_a`` is the least time any agent can take for task ``a`` from here: the agent's base time,
+the corrections of the tasks done now, every negative correction of a task not done yet (any
+of them may be done before ``a`` starts) and no tool change (or a negative one), and never
+below 0. It is a lower bound of eq. 18 for every done set that can still come, and thus of
+the robot's time. For the human it is a lower bound only where the human model never makes a
+task quicker than eq. 18: that holds for the preference human (its duration is eq. 18) and
+for the fatigued human and its variants, whose duration is eq. 18 times
+``1 + slowdown * fatigue`` with ``slowdown >= 0`` and fatigue in ``[0, 1)``: fatigue only
+slows the human. For any other human model the search takes 0 as the human's least time
+(sound, and weak).
+
+Pruning and the memo are used only where they are safe, i.e. for the built-in human models
+whose ``judge``, ``duration``, ``work`` and ``rest`` are those of
+:class:`~hrc_asp.humans.HumanModel` or :class:`~hrc_asp.humans.FatiguedHuman`:
+
+- their verdict is the preference rules on the start order (or, for the fatigued human, also
+  a peak fatigue over ``fatigue_limit``), so a node whose start order already breaks a rule
+  (checked incrementally by the problem's preference constraints) or whose peak fatigue
+  already passed the limit has only unwanted completions and is cut;
+- their state is the fatigue alone and their dynamics do not depend on the clock, so the
+  future of a node depends only on (done set, running works with their remaining times, both
+  tools, last task started, fatigue); of two nodes with that key, one reached no later and
+  with no higher peak fatigue does at least as well: the other is cut.
+
+With other human models every node is expanded and judged only when the assembly finishes.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hrc_asp.humans.base import HumanModel
+from hrc_asp.humans.builtin import FatiguedHuman
+from hrc_asp.humans.registry import make_human
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
+from hrc_asp.problem.graph import topological_order
+from hrc_asp.problem.io import load_problem
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.solver.limits import check_task_count
+
+_KNOWN = (HumanModel, FatiguedHuman)
+
+
+@dataclass(frozen=True)
+class TeamSolution:
+    """The best wanted team schedule found, and what the search proved about it.
+
+    ``makespan``, ``schedule``, ``actions`` and ``peak_fatigue`` are ``None`` when no wanted
+    assembly was found (``optimal`` then says whether none exists). ``lower_bound`` is a
+    proven lower bound of the best wanted makespan (equal to ``makespan`` when ``optimal``;
+    ``inf`` when the search proved that no wanted assembly exists). ``actions`` are the joint
+    actions, one ``{"robot": a, "human": b}`` per :meth:`TeamAssembly.step`, that replay it.
+    """
+
+    makespan: float | None
+    schedule: dict[str, list[list[float]]] | None
+    optimal: bool
+    lower_bound: float
+    unwanted: bool | None
+    peak_fatigue: float | None
+    nodes: int
+    wall_time_s: float
+    human_model: str
+    actions: list[dict[str, int]] | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON document of ``hrc-asp solve --team --json``."""
+        return {"makespan": self.makespan, "schedule": self.schedule, "optimal": self.optimal,
+                "lower_bound": None if math.isinf(self.lower_bound) else self.lower_bound,
+                "unwanted": self.unwanted, "peak_fatigue": self.peak_fatigue,
+                "nodes": self.nodes, "wall_time_s": self.wall_time_s,
+                "human_model": self.human_model, "actions": self.actions}
+
+
+def _known(human: HumanModel, method: str) -> bool:
+    """Whether ``human``'s ``method`` is the built-in one this module's arguments rely on."""
+    return any(getattr(type(human), method) is getattr(base, method) for base in _KNOWN)
+
+
+class _Bound:
+    """The lower bound of the module docstring, per node."""
+
+    def __init__(self, problem: AssemblyProblem, human_exact: bool) -> None:
+        n = problem.n_tasks
+        self.n = n
+        c = problem.correction_matrix
+        self.neg = [float(sum(min(0.0, c[k, a]) for k in range(n) if k != a)) for a in range(n)]
+        self.pos = [[max(0.0, float(c[k, a])) for k in range(n)] for a in range(n)]
+        change_h = min(0.0, float(problem.tool_change_time))
+        change_r = min(0.0, float(problem.robot_tool_change_time))
+        self.base_h = [float(b) + change_h if human_exact else -math.inf
+                       for b in problem.base_times]
+        self.base_r = [float(b) + change_r if ok else math.inf
+                       for b, ok in zip(problem.robot_times, problem.robot_can_do, strict=True)]
+        self.robot_cannot = [not ok for ok in problem.robot_can_do]
+        self.prerequisites = list(problem.prerequisite_masks)
+        self.order = topological_order(self.prerequisites) or list(range(n))
+        self.full = problem.full_mask
+        self._least: dict[int, tuple[list[float], list[float]]] = {}
+
+    def least(self, done: int) -> tuple[list[float], list[float]]:
+        """Per task: the least time of any agent, and of the human, from done set ``done``."""
+        found = self._least.get(done)
+        if found is None:
+            any_agent, human = [], []
+            for a in range(self.n):
+                corr = self.neg[a] + sum(p for k, p in enumerate(self.pos[a]) if done >> k & 1)
+                h = max(0.0, self.base_h[a] + corr)
+                any_agent.append(min(h, max(0.0, self.base_r[a] + corr)))
+                human.append(h)
+            found = self._least[done] = (any_agent, human)
+        return found
+
+    def __call__(self, team: TeamAssembly) -> float:
+        clock, done = team.clock, team.done_mask
+        if team.finished:
+            return clock
+        least, least_h = self.least(done)
+        finish: dict[int, float] = {}
+        bound = clock
+        remaining = human_left = 0.0
+        for agent, work in team.running.items():
+            finish[work.action] = work.end
+            remaining += work.end - clock
+            if agent == HUMAN:
+                human_left += work.end - clock
+            bound = max(bound, work.end)
+        unstarted = self.full & ~done
+        for a in finish:
+            unstarted &= ~(1 << a)
+        total = 0.0
+        for a in self.order:
+            if not unstarted >> a & 1:
+                continue
+            start = clock
+            wait = self.prerequisites[a] & ~done
+            while wait:
+                low = wait & -wait
+                start = max(start, finish.get(low.bit_length() - 1, clock))
+                wait ^= low
+            finish[a] = start + least[a]
+            bound = max(bound, finish[a])
+            total += least[a]
+            if self.robot_cannot[a]:
+                human_left += least_h[a]
+        return max(bound, clock + (remaining + total) / 2, clock + human_left)
+
+
+def _renewed_attributes(team: TeamAssembly, rng: np.random.Generator) -> list[str]:
+    """Reset ``team`` and name the containers :meth:`TeamAssembly.reset` renews (its episode
+    state; the containers it keeps are caches of the problem, shared by every copy)."""
+    before = dict(vars(team))
+    team.reset(rng)
+    return [name for name, value in vars(team).items()
+            if isinstance(value, dict | list | set) and value is not before.get(name)]
+
+
+class _Forker:
+    """Copies of a ``TeamAssembly``: its episode state and its human's state, nothing else."""
+
+    def __init__(self, team: TeamAssembly, renewed: list[str]) -> None:
+        self.renewed = renewed
+        self.shared = {id(team.problem): team.problem, id(team.rng): team.rng}
+
+    def __call__(self, team: TeamAssembly) -> TeamAssembly:
+        new = copy.copy(team)
+        for name in self.renewed:  # containers of frozen Works and numbers
+            setattr(new, name, copy.copy(getattr(team, name)))
+        new.human = copy.deepcopy(team.human, dict(self.shared))
+        return new
+
+
+def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
+    """The joint actions ``(robot, human)`` both masks allow, one per distinct successor.
+
+    When both pick the same task the human gets it and the robot waits: that is the same step
+    as the robot's WAIT where WAIT is valid for it, so the pair is kept only where it is not.
+    """
+    n, wait = team.n_tasks, team.wait
+    robot_bits, human_bits = team.mask_bits(ROBOT), team.mask_bits(HUMAN)
+    robot = [a for a in range(n + 1) if robot_bits >> a & 1]
+    human = [a for a in range(n + 1) if human_bits >> a & 1]
+    robot_waits = bool(robot_bits >> wait & 1)
+    pairs = []
+    for h in human:
+        for r in robot:
+            if r == h != wait and robot_waits:
+                continue
+            if r == wait == h and not team.running:
+                continue  # nothing would run (the masks never allow it; kept for safety)
+            pairs.append((r, h))
+    return pairs
+
+
+def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanModel] | None = None,
+               human_options: dict[str, Any] | None = None, *, time_limit: float = 60.0,
+               seed: int = 0) -> TeamSolution:
+    """The minimum makespan of a wanted team assembly, by branch-and-bound over joint actions.
+
+    :param problem: a problem or a problem name/path, with its ``[robot]`` data.
+    :param human_model: the human model (default: the problem's ``[human] model``).
+    :param human_options: the human model's parameters.
+    :param time_limit: seconds of search; past it the best assembly found is returned with
+        ``optimal=False`` and the proven ``lower_bound``.
+    :param seed: seeds the generator the human model is reset with (a randomized human draws
+        its parameters from it; times are deterministic).
+
+    See the module docstring for the search, the bound and why it is sound.
+    """
+    if isinstance(problem, str):
+        problem = load_problem(problem)
+    check_task_count(problem)
+    started_at = time.perf_counter()
+    human = make_human(human_model, problem, **(human_options or {}))
+    team = TeamAssembly(problem, human, stochastic=False)
+    fork = _Forker(team, _renewed_attributes(team, np.random.default_rng(seed)))
+    safe = all(_known(human, m) for m in ("judge", "duration", "work", "rest"))
+    bound = _Bound(problem, human_exact=_known(human, "duration"))
+    rules = problem.constraints
+    limit = float(human.options["fatigue_limit"]) \
+        if safe and type(human).judge is FatiguedHuman.judge else math.inf
+    memo: dict[tuple, list[tuple[float, float]]] = {}
+
+    best: TeamAssembly | None = None
+    best_path: tuple | None = None
+    best_time = math.inf
+    # Stack entries: (lower bound, node, path of joint actions, last task started).
+    root_low = bound(team)
+    stack: list[tuple[float, TeamAssembly, tuple | None, int]] = [(root_low, team, None, -1)]
+    nodes = pops = 0
+    timed_out = False
+    while stack:
+        pops += 1
+        if pops % 64 == 1 and time.perf_counter() - started_at > time_limit:
+            timed_out = True
+            break
+        low, node, path, last = stack.pop()
+        if low >= best_time - 1e-9 * max(1.0, abs(best_time)):
+            continue
+        if safe:
+            key = (node.done_mask, tuple(sorted((a, w.action, w.end - node.clock)
+                                                for a, w in node.running.items())),
+                   node.tools[HUMAN], node.tools[ROBOT], last, node.human.fatigue)
+            seen = memo.setdefault(key, [])
+            if any(c <= node.clock and p <= node.peak_fatigue for c, p in seen):
+                continue
+            seen.append((node.clock, node.peak_fatigue))
+        nodes += 1
+        children = []
+        for r, h in _joint_actions(node):
+            child = fork(node)
+            before = len(child.works)
+            child.step({ROBOT: r, HUMAN: h})
+            child_last = last
+            if safe:
+                started = node.done_mask | node.busy_mask
+                broken = False
+                for work in child.works[before:]:
+                    broken = broken or rules.breaks(work.action, started, child_last)
+                    started |= 1 << work.action
+                    child_last = work.action
+                if broken or child.peak_fatigue > limit:
+                    continue
+            else:
+                for work in child.works[before:]:
+                    child_last = work.action
+            step_path = (path, (r, h))
+            if child.finished:
+                if not child.unwanted and child.clock < best_time:
+                    best, best_path, best_time = child, step_path, child.clock
+                continue
+            child_low = bound(child)
+            if child_low < best_time:
+                children.append((child_low, child, step_path, child_last))
+        children.sort(key=lambda entry: -entry[0])  # the lowest bound is popped first
+        stack.extend(children)
+
+    if timed_out:
+        pending = min([entry[0] for entry in stack], default=math.inf)
+        lower = max(root_low, min(best_time, pending))
+    else:
+        lower = best_time
+    wall = time.perf_counter() - started_at
+    name = human.name or type(human).__name__
+    if best is None:
+        return TeamSolution(None, None, not timed_out, lower, None, None, nodes, wall, name)
+    actions: list[dict[str, int]] = []
+    while best_path is not None:
+        best_path, (r, h) = best_path
+        actions.append({ROBOT: r, HUMAN: h})
+    actions.reverse()
+    schedule = {agent: [[tid, start, end] for tid, start, end in works]
+                for agent, works in best.schedule().items()}
+    return TeamSolution(best.clock, schedule, not timed_out, lower, bool(best.unwanted),
+                        float(best.peak_fatigue), nodes, wall, name, actions)

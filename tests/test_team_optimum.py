@@ -1,0 +1,227 @@
+"""The exact team optimum (`solve_team`): against brute force, rollouts, replays and the CLI."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hrc_asp
+from hrc_asp.cli import main
+from hrc_asp.hrc.controllers import greedy_robot
+from hrc_asp.humans import FatiguedHuman, make_human
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
+from hrc_asp.mdp.team_optimum import solve_team
+
+# A human who tires quickly, so that fatigue slows it and some assemblies pass the limit.
+TIRING = {"fatigue_rate": 0.08, "recovery_rate": 0.1, "slowdown": 1.0, "fatigue_limit": 0.5}
+
+
+class OpaqueFatiguedHuman(FatiguedHuman):
+    """The fatigued human behind methods the solver does not recognise (no pruning, no memo,
+    no human time in the bound): the plain search must find the same optimum."""
+
+    name = "opaque-fatigued"
+
+    def duration(self, action: int, nominal: float) -> float:
+        return super().duration(action, nominal)
+
+    def judge(self, assembly) -> bool:
+        return super().judge(assembly)
+
+
+def loaded(n: int, seed: int) -> hrc_asp.AssemblyProblem:
+    """A generated problem whose tasks carry ergonomic loads (the generator gives none)."""
+    problem = hrc_asp.generate(n, seed)
+    loads = np.random.default_rng(seed).uniform(0.2, 1.0, n)
+    tasks = tuple(dataclasses.replace(t, ergonomic_load=round(float(load), 2))
+                  for t, load in zip(problem.tasks, loads, strict=True))
+    return problem.replace(tasks=tasks)
+
+
+def new_team(problem, model, options) -> TeamAssembly:
+    team = TeamAssembly(problem, make_human(model, problem, **options), stochastic=False)
+    team.reset(np.random.default_rng(0))
+    return team
+
+
+def brute_force(problem, model, options) -> float | None:
+    """The least makespan of a wanted assembly over every joint action sequence the masks
+    allow (no duplicate removed, nothing pruned)."""
+    best = math.inf
+
+    def visit(team: TeamAssembly) -> None:
+        nonlocal best
+        robot = np.flatnonzero(team.action_mask(ROBOT))
+        human = np.flatnonzero(team.action_mask(HUMAN))
+        for r in robot:
+            for h in human:
+                if r == h == team.wait and not team.running:
+                    continue
+                child = copy.deepcopy(team)
+                child.step({ROBOT: int(r), HUMAN: int(h)})
+                if child.finished:
+                    if not child.unwanted:
+                        best = min(best, child.clock)
+                else:
+                    visit(child)
+
+    visit(new_team(problem, model, options))
+    return None if math.isinf(best) else best
+
+
+def replay_schedule(problem, model, options, schedule) -> TeamAssembly:
+    """Play ``schedule`` through a fresh TeamAssembly: an idle agent starts its next task when
+    the schedule starts it now, and waits otherwise (the robot, where it may not wait, by
+    picking the human's task: the conflict rule gives it to the human)."""
+    team = new_team(problem, model, options)
+    queue = {agent: [(problem.index_of[tid], start) for tid, start, _ in schedule[agent]]
+             for agent in (ROBOT, HUMAN)}
+    while not team.finished:
+        actions = {}
+        for agent in (ROBOT, HUMAN):
+            todo = queue[agent]
+            if agent not in team.running and todo and math.isclose(todo[0][1], team.clock,
+                                                                   abs_tol=1e-9):
+                actions[agent] = todo.pop(0)[0]
+            else:
+                actions[agent] = team.wait
+        if not team.can_wait(ROBOT) and actions[ROBOT] == team.wait:
+            actions[ROBOT] = actions[HUMAN]  # the robot loses a conflict: it waits
+        team.step(actions)
+    assert not queue[ROBOT] and not queue[HUMAN]
+    return team
+
+
+def rollouts(problem, model, options, seed: int, count: int) -> list[tuple[float, bool]]:
+    """(makespan, unwanted) of random masked joint policies, the simulated human beside the
+    greedy robot, and the greedy robot beside a random human."""
+    rng = np.random.default_rng(seed)
+    greedy = greedy_robot(problem)
+    out = []
+    for k in range(count + 2):
+        team = new_team(problem, model, options)
+        while not team.finished:
+            masks = {agent: team.action_mask(agent) for agent in (ROBOT, HUMAN)}
+            if k == count:  # the simulated human and the greedy robot
+                actions = {ROBOT: greedy(team, None, masks[ROBOT]),
+                           HUMAN: team.human.choose(team.decision())}
+            else:
+                actions = {agent: int(rng.choice(np.flatnonzero(mask)))
+                           for agent, mask in masks.items()}
+                if k == count + 1:
+                    actions[ROBOT] = greedy(team, None, masks[ROBOT])
+                if actions[ROBOT] == actions[HUMAN] == team.wait and not team.running:
+                    actions[HUMAN] = int(np.flatnonzero(masks[HUMAN][:-1])[0])
+            team.step(actions)
+        out.append((team.clock, team.unwanted))
+    return out
+
+
+# Chosen so that faster but unwanted assemblies exist (the fatigue limit or a preference rule
+# rules them out), plus one problem with no wanted assembly at all.
+@pytest.mark.parametrize(("n", "seed", "model", "options"), [
+    (3, 2, "fatigued", TIRING),
+    (4, 3, "fatigued", TIRING),
+    (4, 7, OpaqueFatiguedHuman, TIRING),
+    (4, 15, "preference", {}),
+    (5, 1, "fatigued", TIRING),
+    (5, 6, OpaqueFatiguedHuman, TIRING),
+    (5, 7, "preference", {}),
+    (4, 4, "fatigued", TIRING),
+])
+def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options):
+    problem = loaded(n, seed)
+    expected = brute_force(problem, model, options)
+    solution = solve_team(problem, model, options)
+    assert solution.optimal
+    if expected is None:
+        assert solution.makespan is None and solution.lower_bound == math.inf
+        return
+    assert solution.makespan == pytest.approx(expected, abs=1e-9)
+    assert solution.lower_bound == solution.makespan
+    assert solution.unwanted is False
+    replayed = replay_schedule(problem, model, options, solution.schedule)
+    assert replayed.clock == pytest.approx(solution.makespan, abs=1e-9)
+    assert not replayed.unwanted
+    assert replayed.peak_fatigue == pytest.approx(solution.peak_fatigue)
+
+
+def test_a_hand_checked_chain():
+    """Two tasks, the second after the first, one tool: the robot is slower (speed factor 1.5),
+    so the human doing both in a row (10 + 6 = 16) beats any share with the robot."""
+    problem = hrc_asp.parse_problem("""
+        tasks = [
+            { id = 1, name = "a", base_time = 10.0, tool = 1, after = [] },
+            { id = 2, name = "b", base_time = 6.0, tool = 1, after = [1] },
+        ]
+        [problem]
+        name = "chain"
+        tool_change_time = 0.0
+        [robot]
+        speed_factor = 1.5
+        """)
+    solution = solve_team(problem, "preference")
+    assert solution.optimal and solution.makespan == 16.0
+    assert solution.schedule == {"robot": [], "human": [[1, 0.0, 10.0], [2, 10.0, 16.0]]}
+    # Nothing runs at 0 or 10, so the robot may not WAIT: it picks the human's task and loses.
+    assert solution.actions == [{ROBOT: 0, HUMAN: 0}, {ROBOT: 1, HUMAN: 1}]
+    assert solution.nodes >= 1 and solution.peak_fatigue == 0.0
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(2, 5), seed=st.integers(0, 10_000), tiring=st.booleans())
+def test_no_rollout_beats_the_optimum(n, seed, tiring):
+    problem = loaded(n, seed)
+    model, options = ("fatigued", TIRING) if tiring else ("preference", {})
+    solution = solve_team(problem, model, options, time_limit=30.0)
+    assert solution.optimal
+    wanted = [t for t, unwanted in rollouts(problem, model, options, seed, 25) if not unwanted]
+    if solution.makespan is None:
+        assert not wanted
+        return
+    assert all(t >= solution.makespan - 1e-9 for t in wanted)
+    replayed = replay_schedule(problem, model, options, solution.schedule)
+    assert replayed.clock == pytest.approx(solution.makespan, abs=1e-9)
+    assert not replayed.unwanted
+    team = new_team(problem, model, options)  # the joint actions replay it too
+    for actions in solution.actions:
+        team.step(actions)
+    assert team.finished and team.clock == solution.makespan
+    assert team.schedule() == {a: [tuple(w) for w in ws] for a, ws in solution.schedule.items()}
+
+
+def test_a_time_limit_gives_a_sound_bound():
+    problem = loaded(5, 7)
+    exact = solve_team(problem, "fatigued", TIRING)
+    cut = solve_team(problem, "fatigued", TIRING, time_limit=0.0)  # stops at the root
+    assert exact.optimal and exact.makespan is not None and not cut.optimal
+    assert cut.makespan is None and cut.nodes == 0
+    assert 0 < cut.lower_bound <= exact.makespan + 1e-9
+    assert cut.to_dict()["lower_bound"] == cut.lower_bound
+
+
+def test_the_command_line_json(capsys):
+    code = main(["solve", "airplane", "--team", "--human-model", "preference", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0 and err == ""
+    doc = json.loads(out)
+    assert set(doc) == {"makespan", "schedule", "optimal", "lower_bound", "unwanted",
+                        "peak_fatigue", "nodes", "wall_time_s", "human_model", "actions"}
+    assert doc["optimal"] and doc["unwanted"] is False and doc["human_model"] == "preference"
+    assert doc["lower_bound"] == doc["makespan"] and doc["peak_fatigue"] == 0.0
+    assert set(doc["schedule"]) == {"robot", "human"}
+    ids = sorted(w[0] for works in doc["schedule"].values() for w in works)
+    assert ids == sorted(hrc_asp.load_problem("airplane").task_ids)
+    assert doc["makespan"] == max(w[2] for works in doc["schedule"].values() for w in works)
+
+
+def test_human_options_only_with_team(capsys):
+    assert main(["solve", "airplane", "--human-model", "preference"]) == 2
+    assert "--team only" in capsys.readouterr().err
