@@ -204,7 +204,8 @@ def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic
         assert steps <= max_steps and (env.agents == []) == (finished or steps == max_steps)
     event("finished" if env.team.finished else "cut off")
     if not any(env.team.invalid_actions.values()):
-        assert steps <= n, "every step with valid actions ends with a completion"
+        assert steps <= n + env.team.conflicts, \
+            "every step with valid actions ends with a completion, but for a lost pick"
     after_end = {ROBOT: draw_action(data, np.ones(n + 1, dtype=bool))}
     try:
         env.step(after_end)
@@ -257,7 +258,8 @@ def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic,
         ended = terminated or truncated
     event("finished" if team.finished else "cut off")
     if not any(team.invalid_actions.values()):
-        assert env.team_env._steps <= n, "every step with valid actions ends with a completion"
+        assert env.team_env._steps <= n + team.conflicts, \
+            "every step with valid actions ends with a completion, but for a lost pick"
     try:
         env.step(draw_action(data, np.ones(n + 1, dtype=bool)))
         raise AssertionError("a step after the end worked")

@@ -105,8 +105,8 @@ def test_wait_rules_and_conflicts():
         t.step({ROBOT: WAIT, HUMAN: IDX[8]})
     t.step({ROBOT: IDX[1], HUMAN: IDX[1]})  # both pick task 1: the human gets it
     assert t.conflicts == 1 and [w.agent for w in t.works] == [HUMAN]
-    with pytest.raises(InvalidActionError, match="robot: task 1 is already done"):
-        t.step({ROBOT: IDX[1], HUMAN: IDX[2]})
+    with pytest.raises(InvalidActionError, match="robot: task 1 is in progress"):
+        t.step({ROBOT: IDX[1], HUMAN: WAIT})  # it decides again at once (not on task 1)
 
 
 def test_invalid_actions_in_penalize_mode():
@@ -212,10 +212,11 @@ team_problems = st.builds(_team_problem, st.integers(1, 9), st.integers(0, 10_00
 
 @settings(max_examples=60, deadline=None)
 @given(team_problems, st.integers(0, 2**31 - 1), st.booleans(),
-       st.sampled_from(["preference", "fatigued"]))
-def test_team_invariants_on_random_problems(problem, seed, stochastic, model):
+       st.sampled_from(["preference", "fatigued"]), st.sampled_from(["redecide", "wait"]))
+def test_team_invariants_on_random_problems(problem, seed, stochastic, model, rule):
     env = hrc_assembly_v0.parallel_env(problem=problem, human_model=model,
-                                       stochastic=stochastic, invalid_action="raise")
+                                       stochastic=stochastic, invalid_action="raise",
+                                       conflict_rule=rule)
     observations, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     clock, steps = 0.0, 0
@@ -227,8 +228,10 @@ def test_team_invariants_on_random_problems(problem, seed, stochastic, model):
         assert env.team.clock >= clock, "the clock never runs backwards"
         clock = env.team.clock
     n = problem.n_tasks
-    # Every valid step ends with a completion: at most N steps.
-    assert steps <= n and all(terms.values()) and not any(truncs.values())
+    # Every valid step ends with a completion, but for a pick the robot lost and decides
+    # again (the clock stays put): at most N steps plus those conflicts.
+    conflicts = env.team.conflicts if rule == "redecide" else 0
+    assert steps <= n + conflicts and all(terms.values()) and not any(truncs.values())
     info = infos[ROBOT]
     works = env.team.works
     # Every task exactly once, by one agent; the robot only does what it can.

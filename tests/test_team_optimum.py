@@ -45,13 +45,20 @@ def loaded(n: int, seed: int) -> hrc_asp.AssemblyProblem:
     return problem.replace(tasks=tasks)
 
 
-def new_team(problem, model, options) -> TeamAssembly:
-    team = TeamAssembly(problem, make_human(model, problem, **options), stochastic=False)
+#: The team dynamics' options the solver is checked under: the default (conflict rule
+#: "redecide"), the first version's conflict rule, and the fatigue limit as a constraint.
+DYNAMICS = [{}, {"conflict_rule": "wait"}, {"fatigue_constraint": True},
+            {"fatigue_constraint": True, "conflict_rule": "wait"}]
+
+
+def new_team(problem, model, options, dynamics=None) -> TeamAssembly:
+    team = TeamAssembly(problem, make_human(model, problem, **options), stochastic=False,
+                        **(dynamics or {}))
     team.reset(np.random.default_rng(0))
     return team
 
 
-def brute_force(problem, model, options) -> float | None:
+def brute_force(problem, model, options, dynamics=None) -> float | None:
     """The least makespan of a wanted assembly over every joint action sequence the masks
     allow (no duplicate removed, nothing pruned)."""
     best = math.inf
@@ -62,8 +69,8 @@ def brute_force(problem, model, options) -> float | None:
         human = np.flatnonzero(team.action_mask(HUMAN))
         for r in robot:
             for h in human:
-                if r == h == team.wait and not team.running:
-                    continue
+                if r == h == team.wait and not team.running and not team.fatigue_constraint:
+                    continue  # never allowed by the masks (with the constraint: a rest)
                 child = copy.deepcopy(team)
                 child.step({ROBOT: int(r), HUMAN: int(h)})
                 if child.finished:
@@ -72,15 +79,15 @@ def brute_force(problem, model, options) -> float | None:
                 else:
                     visit(child)
 
-    visit(new_team(problem, model, options))
+    visit(new_team(problem, model, options, dynamics))
     return None if math.isinf(best) else best
 
 
-def replay_schedule(problem, model, options, schedule) -> TeamAssembly:
+def replay_schedule(problem, model, options, schedule, dynamics=None) -> TeamAssembly:
     """Play ``schedule`` through a fresh TeamAssembly: an idle agent starts its next task when
     the schedule starts it now, and waits otherwise (the robot, where it may not wait, by
     picking the human's task: the conflict rule gives it to the human)."""
-    team = new_team(problem, model, options)
+    team = new_team(problem, model, options, dynamics)
     queue = {agent: [(problem.index_of[tid], start) for tid, start, _ in schedule[agent]]
              for agent in (ROBOT, HUMAN)}
     while not team.finished:
@@ -99,14 +106,15 @@ def replay_schedule(problem, model, options, schedule) -> TeamAssembly:
     return team
 
 
-def rollouts(problem, model, options, seed: int, count: int) -> list[tuple[float, bool]]:
+def rollouts(problem, model, options, seed: int, count: int, dynamics=None,
+             ) -> list[tuple[float, bool]]:
     """(makespan, unwanted) of random masked joint policies, the simulated human beside the
     greedy robot, and the greedy robot beside a random human."""
     rng = np.random.default_rng(seed)
     greedy = greedy_robot(problem)
     out = []
     for k in range(count + 2):
-        team = new_team(problem, model, options)
+        team = new_team(problem, model, options, dynamics)
         while not team.finished:
             masks = {agent: team.action_mask(agent) for agent in (ROBOT, HUMAN)}
             if k == count:  # the simulated human and the greedy robot
@@ -117,7 +125,8 @@ def rollouts(problem, model, options, seed: int, count: int) -> list[tuple[float
                            for agent, mask in masks.items()}
                 if k == count + 1:
                     actions[ROBOT] = greedy(team, None, masks[ROBOT])
-                if actions[ROBOT] == actions[HUMAN] == team.wait and not team.running:
+                if actions[ROBOT] == actions[HUMAN] == team.wait and not team.running \
+                        and masks[HUMAN][:-1].any():
                     actions[HUMAN] = int(np.flatnonzero(masks[HUMAN][:-1])[0])
             team.step(actions)
         out.append((team.clock, team.unwanted))
@@ -136,10 +145,11 @@ def rollouts(problem, model, options, seed: int, count: int) -> list[tuple[float
     (5, 7, "preference", {}),
     (4, 4, "fatigued", TIRING),
 ])
-def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options):
+@pytest.mark.parametrize("dynamics", DYNAMICS, ids=lambda d: "-".join(map(str, d.values())))
+def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options, dynamics):
     problem = loaded(n, seed)
-    expected = brute_force(problem, model, options)
-    solution = solve_team(problem, model, options)
+    expected = brute_force(problem, model, options, dynamics)
+    solution = solve_team(problem, model, options, **dynamics)
     assert solution.optimal
     if expected is None:
         assert solution.makespan is None and solution.lower_bound == math.inf
@@ -147,10 +157,11 @@ def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options):
     assert solution.makespan == pytest.approx(expected, abs=1e-9)
     assert solution.lower_bound == solution.makespan
     assert solution.unwanted is False
-    replayed = replay_schedule(problem, model, options, solution.schedule)
-    assert replayed.clock == pytest.approx(solution.makespan, abs=1e-9)
-    assert not replayed.unwanted
-    assert replayed.peak_fatigue == pytest.approx(solution.peak_fatigue)
+    team = new_team(problem, model, options, dynamics)  # the joint actions replay it
+    for actions in solution.actions:
+        team.step(actions)
+    assert team.finished and team.clock == solution.makespan and not team.unwanted
+    assert team.peak_fatigue == pytest.approx(solution.peak_fatigue)
 
 
 def test_a_hand_checked_chain():
@@ -176,21 +187,23 @@ def test_a_hand_checked_chain():
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(n=st.integers(2, 5), seed=st.integers(0, 10_000), tiring=st.booleans())
-def test_no_rollout_beats_the_optimum(n, seed, tiring):
+@given(n=st.integers(2, 5), seed=st.integers(0, 10_000), tiring=st.booleans(),
+       dynamics=st.sampled_from(DYNAMICS))
+def test_no_rollout_beats_the_optimum(n, seed, tiring, dynamics):
     problem = loaded(n, seed)
     model, options = ("fatigued", TIRING) if tiring else ("preference", {})
-    solution = solve_team(problem, model, options, time_limit=30.0)
+    solution = solve_team(problem, model, options, time_limit=30.0, **dynamics)
     assert solution.optimal
-    wanted = [t for t, unwanted in rollouts(problem, model, options, seed, 25) if not unwanted]
+    wanted = [t for t, unwanted in rollouts(problem, model, options, seed, 25, dynamics)
+              if not unwanted]
     if solution.makespan is None:
         assert not wanted
         return
     assert all(t >= solution.makespan - 1e-9 for t in wanted)
-    replayed = replay_schedule(problem, model, options, solution.schedule)
+    replayed = replay_schedule(problem, model, options, solution.schedule, dynamics)
     assert replayed.clock == pytest.approx(solution.makespan, abs=1e-9)
     assert not replayed.unwanted
-    team = new_team(problem, model, options)  # the joint actions replay it too
+    team = new_team(problem, model, options, dynamics)  # the joint actions replay it too
     for actions in solution.actions:
         team.step(actions)
     assert team.finished and team.clock == solution.makespan

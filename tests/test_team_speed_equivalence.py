@@ -2,13 +2,18 @@
 
 The reference rebuilds every output from a :class:`~hrc_asp.mdp.team.TeamAssembly` driven
 beside the environment with the same seed and actions: the observation vector from the
-documented layout, each mask from ``is_valid`` action by action, each info from the team's
-state, and the human's decision from eq. 18 (``problem.task_time``) and the human model.
+documented layout, each mask from ``is_valid`` action by action (its per-state cache emptied
+first), each info from the team's state, and the human's decision from eq. 18
+(``problem.task_time``) and the human model. The reference asks the simulated human at every
+team step, busy or not, as the first version did; the environments skip it while the human is
+busy, which must change nothing for the built-in models (no draw, the same trajectory).
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -17,6 +22,7 @@ import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.options import human_for
 from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.hrc.controllers import play_team_episode, random_controller
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.parts import RobotSpec
 
@@ -53,6 +59,7 @@ def reference_vector(team: TeamAssembly, agent: str) -> np.ndarray:
 
 def reference_mask(team: TeamAssembly, agent: str, last: bool) -> np.ndarray:
     n = team.problem.n_tasks
+    team._forget_masks()  # from the state itself, not from the per-state cache
     return np.array([last or team.is_valid(agent, a) for a in range(n + 1)], dtype=bool)
 
 
@@ -97,9 +104,11 @@ def assert_reference_decision(team: TeamAssembly) -> None:
     assert decision.robot_busy == (ROBOT in team.running)
 
 
-def reference_team(problem, model: str, stochastic: bool) -> TeamAssembly:
+def reference_team(problem, case: Case) -> TeamAssembly:
     """The reference dynamics (one for all episodes: eq. 16's normalizer keeps its history)."""
-    return TeamAssembly(problem, human_for(problem, model, None), stochastic=stochastic)
+    return TeamAssembly(problem, human_for(problem, case.model, case.human_options),
+                        stochastic=case.stochastic, conflict_rule=case.conflict_rule,
+                        fatigue_constraint=case.fatigue_constraint)
 
 
 def pick(rng: np.random.Generator, mask: np.ndarray, unmasked: bool) -> int:
@@ -109,27 +118,62 @@ def pick(rng: np.random.Generator, mask: np.ndarray, unmasked: bool) -> int:
     return int(valid[rng.integers(len(valid))])
 
 
+class Case(NamedTuple):
+    problem: str
+    model: str
+    stochastic: bool
+    invalid_action: str
+    observation_format: str
+    ragged_info: bool
+    conflict_rule: str = "redecide"
+    fatigue_constraint: bool = False
+    human_options: dict | None = None
+    rests: bool = False  # the episodes include rests forced by the fatigue constraint
+
+    def env_options(self) -> dict:
+        return {"human_model": self.model, "human_options": self.human_options,
+                "stochastic": self.stochastic, "invalid_action": self.invalid_action,
+                "ragged_info": self.ragged_info, "conflict_rule": self.conflict_rule,
+                "fatigue_constraint": self.fatigue_constraint}
+
+
+#: A human who tires fast, so that the fatigue constraint forces rests on the airplane.
+TIRING = {"fatigue_rate": 0.08}
 CASES = [
-    # problem, human model, stochastic, invalid_action, observation_format, ragged_info
-    ("airplane", "fatigued", False, "raise", "dict", False),
-    ("airplane", "fatigued", True, "penalize", "flat", True),
-    ("airplane", "preference", True, "raise", "tianshou", False),
-    ("generated", "fatigued", True, "penalize", "rllib", True),
-    ("generated", "preference", False, "raise", "dict", False),
+    Case("airplane", "fatigued", False, "raise", "dict", False),
+    Case("airplane", "fatigued", True, "penalize", "flat", True),
+    Case("airplane", "preference", True, "raise", "tianshou", False),
+    Case("generated", "fatigued", True, "penalize", "rllib", True),
+    Case("generated", "preference", False, "raise", "dict", False),
+    Case("airplane", "fatigued", False, "raise", "flat", False, "wait"),
+    Case("airplane", "fatigued", False, "raise", "dict", False, "redecide", True, TIRING),
+    Case("generated", "fatigued", True, "penalize", "flat", True, "wait", True, TIRING),
+    Case("airplane", "boltzmann", True, "penalize", "flat", False),
+    Case("generated", "boltzmann-fatigued", False, "raise", "dict", False, "redecide", True,
+         TIRING),
+    Case("airplane", "adaptive", False, "penalize", "flat", False),
+    Case("generated", "adaptive", True, "raise", "flat", False, "wait", True,
+         {"adaptability": 0.5, **TIRING}),
+    Case("airplane", "randomized", True, "raise", "flat", False, "redecide", True,
+         {"fatigue_rate": "uniform(0.02, 0.1)", "rest_threshold": "choice(0.1, 0.3)"}, True),
 ]
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c)))
+def case_id(case: Case) -> str:
+    return "-".join(str(v) for v in case[:8]) + ("-options" if case.human_options else "")
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
 def test_parallel_env_matches_the_reference(case):
-    name, model, stochastic, invalid, fmt, ragged = case
+    name, _, _, invalid, fmt, ragged = case[:6]
     problem = PROBLEMS[name]
-    env = hrc_assembly_v0.parallel_env(problem, human_model=model, stochastic=stochastic,
-                                       invalid_action=invalid, observation_format=fmt,
-                                       ragged_info=ragged, max_cycles=2 * problem.n_tasks)
+    env = hrc_assembly_v0.parallel_env(problem, observation_format=fmt,
+                                       max_cycles=2 * problem.n_tasks, **case.env_options())
     vector_of = {"dict": "observation", "tianshou": "obs", "rllib": "observations"}.get(fmt)
     mask_of = {"dict": "action_mask", "tianshou": "mask", "rllib": "action_mask"}.get(fmt)
     rng = np.random.default_rng(1)
-    team = reference_team(problem, model, stochastic)
+    team = reference_team(problem, case)
+    rests = 0
     for episode in range(25):
         seed = 100 * episode + 7
         observations, infos = env.reset(seed=seed)
@@ -150,6 +194,8 @@ def test_parallel_env_matches_the_reference(case):
             assert_same_array(env.state(), np.concatenate(
                 [reference_vector(team, agent) for agent in AGENTS]))
             if last:
+                rests += team.rests
+                assert env.team.rests == team.rests
                 break
             assert_reference_decision(team)
             actions = {agent: pick(rng, reference_mask(team, agent, False),
@@ -165,22 +211,23 @@ def test_parallel_env_matches_the_reference(case):
                 assert terms[agent] is finished and truncs[agent] is truncated
             last = finished or truncated
             assert env.agents == ([] if last else list(AGENTS))
+    assert rests > 0 or not case.rests  # the constraint's rests were played too
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c)))
+@pytest.mark.parametrize("case", CASES, ids=case_id)
 def test_robot_assist_matches_the_reference(case):
-    name, model, stochastic, invalid, fmt, ragged = case
+    name, _, _, invalid, fmt, ragged = case[:6]
     fmt = "flat" if fmt == "rllib" else fmt
     problem = PROBLEMS[name]
-    env = RobotAssistEnv(problem, human_model=model, stochastic=stochastic,
-                         invalid_action=invalid, observation_format=fmt, ragged_info=ragged,
-                         max_steps=2 * problem.n_tasks)
+    env = RobotAssistEnv(problem, observation_format=fmt, max_steps=2 * problem.n_tasks,
+                         **case.env_options())
     penalty, wait = env.team_env.invalid_penalty, problem.n_tasks
     rng = np.random.default_rng(2)
 
     def team_step(team: TeamAssembly, robot_action: int) -> tuple[float, bool]:
-        """One team step, the human's action by its model; the robot's reward."""
-        human_action = team.human.choose(team.decision())
+        """One team step, the human's action by its model (asked even while it is busy);
+        the robot's reward."""
+        human_action = team.human.choose(team.decision(robot_action))
         reward, finished = team.step({ROBOT: robot_action, HUMAN: human_action},
                                      penalize=invalid == "penalize")
         return float(reward) + (penalty if ROBOT in team.invalid_agents else 0.0), finished
@@ -192,7 +239,8 @@ def test_robot_assist_matches_the_reference(case):
         assert_same_info(info, reference_info(team, ROBOT, last, ragged, bool))
         assert_same_array(env.action_masks(), reference_mask(team, ROBOT, last))
 
-    team = reference_team(problem, model, stochastic)
+    team = reference_team(problem, case)
+    rests = 0
     for episode in range(25):
         seed = 100 * episode + 11
         observation, info = env.reset(seed=seed)
@@ -220,4 +268,66 @@ def test_robot_assist_matches_the_reference(case):
             assert terminated is finished and truncated_got is truncated
             check(observation, info, team, finished or truncated)
             if finished or truncated:
+                rests += team.rests
+                assert env.team.rests == team.rests
                 break
+    assert rests > 0 or not case.rests  # the constraint's rests were played too
+
+
+@pytest.mark.parametrize("case", [c for c in CASES if not c.ragged_info], ids=case_id)
+def test_play_team_episode_matches_asking_the_human_every_step(case):
+    """``play_team_episode`` with the simulated human against a loop asking it at every step."""
+    problem = PROBLEMS[case.problem]
+    options = {**case.env_options(), "invalid_action": "raise"}
+    env = hrc_assembly_v0.parallel_env(problem, **options)
+    reference = hrc_assembly_v0.parallel_env(problem, **options)
+    for seed in range(8):
+        got = play_team_episode(env, random_controller(np.random.default_rng(seed)), None,
+                                seed)
+        robot = random_controller(np.random.default_rng(seed))
+        observations, _ = reference.reset(seed=seed)
+        team = reference.team
+        while reference.agents:
+            obs = observations[ROBOT]
+            action = robot(team, obs["observation"], obs["action_mask"].astype(bool))
+            human = team.human.choose(team.decision(action))
+            observations, _, _, _, infos = reference.step({ROBOT: action, HUMAN: human})
+        want = {**infos[ROBOT], "schedule": reference.schedule(),
+                "sequence": reference.sequence()}
+        assert list(got) == list(want)
+        for key in want:
+            if key == "action_mask":
+                assert_same_array(got[key], want[key])
+            else:
+                assert got[key] == want[key], key
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_cached_masks_match_the_state(case):
+    """The per-state mask cache against masks computed from the state, after every change,
+    and in copies of the team (as the team optimum's search makes them)."""
+    problem = PROBLEMS[case.problem]
+    team = reference_team(problem, case)
+    rng = np.random.default_rng(3)
+
+    def fresh(t: TeamAssembly, agent: str) -> int:
+        bits = t._task_mask_now(agent)
+        return bits | t._wait_valid(agent, bits) << t.wait
+
+    for episode in range(10):
+        team.reset(np.random.default_rng(episode))
+        forks = []
+        while not team.finished:
+            for t in [team, *forks]:
+                for agent in AGENTS:
+                    if not t.finished:
+                        assert t.mask_bits(agent) == fresh(t, agent)
+                        assert t.task_mask(agent) == fresh(t, agent) & ~(1 << t.wait)
+            if rng.random() < 0.2:  # a copy of the state, sharing the caches (team_optimum's)
+                fork = copy.copy(team)
+                for name in ("running", "works", "tools", "invalid_actions", "fatigue_trace"):
+                    setattr(fork, name, copy.copy(getattr(team, name)))
+                fork.human = copy.deepcopy(team.human, {id(problem): problem})
+                forks.append(fork)
+            actions = {agent: pick(rng, team.action_mask(agent), True) for agent in AGENTS}
+            team.step(actions, penalize=True)

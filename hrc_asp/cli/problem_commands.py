@@ -20,6 +20,7 @@ from hrc_asp.cli.common import (
     warn,
 )
 from hrc_asp.errors import ConfigurationError, SolverLimitError
+from hrc_asp.mdp.team import CONFLICT_RULES
 from hrc_asp.mdp.team_optimum import solve_team
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
@@ -108,7 +109,9 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
         raise ConfigurationError("--method and --workers do not apply to --team (its search is "
                                  "an exact branch-and-bound on one core)")
     result = solve_team(args.problem, args.human_model, dict(args.human_option or []),
-                        time_limit=args.time_limit, seed=args.seed)
+                        time_limit=args.time_limit, seed=args.seed,
+                        conflict_rule=args.conflict_rule,
+                        fatigue_constraint=args.fatigue_constraint)
     if args.json:
         print(json.dumps(result.to_dict()))
         return 0
@@ -127,8 +130,10 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     if args.team:
         return _cmd_solve_team(args)
-    if args.human_model is not None or args.human_option:
-        raise ConfigurationError("--human-model and --human-option apply to --team only")
+    if args.human_model is not None or args.human_option or args.fatigue_constraint \
+            or args.conflict_rule != "redecide":
+        raise ConfigurationError("--human-model, --human-option, --conflict-rule and "
+                                 "--fatigue-constraint apply to --team only")
     problem = load_problem(args.problem)
     if choose_method(problem, args.method, args.memory_limit) == "dp":
         result = reference_from_dp(solve(problem, max_sequences=1))
@@ -235,6 +240,13 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                                 "(default: the problem's [human] model)")
     solve_cmd.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                            help="with --team: a parameter of the human model (repeatable)")
+    solve_cmd.add_argument("--conflict-rule", choices=CONFLICT_RULES, default="redecide",
+                           help="with --team: after both picked the same task, the robot "
+                                "decides again at once (redecide, default) or waits for the "
+                                "next completion (wait)")
+    solve_cmd.add_argument("--fatigue-constraint", action="store_true",
+                           help="with --team: the human may not start a task that would take "
+                                "it over its fatigue limit")
     solve_cmd.set_defaults(run=_cmd_solve)
 
     gen = commands.add_parser(

@@ -10,7 +10,11 @@ Parallel class itself. The dynamics are :class:`hrc_asp.mdp.team.TeamAssembly`.
 ``Discrete(N + 1)`` for each agent: action ``a < N`` starts the ``a``-th task of the problem
 file, ``N`` is WAIT. A busy agent can only WAIT; an idle agent may WAIT while some task is in
 progress. When nothing is in progress, an idle agent that can start a task must start one,
-so the team never stalls. If both pick the same task the human gets it and the robot waits.
+so the team never stalls. If both pick the same task the human gets it, and the robot
+decides again at the same instant: the next step keeps the clock where it is and asks the
+robot alone (the human is then busy), unless the robot has nothing else it could start
+(``conflict_rule="wait"``: the robot waits for the next completion, the first version's
+rule).
 What an invalid action does is ``invalid_action``: ``"penalize"`` (the default: the agent
 waits this step and is rewarded ``invalid_penalty``, -1; PettingZoo's seed tests send
 unmasked random actions) or ``"raise"`` (:class:`~hrc_asp.InvalidActionError` naming the
@@ -59,8 +63,9 @@ model judges the assembly unwanted (its preference rules, and for the fatigued h
 fatigue limit). The normalizer's history persists across episodes.
 
 ## Episode end
-Terminated for both when every task is finished (at most N steps with valid actions: each
-step ends with a completion); truncated after ``max_cycles`` steps (default ``10 N``; below
+Terminated for both when every task is finished (with valid actions at most N steps that
+end with a completion, plus the picks the robot lost and decides again and the rests the
+fatigue constraint forces); truncated after ``max_cycles`` steps (default ``10 N``; below
 N an episode is cut off before it can finish), a guard against invalid actions in
 ``"penalize"`` mode. ``step()`` before the first ``reset()`` raises Gymnasium's
 :class:`~gymnasium.error.ResetNeeded` (also an ``InvalidActionError``); after the end it raises
@@ -87,7 +92,11 @@ picture, an ``(H, W, 3)`` uint8 frame of the same size for every call).
 ``module:Class``, a class, or an instance for this problem, which each environment copies;
 default: the problem's ``[human] model``), ``human_options`` (the model's parameters),
 ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_cycles`` (``max_steps`` is its
-older name), ``observation_format``, ``ragged_info``, ``normalizer``, ``render_mode``.
+older name), ``observation_format``, ``ragged_info``, ``normalizer``, ``render_mode``,
+``conflict_rule`` (``"redecide"``, the default: the robot that lost a pick decides again at the
+same instant; ``"wait"``: it waits for the next completion) and ``fatigue_constraint`` (the
+human may not start a task that would take it over its fatigue limit; see
+:mod:`hrc_asp.mdp.team` for the rest this can force).
 """
 
 from __future__ import annotations
@@ -162,6 +171,8 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         ragged_info: bool = False,
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
+        conflict_rule: str = "redecide",
+        fatigue_constraint: bool = False,
     ) -> None:
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
@@ -171,7 +182,8 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         self.problem = load_problem(problem)
         human = human_for(self.problem, human_model, human_options)
         self.team = TeamAssembly(self.problem, human, stochastic=stochastic,
-                                 normalizer=normalizer)
+                                 normalizer=normalizer, conflict_rule=conflict_rule,
+                                 fatigue_constraint=fatigue_constraint)
         n, tools = self.problem.n_tasks, self.problem.n_tools
         self.max_cycles = self.max_steps = check_max_cycles(max_cycles, max_steps, n)
         self.possible_agents = list(AGENTS)
@@ -246,21 +258,26 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
             base.setflags(write=False)
             remember(self._done_digits, done, base)
         vector = base.copy()
+        # The clips below are min(1.0, x) and min(1.0, max(0.0, x)) written out (for speed).
         other = HUMAN if agent == ROBOT else ROBOT
         busy, own_tool, other_tool, k = self._offsets
+        clock, scale = team.clock, self._time_scale
         work = team.running.get(other)
         tools = team.tools
         if work is not None:
             vector[busy + work.action] = 1.0
-            vector[k] = min(1.0, (work.end - team.clock) / self._time_scale)
+            remaining = (work.end - clock) / scale
+            vector[k] = remaining if remaining < 1.0 else 1.0
         vector[own_tool + tools[agent]] = 1.0
         vector[other_tool + tools[other]] = 1.0
         if agent == HUMAN:
             vector[k + 1] = 1.0
-        vector[k + 2] = min(1.0, max(0.0, team.human.fatigue))
+        fatigue = team.human.fatigue
+        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
         works = team.works
         vector[k + 4 + works[-1].action if works else k + 3] = 1.0
-        vector[-1] = min(1.0, team.clock / self._time_scale)
+        time = clock / scale
+        vector[-1] = time if time < 1.0 else 1.0
         return vector
 
     def observe_agent(self, agent: str) -> dict[str, np.ndarray]:
@@ -328,13 +345,22 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
             self.render()
 
     def step(self, actions: dict[str, int]):
-        reward, finished, truncated = self.step_team(actions)
+        # Both agents' actions as Python ints in range skip step_team's checks (for speed).
+        n = self.team.wait
+        robot = actions.get(ROBOT) if type(actions) is dict and len(actions) == 2 else None
+        human = actions.get(HUMAN) if robot is not None else None
+        if self.agents and type(robot) is int and type(human) is int \
+                and 0 <= robot <= n and 0 <= human <= n:
+            reward, finished, truncated = self.step_checked(actions)
+        else:
+            reward, finished, truncated = self.step_team(actions)
         observations, infos = self._outputs()
-        rewards = {agent: reward for agent in self.possible_agents}
+        # Literal dicts in the order of possible_agents (AGENTS), quicker than loops (speed).
+        rewards = {ROBOT: reward, HUMAN: reward}
         for agent in self.team.invalid_agents:
             rewards[agent] += self.invalid_penalty
-        terminations = {agent: finished for agent in self.possible_agents}
-        truncations = {agent: truncated for agent in self.possible_agents}
+        terminations = {ROBOT: finished, HUMAN: finished}
+        truncations = {ROBOT: truncated, HUMAN: truncated}
         return observations, rewards, terminations, truncations, infos
 
     def step_team(self, actions: dict[str, int]) -> tuple[float, bool, bool]:
@@ -381,8 +407,10 @@ class raw_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         team = self.team
         schedule = team.schedule()
         if self.render_mode == "rgb_array":
+            # Always the fatigue panel (flat for a human who never tires): one frame size.
             return gantt_rgb(schedule, f"{self.problem.name}: clock {team.clock:.1f} t.u.",
-                             team.clock if team.finished else None)
+                             team.clock if team.finished else None,
+                             fatigue=team.fatigue_trace, fatigue_limit=team.human.fatigue_limit)
         if self.render_mode is None:
             return None
         ids = self.problem.task_ids

@@ -77,7 +77,8 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
     ## Arguments
     Those of the PettingZoo environment (``problem``, ``human_model``, ``human_options``,
     ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_steps``, ``ragged_info``,
-    ``normalizer``, ``render_mode``), ``observation_format`` and ``dict_observation``.
+    ``normalizer``, ``render_mode``, ``conflict_rule``, ``fatigue_constraint``),
+    ``observation_format`` and ``dict_observation``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 2}
@@ -97,6 +98,8 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         dict_observation: bool | None = None,
         ragged_info: bool = False,
         render_mode: str | None = None,
+        conflict_rule: str = "redecide",
+        fatigue_constraint: bool = False,
     ) -> None:
         self.observation_format = check_observation_format(observation_format,
                                                            dict_observation, "flat")
@@ -104,7 +107,8 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
                                 stochastic=stochastic, invalid_action=invalid_action,
                                 invalid_penalty=invalid_penalty, max_steps=max_steps,
                                 ragged_info=ragged_info, normalizer=normalizer,
-                                render_mode=render_mode)
+                                render_mode=render_mode, conflict_rule=conflict_rule,
+                                fatigue_constraint=fatigue_constraint)
         self.problem = self.team_env.problem
         check_robot_has_tasks(self.problem)
         self.max_steps = self.team_env.max_steps
@@ -150,10 +154,14 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
     def _team_step(self, robot_action: int) -> tuple[float, bool, bool]:
         """One team step, the human played by its model; the robot's reward (with its
         invalid penalty), terminated, truncated. ``robot_action`` is a checked int."""
-        env, team = self.team_env, self.team
-        human_action = self.human.choose(team.decision())
+        env = self.team_env
+        team = env.team
+        if HUMAN in team.running:  # busy: WAIT is its only valid action, no need to ask it
+            human_action = team.wait
+        else:
+            human_action = team.human.choose(team.decision(robot_action))  # the robot acted first
         actions = {ROBOT: robot_action, HUMAN: human_action}
-        if type(human_action) is int and 0 <= human_action <= self.problem.n_tasks:
+        if type(human_action) is int and 0 <= human_action <= team.wait:
             reward, terminated, truncated = env.step_checked(actions)
         else:  # the PettingZoo environment's checks and errors
             reward, terminated, truncated = env.step_team(actions)
@@ -165,7 +173,9 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
                       ) -> tuple[float, bool, bool]:
         """Step the team while the robot can only WAIT; the summed reward and the episode's
         end."""
-        env, team, wait = self.team_env, self.team, self.problem.n_tasks
+        env = self.team_env
+        team = env.team
+        wait = team.wait
         while env.agents and not team.task_mask(ROBOT):
             step_reward, terminated, truncated = self._team_step(wait)
             reward += step_reward

@@ -55,7 +55,8 @@ def greedy_robot(problem: Any) -> Controller:
     waiting for it, the robot's quicker one on a tie; WAIT when nothing is open.
 
     Shortest-task-first, the other classic rule, is the simulated human's own rule: a robot
-    following it picks the human's task at every joint decision and loses every conflict.
+    following it picks the human's task at every joint decision and loses the conflict
+    (under the ``"wait"`` conflict rule it then never works at all).
     """
     tail = waiting_work(problem)
 
@@ -141,8 +142,10 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
         actions = {}
         for agent, controller in ((ROBOT, robot), (HUMAN, human)):
             obs = observations[agent]
-            if controller is None:
-                actions[agent] = env.human.choose(team.decision())
+            if controller is None and HUMAN in team.running:
+                actions[agent] = team.wait  # busy: its only valid action (the model is not asked)
+            elif controller is None:  # the robot acted first: the human may see its plan
+                actions[agent] = env.human.choose(team.decision(actions.get(ROBOT)))
             else:
                 actions[agent] = controller(team, obs["observation"],
                                             obs["action_mask"].astype(bool))
@@ -151,7 +154,10 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
 
 
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,
-                        sequence_ids: list[int], seed: int, stochastic: bool) -> dict[str, Any]:
-    """The human doing the single-agent best wanted sequence alone."""
+                        sequence_ids: list[int], seed: int, stochastic: bool,
+                        fatigue_constraint: bool = False) -> dict[str, Any]:
+    """The human doing the single-agent best wanted sequence alone (resting before a task
+    that would take it over its fatigue limit, with ``fatigue_constraint``)."""
     human = make_human(human_model, problem, **(options or {}))
-    return human_alone(problem, human, sequence_ids, np.random.default_rng(seed), stochastic)
+    return human_alone(problem, human, sequence_ids, np.random.default_rng(seed), stochastic,
+                       fatigue_constraint)

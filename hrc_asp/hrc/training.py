@@ -192,30 +192,33 @@ def _number(value: Any) -> float | None:
 
 
 def _env_kwargs(human_model: Any, human_options: dict[str, Any] | None,
-                stochastic: bool) -> dict[str, Any]:
+                stochastic: bool, team_options: dict[str, Any] | None) -> dict[str, Any]:
     return {"human_model": human_model, "human_options": human_options,
-            "stochastic": stochastic, "invalid_action": "raise"}
+            "stochastic": stochastic, "invalid_action": "raise", **(team_options or {})}
 
 
 def robot_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
                   human_options: dict[str, Any] | None = None, stochastic: bool = False,
-                  seed: int = 0) -> VecEnv:
+                  seed: int = 0, team_options: dict[str, Any] | None = None) -> VecEnv:
     """``RobotAssist-v0`` as a one-environment SB3 vector environment, seeded with the
-    environment's seed of trial seed ``seed``."""
+    environment's seed of trial seed ``seed``; ``team_options``: the environment's
+    ``conflict_rule`` and ``fatigue_constraint``."""
     venv = DummyVecEnv([lambda: RobotAssistEnv(problem, **_env_kwargs(
-        human_model, human_options, stochastic))])
+        human_model, human_options, stochastic, team_options))])
     venv.seed(trial_seeds(seed).env)
     return venv
 
 
 def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
                   human_options: dict[str, Any] | None = None, stochastic: bool = False,
-                  copies: int = PAIR_COPIES, seed: int = 0) -> VecEnv:
+                  copies: int = PAIR_COPIES, seed: int = 0,
+                  team_options: dict[str, Any] | None = None) -> VecEnv:
     """The PettingZoo team environment as ``2 x copies`` SB3 slots (SuperSuit), masks split;
     each copy seeded from the environment's seed of trial seed ``seed``."""
     import supersuit as ss
 
-    team = parallel_env(problem=problem, **_env_kwargs(human_model, human_options, stochastic))
+    team = parallel_env(problem=problem, **_env_kwargs(human_model, human_options, stochastic,
+                                                       team_options))
     venv = ss.pettingzoo_env_to_vec_env_v1(team)
     venv = ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
     masked = VecActionMaskFromObservation(venv)
@@ -250,9 +253,11 @@ def _learn(model: MaskablePPO, timesteps: int, progress: Any,
 def train_robot(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
                 stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
-                progress: Any = None, telemetry: Telemetry | None = None) -> MaskablePPO:
-    """Train the robot on ``RobotAssist-v0`` (the human played by its model)."""
-    venv = robot_vec_env(problem, human_model, human_options, stochastic, seed)
+                progress: Any = None, telemetry: Telemetry | None = None,
+                team_options: dict[str, Any] | None = None) -> MaskablePPO:
+    """Train the robot on ``RobotAssist-v0`` (the human played by its model); ``team_options``:
+    the environment's ``conflict_rule`` and ``fatigue_constraint``."""
+    venv = robot_vec_env(problem, human_model, human_options, stochastic, seed, team_options)
     model = _ppo(venv, seed, hyperparameters)
     return _learn(model, timesteps, progress, telemetry)
 
@@ -261,9 +266,11 @@ def train_joint(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
                 stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
                 copies: int = PAIR_COPIES, progress: Any = None,
-                telemetry: Telemetry | None = None) -> MaskablePPO:
+                telemetry: Telemetry | None = None,
+                team_options: dict[str, Any] | None = None) -> MaskablePPO:
     """Train one shared policy for robot and human on the PettingZoo environment (SuperSuit)."""
-    venv = joint_vec_env(problem, human_model, human_options, stochastic, copies, seed)
+    venv = joint_vec_env(problem, human_model, human_options, stochastic, copies, seed,
+                         team_options)
     model = _ppo(venv, seed, hyperparameters)
     return _learn(model, timesteps, progress, telemetry)
 

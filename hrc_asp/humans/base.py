@@ -30,6 +30,9 @@ class Decision:
     started: tuple[int, ...]  # tasks in the order they were started, by either agent
     robot_busy: bool
     clock: float
+    #: The action the robot takes at this decision when the human can see it (it acted first:
+    #: ``RobotAssist-v0``, a simulated human in the PettingZoo environment); None otherwise.
+    robot_plan: int | None = None
 
     @property
     def wait(self) -> int:
@@ -94,26 +97,63 @@ class HumanModel(ABC):
         """Update the human's state after ``dt`` idle time units."""
         return None
 
+    @property
+    def fatigue_limit(self) -> float | None:
+        """The fatigue this human should not pass (the team's fatigue constraint); None: none."""
+        return None
+
+    def fatigue_after_task(self, action: int, nominal: float, fatigue: float) -> float:
+        """The fatigue at the end of task ``action`` (eq. 18 time ``nominal``) started at
+        ``fatigue``, without changing the human; for the team's fatigue constraint.
+
+        It must not decrease when ``fatigue`` grows. The default human never tires.
+        """
+        return fatigue
+
+    def fatigue_after_idle(self, fatigue: float, dt: float) -> float:
+        """The fatigue after ``dt`` idle time units from ``fatigue``, without changing the
+        human (non-increasing in ``dt``)."""
+        return fatigue
+
     def judge(self, assembly: FinishedAssembly) -> bool:
         """Whether the human finds the finished assembly unwanted (default: preference rules)."""
         return self.problem.is_unwanted(self.problem.ids_of(assembly.started))
 
     @abstractmethod
     def choose(self, decision: Decision) -> int:
-        """The action the simulated human takes (a valid one: see ``decision.action_mask``)."""
+        """The action the simulated human takes (a valid one: see ``decision.action_mask``).
+
+        Called only when the human is idle: while it works, WAIT is its only valid action and
+        the environments (``RobotAssist-v0``, :func:`~hrc_asp.hrc.controllers.play_team_episode`)
+        take it without asking, so a model must not count on a call (or a random draw) at
+        every team step.
+        """
 
 
 def quickest_wanted_task(problem: AssemblyProblem, decision: Decision) -> int:
     """The quickest valid task that breaks no preference rule (else the quickest; else WAIT)."""
-    mask = decision.action_mask
+    mask = decision.action_mask.tolist()  # a list reads quicker than the array (speed)
     tasks = [a for a in range(len(mask) - 1) if mask[a]]
     if not tasks:
         return decision.wait
     rules = problem.constraints
-    last = decision.started[-1] if decision.started else -1
-    started_mask = 0
-    for a in decision.started:
-        started_mask |= 1 << a
-    wanted = [a for a in tasks if not rules.breaks(a, started_mask, last)]
+    concerned = rules.concerned  # a task no rule names never breaks one (checks skipped: speed)
+    wanted = tasks
+    if not concerned.isdisjoint(tasks):
+        started = decision.started
+        last = started[-1] if started else -1
+        started_mask = 0
+        for a in started:
+            started_mask |= 1 << a
+        wanted = [a for a in tasks if a not in concerned
+                  or not rules.breaks(a, started_mask, last)]
     pool = wanted or tasks
-    return min(pool, key=lambda a: (decision.durations[a], a))
+    # min(pool, key=lambda a: (durations[a], a)) written out (for speed): pool is in index
+    # order, so keeping the first of equal times is the lower index.
+    durations = decision.durations
+    best = pool[0]
+    best_time = durations[best]
+    for a in pool[1:]:
+        if durations[a] < best_time:
+            best, best_time = a, durations[a]
+    return best

@@ -80,6 +80,19 @@ class FatiguedHuman(HumanModel):
     def rest(self, dt: float) -> None:
         self._fatigue = fatigue_after_rest(self._fatigue, self.options["recovery_rate"], dt)
 
+    @property
+    def fatigue_limit(self) -> float:
+        return self.options["fatigue_limit"]
+
+    def fatigue_after_task(self, action: int, nominal: float, fatigue: float) -> float:
+        options = self.options
+        duration = slowed_duration(nominal, fatigue, options["slowdown"])
+        return fatigue_after_work(fatigue, self._loads[action], options["fatigue_rate"],
+                                  duration)
+
+    def fatigue_after_idle(self, fatigue: float, dt: float) -> float:
+        return fatigue_after_rest(fatigue, self.options["recovery_rate"], dt)
+
     def judge(self, assembly: FinishedAssembly) -> bool:
         return super().judge(assembly) or assembly.peak_fatigue > self.options["fatigue_limit"]
 

@@ -171,6 +171,16 @@ class RandomizedHuman(HumanModel):
     def rest(self, dt: float) -> None:
         self.inner.rest(dt)
 
+    @property
+    def fatigue_limit(self) -> float | None:
+        return self.inner.fatigue_limit
+
+    def fatigue_after_task(self, action: int, nominal: float, fatigue: float) -> float:
+        return self.inner.fatigue_after_task(action, nominal, fatigue)
+
+    def fatigue_after_idle(self, fatigue: float, dt: float) -> float:
+        return self.inner.fatigue_after_idle(fatigue, dt)
+
     def judge(self, assembly: FinishedAssembly) -> bool:
         return self.inner.judge(assembly)
 

@@ -14,9 +14,22 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
 - A decision is taken whenever some agent is idle. A busy agent can only WAIT. An idle agent
   may WAIT while some task is in progress (it waits for the next completion); when no task is
   in progress, an idle agent that can start a task must start one, so the team never stalls.
-  If both pick the same task, the human gets it and the robot waits.
+- If both pick the same task, the human gets it. With the default ``conflict_rule``
+  ``"redecide"`` the robot then decides again at the same instant (the clock does not move
+  while the robot, idle after losing the pick, can still start a task); with ``"wait"`` it
+  waits for the next completion, as in the first version of these dynamics.
+- With ``fatigue_constraint`` the human's fatigue limit (:attr:`HumanModel.fatigue_limit`)
+  is a hard constraint: the human may not start a task that would end above it (predicted
+  by :meth:`HumanModel.fatigue_after_task` with the expected time). A task that would end
+  above the limit even from a rested start cannot be helped by resting and stays allowed.
+  When nothing is in progress, the robot starts nothing and the human may start no task
+  only because of its fatigue, the human rests: the clock moves on by the shortest rest
+  after which one of its open tasks is allowed. The human still judges the assembly as it
+  always does, so a violation (only possible with an exempt task or a stochastic overrun)
+  still makes it unwanted.
 - After a decision the clock jumps to the next completion, and the human model's fatigue is
-  updated for working or resting over that interval.
+  updated for working or resting over that interval (:attr:`TeamAssembly.fatigue_trace`
+  records it at every such instant; between two instants it only rises or only falls).
 - When every task is finished the human model judges the assembly (the tasks in the order
   they were started) and the team reward is eq. 16 on the makespan.
 """
@@ -24,11 +37,11 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from hrc_asp.errors import InvalidActionError
+from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
 from hrc_asp.mdp.cache import remember
 from hrc_asp.mdp.checks import action_index, finite_number
@@ -40,11 +53,12 @@ from hrc_asp.problem.parts import RobotSpec
 ROBOT, HUMAN = "robot", "human"
 AGENTS = (ROBOT, HUMAN)
 _ORDER = (HUMAN, ROBOT)  # who gets a task both picked, and who starts first
+#: What happens to the robot after it lost a pick: decide again now, or wait for a completion.
+CONFLICT_RULES = ("redecide", "wait")
 
 
-@dataclass(frozen=True)
-class Work:
-    """One task done by one agent."""
+class Work(NamedTuple):
+    """One task done by one agent (immutable; a named tuple because it is quick to build)."""
 
     agent: str
     action: int
@@ -60,18 +74,27 @@ class TeamAssembly:
     :param stochastic: draw task times from ``N(t, (std_fraction * t)^2)``.
     :param normalizer: the eq. 16 normalizer (shared across episodes; a new one by default).
     :param std_fraction: standard deviation of a stochastic task time, relative to ``t``.
+    :param conflict_rule: ``"redecide"`` (default) or ``"wait"``: what the robot does after
+        both picked the same task.
+    :param fatigue_constraint: the human may not start a task that would take it over its
+        fatigue limit.
     """
 
     def __init__(self, problem: AssemblyProblem, human: HumanModel, *, stochastic: bool = False,
-                 normalizer: RewardNormalizer | None = None, std_fraction: float = 0.1) -> None:
+                 normalizer: RewardNormalizer | None = None, std_fraction: float = 0.1,
+                 conflict_rule: str = "redecide", fatigue_constraint: bool = False) -> None:
         self.problem = problem
         self.human = human
         self.stochastic = bool(stochastic)
+        self.conflict_rule = check_conflict_rule(conflict_rule)
+        self.fatigue_constraint = check_flag(fatigue_constraint, "fatigue_constraint")
+        self._redecide = self.conflict_rule == "redecide"
         self.std_fraction = finite_number(std_fraction, "std_fraction", 0.0)
         self.normalizer = RewardNormalizer() if normalizer is None else normalizer
         n = problem.n_tasks
         self.n_tasks = n
         self.wait = n
+        self._all_tasks = (1 << n) - 1  # every task's bit, WAIT's not
         self._base = {HUMAN: list(problem.base_times), ROBOT: list(problem.robot_times)}
         self._change = {HUMAN: float(problem.tool_change_time),
                         ROBOT: problem.robot_tool_change_time}
@@ -105,6 +128,10 @@ class TeamAssembly:
         self.unwanted = False
         self.human.reset(self.rng)
         self.peak_fatigue = self.human.fatigue
+        self._forget_masks()
+        #: ``(clock, fatigue)`` at the start and after every move of the clock.
+        self.fatigue_trace: list[tuple[float, float]] = [(0.0, self.human.fatigue)]
+        self.rests = 0  # times the fatigue constraint made the whole team stop for a rest
 
     @property
     def busy_mask(self) -> int:
@@ -117,8 +144,33 @@ class TeamAssembly:
     def started(self) -> tuple[int, ...]:
         return tuple([w.action for w in self.works])
 
+    def _forget_masks(self) -> None:
+        """Empty the per-state cache of :meth:`mask_bits` (and so :meth:`task_mask`) at every
+        change of the state: reset, a start, a move of the clock, the end (the human's fatigue,
+        which the fatigue constraint reads, only changes with the clock).
+
+        A new dict each time, never cleared in place: copies of the team (``copy.copy``) may
+        share the old one, which stays right for them."""
+        self._mask_bits: dict[str, int] = {}
+        self._masks_done = self.done_mask  # a done set assigned from outside renews it too
+
+    def _fill_mask(self, agent: str) -> int:
+        """:meth:`mask_bits` computed from the state, kept in the per-state cache."""
+        if self._masks_done != self.done_mask:
+            self._forget_masks()
+        tasks = self._task_mask_now(agent)
+        bits = self._mask_bits[agent] = tasks | self._wait_valid(agent, tasks) << self.wait
+        return bits
+
     def task_mask(self, agent: str) -> int:
         """Bit ``a``: ``agent`` may start task ``a`` now (0 while it is busy)."""
+        bits = self._mask_bits.get(agent)  # per-state cache, for speed
+        if bits is None or self._masks_done != self.done_mask:
+            bits = self._fill_mask(agent)
+        return bits & self._all_tasks
+
+    def _task_mask_now(self, agent: str) -> int:
+        """:meth:`task_mask` computed from the state."""
         running = self.running
         if agent in running or self.finished:
             return 0
@@ -129,7 +181,67 @@ class TeamAssembly:
         busy = 0  # busy_mask
         for work in running.values():
             busy |= 1 << work.action
-        return open_tasks & ~busy & self._capable[agent]
+        tasks = open_tasks & ~busy & self._capable[agent]
+        if agent == HUMAN and self.fatigue_constraint and tasks:
+            return self._within_limit(tasks)
+        return tasks
+
+    # ------------------------------------------------------------------ fatigue constraint
+    def _fatigue_at_end(self, action: int, fatigue: float) -> float:
+        """The human's fatigue at the end of ``action`` if started now at ``fatigue``."""
+        return self.human.fatigue_after_task(action, self.nominal_time(HUMAN, action), fatigue)
+
+    def _within_limit(self, tasks: int) -> int:
+        """The tasks of ``tasks`` the human may start under the fatigue constraint."""
+        limit = self.human.fatigue_limit
+        if limit is None:
+            return tasks
+        fatigue, allowed = self.human.fatigue, 0
+        while tasks:
+            low = tasks & -tasks
+            a = low.bit_length() - 1
+            tasks ^= low
+            if self._fatigue_at_end(a, fatigue) <= limit or self._fatigue_at_end(a, 0.0) >= limit:
+                allowed |= low  # within the limit, or beyond it even from a rested start
+        return allowed
+
+    def _rest_needed(self) -> float:
+        """The shortest idle time after which the human may start one of its open tasks,
+        while nothing is in progress and its fatigue holds it back from all of them (``inf``
+        in any other case)."""
+        limit = self.human.fatigue_limit
+        if not self.fatigue_constraint or limit is None or self.running \
+                or self.task_mask(HUMAN):
+            return math.inf
+        tasks = self.problem.open_tasks(self.done_mask) & self._capable[HUMAN]
+        best = math.inf
+        while tasks:  # each one ends above the limit now and within it from a rested start
+            low = tasks & -tasks
+            tasks ^= low
+            best = min(best, self._rest_before(low.bit_length() - 1, limit))
+        return best
+
+    def _rest_before(self, a: int, limit: float) -> float:
+        """The shortest rest after which task ``a`` (ending above ``limit`` if started now,
+        within it from a rested start) ends within the limit."""
+        human, fatigue = self.human, self.human.fatigue
+
+        def fits(rest: float) -> bool:
+            return self._fatigue_at_end(a, human.fatigue_after_idle(fatigue, rest)) <= limit
+
+        # Bisection on the rest (fatigue falls with rest, and the end fatigue with it); a
+        # hand-written search because the rest has no closed form once the fatigue also slows
+        # the task down. The upper end always fits.
+        low_rest, high_rest = 0.0, 1.0
+        while not fits(high_rest):
+            low_rest, high_rest = high_rest, 2.0 * high_rest
+        for _ in range(60):
+            middle = 0.5 * (low_rest + high_rest)
+            if fits(middle):
+                high_rest = middle
+            else:
+                low_rest = middle
+        return high_rest
 
     def _wait_valid(self, agent: str, tasks: int) -> bool:
         """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
@@ -141,8 +253,10 @@ class TeamAssembly:
 
     def mask_bits(self, agent: str) -> int:
         """:meth:`action_mask` as bits: the tasks of :meth:`task_mask`, WAIT at bit N."""
-        tasks = self.task_mask(agent)
-        return tasks | self._wait_valid(agent, tasks) << self.wait
+        bits = self._mask_bits.get(agent)  # per-state cache, for speed
+        if bits is None or self._masks_done != self.done_mask:
+            bits = self._fill_mask(agent)
+        return bits
 
     def action_mask(self, agent: str) -> np.ndarray:
         """Valid actions of ``agent`` as booleans, length N + 1 (WAIT last)."""
@@ -174,20 +288,25 @@ class TeamAssembly:
         nominal = self.nominal_time(agent, action)
         return self.human.duration(action, nominal) if agent == HUMAN else nominal
 
-    def decision(self) -> Decision:
-        """What the simulated human sees now."""
+    def decision(self, robot_plan: int | None = None) -> Decision:
+        """What the simulated human sees now (``robot_plan``: the robot's action, when the
+        human can see it before it acts)."""
         bits = self.mask_bits(HUMAN)
         n = self.n_tasks
         times = [math.inf] * n
         duration, tasks = self.human.duration, bits & ~(1 << n)
+        # nominal_time's cache read here directly (for speed)
+        nominal, done, tool = self._nominal, self.done_mask, self.tools[HUMAN]
         while tasks:  # the valid tasks' times (expected_time), in task order
             low = tasks & -tasks
             a = low.bit_length() - 1
-            times[a] = duration(a, self.nominal_time(HUMAN, a))
+            t = nominal.get((HUMAN, a, done, tool))
+            times[a] = duration(a, self.nominal_time(HUMAN, a) if t is None else t)
             tasks ^= low
         return Decision(action_mask=self._mask_array(bits), durations=tuple(times),
                         done_mask=self.done_mask, started=self.started,
-                        robot_busy=ROBOT in self.running, clock=self.clock)
+                        robot_busy=ROBOT in self.running, clock=self.clock,
+                        robot_plan=robot_plan)
 
     # ------------------------------------------------------------------ dynamics
     def why_invalid(self, agent: str, action: int) -> str:
@@ -210,6 +329,8 @@ class TeamAssembly:
         return f"{agent}: task {task.id} waits for unfinished tasks"
 
     def is_valid(self, agent: str, action: int) -> bool:
+        if type(action) is int and 0 <= action <= self.wait:
+            return bool(self.mask_bits(agent) >> action & 1)  # the same, on the bits (speed)
         return (action == self.wait and self.can_wait(agent)) or (
             0 <= action < self.n_tasks and bool(self.task_mask(agent) >> action & 1))
 
@@ -225,27 +346,37 @@ class TeamAssembly:
         """
         if self.finished:
             raise InvalidActionError("the assembly is finished; call reset()")
-        given = {agent: actions.get(agent, self.wait) for agent in AGENTS}
-        for agent, action in given.items():  # every type first: a refusal changes nothing
-            if type(action) is not int:
-                given[agent] = action_index(action, self.wait + 1, agent)
-        chosen: dict[str, int] = {}
+        wait = self.wait
+        robot, human = actions.get(ROBOT, wait), actions.get(HUMAN, wait)
+        # Every type first, a refusal changes nothing (Python ints skip the call, for speed).
+        if type(robot) is not int:
+            robot = action_index(robot, wait + 1, ROBOT)
+        if type(human) is not int:
+            human = action_index(human, wait + 1, HUMAN)
         self.invalid_agents: tuple[str, ...] = ()
-        for agent, action in given.items():
-            if not self.is_valid(agent, action):
-                if not penalize:
-                    raise InvalidActionError(self.why_invalid(agent, action))
-                self.invalid_agents += (agent,)
-                self.invalid_actions[agent] += 1
-                action = self.wait
-            chosen[agent] = action
-        if chosen[HUMAN] == chosen[ROBOT] != self.wait:
-            chosen[ROBOT] = self.wait
+        # is_valid, written out on the mask bits; WAIT is valid while anything runs (for speed)
+        running = self.running
+        if not ((robot == wait and running)
+                or (0 <= robot <= wait and self.mask_bits(ROBOT) >> robot & 1)):
+            robot = self._refused(ROBOT, robot, penalize)
+        if not ((human == wait and running)
+                or (0 <= human <= wait and self.mask_bits(HUMAN) >> human & 1)):
+            human = self._refused(HUMAN, human, penalize)
+        conflict = human == robot != wait
+        if conflict:
+            robot = wait
             self.conflicts += 1
-        for agent in _ORDER:
-            if chosen[agent] != self.wait:
-                self._start(agent, chosen[agent])
+        if human != wait:  # the human first (_ORDER)
+            self._start(HUMAN, human)
+        if robot != wait:
+            self._start(ROBOT, robot)
+        if conflict and self._redecide and self.task_mask(ROBOT):
+            return 0.0, False  # the robot lost the pick: it decides again at this instant
         if not self.running:
+            rest = self._rest_needed()
+            if rest < math.inf:  # the fatigue constraint holds the human back: it rests
+                self._idle(rest)
+                return 0.0, False
             if self.invalid_agents:
                 return 0.0, False  # an invalid action stood in for the only work
             # Unreachable with valid actions: an idle agent that can start a task may not
@@ -255,6 +386,7 @@ class TeamAssembly:
         if self.done_mask != self.problem.full_mask:
             return 0.0, False
         self.finished = True
+        self._forget_masks()
         assembly = FinishedAssembly(
             started=self.started,
             human_tasks=tuple(w.action for w in self.works if w.agent == HUMAN),
@@ -263,28 +395,64 @@ class TeamAssembly:
         self.unwanted = bool(self.human.judge(assembly))
         return self.normalizer(self.clock, self.unwanted), True
 
+    def _refused(self, agent: str, action: int, penalize: bool) -> int:
+        """An invalid action of ``agent``: raise, or (``penalize``) count it and WAIT."""
+        if not penalize:
+            raise InvalidActionError(self.why_invalid(agent, action))
+        self.invalid_agents += (agent,)
+        self.invalid_actions[agent] += 1
+        return self.wait
+
     def _start(self, agent: str, action: int) -> None:
-        t = self.expected_time(agent, action)
+        # expected_time, with nominal_time's cache read here directly (for speed)
+        t = self._nominal.get((agent, action, self.done_mask, self.tools[agent]))
+        if t is None:
+            t = self.nominal_time(agent, action)
+        if agent == HUMAN:
+            t = self.human.duration(action, t)
         if self.stochastic:
             t = draw_task_time(self.rng, t, self.std_fraction)
         work = Work(agent, action, self.clock, self.clock + t)
         self.running[agent] = work
         self.works.append(work)
         self.tools[agent] = self._tools[action]
+        self._forget_masks()
 
     def _advance(self) -> None:
+        # The two agents written out rather than loops over ``running`` (for speed).
         running, human = self.running, self.human
-        end = min([w.end for w in running.values()])
+        work, robot_work = running.get(HUMAN), running.get(ROBOT)
+        if work is None:
+            end = robot_work.end
+        elif robot_work is None:
+            end = work.end
+        else:
+            end = min(work.end, robot_work.end)
         dt = end - self.clock
-        work = running.get(HUMAN)
         if work is not None:
             human.work(work.action, dt)
         else:
             human.rest(dt)
-        self.peak_fatigue = max(self.peak_fatigue, human.fatigue)
+        fatigue = human.fatigue
+        if fatigue > self.peak_fatigue:  # max(peak_fatigue, fatigue)
+            self.peak_fatigue = fatigue
         self.clock = end
-        for agent in [a for a, w in running.items() if w.end <= end]:
-            self.done_mask |= 1 << running.pop(agent).action
+        self.fatigue_trace.append((end, fatigue))
+        if work is not None and work.end <= end:
+            del running[HUMAN]
+            self.done_mask |= 1 << work.action
+        if robot_work is not None and robot_work.end <= end:
+            del running[ROBOT]
+            self.done_mask |= 1 << robot_work.action
+        self._forget_masks()
+
+    def _idle(self, dt: float) -> None:
+        """The whole team stands still for ``dt`` while the human rests."""
+        self.human.rest(dt)
+        self.clock += dt
+        self.rests += 1
+        self.fatigue_trace.append((self.clock, self.human.fatigue))
+        self._forget_masks()
 
     # ------------------------------------------------------------------ results
     def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
@@ -298,19 +466,42 @@ class TeamAssembly:
         ones; ``schedule`` and ``sequence`` are the ragged ones)."""
         return {"finished": self.finished, "makespan": self.clock,
                 "schedule": self.schedule(), "peak_fatigue": self.peak_fatigue,
-                "unwanted": self.unwanted, "conflicts": self.conflicts,
+                "unwanted": self.unwanted, "conflicts": self.conflicts, "rests": self.rests,
+                "fatigue_trace": [list(point) for point in self.fatigue_trace],
                 "invalid_actions": dict(self.invalid_actions),
                 "sequence": self.problem.ids_of(self.started)}
 
 
+def check_conflict_rule(rule: object) -> str:
+    """``rule`` if it is one of :data:`CONFLICT_RULES`, else a ConfigurationError."""
+    if rule not in CONFLICT_RULES:
+        raise ConfigurationError(f"conflict_rule must be one of {', '.join(CONFLICT_RULES)}, "
+                                 f"got {rule!r}")
+    return str(rule)
+
+
+def check_flag(value: object, name: str) -> bool:
+    """``value`` if it is a bool, else a ConfigurationError naming ``name``."""
+    if not isinstance(value, bool | np.bool_):
+        raise ConfigurationError(f"{name} must be true or false, got {value!r}")
+    return bool(value)
+
+
 def human_alone(problem: AssemblyProblem, human: HumanModel, sequence_ids: list[int],
                 rng: np.random.Generator | None = None, stochastic: bool = False,
-                ) -> dict[str, object]:
-    """The human doing ``sequence_ids`` alone (the robot idle): the final summary."""
+                fatigue_constraint: bool = False) -> dict[str, object]:
+    """The human doing ``sequence_ids`` alone (the robot idle): the final summary.
+
+    With ``fatigue_constraint`` the human rests before a task of the sequence that would take
+    it over its fatigue limit, as briefly as the constraint allows (the team's ``rests``).
+    """
     idle_robot = RobotSpec(cannot_do=problem.task_ids)
-    team = TeamAssembly(problem.replace(robot=idle_robot), human, stochastic=stochastic)
+    team = TeamAssembly(problem.replace(robot=idle_robot), human, stochastic=stochastic,
+                        fatigue_constraint=fatigue_constraint)
     team.reset(rng if rng is not None else np.random.default_rng(0))
     index = problem.index_of
     for tid in sequence_ids:
+        if fatigue_constraint and not team.task_mask(HUMAN) >> index[tid] & 1:
+            team._idle(team._rest_before(index[tid], float(human.fatigue_limit)))
         team.step({HUMAN: index[tid], ROBOT: team.wait})
     return team.summary()

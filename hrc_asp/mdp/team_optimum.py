@@ -35,7 +35,8 @@ slows the human. For any other human model the search takes 0 as the human's lea
 (sound, and weak).
 
 Pruning and the memo are used only where they are safe, i.e. for the built-in human models
-whose ``judge``, ``duration``, ``work`` and ``rest`` are those of
+whose ``judge``, ``duration``, ``work``, ``rest`` and fatigue predictions (the fatigue
+constraint's) are those of
 :class:`~hrc_asp.humans.HumanModel` or :class:`~hrc_asp.humans.FatiguedHuman`:
 
 - their verdict is the preference rules on the start order (or, for the fatigued human, also
@@ -204,8 +205,12 @@ class _Forker:
 def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
     """The joint actions ``(robot, human)`` both masks allow, one per distinct successor.
 
-    When both pick the same task the human gets it and the robot waits: that is the same step
-    as the robot's WAIT where WAIT is valid for it, so the pair is kept only where it is not.
+    When both pick the same task the human gets it. Under the ``"wait"`` conflict rule the
+    robot then waits, the same step as the robot's WAIT; under ``"redecide"`` it decides again
+    among its other tasks and WAIT (valid now that the human works), which the pairs of the
+    human's task with the robot's other actions reach directly. Either way the pair is
+    redundant where WAIT is valid for the robot, and kept only where it is not (there it is
+    the only way the robot waits).
     """
     n, wait = team.n_tasks, team.wait
     robot_bits, human_bits = team.mask_bits(ROBOT), team.mask_bits(HUMAN)
@@ -217,15 +222,17 @@ def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
         for r in robot:
             if r == h != wait and robot_waits:
                 continue
-            if r == wait == h and not team.running:
+            if r == wait == h and not team.running and not team.fatigue_constraint:
                 continue  # nothing would run (the masks never allow it; kept for safety)
+            # (with the fatigue constraint both may WAIT with nothing running: the human rests)
             pairs.append((r, h))
     return pairs
 
 
 def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanModel] | None = None,
                human_options: dict[str, Any] | None = None, *, time_limit: float = 60.0,
-               seed: int = 0) -> TeamSolution:
+               seed: int = 0, conflict_rule: str = "redecide",
+               fatigue_constraint: bool = False) -> TeamSolution:
     """The minimum makespan of a wanted team assembly, by branch-and-bound over joint actions.
 
     :param problem: a problem or a problem name/path, with its ``[robot]`` data.
@@ -235,6 +242,8 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
         ``optimal=False`` and the proven ``lower_bound``.
     :param seed: seeds the generator the human model is reset with (a randomized human draws
         its parameters from it; times are deterministic).
+    :param conflict_rule, fatigue_constraint: the team dynamics' options
+        (:class:`~hrc_asp.mdp.team.TeamAssembly`).
 
     See the module docstring for the search, the bound and why it is sound.
     """
@@ -243,9 +252,11 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
     check_task_count(problem)
     started_at = time.perf_counter()
     human = make_human(human_model, problem, **(human_options or {}))
-    team = TeamAssembly(problem, human, stochastic=False)
+    team = TeamAssembly(problem, human, stochastic=False, conflict_rule=conflict_rule,
+                        fatigue_constraint=fatigue_constraint)
     fork = _Forker(team, _renewed_attributes(team, np.random.default_rng(seed)))
-    safe = all(_known(human, m) for m in ("judge", "duration", "work", "rest"))
+    safe = all(_known(human, m) for m in ("judge", "duration", "work", "rest", "fatigue_limit",
+                                          "fatigue_after_task", "fatigue_after_idle"))
     bound = _Bound(problem, human_exact=_known(human, "duration"))
     rules = problem.constraints
     limit = float(human.options["fatigue_limit"]) \
