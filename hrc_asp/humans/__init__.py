@@ -1,5 +1,6 @@
 """Human models for human-robot collaboration: the protocol, built-ins and the plug-in registry."""
 
+from hrc_asp.humans.adaptive import AdaptiveHuman
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
 from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
@@ -16,6 +17,7 @@ from hrc_asp.humans.registry import (
 __all__ = [
     "ENTRY_POINT_GROUP",
     "FATIGUE_PRESETS",
+    "AdaptiveHuman",
     "BoltzmannFatiguedHuman",
     "BoltzmannHuman",
     "Decision",

@@ -20,6 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from hrc_asp.errors import ConfigurationError, PluginError
+from hrc_asp.humans.adaptive import AdaptiveHuman
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
@@ -110,6 +111,7 @@ register_human_model(PreferenceHuman.name, PreferenceHuman)
 register_human_model(FatiguedHuman.name, FatiguedHuman)
 register_human_model(BoltzmannHuman.name, BoltzmannHuman)
 register_human_model(BoltzmannFatiguedHuman.name, BoltzmannFatiguedHuman)
+register_human_model(AdaptiveHuman.name, AdaptiveHuman)
 for _preset in FATIGUE_PRESETS:
     register_human_model(_preset.name, _preset)
 # ``randomized`` registers itself (hrc_asp.humans.randomized looks models up here).
