@@ -6,11 +6,20 @@ single-agent best wanted sequence), a random robot, a greedy robot (critical pat
 the trained robot, each beside the simulated human, and the jointly trained pair. Each seed
 is one trial of :mod:`hrc_asp.experiments.runner` (CSV of episodes plus a JSON record), so an
 interrupted study resumes; the report gives makespan, unwanted rate and the human's peak
-fatigue, mean ± std over seeds, and Gantt charts of the trained teams.
+fatigue, mean ± std over seeds, and Gantt charts of the trained teams with the human's fatigue
+under them.
+
+The team dynamics' options are part of the study: ``conflict_rule`` (what the robot does after
+both picked the same task) and ``fatigue_constraint`` (the human's fatigue limit as a hard
+constraint rather than a verdict: see :class:`~hrc_asp.mdp.team.TeamAssembly`). Once per study,
+:func:`run_hrc_study` also computes the exact team optimum under those dynamics
+(:func:`~hrc_asp.mdp.team_optimum.solve_team`, deterministic times) and keeps it in
+``hrc_study.json``; the report gives every team's gap to it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -23,9 +32,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.errors import ConfigurationError, StudyError
+from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
+from hrc_asp.mdp.team import check_conflict_rule, check_flag
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, trial_seeds
@@ -33,10 +43,12 @@ from hrc_asp.solver.dp import solve
 
 METHODS = ("human alone", "random robot", "greedy robot", "trained robot", "trained pair")
 COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
-           "invalid_actions", "conflicts", "sequence")
+           "fatigue_violation", "rests", "invalid_actions", "conflicts", "sequence")
 #: Part of every seed's signature: bump when a change alters the numbers of the robot's or the
 #: pair's training, the team environment or the human models, so that older trials are rerun.
-VERSION = 2
+VERSION = 3
+#: Seconds the exact team optimum may search (past it: the best found, not proven optimal).
+OPTIMUM_TIME_LIMIT = 60.0
 
 
 @dataclass(frozen=True)
@@ -51,14 +63,24 @@ class HRCStudyConfig:
     joint_steps: int = 100_000
     episodes: int = 20
     stochastic: bool = False
+    conflict_rule: str = "redecide"  # the team dynamics' rule after both picked one task
+    fatigue_constraint: bool = False  # the fatigue limit as a hard constraint of the human
 
     def __post_init__(self) -> None:
         if not self.seeds:
             raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
+        check_conflict_rule(self.conflict_rule)
+        check_flag(self.fatigue_constraint, "fatigue_constraint")
         for name in ("robot_steps", "joint_steps", "episodes"):
             if getattr(self, name) < 1:
                 raise ConfigurationError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+    @property
+    def team_options(self) -> dict[str, Any]:
+        """The team dynamics' options, as training and the environments take them."""
+        return {"conflict_rule": self.conflict_rule,
+                "fatigue_constraint": self.fatigue_constraint}
 
     def signature(self, seed: int) -> str:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
@@ -109,13 +131,14 @@ class HRCTrial:
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
         from hrc_asp.hrc.controllers import (
             greedy_robot,
-            human_alone_episode,
             play_team_episode,
             policy_controller,
             random_controller,
             save_hrc_policy,
         )
         from hrc_asp.hrc.training import train_joint, train_robot
+        from hrc_asp.humans import make_human
+        from hrc_asp.mdp.team import human_alone
 
         config, seed = self.config, self.seed
         torch.set_num_threads(1)
@@ -125,11 +148,15 @@ class HRCTrial:
         kwargs = {"human_model": config.human_model, "human_options": config.human_options,
                   "stochastic": config.stochastic}
         start = time.perf_counter()
-        robot_model = train_robot(problem, config.robot_steps, seed, **kwargs)
-        joint_model = train_joint(problem, config.joint_steps, seed, **kwargs)
+        team_options = config.team_options
+        robot_model = train_robot(problem, config.robot_steps, seed, team_options=team_options,
+                                  **kwargs)
+        joint_model = train_joint(problem, config.joint_steps, seed, team_options=team_options,
+                                  **kwargs)
         train_time = time.perf_counter() - start
         facts = {"problem": config.problem, "human_model": config.human_model,
-                 "human_options": config.human_options, "stochastic": config.stochastic}
+                 "human_options": config.human_options, "stochastic": config.stochastic,
+                 **team_options}
         save_hrc_policy(robot_model, out / "policies" / f"robot-seed{seed:02d}",
                         {**facts, "mode": "robot", "timesteps": config.robot_steps, "seed": seed})
         save_hrc_policy(joint_model, out / "policies" / f"pair-seed{seed:02d}",
@@ -138,34 +165,56 @@ class HRCTrial:
         greedy = greedy_robot(problem)
         robot_policy = policy_controller(robot_model)
         pair_policy = policy_controller(joint_model)
+        def human_alone_episode(s: int) -> dict[str, Any]:
+            alone = make_human(config.human_model, problem, **config.human_options)
+            summary = human_alone(problem, alone, list(best), np.random.default_rng(s),
+                                  config.stochastic, config.fatigue_constraint)
+            return {**summary, "fatigue_limit": alone.fatigue_limit}  # a drawn human's own
+
+        def team_episode(robot: Any, human: Any, s: int) -> dict[str, Any]:
+            summary, team = play_team_episode(env, robot, human, s), env.team.summary()
+            return {**summary, "rests": team["rests"], "fatigue_trace": team["fatigue_trace"],
+                    "fatigue_limit": env.team.human.fatigue_limit}
+
         teams: dict[str, Callable[[int], dict[str, Any]]] = {
-            "human alone": lambda s: human_alone_episode(problem, config.human_model,
-                                                         config.human_options, list(best), s,
-                                                         config.stochastic),
+            "human alone": human_alone_episode,
             # The robot's generator is not the environment's (seeded with s too).
-            "random robot": lambda s: play_team_episode(
-                env, random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
-            "greedy robot": lambda s: play_team_episode(env, greedy, None, s),
-            "trained robot": lambda s: play_team_episode(env, robot_policy, None, s),
-            "trained pair": lambda s: play_team_episode(env, pair_policy, pair_policy, s),
+            "random robot": lambda s: team_episode(
+                random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
+            "greedy robot": lambda s: team_episode(greedy, None, s),
+            "trained robot": lambda s: team_episode(robot_policy, None, s),
+            "trained pair": lambda s: team_episode(pair_policy, pair_policy, s),
         }
-        env = parallel_env(problem=problem, invalid_action="raise", **kwargs)
-        rows, gantt = [], {}
+        env = parallel_env(problem=problem, invalid_action="raise", **kwargs, **team_options)
+        rows, gantt, fatigue, limits = [], {}, {}, {}
         for method, episode_fn in teams.items():
             for episode in range(config.episodes):
                 summary = episode_fn(10_000 * seed + episode)
+                limit = summary["fatigue_limit"]
                 if episode == 0:
                     gantt[method] = summary["schedule"]
+                    fatigue[method] = summary["fatigue_trace"]
+                    limits[method] = None if limit is None else float(limit)
                 rows.append({"method": method, "seed": seed, "episode": episode,
                              "makespan": repr(float(summary["makespan"])),
                              "unwanted": int(summary["unwanted"]),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
+                             "fatigue_violation": int(fatigue_violated(summary["peak_fatigue"],
+                                                                       limit)),
+                             "rests": int(summary["rests"]),
                              "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
                              "conflicts": int(summary["conflicts"]),
                              "sequence": " ".join(map(str, summary["sequence"]))})
         return TrialOutput(rows, before={"train_time_s": train_time,
                                          "wall_time_s": time.perf_counter() - start},
-                           after={"gantt_episode_0": gantt})
+                           after={"gantt_episode_0": gantt, "fatigue_episode_0": fatigue,
+                                  "fatigue_limit_episode_0": limits})
+
+
+def fatigue_violated(peak_fatigue: float, limit: float | None) -> bool:
+    """Whether an episode's peak fatigue passed the human's limit (never without a limit);
+    the fatigued human's own test of an unwanted assembly."""
+    return limit is not None and float(peak_fatigue) > float(limit)
 
 
 def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:
@@ -199,10 +248,57 @@ def run_hrc_study(config: HRCStudyConfig, out: Path, jobs: int | None = None,
     trials = [HRCTrial(config, seed) for seed in config.seeds]
     ran = runner.run_trials(trials, out, jobs, done, run=_run_seed_trial, backend=backend,
                             address=address)
+    optimum, note = study_optimum(config, out / "hrc_study.json")
     facts = {"config": asdict(config), "ran": ran.ran, "jobs": ran.jobs,
-             "wall_time_s": ran.wall_time_s}
+             "wall_time_s": ran.wall_time_s, "optimum": optimum, "optimum_note": note,
+             "optimum_key": _optimum_key(config)}
     runner.write_json(out / "hrc_study.json", facts)
     return facts
+
+
+def _optimum_key(config: HRCStudyConfig) -> str:
+    """Hash of what decides the team optimum (not the seeds, budgets or task-time noise)."""
+    return signature_of({"problem": problem_to_dict(load_problem(config.problem)),
+                         "human_model": config.human_model,
+                         "human_options": config.human_options, "version": VERSION,
+                         "time_limit": OPTIMUM_TIME_LIMIT, **config.team_options})
+
+
+def study_optimum(config: HRCStudyConfig, previous: Path | None = None,
+                  ) -> tuple[dict[str, Any] | None, str | None]:
+    """The exact team optimum of the study's problem, human model and dynamics (the JSON of
+    ``hrc-asp solve --team --json``), or None and why not.
+
+    Computed once per study rather than per seed or per report: it depends on none of the
+    seeds, and its search may take up to :data:`OPTIMUM_TIME_LIMIT` s. ``previous`` (the
+    study's ``hrc_study.json``) supplies it again when it was made for the same problem, human
+    model and dynamics. A human model that draws its parameters anew for each episode has no
+    single optimum; one the search cannot take is left out with the search's message.
+    """
+    from hrc_asp.humans import make_human
+    from hrc_asp.humans.randomized import RandomizedHuman
+    from hrc_asp.mdp.team_optimum import solve_team
+
+    key = _optimum_key(config)
+    if previous is not None and previous.is_file():
+        with contextlib.suppress(ValueError, OSError):
+            facts = json.loads(previous.read_text())
+            if isinstance(facts, dict) and facts.get("optimum_key") == key:
+                return facts.get("optimum"), facts.get("optimum_note")
+    problem = load_problem(config.problem)
+    human = make_human(config.human_model, problem, **config.human_options)
+    if isinstance(human, RandomizedHuman):
+        return None, (f"none: the {human.name} human draws its parameters anew for each "
+                      "episode, so no single schedule is optimal")
+    try:
+        solution = solve_team(problem, config.human_model, config.human_options,
+                              time_limit=OPTIMUM_TIME_LIMIT, **config.team_options)
+    except HrcAspError as error:
+        return None, f"none: {error}"
+    if solution.makespan is None:
+        return None, ("none: no wanted team assembly exists" if solution.optimal else
+                      f"none: no wanted team assembly found within {OPTIMUM_TIME_LIMIT:g} s")
+    return solution.to_dict(), None
 
 
 def recorded_results(out: Path, seeds: tuple[int, ...]) -> tuple[list[dict[str, Any]], list[str]]:
@@ -222,29 +318,98 @@ def read_results(out: Path, seeds: tuple[int, ...]) -> list[dict[str, Any]]:
     return rows
 
 
-def summarize_hrc(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per method: mean ± std over seeds of the per-seed means."""
+_MEANS = ("makespan", "unwanted", "peak_fatigue", "conflicts", "fatigue_violation", "rests")
+
+
+def summarize_hrc(rows: list[dict[str, Any]], optimum: float | None = None,
+                  ) -> list[dict[str, Any]]:
+    """Per method: mean ± std over seeds of the per-seed means.
+
+    ``violations`` is the share of episodes whose peak fatigue passed the human's limit,
+    ``rests`` the constraint's rests per episode; with the team ``optimum``'s makespan given,
+    ``gap``/``gap_std`` are over seeds of the per-seed mean makespan minus it.
+    """
     table = []
     for method in METHODS:
         per_seed: dict[str, list[list[float]]] = {}
         for row in rows:
             if row["method"] == method:
-                values = per_seed.setdefault(row["seed"], [[], [], [], []])
-                values[0].append(float(row["makespan"]))
-                values[1].append(float(row["unwanted"]))
-                values[2].append(float(row["peak_fatigue"]))
-                values[3].append(float(row["conflicts"]))
+                values = per_seed.setdefault(row["seed"], [[] for _ in _MEANS])
+                for column, value in zip(values, _MEANS, strict=True):
+                    column.append(float(row[value]))
         if not per_seed:
             continue
         means = np.array([[np.mean(v) for v in values] for values in per_seed.values()])
         invalid = sum(int(r["invalid_actions"]) for r in rows if r["method"] == method)
-        table.append({"method": method, "seeds": len(per_seed),
-                      "makespan": means[:, 0].mean(), "makespan_std": means[:, 0].std(),
-                      "unwanted": means[:, 1].mean(), "unwanted_std": means[:, 1].std(),
-                      "peak_fatigue": means[:, 2].mean(), "peak_fatigue_std": means[:, 2].std(),
-                      "invalid_actions": invalid,
-                      "conflicts": means[:, 3].mean(), "conflicts_std": means[:, 3].std()})
+        entry = {"method": method, "seeds": len(per_seed),
+                 "makespan": means[:, 0].mean(), "makespan_std": means[:, 0].std(),
+                 "unwanted": means[:, 1].mean(), "unwanted_std": means[:, 1].std(),
+                 "peak_fatigue": means[:, 2].mean(), "peak_fatigue_std": means[:, 2].std(),
+                 "invalid_actions": invalid,
+                 "conflicts": means[:, 3].mean(), "conflicts_std": means[:, 3].std(),
+                 "violations": means[:, 4].mean(), "violations_std": means[:, 4].std(),
+                 "rests": means[:, 5].mean(), "rests_std": means[:, 5].std()}
+        if optimum is not None:
+            gaps = means[:, 0] - optimum
+            entry.update(gap=gaps.mean(), gap_std=gaps.std())
+        table.append(entry)
     return table
+
+
+def start_order(schedule: dict[str, list[list[float]]]) -> str:
+    """The tasks of a team schedule in the order they start, each marked with its agent's
+    initial (the human's first at a common start)."""
+    works = [(float(start), agent != "human", tid, agent[:1])
+             for agent, rows in schedule.items() for tid, start, _ in rows]
+    return " ".join(f"{tid}{initial}" for _, _, tid, initial in sorted(works))
+
+
+def _figure(save_gantt: Callable[..., Path], path: Path, schedule: dict[str, Any], title: str,
+            fatigue: list[list[float]] | None, limit: float | None) -> None:
+    """One Gantt chart of the report (the human's fatigue under it when recorded)."""
+    end = max((e for rows_ in schedule.values() for _, _, e in rows_), default=0.0)
+    save_gantt(path, {agent: [tuple(x) for x in rows_] for agent, rows_ in schedule.items()},
+               f"{title}: makespan {end:.1f} t.u.", end,
+               fatigue=None if fatigue is None else [tuple(p) for p in fatigue],
+               fatigue_limit=limit)
+
+
+def optimum_fatigue(config: dict[str, Any], problem: Any, optimum: dict[str, Any],
+                    ) -> tuple[list[list[float]] | None, float | None]:
+    """The human's fatigue trace along the optimum's schedule (its joint actions replayed in
+    the team dynamics, as the search reset them) and the human's fatigue limit."""
+    from hrc_asp.humans import make_human
+    from hrc_asp.mdp.team import TeamAssembly
+
+    human = make_human(config["human_model"], problem, **config["human_options"])
+    team = TeamAssembly(problem, human, stochastic=False,
+                        conflict_rule=config.get("conflict_rule", "redecide"),
+                        fatigue_constraint=config.get("fatigue_constraint", False))
+    team.reset(np.random.default_rng(0))
+    limit = human.fatigue_limit
+    for action in optimum.get("actions") or []:
+        team.step(action)
+    if not team.finished:
+        return None, limit
+    return [list(point) for point in team.fatigue_trace], limit
+
+
+def _optimum_lines(optimum: dict[str, Any] | None, note: str | None, stochastic: bool,
+                   ) -> list[str]:
+    """The report's paragraph on the exact team optimum."""
+    if optimum is None:
+        return [f"Exact team optimum: {markdown_text(note or 'none: not computed')} "
+                "(no gap column)."]
+    proof = "proven optimal" if optimum["optimal"] else (
+        f"not proven optimal within {OPTIMUM_TIME_LIMIT:g} s; lower bound "
+        f"{optimum['lower_bound']:.2f} t.u.")
+    return [f"Exact team optimum: **{optimum['makespan']:.2f} t.u.** ({proof}; peak fatigue "
+            f"{optimum['peak_fatigue']:.3f}; {optimum['nodes']} nodes searched); start order "
+            f"{start_order(optimum['schedule'])} (h: human, r: robot)"
+            + (". It is the optimum with deterministic (expected) task times; the episodes "
+               "drew stochastic ones." if stochastic else "."),
+            "The optimum chooses the human's tasks too: it is the best any team could do "
+            "under these dynamics."]
 
 
 def write_hrc_report(out: Path) -> Path:
@@ -261,9 +426,12 @@ def write_hrc_report(out: Path) -> Path:
                          + (f" ({runner.ignored_note(ignored)})" if ignored else ""))
     if ignored:
         warnings.warn(f"{trials}: {runner.ignored_note(ignored)}", stacklevel=2)
-    table = summarize_hrc(rows)
+    optimum = facts.get("optimum")
+    table = summarize_hrc(rows, None if optimum is None else float(optimum["makespan"]))
     problem = load_problem(config["problem"])
     human = config["human_model"] or problem.human_options.get("model", "preference")
+    constraint = config.get("fatigue_constraint", False)
+    gap = optimum is not None
     lines = [
         f"# Human-robot study: {markdown_text(problem.name)}, {markdown_text(str(human))} human",
         "",
@@ -273,32 +441,55 @@ def write_hrc_report(out: Path) -> Path:
         f"{config['episodes']} evaluation episodes per team and "
         f"seed ({'stochastic' if config['stochastic'] else 'deterministic'} task times). "
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
-        "the human judged unwanted; conflicts: times per episode both picked the same task.",
+        "the human judged unwanted; violations the share whose peak fatigue passed the "
+        "human's limit; rests: times per episode the fatigue constraint stopped the team for "
+        "a rest; conflicts: times per episode both picked the same task.",
         "",
-        "| team | makespan [t.u.] | unwanted rate | peak fatigue | conflicts | invalid actions |",
-        "|---|---|---|---|---|---|",
+        f"Conflict rule: `{config.get('conflict_rule', 'redecide')}` "
+        + ("(the robot decides again at once after losing a pick). "
+           if config.get("conflict_rule", "redecide") == "redecide"
+           else "(the robot waits for the next completion after losing a pick). ")
+        + ("Fatigue limit: a hard **constraint** (the human may not start a task that would "
+           "end above it; it rests instead)." if constraint else
+           "Fatigue limit: a **verdict** (passing it makes the assembly unwanted: a penalty)."),
+        "",
+        *_optimum_lines(optimum, facts.get("optimum_note"), bool(config["stochastic"])),
+        "",
+        "| team | makespan [t.u.] |" + (" gap to optimum [t.u.] |" if gap else "")
+        + " unwanted rate | fatigue violations | peak fatigue | rests | conflicts "
+          "| invalid actions |",
+        "|---|---|" + ("---|" if gap else "") + "---|---|---|---|---|---|",
     ]
     for r in table:
         lines.append(f"| {r['method']} | {r['makespan']:.2f} ± {r['makespan_std']:.2f} | "
-                     f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
+                     + (f"{r['gap']:.2f} ± {r['gap_std']:.2f} | " if gap else "")
+                     + f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
+                     f"{r['violations']:.2f} ± {r['violations_std']:.2f} | "
                      f"{r['peak_fatigue']:.3f} ± {r['peak_fatigue_std']:.3f} | "
+                     f"{r['rests']:.2f} ± {r['rests_std']:.2f} | "
                      f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
                      f"{r['invalid_actions']} |")
     # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
     shown, record = next((s, r) for s in seeds
                          if (r := runner.vouched_record(_log(out, s))) is not None)
     lines += ["", f"Wall time: {facts['wall_time_s'] / 60:.1f} min for {facts['ran']} seed(s) "
-              f"on {facts['jobs']} worker(s).", "", "## Gantt charts (seed "
-              f"{shown}, first evaluation episode)", ""]
+              f"on {facts['jobs']} worker(s).", ""]
+    if optimum is not None:
+        trace, limit = optimum_fatigue(config, problem, optimum)
+        _figure(save_gantt, out / "figures" / "gantt_optimum.png", optimum["schedule"],
+                "exact team optimum (deterministic times)", trace, limit)
+        lines += ["## Gantt chart of the exact team optimum", "",
+                  "![exact team optimum](figures/gantt_optimum.png)", ""]
+    lines += [f"## Gantt charts (seed {shown}, first evaluation episode)", ""]
+    traces = record.get("fatigue_episode_0", {})
+    limits = record.get("fatigue_limit_episode_0", {})
     for method in ("trained pair", "trained robot", "human alone"):
         schedule = record["gantt_episode_0"].get(method)
         if schedule is None:
             continue
         slug = method.replace(" ", "_")
-        end = max((e for rows_ in schedule.values() for _, _, e in rows_), default=0.0)
-        save_gantt(out / "figures" / f"gantt_{slug}.png",
-                   {agent: [tuple(x) for x in rows_] for agent, rows_ in schedule.items()},
-                   f"{method}: makespan {end:.1f} t.u.", end)
+        _figure(save_gantt, out / "figures" / f"gantt_{slug}.png", schedule, method,
+                traces.get(method), limits.get(method))
         lines.append(f"![{method}](figures/gantt_{slug}.png)")
     text = "\n".join(lines) + "\n"
     write_atomically(out / "report.md", text)
