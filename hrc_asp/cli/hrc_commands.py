@@ -26,10 +26,18 @@ from hrc_asp.cli.common import (
     limit_threads,
 )
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.experiments.cross_play import (
+    CrossPlayConfig,
+    HumanSpec,
+    run_cross_play,
+    write_cross_play_report,
+)
 from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
 from hrc_asp.hrc.controllers import robot_controller, save_hrc_policy
 from hrc_asp.hrc.play import play
 from hrc_asp.humans import make_human
+from hrc_asp.mdp.team import CONFLICT_RULES
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import load_problem
 
@@ -68,10 +76,18 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
 
 
 def _cmd_hrc_study(args: argparse.Namespace) -> int:
+    if args.cross_play:
+        return _cmd_cross_play(args)
+    if args.train_human or args.heldout_human:
+        raise ConfigurationError("--train-human and --heldout-human are options of --cross-play")
+    args.joint_steps = args.joint_steps or 100_000  # None: not given
+    args.out = args.out or Path("runs") / "hrc-study"
     check_backend_arguments(args)
     kwargs = _human_args(args)
     config = HRCStudyConfig(problem=args.problem, seeds=args.seeds, robot_steps=args.robot_steps,
-                            joint_steps=args.joint_steps, episodes=args.episodes, **kwargs)
+                            joint_steps=args.joint_steps, episodes=args.episodes,
+                            conflict_rule=args.conflict_rule,
+                            fatigue_constraint=args.fatigue_constraint, **kwargs)
     with tqdm(total=len(config.seeds), unit="seed", dynamic_ncols=True) as bar:
         facts = run_hrc_study(config, args.out, jobs=args.jobs,
                               on_done=lambda seed, record: bar.update(1),
@@ -79,6 +95,51 @@ def _cmd_hrc_study(args: argparse.Namespace) -> int:
     report = write_hrc_report(args.out)
     print(f"ran {facts['ran']} seed(s) in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
+    return 0
+
+
+def _human_spec(text: str) -> HumanSpec:
+    """A ``--train-human``/``--heldout-human`` argument: MODEL or MODEL:KEY=VALUE,..."""
+    try:
+        return HumanSpec.parse(text)
+    except ConfigurationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _cmd_cross_play(args: argparse.Namespace) -> int:
+    """``hrc-study --cross-play``: robots trained beside each human, evaluated beside all."""
+    if args.joint_steps is not None:
+        raise ConfigurationError("--joint-steps does not apply to --cross-play (it trains "
+                                 "robots only, no pair)")
+    if args.human_model is not None or args.human_option:
+        raise ConfigurationError("--human-model and --human-option do not apply to "
+                                 "--cross-play; name the humans with --train-human and "
+                                 "--heldout-human")
+    check_backend_arguments(args)
+    given: dict[str, Any] = {key: value for key, value in (
+        ("train_humans", tuple(args.train_human or ())),
+        ("heldout_humans", tuple(args.heldout_human or ())),
+        ("conflict_rule", getattr(args, "conflict_rule", None)),
+        ("fatigue_constraint", getattr(args, "fatigue_constraint", None))) if value}
+    config = CrossPlayConfig(problem=args.problem, seeds=args.seeds,
+                             robot_steps=args.robot_steps, episodes=args.episodes,
+                             stochastic=args.stochastic, **given)
+    out = args.out or Path("runs") / "cross-play"
+    with tqdm(total=len(config.trials()), unit="trial", dynamic_ncols=True) as bar:
+        facts = run_cross_play(config, out, jobs=args.jobs,
+                               on_done=lambda trial, record: bar.update(1),
+                               backend=args.backend, address=args.address)
+    report = write_cross_play_report(out)
+    print(f"ran {facts['ran']} trial(s) in {facts['wall_time_s'] / 60:.1f} min; report: "
+          f"{terminal_safe(report)}")
+    return 0
+
+
+def _cmd_hrc_compare(args: argparse.Namespace) -> int:
+    from hrc_asp.experiments.hrc_compare import write_hrc_comparison
+
+    out = write_hrc_comparison(args.folders, args.out, args.label)
+    print(f"compared {len(args.folders)} studies: {terminal_safe(out)}")
     return 0
 
 
@@ -140,16 +201,51 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                             f"most {MAX_SEEDS} seeds, each 0 to {MAX_SEED} (default: 5)")
     study.add_argument("--robot-steps", type=_positive_int, default=50_000,
                        help="training steps of the robot (default: 50000)")
-    study.add_argument("--joint-steps", type=_positive_int, default=100_000,
-                       help="training steps of the pair (default: 100000)")
+    study.add_argument("--joint-steps", type=_positive_int, default=None,
+                       help="training steps of the pair (default: 100000; not with "
+                            "--cross-play)")
     study.add_argument("--episodes", type=_positive_int, default=20,
                        help="evaluation episodes per team and seed (default: 20)")
-    study.add_argument("--out", type=Path, default=Path("runs") / "hrc-study",
-                       help="run folder (default: runs/hrc-study)")
+    study.add_argument("--conflict-rule", choices=CONFLICT_RULES, default="redecide",
+                       help="after both picked the same task (the human gets it), the robot "
+                            "decides again at once (redecide) or waits for the next "
+                            "completion (wait) (default: redecide)")
+    study.add_argument("--fatigue-constraint", action="store_true",
+                       help="the human's fatigue limit as a hard constraint (it may not start "
+                            "a task that would end above it, and rests) instead of a verdict")
+    study.add_argument("--out", type=Path, default=None,
+                       help="run folder (default: runs/hrc-study, or runs/cross-play with "
+                            "--cross-play)")
     study.add_argument("--jobs", type=_positive_int, default=None,
                        help="parallel workers (default: one per core)")
+    study.add_argument("--cross-play", action="store_true",
+                       help="instead: robots trained beside each --train-human, evaluated "
+                            "beside every training and --heldout-human; writes matrix.csv "
+                            "and report.md")
+    study.add_argument("--train-human", type=_human_spec, action="append", metavar="SPEC",
+                       help="with --cross-play: a human to train a robot beside, MODEL or "
+                            "MODEL:KEY=VALUE,... (repeatable; default: fatigued, "
+                            "fatigued-fast, fatigued-slow-recovery, boltzmann-fatigued and a "
+                            "randomized fatigued population)")
+    study.add_argument("--heldout-human", type=_human_spec, action="append", metavar="SPEC",
+                       help="with --cross-play: a human only evaluated beside (repeatable; "
+                            "default: fatigued-slow, fatigued-fast-recovery, adaptive when "
+                            "registered, boltzmann-fatigued:beta=0.3)")
     add_backend_arguments(study)
     study.set_defaults(run=_cmd_hrc_study)
+
+    compare = commands.add_parser(
+        "hrc-compare", help="compare HRC studies side by side (e.g. fatigue penalty vs "
+                            "constraint)",
+        description="Read each study folder's hrc_study.json and summary.csv (same problem, "
+                    "human model and number of seeds) and write one markdown table per team.")
+    compare.add_argument("folders", type=Path, nargs="+", metavar="STUDY",
+                         help="folders written by 'hrc-asp hrc-study' (two or more)")
+    compare.add_argument("--label", action="append", metavar="NAME",
+                         help="a name per folder, in order (repeatable; default: the "
+                              "folders' names)")
+    compare.add_argument("--out", type=Path, required=True, help="the markdown file to write")
+    compare.set_defaults(run=_cmd_hrc_compare)
 
     play_cmd = commands.add_parser(
         "play", help="play the human beside a robot at the terminal",
