@@ -11,6 +11,7 @@ import pytest
 
 from hrc_asp.cli import main
 from hrc_asp.envs import hrc_assembly_v0
+from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.cross_play import (
@@ -247,3 +248,21 @@ def test_the_command_passes_the_team_rules_and_writes_them_into_the_report_comma
     assert seen["out"] == Path("runs") / "cross-play"
     assert config.command().endswith("--heldout-human fatigued-slow --stochastic "
                                      "--conflict-rule wait --fatigue-constraint")
+
+
+def test_the_constraints_rests_are_counted(tmp_path: Path) -> None:
+    """Under the fatigue constraint with a limit of 0.2 the greedy robot's team stops once for
+    the human's rest (replayed below): the matrix counts the team's rests, which are not in
+    the infos."""
+    tight = "fatigued:fatigue_limit=0.2"
+    config = CrossPlayConfig(train_humans=(tight,), heldout_humans=(), seeds=(0,),
+                             robot_steps=64, episodes=1, fatigue_constraint=True)
+    run_cross_play(config, tmp_path, jobs=1)
+    write_cross_play_report(tmp_path)
+    env = parallel_env(problem="airplane", human_model="fatigued",
+                       human_options={"fatigue_limit": 0.2}, invalid_action="raise",
+                       fatigue_constraint=True)
+    play_team_episode(env, greedy_robot(env.problem), None, 0)
+    assert env.team.rests == 1
+    (greedy,) = [row for row in matrix(tmp_path) if row["trained_with"] == "greedy robot"]
+    assert float(greedy["rests"]) == 1.0

@@ -224,3 +224,33 @@ def test_random_play_under_the_constraint(n, seed, limit, rule, stochastic):
         assert steps <= 3 * n + t.rests
     if not stochastic and not exempt_started:
         assert t.peak_fatigue <= limit + 1e-12
+
+
+def test_a_human_who_cannot_recover_is_not_held_back_forever():
+    """With no recovery, resting cannot bring a task within the limit: the task is allowed
+    (there is no rest to wait for) instead of the team resting without end."""
+    idle_robot = AIRPLANE.replace(robot=RobotSpec(cannot_do=AIRPLANE.task_ids))
+    t = team(problem=idle_robot, human_options={"fatigue_limit": 0.2, "recovery_rate": 0.0},
+             fatigue_constraint=True)
+    t.step({ROBOT: WAIT, HUMAN: IDX[7]})
+    assert t.task_mask(HUMAN) == (1 << IDX[1]) | (1 << IDX[8])  # over the limit, allowed
+    while not t.finished:
+        t.step({ROBOT: WAIT, HUMAN: t.human.choose(t.decision())})
+    assert t.rests == 0 and t.unwanted and t.peak_fatigue > 0.2
+
+
+def test_no_rest_is_forced_while_the_robot_could_work():
+    """An invalid robot WAIT in penalize mode while nothing runs and the human is held back by
+    its fatigue: the clock stays put (the robot could have started a task), no rest."""
+    for seed in range(300):  # random valid play until such a state comes up
+        t = team(human_options={"fatigue_limit": 0.2, "fatigue_rate": 0.08},
+                 fatigue_constraint=True)
+        rng = np.random.default_rng(seed)
+        while not t.finished and (t.running or t.task_mask(HUMAN) or not t.task_mask(ROBOT)):
+            t.step({a: int(rng.choice(np.flatnonzero(t.action_mask(a)))) for a in (ROBOT, HUMAN)})
+        if not t.finished:
+            break
+    assert not t.finished, "no state with the human held back and the robot free was found"
+    clock, rests = t.clock, t.rests
+    t.step({ROBOT: WAIT, HUMAN: WAIT}, penalize=True)
+    assert t.invalid_agents == (ROBOT,) and t.clock == clock and t.rests == rests

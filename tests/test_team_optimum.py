@@ -18,6 +18,7 @@ from hrc_asp.hrc.controllers import greedy_robot
 from hrc_asp.humans import FatiguedHuman, make_human
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.mdp.team_optimum import solve_team
+from hrc_asp.problem.parts import RobotSpec
 
 # A human who tires quickly, so that fatigue slows it and some assemblies pass the limit.
 TIRING = {"fatigue_rate": 0.08, "recovery_rate": 0.1, "slowdown": 1.0, "fatigue_limit": 0.5}
@@ -162,6 +163,28 @@ def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options, dynamic
         team.step(actions)
     assert team.finished and team.clock == solution.makespan and not team.unwanted
     assert team.peak_fatigue == pytest.approx(solution.peak_fatigue)
+
+
+@pytest.mark.parametrize("rule", ["redecide", "wait"])
+@pytest.mark.parametrize(("n", "seed", "robot_tasks", "limit"), [
+    (4, 4, 1, 0.45), (4, 4, 2, 0.45), (5, 6, 1, 0.4), (5, 6, 2, 0.4)])
+def test_the_optimum_with_forced_rests_is_the_brute_force_minimum(n, seed, robot_tasks, limit,
+                                                                  rule):
+    """A robot that can do one or two tasks only and the fatigue limit as a constraint: the
+    best team must stop for the human's rests, a step the search has to take too (the cases
+    are chosen for it)."""
+    problem = loaded(n, seed)
+    problem = problem.replace(robot=RobotSpec(cannot_do=problem.task_ids[robot_tasks:]))
+    options = {**TIRING, "fatigue_limit": limit}
+    dynamics = {"fatigue_constraint": True, "conflict_rule": rule}
+    expected = brute_force(problem, "fatigued", options, dynamics)
+    solution = solve_team(problem, "fatigued", options, **dynamics)
+    assert solution.optimal and solution.makespan == pytest.approx(expected, abs=1e-9)
+    team = new_team(problem, "fatigued", options, dynamics)
+    for actions in solution.actions:
+        team.step(actions)
+    assert team.finished and team.clock == solution.makespan and not team.unwanted
+    assert team.rests >= 1, "the optimum rests here"
 
 
 def test_a_hand_checked_chain():

@@ -167,7 +167,7 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                             help="a registered human model (preference, fatigued, "
                                  "fatigued-fast, fatigued-slow, fatigued-slow-recovery, "
                                  "fatigued-fast-recovery, boltzmann, boltzmann-fatigued, "
-                                 "randomized, or an installed plug-in) or module:Class "
+                                 "adaptive, randomized, or an installed plug-in) or module:Class "
                                  "(default: the problem's [human] model)")
         parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                             help="a parameter of the human model (repeatable)")

@@ -110,7 +110,7 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
                                  "an exact branch-and-bound on one core)")
     result = solve_team(args.problem, args.human_model, dict(args.human_option or []),
                         time_limit=args.time_limit, seed=args.seed,
-                        conflict_rule=args.conflict_rule,
+                        conflict_rule=args.conflict_rule or "redecide",
                         fatigue_constraint=args.fatigue_constraint)
     if args.json:
         print(json.dumps(result.to_dict()))
@@ -131,7 +131,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if args.team:
         return _cmd_solve_team(args)
     if args.human_model is not None or args.human_option or args.fatigue_constraint \
-            or args.conflict_rule != "redecide":
+            or args.conflict_rule is not None:
         raise ConfigurationError("--human-model, --human-option, --conflict-rule and "
                                  "--fatigue-constraint apply to --team only")
     problem = load_problem(args.problem)
@@ -240,7 +240,7 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                                 "(default: the problem's [human] model)")
     solve_cmd.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                            help="with --team: a parameter of the human model (repeatable)")
-    solve_cmd.add_argument("--conflict-rule", choices=CONFLICT_RULES, default="redecide",
+    solve_cmd.add_argument("--conflict-rule", choices=CONFLICT_RULES, default=None,
                            help="with --team: after both picked the same task, the robot "
                                 "decides again at once (redecide, default) or waits for the "
                                 "next completion (wait)")

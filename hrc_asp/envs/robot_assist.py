@@ -27,10 +27,12 @@ from hrc_asp.problem.model import AssemblyProblem
 class RobotAssistEnv(OwnStepLimit, gym.Env):
     """Decide the robot's tasks while a simulated human works beside it.
 
-    The team assembly of ``hrc_asp.envs.hrc_assembly_v0`` seen by the robot alone: at every
-    decision the human model chooses the human's action (``HumanModel.choose``), and steps in
-    which the robot could only WAIT (it is busy, or nothing is open to it) are played through,
-    so each step here is a real choice of the robot.
+    The team assembly of ``hrc_asp.envs.hrc_assembly_v0`` seen by the robot alone: whenever
+    the human is idle its model chooses the human's action (``HumanModel.choose``), seeing
+    the robot's action of that step (``Decision.robot_plan``), and steps in which the robot
+    could only WAIT (it is busy, or nothing is open to it) are played through, so each step
+    here is a real choice of the robot. After a pick the robot lost to the human, the next
+    step is the robot's new choice at the same instant.
 
     ## Action space
     ``Discrete(N + 1)``: start task ``a`` (``a < N``) or WAIT (``N``). An action outside the

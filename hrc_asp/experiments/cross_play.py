@@ -40,7 +40,7 @@ from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans import human_model_names, make_human
-from hrc_asp.mdp.team import CONFLICT_RULES, check_conflict_rule
+from hrc_asp.mdp.team import CONFLICT_RULES, check_conflict_rule, check_flag
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds
@@ -208,9 +208,7 @@ class CrossPlayConfig:
             if getattr(self, name) < 1:
                 raise ConfigurationError(f"{name} must be at least 1, got {getattr(self, name)}")
         check_conflict_rule(self.conflict_rule)
-        if not isinstance(self.fatigue_constraint, bool):
-            raise ConfigurationError(f"fatigue_constraint must be true or false, got "
-                                     f"{self.fatigue_constraint!r}")
+        check_flag(self.fatigue_constraint, "fatigue_constraint")
         train = tuple(HumanSpec.coerce(s) for s in self.train_humans)
         heldout = tuple(HumanSpec.coerce(s) for s in self.heldout_humans)
         object.__setattr__(self, "train_humans", train)
@@ -378,7 +376,7 @@ class CrossPlayTrial:
                              "unwanted": int(summary["unwanted"]),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
                              "conflicts": int(summary["conflicts"]),
-                             "rests": int(summary.get("rests", 0)),
+                             "rests": env.team.rests,  # not in the infos
                              "invalid_actions": sum(summary.get("invalid_actions",
                                                                 {}).values())})
         return TrialOutput(rows, before={"train_time_s": train_time,

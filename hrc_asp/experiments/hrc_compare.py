@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.hrc_study import METHODS
+from hrc_asp.experiments.hrc_study import FIRST_CONFLICT_RULE, METHODS
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 
 #: What must agree between compared studies (a key of their config).
@@ -72,7 +72,8 @@ def _cell(row: dict[str, str] | None, column: str, digits: int) -> str:
 
 def _dynamics(config: dict[str, Any]) -> str:
     limit = "constraint" if config.get("fatigue_constraint") else "verdict (penalty)"
-    return f"conflict rule `{config.get('conflict_rule', 'wait')}`, fatigue limit as {limit}"
+    rule = config.get("conflict_rule", FIRST_CONFLICT_RULE)
+    return f"conflict rule `{rule}`, fatigue limit as {limit}"
 
 
 def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = None,

@@ -47,6 +47,8 @@ COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
 #: Part of every seed's signature: bump when a change alters the numbers of the robot's or the
 #: pair's training, the team environment or the human models, so that older trials are rerun.
 VERSION = 3
+#: The conflict rule of a study recorded before the option existed.
+FIRST_CONFLICT_RULE = "wait"
 #: Seconds the exact team optimum may search (past it: the best found, not proven optimal).
 OPTIMUM_TIME_LIMIT = 60.0
 
@@ -383,7 +385,7 @@ def optimum_fatigue(config: dict[str, Any], problem: Any, optimum: dict[str, Any
 
     human = make_human(config["human_model"], problem, **config["human_options"])
     team = TeamAssembly(problem, human, stochastic=False,
-                        conflict_rule=config.get("conflict_rule", "redecide"),
+                        conflict_rule=config.get("conflict_rule", FIRST_CONFLICT_RULE),
                         fatigue_constraint=config.get("fatigue_constraint", False))
     team.reset(np.random.default_rng(0))
     limit = human.fatigue_limit
@@ -443,11 +445,13 @@ def write_hrc_report(out: Path) -> Path:
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
         "the human judged unwanted; violations the share whose peak fatigue passed the "
         "human's limit; rests: times per episode the fatigue constraint stopped the team for "
-        "a rest; conflicts: times per episode both picked the same task.",
+        "a rest; conflicts: times per episode both picked the same task; gap: makespan minus "
+        "the exact team optimum, the best *wanted* assembly, over every episode (an "
+        "unwanted assembly can be quicker, so a gap can be negative).",
         "",
-        f"Conflict rule: `{config.get('conflict_rule', 'redecide')}` "
+        f"Conflict rule: `{config.get('conflict_rule', FIRST_CONFLICT_RULE)}` "
         + ("(the robot decides again at once after losing a pick). "
-           if config.get("conflict_rule", "redecide") == "redecide"
+           if config.get("conflict_rule", FIRST_CONFLICT_RULE) == "redecide"
            else "(the robot waits for the next completion after losing a pick). ")
         + ("Fatigue limit: a hard **constraint** (the human may not start a task that would "
            "end above it; it rests instead)." if constraint else

@@ -112,7 +112,7 @@ class HumanModel(ABC):
 
     def fatigue_after_idle(self, fatigue: float, dt: float) -> float:
         """The fatigue after ``dt`` idle time units from ``fatigue``, without changing the
-        human (non-increasing in ``dt``)."""
+        human (non-increasing in ``dt``; exactly what :meth:`rest` would reach)."""
         return fatigue
 
     def judge(self, assembly: FinishedAssembly) -> bool:

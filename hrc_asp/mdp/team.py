@@ -20,16 +20,20 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
   waits for the next completion, as in the first version of these dynamics.
 - With ``fatigue_constraint`` the human's fatigue limit (:attr:`HumanModel.fatigue_limit`)
   is a hard constraint: the human may not start a task that would end above it (predicted
-  by :meth:`HumanModel.fatigue_after_task` with the expected time). A task that would end
-  above the limit even from a rested start cannot be helped by resting and stays allowed.
-  When nothing is in progress, the robot starts nothing and the human may start no task
+  by :meth:`HumanModel.fatigue_after_task` with the expected time). A task that would still
+  end above the limit after the longest rest (:data:`LONGEST_REST`, predicted by
+  :meth:`HumanModel.fatigue_after_idle`) cannot be helped by resting and stays allowed.
+  When nothing is in progress, the robot can start nothing and the human may start no task
   only because of its fatigue, the human rests: the clock moves on by the shortest rest
   after which one of its open tasks is allowed. The human still judges the assembly as it
   always does, so a violation (only possible with an exempt task or a stochastic overrun)
   still makes it unwanted.
-- After a decision the clock jumps to the next completion, and the human model's fatigue is
-  updated for working or resting over that interval (:attr:`TeamAssembly.fatigue_trace`
-  records it at every such instant; between two instants it only rises or only falls).
+- After a decision the clock jumps to the next completion (but for the robot's new choice
+  after a lost pick, and a rest), and the human model's fatigue is updated for working or
+  resting over that interval (:attr:`TeamAssembly.fatigue_trace` records it at every such
+  instant; between two instants it only rises or only falls). The human model's state
+  changes only through :meth:`TeamAssembly.step` and :meth:`TeamAssembly.reset` (the masks
+  of a state are cached).
 - When every task is finished the human model judges the assembly (the tasks in the order
   they were started) and the team reward is eq. 16 on the makespan.
 """
@@ -55,6 +59,9 @@ AGENTS = (ROBOT, HUMAN)
 _ORDER = (HUMAN, ROBOT)  # who gets a task both picked, and who starts first
 #: What happens to the robot after it lost a pick: decide again now, or wait for a completion.
 CONFLICT_RULES = ("redecide", "wait")
+#: The longest rest the fatigue constraint considers (time units): a task that would still end
+#: above the human's limit after it is beyond the limit whatever the rest, and stays allowed.
+LONGEST_REST = 1e6
 
 
 class Work(NamedTuple):
@@ -201,9 +208,15 @@ class TeamAssembly:
             low = tasks & -tasks
             a = low.bit_length() - 1
             tasks ^= low
-            if self._fatigue_at_end(a, fatigue) <= limit or self._fatigue_at_end(a, 0.0) >= limit:
-                allowed |= low  # within the limit, or beyond it even from a rested start
+            if self._fatigue_at_end(a, fatigue) <= limit or not self._fits_after(
+                    a, fatigue, LONGEST_REST, limit):
+                allowed |= low  # within the limit, or beyond it whatever the rest
         return allowed
+
+    def _fits_after(self, a: int, fatigue: float, rest: float, limit: float) -> bool:
+        """Whether task ``a``, started after resting ``rest`` from ``fatigue``, ends within
+        ``limit``."""
+        return self._fatigue_at_end(a, self.human.fatigue_after_idle(fatigue, rest)) <= limit
 
     def _rest_needed(self) -> float:
         """The shortest idle time after which the human may start one of its open tasks,
@@ -211,11 +224,11 @@ class TeamAssembly:
         in any other case)."""
         limit = self.human.fatigue_limit
         if not self.fatigue_constraint or limit is None or self.running \
-                or self.task_mask(HUMAN):
+                or self.task_mask(HUMAN) or self.task_mask(ROBOT):
             return math.inf
         tasks = self.problem.open_tasks(self.done_mask) & self._capable[HUMAN]
         best = math.inf
-        while tasks:  # each one ends above the limit now and within it from a rested start
+        while tasks:  # each one ends above the limit now and within it after some rest
             low = tasks & -tasks
             tasks ^= low
             best = min(best, self._rest_before(low.bit_length() - 1, limit))
@@ -223,18 +236,18 @@ class TeamAssembly:
 
     def _rest_before(self, a: int, limit: float) -> float:
         """The shortest rest after which task ``a`` (ending above ``limit`` if started now,
-        within it from a rested start) ends within the limit."""
-        human, fatigue = self.human, self.human.fatigue
+        within it after :data:`LONGEST_REST`) ends within the limit."""
+        fatigue = self.human.fatigue
 
         def fits(rest: float) -> bool:
-            return self._fatigue_at_end(a, human.fatigue_after_idle(fatigue, rest)) <= limit
+            return self._fits_after(a, fatigue, rest, limit)
 
         # Bisection on the rest (fatigue falls with rest, and the end fatigue with it); a
         # hand-written search because the rest has no closed form once the fatigue also slows
-        # the task down. The upper end always fits.
-        low_rest, high_rest = 0.0, 1.0
+        # the task down. The upper end always fits (it reaches LONGEST_REST at the latest).
+        low_rest, high_rest = 0.0, min(1.0, LONGEST_REST)
         while not fits(high_rest):
-            low_rest, high_rest = high_rest, 2.0 * high_rest
+            low_rest, high_rest = high_rest, min(2.0 * high_rest, LONGEST_REST)
         for _ in range(60):
             middle = 0.5 * (low_rest + high_rest)
             if fits(middle):
@@ -335,14 +348,16 @@ class TeamAssembly:
             0 <= action < self.n_tasks and bool(self.task_mask(agent) >> action & 1))
 
     def step(self, actions: dict[str, int], *, penalize: bool = False) -> tuple[float, bool]:
-        """Apply both agents' actions, advance to the next completion; ``(reward, finished)``.
+        """Apply both agents' actions and advance to the next completion (see the module
+        docstring for a lost pick and a rest); ``(reward, finished)``.
 
         A missing agent is taken as WAIT. An action that is not an integer (see
         :func:`~hrc_asp.mdp.checks.action_index`) always raises
         :class:`~hrc_asp.InvalidActionError`;
         an invalid one raises it too, naming the agent, before anything changes; with
         ``penalize`` it is taken as WAIT instead and the agent is listed in
-        :attr:`invalid_agents` (the clock stays put if then nothing is in progress).
+        :attr:`invalid_agents` (the clock stays put if then nothing is in progress, and the
+        fatigue constraint forces no rest while the robot could start a task).
         """
         if self.finished:
             raise InvalidActionError("the assembly is finished; call reset()")
