@@ -136,11 +136,11 @@ def test_a_human_held_back_alone_rests_the_shortest_time_needed():
     # 1 - (1 - F') exp(-0.02 * 0.4 * 11) = 0.2  =>  F' = 1 - 0.8 exp(0.088)
     target = 1 - 0.8 * math.exp(RATE * 0.4 * 11)
     rest = math.log(fatigue / target) / RECOVERY
-    assert t.rests == 1 and t.clock == pytest.approx(11.0 + rest, rel=1e-12)
+    assert t.rests == 1 and t.clock == pytest.approx(11.0 + rest, rel=1e-8)
     assert t.fatigue_trace[-1] == (t.clock, t.human.fatigue)
     assert t.task_mask(HUMAN) == 1 << IDX[8]  # task 1 (12 t.u.) still needs a longer rest
     t.step({ROBOT: WAIT, HUMAN: IDX[8]})
-    assert t.peak_fatigue == pytest.approx(0.2, abs=1e-12) and t.peak_fatigue <= 0.2
+    assert t.peak_fatigue == pytest.approx(0.2, abs=1e-9) and t.peak_fatigue < 0.2
 
 
 def test_the_rest_is_minimal_with_slowdown():
@@ -158,7 +158,7 @@ def test_the_rest_is_minimal_with_slowdown():
         f = fatigue_after_rest(before, RECOVERY, r)
         return fatigue_after_work(f, 0.4, RATE, slowed_duration(nominal, f, 0.5))
 
-    assert end(rest) <= 0.2 < end(rest * (1 - 1e-9))
+    assert end(rest) <= 0.2 < end(rest * (1 - 1e-6))
 
 
 def test_penalty_and_constraint_on_the_default_human():
@@ -254,3 +254,15 @@ def test_no_rest_is_forced_while_the_robot_could_work():
     clock, rests = t.clock, t.rests
     t.step({ROBOT: WAIT, HUMAN: WAIT}, penalize=True)
     assert t.invalid_agents == (ROBOT,) and t.clock == clock and t.rests == rests
+
+
+def test_after_a_forced_rest_the_task_ends_within_the_limit():
+    """The rest leaves a margin: the fatigue, updated at every completion, never ends a hair
+    above the limit (a deterministic run under the constraint has no violation; without the
+    margin these plays ended at 0.40000000000000013)."""
+    for seed in (187, 421, 444):
+        t = team(human_options={"fatigue_limit": 0.4}, fatigue_constraint=True)
+        rng = np.random.default_rng(seed)
+        while not t.finished:
+            t.step({a: int(rng.choice(np.flatnonzero(t.action_mask(a)))) for a in (ROBOT, HUMAN)})
+        assert t.peak_fatigue <= 0.4, seed

@@ -62,6 +62,8 @@ CONFLICT_RULES = ("redecide", "wait")
 #: The longest rest the fatigue constraint considers (time units): a task that would still end
 #: above the human's limit after it is beyond the limit whatever the rest, and stays allowed.
 LONGEST_REST = 1e6
+#: The relative (and absolute, in time units) margin added to the least rest found.
+REST_MARGIN = 1e-9
 
 
 class Work(NamedTuple):
@@ -128,6 +130,7 @@ class TeamAssembly:
         self.running: dict[str, Work] = {}
         self.tools = {HUMAN: 0, ROBOT: 0}
         self.works: list[Work] = []
+        self._started: tuple[int, ...] = ()
         self.conflicts = 0
         self.invalid_agents = ()
         self.invalid_actions = {HUMAN: 0, ROBOT: 0}
@@ -149,7 +152,11 @@ class TeamAssembly:
 
     @property
     def started(self) -> tuple[int, ...]:
-        return tuple([w.action for w in self.works])
+        """The tasks in the order they were started, by either agent."""
+        works = self.works
+        if len(self._started) != len(works):  # kept between starts, for speed
+            self._started = tuple([w.action for w in works])
+        return self._started
 
     def _forget_masks(self) -> None:
         """Empty the per-state cache of :meth:`mask_bits` (and so :meth:`task_mask`) at every
@@ -254,7 +261,9 @@ class TeamAssembly:
                 high_rest = middle
             else:
                 low_rest = middle
-        return high_rest
+        # A little longer than the least rest: the task then ends a hair below the limit,
+        # not within a rounding error of it (the fatigue is updated in several steps).
+        return high_rest * (1.0 + REST_MARGIN) + REST_MARGIN
 
     def _wait_valid(self, agent: str, tasks: int) -> bool:
         """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
