@@ -20,6 +20,7 @@ from typing import Any
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments.hrc_study import FIRST_CONFLICT_RULE, METHODS
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.problem.io import load_problem
 
 #: What must agree between compared studies (a key of their config).
 SAME = ("problem", "human_model", "human_options", "stochastic")
@@ -76,6 +77,11 @@ def _dynamics(config: dict[str, Any]) -> str:
     return f"conflict rule `{rule}`, fatigue limit as {limit}"
 
 
+def _code(text: str) -> str:
+    """``text`` as a markdown code span (backticks and line breaks taken out)."""
+    return "`" + terminal_safe(text).replace("`", "'").replace("\n", " ") + "`"
+
+
 def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = None,
                         ) -> str:
     """The markdown comparison of two or more HRC study folders (see the module docstring).
@@ -100,9 +106,11 @@ def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = 
                              f"{terminal_safe(str(folders[0]))} (different "
                              f"{', '.join(differ)})")
     names = [markdown_text(label) for label in labels]
-    human = markdown_text(str(first["human_model"])) if first["human_model"] else "the problem's"
-    lines = [f"# HRC studies compared: {markdown_text(str(first['problem']))}, "
-             f"{human} human", "",
+    model = first["human_model"] or load_problem(first["problem"]).human_options.get(
+        "model", "preference")
+    options = ", ".join(f"{key}={value}" for key, value in sorted(first["human_options"].items()))
+    human = _code(str(model)) + " human" + (f" ({_code(options)})" if options else "")
+    lines = [f"# HRC studies compared: {markdown_text(str(first['problem']))}, {human}", "",
              f"{len(first['seeds'])} seeds each; mean ± std over seeds of the per-seed means "
              "(violations: share of episodes whose peak fatigue passed the human's limit; "
              "rests: constraint rests per episode; gap: makespan minus the exact team "
