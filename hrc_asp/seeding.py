@@ -10,6 +10,7 @@ numbers. :func:`trial_seeds` splits one trial seed into one seed per role with N
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -61,3 +62,18 @@ class TrialSeeds(NamedTuple):
 def trial_seeds(seed: int) -> TrialSeeds:
     """The environment's and the learner's seeds of trial seed ``seed`` (never equal streams)."""
     return TrialSeeds(*spawn_seeds(seed, len(TrialSeeds._fields)))
+
+
+def seeds_text(seeds: Sequence[int]) -> str:
+    """Seeds as ``--seeds`` takes them: runs of consecutive seeds as ranges (``0-2,5``)."""
+    parts, start = [], None
+    ordered = list(seeds)
+    for n, seed in enumerate(ordered):
+        if start is None:
+            start = seed
+        if n + 1 == len(ordered) or ordered[n + 1] != seed + 1:
+            parts.append(str(seed) if seed == start else f"{start}-{seed}")
+            start = None
+    if len(parts) == 1 and "-" not in parts[0]:
+        return f"{parts[0]}-{parts[0]}"  # a lone number is a count of seeds to --seeds
+    return ",".join(parts)

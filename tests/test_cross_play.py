@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from hrc_asp.cli import main
+from hrc_asp.cli.common import _seeds
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.errors import ConfigurationError
@@ -149,9 +151,16 @@ def test_the_report_has_the_three_matrices_and_the_command(study):
     assert report.count("| robot trained beside | H1 | H2 | H3 † |") == 3
     assert report.count("| greedy robot (untrained) |") == 3
     assert "| H3 | `fatigued-slow` | held out |" in report
-    assert ("hrc-asp hrc-study --cross-play --problem airplane --seeds 0 --robot-steps 64 "
+    # "--seeds 0-0": a lone number would be a count of seeds
+    assert ("hrc-asp hrc-study --cross-play --problem airplane --seeds 0-0 --robot-steps 64 "
             "--episodes 2 --train-human fatigued --train-human boltzmann-fatigued "
             "--heldout-human fatigued-slow") in report
+
+
+@pytest.mark.parametrize("seeds", [(3,), (0, 1, 2), (1, 4, 5)])
+def test_the_printed_command_runs_the_same_seeds(seeds):
+    words = dataclasses.replace(TINY, seeds=seeds).command().split()
+    assert _seeds(words[words.index("--seeds") + 1]) == seeds
 
 
 def test_a_rerun_resumes_and_a_changed_budget_reruns_only_the_trained_robots(study, tmp_path):

@@ -16,11 +16,11 @@ from hrc_asp.experiments.hrc_compare import compare_hrc_studies
 from hrc_asp.experiments.hrc_study import (
     METHODS,
     HRCStudyConfig,
-    fatigue_violated,
     run_hrc_study,
     study_optimum,
     write_hrc_report,
 )
+from hrc_asp.humans.fatigue import over_limit
 from hrc_asp.mdp.team_optimum import solve_team
 
 TINY = {"seeds": (0,), "robot_steps": 64, "joint_steps": 64, "episodes": 2}
@@ -52,8 +52,8 @@ def test_fatigue_columns_are_recorded(penalty):
     alone = next(r for r in rows if r["method"] == "human alone")
     assert float(alone["peak_fatigue"]) > limit and alone["fatigue_violation"] == "1"
     assert alone["unwanted"] == "1"  # the fatigued human's own verdict agrees
-    assert fatigue_violated(0.41, 0.4) and not fatigue_violated(0.4, 0.4)
-    assert not fatigue_violated(5.0, None)
+    assert over_limit(0.41, 0.4) and not over_limit(0.4, 0.4)
+    assert not over_limit(5.0, None)
     record = json.loads((out / "trials" / "seed00.json").read_text())
     trace = record["fatigue_episode_0"]["trained pair"]
     assert trace[0] == [0.0, 0.0] and len(trace) > 2

@@ -292,8 +292,7 @@ def test_play_team_episode_matches_asking_the_human_every_step(case):
             action = robot(team, obs["observation"], obs["action_mask"].astype(bool))
             human = team.human.choose(team.decision(action))
             observations, _, _, _, infos = reference.step({ROBOT: action, HUMAN: human})
-        want = {**infos[ROBOT], "schedule": reference.schedule(),
-                "sequence": reference.sequence()}
+        want = {**infos[ROBOT], **team.summary()}
         assert list(got) == list(want)
         for key in want:
             if key == "action_mask":

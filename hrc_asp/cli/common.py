@@ -20,6 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
+from hrc_asp.humans.registry import option_value
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
 from hrc_asp.seeding import MAX_SEED
@@ -203,15 +204,7 @@ def _option(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    lowered = value.strip().lower()
-    if lowered in ("true", "false"):
-        return key, lowered == "true"
-    for kind in (int, float):
-        try:
-            return key, kind(value)
-        except ValueError:
-            pass
-    return key, value
+    return key, option_value(value)
 
 
 def toml_value(value: str, text: str) -> object:

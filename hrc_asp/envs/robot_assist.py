@@ -158,10 +158,7 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         invalid penalty), terminated, truncated. ``robot_action`` is a checked int."""
         env = self.team_env
         team = env.team
-        if HUMAN in team.running:  # busy: WAIT is its only valid action, no need to ask it
-            human_action = team.wait
-        else:
-            human_action = team.human.choose(team.decision(robot_action))  # the robot acted first
+        human_action = team.simulated_human_action(robot_action)  # the robot acted first
         actions = {ROBOT: robot_action, HUMAN: human_action}
         if type(human_action) is int and 0 <= human_action <= team.wait:
             reward, terminated, truncated = env.step_checked(actions)

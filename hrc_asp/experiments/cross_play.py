@@ -40,10 +40,11 @@ from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans import human_model_names, make_human
+from hrc_asp.humans.registry import option_value
 from hrc_asp.mdp.team import CONFLICT_RULES, check_conflict_rule, check_flag
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
-from hrc_asp.seeding import check_seeds
+from hrc_asp.seeding import check_seeds, seeds_text
 
 #: The robot row of the untrained reference.
 GREEDY = "greedy robot"
@@ -61,19 +62,6 @@ VERSION = 1
 _SPEC = re.compile(r"^(?P<model>[^=]*?)(?::(?P<options>[A-Za-z_][A-Za-z0-9_]*\s*=.*))?$",
                    re.DOTALL)
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def _value(text: str) -> Any:
-    """An option's value: true/false, an integer, a float, else the text itself."""
-    lowered = text.strip().lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text.strip()
 
 
 def _value_text(value: Any) -> str:
@@ -131,7 +119,7 @@ class HumanSpec:
                                          "KEY=VALUE")
             if key in options:
                 raise ConfigurationError(f"human spec {text!r}: option {key!r} given twice")
-            options[key] = _value(value)
+            options[key] = option_value(value)
         return cls(model, tuple(options.items()))
 
     @classmethod
@@ -265,7 +253,7 @@ class CrossPlayConfig:
     def command(self) -> str:
         """The ``hrc-asp`` command line that runs this study."""
         parts = ["hrc-asp", "hrc-study", "--cross-play", "--problem", self.problem,
-                 "--seeds", ",".join(map(str, self.seeds)),
+                 "--seeds", seeds_text(self.seeds),
                  "--robot-steps", str(self.robot_steps), "--episodes", str(self.episodes)]
         for option, specs in (("--train-human", self.train_humans),
                               ("--heldout-human", self.heldout_humans)):
@@ -376,7 +364,7 @@ class CrossPlayTrial:
                              "unwanted": int(summary["unwanted"]),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
                              "conflicts": int(summary["conflicts"]),
-                             "rests": env.team.rests,  # not in the infos
+                             "rests": int(summary["rests"]),
                              "invalid_actions": sum(summary.get("invalid_actions",
                                                                 {}).values())})
         return TrialOutput(rows, before={"train_time_s": train_time,

@@ -35,6 +35,7 @@ import numpy as np
 from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
+from hrc_asp.humans.fatigue import over_limit
 from hrc_asp.mdp.team import check_conflict_rule, check_flag
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
@@ -133,14 +134,13 @@ class HRCTrial:
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
         from hrc_asp.hrc.controllers import (
             greedy_robot,
+            human_alone_episode,
             play_team_episode,
             policy_controller,
             random_controller,
             save_hrc_policy,
         )
         from hrc_asp.hrc.training import train_joint, train_robot
-        from hrc_asp.humans import make_human
-        from hrc_asp.mdp.team import human_alone
 
         config, seed = self.config, self.seed
         torch.set_num_threads(1)
@@ -167,19 +167,14 @@ class HRCTrial:
         greedy = greedy_robot(problem)
         robot_policy = policy_controller(robot_model)
         pair_policy = policy_controller(joint_model)
-        def human_alone_episode(s: int) -> dict[str, Any]:
-            alone = make_human(config.human_model, problem, **config.human_options)
-            summary = human_alone(problem, alone, list(best), np.random.default_rng(s),
-                                  config.stochastic, config.fatigue_constraint)
-            return {**summary, "fatigue_limit": alone.fatigue_limit}  # a drawn human's own
-
         def team_episode(robot: Any, human: Any, s: int) -> dict[str, Any]:
-            summary, team = play_team_episode(env, robot, human, s), env.team.summary()
-            return {**summary, "rests": team["rests"], "fatigue_trace": team["fatigue_trace"],
-                    "fatigue_limit": env.team.human.fatigue_limit}
+            return {**play_team_episode(env, robot, human, s),
+                    "fatigue_limit": env.team.human.fatigue_limit}  # a drawn human's own
 
         teams: dict[str, Callable[[int], dict[str, Any]]] = {
-            "human alone": human_alone_episode,
+            "human alone": lambda s: human_alone_episode(
+                problem, config.human_model, config.human_options, list(best), s,
+                config.stochastic, config.fatigue_constraint),
             # The robot's generator is not the environment's (seeded with s too).
             "random robot": lambda s: team_episode(
                 random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
@@ -201,7 +196,7 @@ class HRCTrial:
                              "makespan": repr(float(summary["makespan"])),
                              "unwanted": int(summary["unwanted"]),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
-                             "fatigue_violation": int(fatigue_violated(summary["peak_fatigue"],
+                             "fatigue_violation": int(over_limit(summary["peak_fatigue"],
                                                                        limit)),
                              "rests": int(summary["rests"]),
                              "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
@@ -211,12 +206,6 @@ class HRCTrial:
                                          "wall_time_s": time.perf_counter() - start},
                            after={"gantt_episode_0": gantt, "fatigue_episode_0": fatigue,
                                   "fatigue_limit_episode_0": limits})
-
-
-def fatigue_violated(peak_fatigue: float, limit: float | None) -> bool:
-    """Whether an episode's peak fatigue passed the human's limit (never without a limit);
-    the fatigued human's own test of an unwanted assembly."""
-    return limit is not None and float(peak_fatigue) > float(limit)
 
 
 def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:

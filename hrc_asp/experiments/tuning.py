@@ -54,7 +54,7 @@ from hrc_asp.output import write_atomically
 from hrc_asp.policies import get_algorithm
 from hrc_asp.policies.search_space import Dimension
 from hrc_asp.problem.io import load_problem, problem_to_dict
-from hrc_asp.seeding import check_seeds, spawn_seeds
+from hrc_asp.seeding import check_seeds, seeds_text, spawn_seeds
 
 STUDY_FILE = "study.log"
 TRIALS_FILE = "trials.csv"
@@ -111,21 +111,6 @@ class TuneResult:
     best: dict[str, Any] | None  # the best row of trials.csv (None: no trial complete)
     optimum: float
     wall_time_s: float
-
-
-def seeds_text(seeds: Sequence[int]) -> str:
-    """Seeds as ``--seeds`` takes them: runs of consecutive seeds as ranges (``0-2,5``)."""
-    parts, start = [], None
-    ordered = list(seeds)
-    for n, seed in enumerate(ordered):
-        if start is None:
-            start = seed
-        if n + 1 == len(ordered) or ordered[n + 1] != seed + 1:
-            parts.append(str(seed) if seed == start else f"{start}-{seed}")
-            start = None
-    if len(parts) == 1 and "-" not in parts[0]:
-        return f"{parts[0]}-{parts[0]}"  # a lone number is a count of seeds to --seeds
-    return ",".join(parts)
 
 
 def command_of(config: TuneConfig, out: Path) -> str:

@@ -134,7 +134,8 @@ def robot_controller(spec: str, problem: Any, seed: int = 0, *, observation_spac
 def play_team_episode(env: Any, robot: Controller, human: Controller | None,
                       seed: int | None) -> dict[str, Any]:
     """One episode of the PettingZoo environment (``human=None``: the human model chooses);
-    the final info with the episode's ``schedule`` and ``sequence``."""
+    the robot's final info with the team's summary (:meth:`TeamAssembly.summary`: also the
+    ``schedule``, ``sequence``, ``rests`` and ``fatigue_trace``)."""
     observations, _ = env.reset(seed=seed)
     team = env.team
     infos: dict[str, Any] = {}
@@ -142,22 +143,22 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
         actions = {}
         for agent, controller in ((ROBOT, robot), (HUMAN, human)):
             obs = observations[agent]
-            if controller is None and HUMAN in team.running:
-                actions[agent] = team.wait  # busy: its only valid action (the model is not asked)
-            elif controller is None:  # the robot acted first: the human may see its plan
-                actions[agent] = env.human.choose(team.decision(actions.get(ROBOT)))
+            if controller is None:  # the robot acted first: the human may see its plan
+                actions[agent] = team.simulated_human_action(actions.get(ROBOT))
             else:
                 actions[agent] = controller(team, obs["observation"],
                                             obs["action_mask"].astype(bool))
         observations, _, _, _, infos = env.step(actions)
-    return {**infos[ROBOT], "schedule": env.schedule(), "sequence": env.sequence()}
+    return {**infos[ROBOT], **team.summary()}
 
 
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,
                         sequence_ids: list[int], seed: int, stochastic: bool,
                         fatigue_constraint: bool = False) -> dict[str, Any]:
     """The human doing the single-agent best wanted sequence alone (resting before a task
-    that would take it over its fatigue limit, with ``fatigue_constraint``)."""
+    that would take it over its fatigue limit, with ``fatigue_constraint``): the team's
+    summary and the human's ``fatigue_limit`` (a randomized human's own)."""
     human = make_human(human_model, problem, **(options or {}))
-    return human_alone(problem, human, sequence_ids, np.random.default_rng(seed), stochastic,
-                       fatigue_constraint)
+    summary = human_alone(problem, human, sequence_ids, np.random.default_rng(seed),
+                          stochastic, fatigue_constraint)
+    return {**summary, "fatigue_limit": human.fatigue_limit}

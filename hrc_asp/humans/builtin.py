@@ -9,7 +9,12 @@ import numpy as np
 
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
-from hrc_asp.humans.fatigue import fatigue_after_rest, fatigue_after_work, slowed_duration
+from hrc_asp.humans.fatigue import (
+    fatigue_after_rest,
+    fatigue_after_work,
+    over_limit,
+    slowed_duration,
+)
 
 
 class PreferenceHuman(HumanModel):
@@ -94,7 +99,7 @@ class FatiguedHuman(HumanModel):
         return fatigue_after_rest(fatigue, self.options["recovery_rate"], dt)
 
     def judge(self, assembly: FinishedAssembly) -> bool:
-        return super().judge(assembly) or assembly.peak_fatigue > self.options["fatigue_limit"]
+        return super().judge(assembly) or over_limit(assembly.peak_fatigue, self.fatigue_limit)
 
     def choose(self, decision: Decision) -> int:
         mask = decision.action_mask

@@ -30,6 +30,12 @@ def fatigue_after_rest(fatigue: float, recovery_rate: float, duration: float) ->
     return fatigue * math.exp(-recovery_rate * duration)
 
 
+def over_limit(peak_fatigue: float, limit: float | None) -> bool:
+    """Whether a peak fatigue passed the fatigue limit (never without a limit): what makes the
+    fatigued human judge an assembly unwanted."""
+    return limit is not None and peak_fatigue > limit
+
+
 def slowed_duration(nominal: float, fatigue: float, slowdown: float) -> float:
     """A task's duration for a human who starts it at ``fatigue``."""
     return nominal * (1.0 + slowdown * fatigue)

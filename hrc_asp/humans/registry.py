@@ -31,6 +31,20 @@ ENTRY_POINT_GROUP = "hrc_asp.human_models"
 _REGISTRY: dict[str, type[HumanModel]] = {}
 
 
+def option_value(text: str) -> Any:
+    """A model option given as text: true/false, an integer, a float, else the text itself
+    (its surrounding spaces taken off)."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
 def register_human_model(name: str, model: type[HumanModel]) -> None:
     """Make ``model`` known as ``name`` (replacing an earlier registration of that name)."""
     if not isinstance(model, type) or not issubclass(model, HumanModel):

@@ -330,6 +330,13 @@ class TeamAssembly:
                         robot_busy=ROBOT in self.running, clock=self.clock,
                         robot_plan=robot_plan)
 
+    def simulated_human_action(self, robot_plan: int | None = None) -> int:
+        """The simulated human's action now: WAIT while it is busy (its only valid action; the
+        model is not asked), else its model's choice, seeing ``robot_plan``."""
+        if HUMAN in self.running:
+            return self.wait
+        return self.human.choose(self.decision(robot_plan))
+
     # ------------------------------------------------------------------ dynamics
     def why_invalid(self, agent: str, action: int) -> str:
         if not 0 <= action <= self.n_tasks:

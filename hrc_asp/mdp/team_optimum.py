@@ -222,9 +222,7 @@ def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
         for r in robot:
             if r == h != wait and robot_waits:
                 continue
-            if r == wait == h and not team.running and not team.fatigue_constraint:
-                continue  # nothing would run (the masks never allow it; kept for safety)
-            # (with the fatigue constraint both may WAIT with nothing running: the human rests)
+            # Both may WAIT with nothing running only under the fatigue constraint: a rest.
             pairs.append((r, h))
     return pairs
 
@@ -259,7 +257,7 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
                                           "fatigue_after_task", "fatigue_after_idle"))
     bound = _Bound(problem, human_exact=_known(human, "duration"))
     rules = problem.constraints
-    limit = float(human.options["fatigue_limit"]) \
+    limit = float(human.fatigue_limit) \
         if safe and type(human).judge is FatiguedHuman.judge else math.inf
     memo: dict[tuple, list[tuple[float, float]]] = {}
 
