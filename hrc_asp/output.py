@@ -3,10 +3,14 @@ input files (a problem's name) made safe to show in them."""
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import re
 import secrets
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 _NEW_FILE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
 _MARKDOWN_PUNCTUATION = re.compile(r"([!-/:-@\[-`{-~])")  # every ASCII punctuation character
@@ -32,6 +36,35 @@ def write_atomically(path: Path, data: str | bytes) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def csv_text(columns: Sequence[str], rows: Iterable[Sequence[Any] | Mapping[str, Any]]) -> str:
+    """CSV text: a header of ``columns``, then one line per row (``\\n`` line ends).
+
+    A row is a sequence of values in column order, or a mapping from column to value (a
+    missing column is empty; a key that is not a column raises ``ValueError``).
+    """
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    names = list(columns)
+    for row in rows:
+        if isinstance(row, Mapping):
+            extra = set(row) - set(names)
+            if extra:
+                raise ValueError(f"not a column: {sorted(map(str, extra))[0]}")
+            row = [row.get(name, "") for name in names]
+        writer.writerow(row)
+    return buffer.getvalue()
+
+
+def write_csv(path: Path, columns: Sequence[str],
+              rows: Iterable[Sequence[Any] | Mapping[str, Any]]) -> str:
+    """Write :func:`csv_text` of ``columns`` and ``rows`` to ``path`` atomically (see
+    :func:`write_atomically`); return the text written."""
+    text = csv_text(columns, rows)
+    write_atomically(path, text)
+    return text
 
 
 # What a terminal must not receive raw: control characters, lone surrogates, line and paragraph

@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError
 
 #: The largest trial seed a study or command accepts (32 bits, as Gymnasium and NumPy's
@@ -28,9 +29,7 @@ def check_seeds(seeds: tuple[int, ...] | list[int]) -> None:
     Raise :class:`ConfigurationError` naming the first seed that is not.
     """
     for seed in seeds:
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
-                0 <= seed <= MAX_SEED):
-            raise ConfigurationError(f"seed must be an integer from 0 to {MAX_SEED}, got {seed!r}")
+        check_integer(seed, "seed", 0, MAX_SEED, numpy=True)
 
 
 def spawn_seeds(seed: int, n: int, *, bits: int = 32) -> tuple[int, ...]:
@@ -41,8 +40,7 @@ def spawn_seeds(seed: int, n: int, *, bits: int = 32) -> tuple[int, ...]:
     up to 64 bits make chance collisions rarer where only ``reset(seed=)`` takes them. The
     first ``k`` children do not depend on ``n``, so asking for more seeds keeps the earlier ones.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+    check_integer(seed, "seed", 0, numpy=True)
     if not 1 <= bits <= 64:
         raise ConfigurationError(f"bits must be in 1..64, got {bits!r}")
     seeds = []

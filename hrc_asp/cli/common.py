@@ -18,6 +18,7 @@ from typing import Any, TextIO
 
 from threadpoolctl import threadpool_limits
 
+from hrc_asp.checks import shorten
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
 from hrc_asp.humans.registry import option_value
@@ -99,26 +100,14 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _shown(text: str) -> str:
-    """A piece of a command-line argument quoted for an error message (short, escaped)."""
-    quoted = repr(text)
-    return quoted if len(quoted) <= 40 else quoted[:37] + "..."
-
-
-def _number(text: str) -> str:
-    """An integer argument as typed, cut short if it is very long."""
-    text = text.strip()
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 def _int_in(text: str, low: int, high: int, what: str) -> int:
     """``text`` as an integer from ``low`` to ``high``; the refusal says it expected ``what``."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {_shown(text)}") from None
+        raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(repr(text))}") from None
     if not low <= value <= high:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {_number(text)}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(text.strip())}")
     return value
 
 
@@ -156,27 +145,28 @@ def _seeds(text: str) -> tuple[int, ...]:
         try:
             count = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(text)}") from None
+            raise argparse.ArgumentTypeError(f"expected {usage}, got "
+                                             f"{shorten(repr(text))}") from None
         if count < 1:
             raise argparse.ArgumentTypeError(f"expected {usage}: at least one seed, got {count}")
         if count > MAX_SEEDS:
-            raise argparse.ArgumentTypeError(f"{too_many} {_number(text)}")
+            raise argparse.ArgumentTypeError(f"{too_many} {shorten(text.strip())}")
         return tuple(range(count))
     ranges: list[range] = []
     for part in text.split(","):
         low, dash, high = part.partition("-")
         if not low.strip() or (dash and not high.strip()):
-            raise argparse.ArgumentTypeError(f"expected {usage}, got {_shown(part)}")
+            raise argparse.ArgumentTypeError(f"expected {usage}, got {shorten(repr(part))}")
         first = _int_in(low, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
-                        f"{_shown(part)}")
+                        f"{shorten(repr(part))}")
         last = _int_in(high, 0, MAX_SEED, f"{usage}, seeds between 0 and {MAX_SEED}, in "
-                       f"{_shown(part)}") if dash else first
+                       f"{shorten(repr(part))}") if dash else first
         if last < first:
             raise argparse.ArgumentTypeError(f"the range {first}-{last} is empty (write "
                                              f"{last}-{first})")
         ranges.append(range(first, last + 1))
         if sum(map(len, ranges)) > MAX_SEEDS:
-            raise argparse.ArgumentTypeError(f"{too_many} more in {_shown(text)}")
+            raise argparse.ArgumentTypeError(f"{too_many} more in {shorten(repr(text))}")
     return tuple(dict.fromkeys(seed for r in ranges for seed in r))
 
 
@@ -230,7 +220,7 @@ def _hyperparameter(text: str) -> tuple[str, object]:
     if not sep or not _KEY.fullmatch(key.strip()) or not value.strip():
         raise argparse.ArgumentTypeError(
             f"expected KEY=VALUE with KEY a hyperparameter's name (e.g. learning_rate=3e-4), "
-            f"got {_shown(text)}")
+            f"got {shorten(repr(text))}")
     return key.strip(), toml_value(value, text)
 
 

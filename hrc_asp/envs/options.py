@@ -14,19 +14,13 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+from hrc_asp.checks import check_integer, check_number, choices_text
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import HumanModel, make_human
-from hrc_asp.mdp.checks import finite_number, integer_at_least
 from hrc_asp.problem.model import AssemblyProblem
 
 #: The render modes of every environment: text, text printed, picture.
 RENDER_MODES = ["ansi", "human", "rgb_array"]
-
-
-def _choices(values: Sequence[str]) -> str:
-    """``'a', 'b' or 'c'``."""
-    quoted = [repr(v) for v in values]
-    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
 
 
 def check_render_mode(render_mode: str | None, render_modes: list[str]) -> str | None:
@@ -40,14 +34,14 @@ def check_render_mode(render_mode: str | None, render_modes: list[str]) -> str |
 def check_invalid_action(invalid_action: str, modes: Sequence[str]) -> str:
     """``invalid_action`` if it is one of the environment's ``modes``."""
     if invalid_action not in modes:
-        raise ConfigurationError(f"invalid_action must be {_choices(modes)}, got "
+        raise ConfigurationError(f"invalid_action must be {choices_text(modes)}, got "
                                  f"{invalid_action!r}")
     return invalid_action
 
 
 def check_invalid_penalty(invalid_penalty: object) -> float:
     """``invalid_penalty`` as a float, if it is a finite number."""
-    return finite_number(invalid_penalty, "invalid_penalty")
+    return check_number(invalid_penalty, "invalid_penalty", numpy=True)
 
 
 def check_max_steps(max_steps: object, n_tasks: int) -> int:
@@ -55,7 +49,8 @@ def check_max_steps(max_steps: object, n_tasks: int) -> int:
     ``None`` means ``10 * n_tasks``."""
     if max_steps is None:
         max_steps = 10 * n_tasks
-    return integer_at_least(max_steps, n_tasks, "max_steps", f"the number of tasks ({n_tasks})")
+    return check_integer(max_steps, "max_steps", n_tasks, numpy=True,
+                         what=f"an integer >= the number of tasks ({n_tasks})")
 
 
 def check_max_cycles(max_cycles: object, max_steps: object, n_tasks: int) -> int:
@@ -67,7 +62,8 @@ def check_max_cycles(max_cycles: object, max_steps: object, n_tasks: int) -> int
     value = max_cycles if max_cycles is not None else max_steps
     if value is None:
         return 10 * n_tasks
-    return integer_at_least(value, 1, "max_cycles" if max_cycles is not None else "max_steps")
+    return check_integer(value, "max_cycles" if max_cycles is not None else "max_steps", 1,
+                         numpy=True, what="an integer >= 1")
 
 
 class OwnStepLimit:

@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from hrc_asp.checks import check_integer, is_number
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.runner import Backend, run_trials, write_json
 from hrc_asp.experiments.study import StudyConfig, Trial, run_trial
@@ -100,24 +101,16 @@ class ScalingConfig:
         if not self.sizes:
             raise ConfigurationError("at least one problem size is needed")
         for size in self.sizes:
-            if isinstance(size, bool) or not isinstance(size, int) or not (
-                    MIN_SIZE <= size <= MAX_SIZE):
-                raise ConfigurationError(f"problem sizes must be integers from {MIN_SIZE} to "
-                                         f"{MAX_SIZE} tasks, got {size!r}")
+            check_integer(size, "problem sizes", MIN_SIZE, MAX_SIZE,
+                          what=f"integers from {MIN_SIZE} to {MAX_SIZE} tasks")
         if len(set(self.sizes)) != len(self.sizes):
             raise ConfigurationError(f"problem sizes repeat: {list(self.sizes)}")
         check_seed(self.problem_seed)
         if not (isinstance(self.time_limit, int | float) and 0 < self.time_limit < 1e7):
             raise ConfigurationError(f"time_limit must be a positive number of seconds, got "
                                      f"{self.time_limit!r}")
-        if isinstance(self.memory_limit, bool) or not isinstance(self.memory_limit, int) or \
-                self.memory_limit <= 0:
-            raise ConfigurationError(f"memory_limit must be a positive number of bytes, got "
-                                     f"{self.memory_limit!r}")
-        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or \
-                self.workers < 0:
-            raise ConfigurationError(f"workers must be a non-negative integer, got "
-                                     f"{self.workers!r}")
+        check_integer(self.memory_limit, "memory_limit", 1, what="a positive number of bytes")
+        check_integer(self.workers, "workers", 0)
         self.study(self.sizes[0], Path("."))  # learners, seeds and episodes, as a study's
         self._check_learner_settings()
 
@@ -129,10 +122,8 @@ class ScalingConfig:
                                      "to values")
         for name, cap in self.max_episodes.items():
             get_algorithm(name)
-            if isinstance(cap, bool) or not isinstance(cap, int) or cap < 100:
-                raise ConfigurationError(f"max_episodes[{name!r}] must be an integer of at "
-                                         f"least 100 (the report averages the last 100), got "
-                                         f"{cap!r}")
+            check_integer(cap, f"max_episodes[{name!r}]", 100,
+                          what="an integer of at least 100 (the report averages the last 100)")
         for name, given in self.hyperparameters.items():
             algorithm = get_algorithm(name)
             if not isinstance(given, dict):
@@ -272,7 +263,7 @@ def reference_value(reference: dict[str, Any]) -> float | None:
     """What gaps are measured against: the best wanted time when the reference is optimal,
     else the proven lower bound on it (None when there is no positive one)."""
     value = reference.get("time") if reference.get("optimal") else reference.get("lower_bound")
-    if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0:
+    if not is_number(value) or not value > 0:
         return None
     return float(value)
 

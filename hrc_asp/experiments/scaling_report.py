@@ -11,11 +11,11 @@ found is a lower one.
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 import math
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import matplotlib.ticker
 
+from hrc_asp.checks import is_number
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments.metrics import (
     NEAR,
@@ -51,7 +52,7 @@ from hrc_asp.experiments.scaling import (
     unwanted_share,
 )
 from hrc_asp.experiments.study import read_trial
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.output import markdown_text, terminal_safe, write_atomically, write_csv
 
 
 @dataclass(frozen=True)
@@ -111,9 +112,9 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
     return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
 
 
-def _number(value: Any) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) \
-        else None
+def _float_or_none(value: Any) -> float | None:
+    """A number read from a record as a float; None for anything else."""
+    return float(value) if is_number(value) else None
 
 
 def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow], list[TrialRow]]:
@@ -141,18 +142,19 @@ def collect(out: Path) -> tuple[list[ProblemReference], list[ScalingRow], list[T
                 continue
             log_path, _ = trial_paths(folder, trial)
             logs.append(read_trial(log_path))
-            wall = _number((read_record(log_path) or {}).get("wall_time_s"))
+            wall = _float_or_none((read_record(log_path) or {}).get("wall_time_s"))
             walls.setdefault(trial.algorithm, []).append(math.nan if wall is None else wall)
             trial_rows.append(TrialRow(
                 trial.algorithm, size, trial.seed, trial.episodes,
                 "optimum" if reference.get("optimal") is True else "bound", value,
                 trial_metrics(logs[-1], value), wall))
         optimal = reference.get("optimal") is True
-        best = _number(reference.get("time"))
+        best = _float_or_none(reference.get("time"))
         references.append(ProblemReference(
             size, str(reference.get("problem", folder.name)), str(reference.get("method")),
-            str(reference.get("status")), optimal, best, _number(reference.get("lower_bound")),
-            value, _number(reference.get("wall_time_s")),
+            str(reference.get("status")), optimal, best,
+            _float_or_none(reference.get("lower_bound")), value,
+            _float_or_none(reference.get("wall_time_s")),
             unwanted_share(problem_path(out, size)), len(logs), len(trials)))
         if not logs:
             continue
@@ -222,43 +224,40 @@ def scaling_table(rows: list[ScalingRow]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def scaling_csv(rows: list[ScalingRow], references: list[ProblemReference]) -> str:
-    """``scaling.csv``: one row per learner and size, means and standard deviations."""
+#: The columns of ``scaling.csv``: one row per learner and size, means and deviations.
+SCALING_COLUMNS = ("learner", "tasks", "seeds", "episodes", "against", "reference_time",
+                   "gap_percent_mean", "gap_percent_std", "gap_to_best_found_mean",
+                   "gap_to_best_found_std", "final_unwanted_mean", "episodes_to_near_mean",
+                   "episodes_to_near_std", "reached_near", "unwanted_mean", "unwanted_std",
+                   "wall_time_s_mean", "wall_time_s_std")
+#: The columns of ``trials.csv``: one row per complete trial.
+TRIAL_COLUMNS = ("learner", "tasks", "seed", "episodes", "against", "reference_time",
+                 "gap_percent", "final_unwanted", "episodes_to_near", "unwanted", "unfinished",
+                 "wall_time_s")
+
+
+def scaling_csv_rows(rows: list[ScalingRow],
+                     references: list[ProblemReference]) -> Iterator[list[Any]]:
+    """The rows of ``scaling.csv`` (:data:`SCALING_COLUMNS`)."""
     values = {r.tasks: r.value for r in references}
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["learner", "tasks", "seeds", "episodes", "against", "reference_time",
-                     "gap_percent_mean", "gap_percent_std", "gap_to_best_found_mean",
-                     "gap_to_best_found_std", "final_unwanted_mean", "episodes_to_near_mean",
-                     "episodes_to_near_std", "reached_near", "unwanted_mean", "unwanted_std",
-                     "wall_time_s_mean", "wall_time_s_std"])
     nan = (math.nan, math.nan)
     for row in rows:
         s = row.summary
         to_best = row.gap_to_best_found if row.against == "bound" else s.gap_percent
-        writer.writerow([row.learner, row.tasks, s.seeds, row.episodes, row.against,
-                         values[row.tasks],
-                         *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
-                         *(s.episodes_to_near or nan), s.reached_near, *s.unwanted,
-                         *row.wall_time_s])
-    return buffer.getvalue()
+        yield [row.learner, row.tasks, s.seeds, row.episodes, row.against, values[row.tasks],
+               *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
+               *(s.episodes_to_near or nan), s.reached_near, *s.unwanted, *row.wall_time_s]
 
 
-def trials_csv(trials: list[TrialRow]) -> str:
-    """``trials.csv``: one row per complete trial, its numbers against its reference (what
-    the table's means are over, without the logs)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["learner", "tasks", "seed", "episodes", "against", "reference_time",
-                     "gap_percent", "final_unwanted", "episodes_to_near", "unwanted",
-                     "unfinished", "wall_time_s"])
+def trial_csv_rows(trials: list[TrialRow]) -> Iterator[list[Any]]:
+    """The rows of ``trials.csv`` (:data:`TRIAL_COLUMNS`): each complete trial's numbers
+    against its reference (what the table's means are over, without the logs)."""
     for t in trials:
         m = t.metrics
-        writer.writerow([t.learner, t.tasks, t.seed, t.episodes, t.against, t.reference,
-                         f"{m.gap_percent:.6g}", m.final_unwanted,
-                         "" if m.episodes_to_near is None else m.episodes_to_near, m.unwanted,
-                         m.unfinished, "" if t.wall_time_s is None else f"{t.wall_time_s:.3f}"])
-    return buffer.getvalue()
+        yield [t.learner, t.tasks, t.seed, t.episodes, t.against, t.reference,
+               f"{m.gap_percent:.6g}", m.final_unwanted,
+               "" if m.episodes_to_near is None else m.episodes_to_near, m.unwanted,
+               m.unfinished, "" if t.wall_time_s is None else f"{t.wall_time_s:.3f}"]
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
@@ -410,13 +409,13 @@ def write_scaling_report(out: Path) -> Path:
         "",
         scaling_table(rows),
     ]
-    if isinstance(wall, int | float) and not isinstance(wall, bool):
+    if is_number(wall):
         lines += [f"Wall time of the last `hrc-asp scale` pass: {wall / 60:.1f} min for "
                   f"{record.get('ran')} of {record.get('trials')} trials on "
                   f"{record.get('jobs')} worker(s).", ""]
     lines += ["## Figures", ""]
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
     write_atomically(out / "report.md", "\n".join(lines) + "\n")
-    write_atomically(out / "scaling.csv", scaling_csv(rows, references))
-    write_atomically(out / "trials.csv", trials_csv(trials))
+    write_csv(out / "scaling.csv", SCALING_COLUMNS, scaling_csv_rows(rows, references))
+    write_csv(out / "trials.csv", TRIAL_COLUMNS, trial_csv_rows(trials))
     return out / "report.md"

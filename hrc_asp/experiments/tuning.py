@@ -21,8 +21,6 @@ trial's hyperparameters as a ``[params]`` table), both rewritten atomically afte
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import shlex
@@ -40,6 +38,7 @@ from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError, HrcAspError
 from hrc_asp.experiments.metrics import (
     WINDOW,
@@ -50,7 +49,7 @@ from hrc_asp.experiments.metrics import (
 )
 from hrc_asp.experiments.runner import signature_of
 from hrc_asp.experiments.study import SETTINGS, Trial
-from hrc_asp.output import write_atomically
+from hrc_asp.output import write_atomically, write_csv
 from hrc_asp.policies import get_algorithm
 from hrc_asp.policies.search_space import Dimension
 from hrc_asp.problem.io import load_problem, problem_to_dict
@@ -82,12 +81,8 @@ class TuneConfig:
             raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
         check_seeds((self.seed,))
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or \
-                self.episodes < 1:
-            raise ConfigurationError(f"episodes must be a positive integer, got "
-                                     f"{self.episodes!r}")
-        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
-            raise ConfigurationError(f"trials must be a positive integer, got {self.trials!r}")
+        check_integer(self.episodes, "episodes", 1)
+        check_integer(self.trials, "trials", 1)
         if self.timeout is not None and not self.timeout > 0:
             raise ConfigurationError(f"timeout must be a positive number of seconds, got "
                                      f"{self.timeout!r}")
@@ -148,7 +143,7 @@ def study_facts(config: TuneConfig, space: Sequence[Dimension], base: dict[str, 
 def _encoded(dimension: Dimension) -> bool:
     """Whether Optuna sees ``dimension``'s choices as JSON text (they are not all scalars)."""
     return dimension.kind == "choices" and not all(
-        isinstance(c, bool | int | float | str) for c in dimension.choices)
+        isinstance(c, int | float | str) for c in dimension.choices)  # a bool is an int
 
 
 def suggest(trial: optuna.Trial, dimension: Dimension) -> Any:
@@ -281,14 +276,11 @@ def trial_rows(trials: Sequence[FrozenTrial], space: Sequence[Dimension]
     return rows
 
 
-def _csv(rows: list[dict[str, Any]], space: Sequence[Dimension]) -> str:
-    buffer = io.StringIO()
+def _write_trials_csv(path: Path, rows: list[dict[str, Any]], space: Sequence[Dimension]) -> None:
+    """``trials.csv``: one row per trial, floats written in full (``repr``)."""
     columns = ["trial", "value", "final_time", "unwanted", *(d.name for d in space), "error"]
-    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows({k: repr(v) if isinstance(v, float) else v for k, v in row.items()}
-                     for row in rows)
-    return buffer.getvalue()
+    write_csv(path, columns, ({k: repr(v) if isinstance(v, float) else v for k, v in row.items()}
+                              for row in rows))
 
 
 def trial_hyperparameters(trial: FrozenTrial, space: Sequence[Dimension],
@@ -326,7 +318,7 @@ def write_results(config: TuneConfig, out: Path, study: optuna.Study,
     """Write ``trials.csv`` and ``best.toml`` (atomically); return the best row, if any."""
     trials = complete_trials(study)
     rows = trial_rows(trials, space)
-    write_atomically(out / TRIALS_FILE, _csv(rows, space))
+    _write_trials_csv(out / TRIALS_FILE, rows, space)
     if not trials:
         return None
     index = min(range(len(trials)), key=lambda n: (trials[n].value, n))

@@ -27,12 +27,11 @@ The draw comes from the generator given to :meth:`HumanModel.reset`, so a seed f
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.errors import ConfigurationError
+from hrc_asp.checks import check_number
 from hrc_asp.humans.base import Decision, HumanModel
 from hrc_asp.humans.builtin import FatiguedHuman
 from hrc_asp.problem.model import AssemblyProblem
@@ -84,12 +83,7 @@ def boltzmann_choice(problem: AssemblyProblem, decision: Decision, beta: float,
 
 def _checked_choice_options(model: str, options: dict[str, Any]) -> None:
     for key in CHOICE_DEFAULTS:
-        value = options[key]
-        if isinstance(value, bool) or not isinstance(value, int | float) \
-                or not 0 <= value < math.inf:
-            raise ConfigurationError(f"human model {model!r}: option {key!r} must be a finite "
-                                     f"number >= 0, got {value!r}")
-        options[key] = float(value)
+        options[key] = check_number(options[key], f"human model {model!r}: option {key!r}", 0)
 
 
 class BoltzmannHuman(HumanModel):

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
+from hrc_asp.checks import check_number
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
 from hrc_asp.humans.fatigue import (
@@ -54,12 +54,8 @@ class FatiguedHuman(HumanModel):
     def __init__(self, problem, **options: Any) -> None:
         super().__init__(problem, **options)
         for key in self.defaults:
-            value = self.options[key]
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not 0 <= value < math.inf:
-                raise ConfigurationError(f"human model {self.name!r}: option {key!r} must be a "
-                                         f"finite number >= 0, got {value!r}")
-            self.options[key] = float(value)
+            self.options[key] = check_number(self.options[key],
+                                             f"human model {self.name!r}: option {key!r}", 0)
         for key in ("fatigue_limit", "rest_threshold"):
             if self.options[key] > 1:
                 raise ConfigurationError(f"human model {self.name!r}: option {key!r} is a fatigue "

@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hrc_asp.checks import is_number
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
 from hrc_asp.humans.registry import get_human_model, register_human_model
@@ -80,14 +81,16 @@ def parse_distribution(key: str, value: Any) -> Distribution | None:
         if set(value) != {"low", "high"}:
             raise ConfigurationError(f"human model 'randomized': option {key!r}: a uniform "
                                      f"distribution is {{'low': ..., 'high': ...}}, got {value!r}")
-        return _checked(key, "uniform", (_number(key, value["low"]), _number(key, value["high"])))
+        return _checked(key, "uniform", (_distribution_value(key, value["low"]),
+                                           _distribution_value(key, value["high"])))
     if isinstance(value, list | tuple):
-        return _checked(key, "choice", tuple(_number(key, v) for v in value))
+        return _checked(key, "choice", tuple(_distribution_value(key, v) for v in value))
     return None
 
 
-def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+def _distribution_value(key: str, value: Any) -> float:
+    """One value of a distribution, as a float."""
+    if not is_number(value):
         raise ConfigurationError(f"human model 'randomized': option {key!r}: a distribution "
                                  f"takes numbers, got {value!r}")
     return float(value)

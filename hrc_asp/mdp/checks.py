@@ -1,18 +1,16 @@
-"""Checks of the values the dynamics and environments are given: actions, numbers, counts.
+"""The check of the actions the dynamics and environments are given.
 
 Shared by :mod:`hrc_asp.mdp` and :mod:`hrc_asp.envs`, so that every entry point refuses the
-same values with the same message.
+same values with the same message. Options (numbers, counts) are checked by
+:mod:`hrc_asp.checks`.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
 import operator
 
-import numpy as np
-
-from hrc_asp.errors import ConfigurationError, InvalidActionError
+from hrc_asp.checks import check_number
+from hrc_asp.errors import InvalidActionError
 
 
 def action_index(action: object, n_actions: int | None = None, agent: str = "") -> int:
@@ -37,22 +35,6 @@ def action_index(action: object, n_actions: int | None = None, agent: str = "") 
 
 
 def finite_number(value: object, name: str, minimum: float | None = None) -> float:
-    """``value`` as a float if it is a finite real number (not a bool), at least ``minimum``
-    when given; else a :class:`~hrc_asp.errors.ConfigurationError` naming ``name``."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
-            and math.isfinite(value) and (minimum is None or value >= minimum):
-        return float(value)
-    bound = "" if minimum is None else f" >= {minimum:g}"
-    raise ConfigurationError(f"{name} must be a finite number{bound}, got {value!r}")
-
-
-def integer_at_least(value: object, minimum: int, name: str, what: str = "") -> int:
-    """``value`` as an int if it is an integer (not a bool) >= ``minimum``; else
-    :class:`~hrc_asp.errors.ConfigurationError`.
-
-    :param what: names the minimum in the message (``"the number of tasks (8)"``).
-    """
-    if isinstance(value, int | np.integer) and not isinstance(value, bool) \
-            and value >= minimum:
-        return int(value)
-    raise ConfigurationError(f"{name} must be an integer >= {what or minimum}, got {value!r}")
+    """``value`` as a float if it is a finite real number (NumPy's too), at least ``minimum``
+    when given: :func:`hrc_asp.checks.check_number` with ``numpy=True``."""
+    return check_number(value, name, minimum, numpy=True)

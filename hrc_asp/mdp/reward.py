@@ -6,8 +6,8 @@ import math
 from collections import deque
 from typing import Any
 
+from hrc_asp.checks import check_integer, check_number
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.mdp.checks import finite_number
 
 
 class RewardNormalizer:
@@ -30,10 +30,8 @@ class RewardNormalizer:
     """
 
     def __init__(self, window: int = 100, n_std: float = 2.0) -> None:
-        if not isinstance(window, int) or isinstance(window, bool) or window < 1:
-            raise ConfigurationError(f"window must be a positive integer, got {window!r}")
-        self.window = window
-        self.n_std = finite_number(n_std, "n_std", 0.0)
+        self.window = check_integer(window, "window", 1)
+        self.n_std = check_number(n_std, "n_std", 0.0, numpy=True)
         self.reset()
 
     def reset(self) -> None:

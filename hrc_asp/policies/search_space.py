@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from hrc_asp.checks import is_flag, is_number
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import check_hyperparameter_type
 
@@ -37,10 +38,6 @@ class Dimension:
     log: bool = False
     step: float | int | None = None
     choices: tuple[Any, ...] = ()
-
-
-def _number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def parse_search_space(where: str, learner: str, table: object,
@@ -66,14 +63,14 @@ def parse_search_space(where: str, learner: str, table: object,
                        "{ choices = [...] }")
         default = defaults[key]
         if "choices" in spec:
-            dimensions.append(_choices(key, spec, learner, default, fail))
+            dimensions.append(_choice_dimension(key, spec, learner, default, fail))
         else:
-            dimensions.append(_range(key, spec, default, fail))
+            dimensions.append(_range_dimension(key, spec, default, fail))
     return tuple(dimensions)
 
 
-def _choices(key: str, spec: dict[str, Any], learner: str, default: object, fail: Any
-             ) -> Dimension:
+def _choice_dimension(key: str, spec: dict[str, Any], learner: str, default: object,
+                      fail: Any) -> Dimension:
     extra = sorted(set(spec) - {"choices"})
     if extra:
         raise fail(f"a list of choices takes no {extra[0]!r}")
@@ -90,7 +87,7 @@ def _choices(key: str, spec: dict[str, Any], learner: str, default: object, fail
     return Dimension(key, "choices", choices=tuple(choices))
 
 
-def _range(key: str, spec: dict[str, Any], default: object, fail: Any) -> Dimension:
+def _range_dimension(key: str, spec: dict[str, Any], default: object, fail: Any) -> Dimension:
     extra = sorted(set(spec) - _RANGE_FIELDS)
     if extra:
         raise fail(f"unknown field {extra[0]!r} (a range has low, high, log, step; a list "
@@ -98,15 +95,15 @@ def _range(key: str, spec: dict[str, Any], default: object, fail: Any) -> Dimens
     if "low" not in spec or "high" not in spec:
         raise fail("a range needs low and high (or give choices)")
     low, high, log, step = spec["low"], spec["high"], spec.get("log", False), spec.get("step")
-    if isinstance(default, bool) or not _number(default):
+    if not is_number(default):
         raise fail(f"its default {default!r} is not a number: give choices instead of a range")
-    if not isinstance(log, bool):
+    if not is_flag(log):
         raise fail(f"log must be true or false, got {log!r}")
     integer = isinstance(default, int)  # a float's range is a float range, 0 and 2 too
     for name, value in (("low", low), ("high", high), ("step", step)):
         if value is None:
             continue
-        if not _number(value) or not math.isfinite(value):
+        if not is_number(value) or not math.isfinite(value):
             raise fail(f"{name} must be a finite number, got {value!r}")
         if isinstance(default, int) and not isinstance(value, int):
             raise fail(f"{name} must be an integer like the default {default!r}, got {value!r}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 from hrc_asp.problem.model import AssemblyProblem
@@ -124,8 +125,7 @@ def check_fraction(label: str, value: object) -> None:
 
 def check_seed(seed: object) -> None:
     """Refuse a seed that is not a non-negative integer."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+    check_integer(seed, "seed", 0, numpy=True)
 
 
 def default_tool_count(n_tasks: int) -> int:
@@ -135,8 +135,7 @@ def default_tool_count(n_tasks: int) -> int:
 
 def check_count(label: str, value: object, low: int, high: int) -> None:
     """Refuse a count outside ``low..high`` before any work (the problem's own limits)."""
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigurationError(f"{label} must be between {low} and {high}, got {value!r}")
+    check_integer(value, label, low, high, what=f"between {low} and {high}")
 
 
 def _random_rule(rng: np.random.Generator, n_tasks: int) -> PreferenceRule:

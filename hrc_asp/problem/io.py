@@ -17,6 +17,7 @@ from typing import Any
 
 import tomli_w
 
+from hrc_asp.checks import is_integer, show_value
 from hrc_asp.errors import ProblemError, ProblemWarning
 from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 from hrc_asp.problem.model import AssemblyProblem
@@ -29,7 +30,7 @@ from hrc_asp.problem.parts import (
     RobotSpec,
     Task,
 )
-from hrc_asp.problem.validation import MAX_ID, show_value
+from hrc_asp.problem.validation import MAX_ID
 
 MAX_FILE_BYTES = 1 << 20  # a problem file is a few kB; anything near this is not one
 
@@ -207,7 +208,7 @@ def problem_from_dict(document: dict[str, Any], source: str = "<dict>") -> Assem
         tid = raw["id"]
         # The default name only for a plausible id: str() of a huge one raises ValueError,
         # and check_problem rejects the id anyway.
-        plausible = isinstance(tid, int) and not isinstance(tid, bool) and 0 < tid <= MAX_ID
+        plausible = is_integer(tid) and 0 < tid <= MAX_ID
         tasks.append(Task(
             id=tid,
             name=raw.get("name", f"task {tid}" if plausible else "task"),

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 import warnings
 from typing import Any, Protocol
 
+from hrc_asp.checks import is_flag, is_integer, is_number, show_value
 from hrc_asp.errors import ProblemError, ProblemWarning
 from hrc_asp.problem.graph import ancestor_masks
 from hrc_asp.problem.parts import (
@@ -66,12 +66,8 @@ def _warn(problem: ProblemFields, where: str, what: str) -> None:
     warnings.warn(f"{problem.source}: {where}: {what}", ProblemWarning, stacklevel=4)
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _check_int(problem: ProblemFields, where: str, value: Any, low: int, high: int) -> None:
-    if not _is_int(value):
+    if not is_integer(value):
         _fail(problem, where, f"must be an integer, got {show_value(value)}")
     if not low <= value <= high:
         _fail(problem, where, f"must be between {low} and {high}, got {show_value(value)}")
@@ -81,7 +77,7 @@ def _check_number(
     problem: ProblemFields, where: str, value: Any, *, positive: bool = False,
     non_negative: bool = False,
 ) -> None:
-    if not (_is_int(value) or isinstance(value, float)):
+    if not is_number(value):
         _fail(problem, where, f"must be a number, got {show_value(value)}")
     try:
         as_float = float(value)
@@ -110,36 +106,8 @@ def _check_text(problem: ProblemFields, where: str, value: Any, *, multiline: bo
               f"{found.group()!r} at character {found.start() + 1}")
 
 
-def show_value(value: Any) -> str:
-    """A short, safe rendering of a bad value for an error message.
-
-    Never raises: an integer too long for ``str()`` (Python's 4300-digit limit, reachable with
-    a hexadecimal TOML literal) or a container too deeply nested for ``repr()`` is described
-    rather than printed.
-    """
-    kind = type(value).__name__
-    if _is_int(value):
-        if -(10**20) < value < 10**20:
-            return repr(value)
-        try:
-            digits = str(len(str(abs(value))))
-        except ValueError:
-            digits = f"more-than-{sys.get_int_max_str_digits()}"
-        sign = "negative " if value < 0 else ""
-        return f"a {sign}{digits}-digit number"
-    if isinstance(value, float):
-        return repr(value)  # at most 24 characters; cutting it would misquote the value
-    try:
-        text = repr(value)
-    except (ValueError, RecursionError, MemoryError):
-        return f"a {kind} too large to show"
-    if len(text) > 40:
-        text = text[:37] + "..."
-    return f"{text} ({kind})"
-
-
 def _check_task_ref(problem: ProblemFields, where: str, value: Any, ids: dict[int, int]) -> None:
-    if not _is_int(value):
+    if not is_integer(value):
         _fail(problem, where, f"must be a task id (integer), got {show_value(value)}")
     if value not in ids:
         _fail(problem, where, f"refers to unknown task id {show_value(value)}")
@@ -160,7 +128,7 @@ def check_problem(problem: ProblemFields) -> None:
     _check_text(problem, "problem.name", problem.name)
     _check_text(problem, "problem.description", problem.description, multiline=True)
     _check_number(problem, "problem.tool_change_time", problem.tool_change_time, non_negative=True)
-    if not isinstance(problem.first_pickup_is_change, bool):
+    if not is_flag(problem.first_pickup_is_change):
         _fail(problem, "problem.first_pickup_is_change", "must be true or false")
     _check_items(problem, "tasks", problem.tasks, (Task,), "Task")
     _check_items(problem, "corrections", problem.corrections, (Correction,), "Correction")
@@ -199,7 +167,7 @@ def check_problem(problem: ProblemFields) -> None:
         where = f"tasks[{n}] (id {task.id}).after"
         seen: set[int] = set()
         for p in task.after:
-            if not _is_int(p):
+            if not is_integer(p):
                 _fail(problem, where, f"must hold task ids (integers), got {show_value(p)}")
             if p not in ids:
                 _fail(problem, where, f"refers to unknown task id {show_value(p)}")
@@ -276,12 +244,12 @@ def _check_human(problem: ProblemFields) -> None:
         if key in seen:
             _fail(problem, f"human.{key}", "is given twice")
         seen.add(key)
-        if not isinstance(value, str | int | float | bool):
+        if not isinstance(value, str | int | float):  # a bool is an int
             _fail(problem, f"human.{key}",
                   f"must be a string, number or true/false, got {show_value(value)}")
         if isinstance(value, str):
             _check_text(problem, f"human.{key}", value)
-        elif not isinstance(value, bool):
+        elif not is_flag(value):
             _check_number(problem, f"human.{key}", value)
 
 

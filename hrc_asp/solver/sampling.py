@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrc_asp.errors import ConfigurationError
+from hrc_asp.checks import check_integer
 from hrc_asp.problem.model import AssemblyProblem
 
 
@@ -58,8 +58,7 @@ class SampledStats:
 
 def sample_stats(problem: AssemblyProblem, samples: int, seed: int = 0) -> SampledStats:
     """Estimate the statistics of all sequences from ``samples`` random ones (module doc)."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise ConfigurationError(f"samples must be a positive integer, got {samples!r}")
+    check_integer(samples, "samples", 1)
     rng = np.random.default_rng(seed)
     weights, times, unwanted = [], [], []
     for _ in range(samples):

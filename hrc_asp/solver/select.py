@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
@@ -27,9 +28,7 @@ def choose_method(problem: AssemblyProblem, method: str = "auto",
     """
     if method not in METHODS:
         raise ConfigurationError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if isinstance(memory_limit, bool) or not isinstance(memory_limit, int) or memory_limit <= 0:
-        raise ConfigurationError(f"memory_limit must be a positive number of bytes, got "
-                                 f"{memory_limit!r}")
+    check_integer(memory_limit, "memory_limit", 1, what="a positive number of bytes")
     if method == "cp-sat":
         return method
     check_task_count(problem)
