@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hrc_asp.checks import check_number
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.mdp.cache import remember
-from hrc_asp.mdp.checks import action_index, finite_number
+from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.times import draw_task_time
 from hrc_asp.problem.graph import dependant_lists, open_after
@@ -46,20 +47,22 @@ class AssemblyMDP:
     ) -> None:
         self.problem = load_problem(problem)
         self.stochastic = bool(stochastic)
-        self.std_fraction = finite_number(std_fraction, "std_fraction", 0.0)
+        self.std_fraction = check_number(std_fraction, "std_fraction", 0.0, numpy=True)
         self.normalizer = RewardNormalizer() if normalizer is None else normalizer
         p = self.problem
         self.n_tasks = p.n_tasks
-        self._base = list(p.base_times)
+        times = p.times  # eq. 18; its fast form here: corrections added as tasks are done
+        self._base = list(times.base)
         self._tools = list(p.tools)
+        self._setup_of = list(times.setup_of)
+        # Row s: each task's setup time while setup s is held (0.0 where nothing changes).
+        self._setup_times = times.setup_times.tolist()
         self._prereq = list(p.prerequisite_masks)
         self._dependants = dependant_lists(self._prereq)  # the only tasks doing k can open
-        matrix = p.correction_matrix
+        matrix = times.corrections
         # Row k: the (task, delta) pairs that change once task k is done.
         self._corrections = [[(i, float(matrix[k, i])) for i in np.flatnonzero(matrix[k])]
                              for k in range(self.n_tasks)]
-        self._tool_change = float(p.tool_change_time)
-        self._first_pickup = p.first_pickup_is_change
         self._full = p.full_mask
         self._valid_cache: dict[int, int] = {}  # done set -> valid mask (see remember())
         self._actions_cache: dict[int, tuple[int, ...]] = {}  # done set -> valid actions
@@ -74,6 +77,7 @@ class AssemblyMDP:
             self.rng = rng
         self.done_mask = 0
         self.tool = 0
+        self._setup = 0  # the setup held (TaskTimes.setups; 0 = none yet)
         self.sequence: list[int] = []
         self.assembly_time = 0.0
         self.deterministic_time = 0.0
@@ -128,11 +132,7 @@ class AssemblyMDP:
 
     def task_time(self, action: int) -> float:
         """Deterministic time of ``action`` now (eq. 18)."""
-        t = self._times[action]
-        needs = self._tools[action]
-        if self.tool != needs and (self.tool != 0 or self._first_pickup):
-            t += self._tool_change
-        return t
+        return self._times[action] + self._setup_times[self._setup][action]
 
     def step(self, action: int) -> tuple[float, bool]:
         """Do task ``action``; return ``(reward, finished)``.
@@ -175,6 +175,7 @@ class AssemblyMDP:
         after = done | 1 << action
         self.done_mask = after
         self.tool = self._tools[action]
+        self._setup = self._setup_of[action]
         sequence.append(action)
         if after not in self._valid_cache:  # the next valid mask from this one
             remember(self._valid_cache, after,

@@ -23,6 +23,7 @@ from hrc_asp.problem.parts import (
     RobotSpec,
     Task,
 )
+from hrc_asp.problem.times import SetupAttribute, TaskTimes
 from hrc_asp.problem.validation import check_problem
 
 
@@ -74,7 +75,7 @@ class AssemblyProblem:
     """An assembly sequence planning problem: tasks, precedence, tools, times, preferences.
 
     The paper's eq. 17 and 18 give a sequence's time from these fields (see
-    :meth:`task_time`); they are those of the problem file's TOML schema (see
+    :attr:`times` and :meth:`task_time`); they are those of the problem file's TOML schema (see
     :mod:`hrc_asp.problem.io`).
 
     ``first_pickup_is_change`` decides whether picking up the very first tool costs a tool
@@ -217,24 +218,24 @@ class AssemblyProblem:
         """Whether a (finished) sequence of task ids breaks any user preference rule."""
         return any(rule.is_broken_by(ids) for rule in self.preferences)
 
+    @cached_property
+    def times(self) -> TaskTimes:
+        """Eq. 18 compiled: base times, corrections and the setup attributes whose changes
+        cost time (the tool), the one rule every time is computed by."""
+        tool = SetupAttribute("tool", self.tools, float(self.tool_change_time),
+                              self.first_pickup_is_change)
+        return TaskTimes(self.base_times, self.correction_matrix, (tool,))
+
     def task_time(self, action: int, done_mask: int, tool: int, *,
                   base: float | None = None, change: float | None = None) -> float:
-        """Deterministic time of task ``action`` (eq. 18) given the done set and held tool.
+        """Deterministic time of task ``action`` (eq. 18) given the done set and held tool
+        (0: none yet); :meth:`TaskTimes.time <hrc_asp.problem.times.TaskTimes.time>`.
 
         ``base`` and ``change`` replace the task's base time and the tool change time (an
         agent of a human-robot team has its own).
         """
-        t = self.base_times[action] if base is None else base
-        column = self.correction_matrix[:, action]
-        rest = done_mask
-        while rest:
-            low = rest & -rest
-            t += column[low.bit_length() - 1]
-            rest ^= low
-        needs = self.tools[action]
-        if tool != needs and (tool != 0 or self.first_pickup_is_change):
-            t += self.tool_change_time if change is None else change
-        return float(t)
+        return self.times.time(action, done_mask, (tool,), base=base,
+                               changes=None if change is None else (change,))
 
     def sequence_task_times(self, actions: Sequence[int]) -> list[float]:
         """Each task's deterministic time (eq. 18) when the tasks are done in this order."""

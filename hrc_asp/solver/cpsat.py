@@ -38,6 +38,7 @@ import math
 import time as time_module
 from dataclasses import dataclass
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.problem.graph import ancestor_masks
 from hrc_asp.problem.io import load_problem
@@ -111,12 +112,9 @@ def solve_cpsat(problem: AssemblyProblem | str, *, time_limit: float = DEFAULT_T
     """
     if not (isinstance(time_limit, int | float) and time_limit > 0 and math.isfinite(time_limit)):
         raise ConfigurationError(f"time_limit must be a positive number, got {time_limit!r}")
-    if isinstance(num_workers, bool) or not isinstance(num_workers, int) or num_workers < 0:
-        raise ConfigurationError(f"num_workers must be a non-negative integer, got "
-                                 f"{num_workers!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
-        raise ConfigurationError(f"CP-SAT's seed must be an integer from 0 to {2**31 - 1} (a "
-                                 f"32-bit signed integer), got {seed!r}")
+    check_integer(num_workers, "num_workers", 0)
+    check_integer(seed, "CP-SAT's seed", 0, 2**31 - 1,
+                  what=f"an integer from 0 to {2**31 - 1} (a 32-bit signed integer)")
     from ortools.sat.python import cp_model
 
     problem = load_problem(problem)
@@ -193,14 +191,15 @@ class _Model:
 
         # The circuit: node 0 is the dummy (start and end), node i + 1 is task i.
         arcs = []
-        first_change = times.change if problem.first_pickup_is_change else 0
+        setup, setup_of = times.setup, problem.times.setup_of  # eq. 18's setup times
+        first_change = min(setup[0])  # what taking the first setup up costs at least
         for i in range(n):
             if not ancestors[i]:  # only a task waiting for none can be first
                 start = model.NewBoolVar(f"first{i}")
                 arcs.append((0, i + 1, start))
                 model.Add(p[i] == 0).OnlyEnforceIf(start)
-                if first_change:
-                    terms.append((start, first_change))
+                if setup[0][i]:
+                    terms.append((start, setup[0][i]))
             if not n_descendants[i]:
                 arcs.append((i + 1, 0, model.NewBoolVar(f"last{i}")))
         for u in range(n):
@@ -214,8 +213,8 @@ class _Model:
                 arc = model.NewBoolVar(f"x{u}_{v}")
                 arcs.append((u + 1, v + 1, arc))
                 model.Add(p[v] == p[u] + 1).OnlyEnforceIf(arc)
-                if problem.tools[u] != problem.tools[v] and times.change:
-                    terms.append((arc, times.change))
+                if setup[setup_of[u]][v]:
+                    terms.append((arc, setup[setup_of[u]][v]))
         model.AddCircuit(arcs)
         model.AddAllDifferent(p)
 
@@ -251,19 +250,19 @@ class _Model:
                 y = order[pair]
                 correction_terms.append((y if k < i else y.Not(), delta))
         # Cuts the search would otherwise have to find (they remove no integer solution): every
-        # tool's tasks are entered at least once from another tool or from the start, so at
-        # least (number of tools - 1) changes are paid.
+        # setup's tasks are entered at least once from another setup or from the start, so at
+        # least (number of setups - 1) changes are paid.
         entering: dict[int, list] = {}
         for tail, head, literal in arcs:
-            if head and (not tail or problem.tools[tail - 1] != problem.tools[head - 1]):
-                entering.setdefault(problem.tools[head - 1], []).append(literal)
+            if head and (not tail or setup_of[tail - 1] != setup_of[head - 1]):
+                entering.setdefault(setup_of[head - 1], []).append(literal)
         for literals in entering.values():
             model.AddBoolOr(literals)
         changes = cp_model.LinearExpr.WeightedSum([t[0] for t in terms], [t[1] for t in terms])
         corrections = cp_model.LinearExpr.WeightedSum([t[0] for t in correction_terms],
                                                       [t[1] for t in correction_terms])
-        if times.change:
-            model.Add(changes >= (len(entering) - 1) * times.change + first_change)
+        if times.least_change:
+            model.Add(changes >= (len(entering) - 1) * times.least_change + first_change)
         if change_bound is not None:
             model.Add(changes >= change_bound)
         if not with_corrections:
@@ -308,7 +307,7 @@ def _change_relaxation(problem: AssemblyProblem, times: IntegerTimes, cp_model: 
     "every tool entered once" bound), which the full model's bound reaches slowly. It is added
     to the full model as a redundant constraint.
     """
-    if not times.change:
+    if not times.any_change:
         return None
     relaxed = _Model(problem, times, cp_model, None, None, with_corrections=False)
     status = solver.Solve(relaxed.model)

@@ -1,8 +1,8 @@
 """Exact solver: dynamic programming over (done-set, tool) states.
 
-A task's time (eq. 18) depends only on which tasks are done and which tool is held, so the
-best, worst, total and count of all sequences reaching a state are enough to extend them:
-the DP visits each precedence-feasible done-set once per tool instead of enumerating the
+A task's time (eq. 18) depends only on which tasks are done and which setup (tool) is held,
+so the best, worst, total and count of all sequences reaching a state are enough to extend
+them: the DP visits each precedence-feasible done-set once per setup instead of enumerating the
 sequences. For the optimum among *wanted* sequences the state also remembers the last task
 when a preference rule is about adjacency; "before" and "position" rules are decided by the
 done-set and its size. The layers (done-sets of equal size) are processed as NumPy arrays.
@@ -67,23 +67,26 @@ class IntegerTimes:
     """
 
     def __init__(self, problem: AssemblyProblem) -> None:
+        times = problem.times  # eq. 18: these are its terms, scaled
         n = problem.n_tasks
-        base = [float(t) for t in problem.base_times]
+        base = list(times.base)
         pairs = [(problem.index_of[c.done], problem.index_of[c.task], float(c.delta))
                  for c in problem.corrections]
-        change = float(problem.tool_change_time)
-        digits = max(_decimals(v) for v in [*base, change, *(d for *_, d in pairs)])
-        magnitude = sum(map(abs, base)) + n * abs(change) + sum(abs(d) for *_, d in pairs)
+        changes = [float(a.change_time) for a in times.attributes]
+        digits = max(_decimals(v) for v in [*base, *changes, *(d for *_, d in pairs)])
+        magnitude = sum(map(abs, base)) + n * sum(map(abs, changes)) + \
+            sum(abs(d) for *_, d in pairs)
         digits = min(digits, math.floor(math.log10(_MAX_EXACT_SUM) - math.log10(magnitude)))
         while True:
             self.base = [_scaled(b, digits) for b in base]
-            self.change = _scaled(change, digits)
+            #: Each setup attribute's change time, in integer units.
+            self.changes = [_scaled(c, digits) for c in changes]
             matrix: dict[tuple[int, int], int] = {}
             for k, i, delta in pairs:
                 matrix[k, i] = matrix.get((k, i), 0) + _scaled(delta, digits)
             # Largest |time| of any sequence, term by term.
-            bound = sum(map(abs, self.base)) + n * abs(self.change) + sum(map(abs,
-                                                                              matrix.values()))
+            bound = sum(map(abs, self.base)) + n * sum(map(abs, self.changes)) + \
+                sum(map(abs, matrix.values()))
             if bound <= _MAX_EXACT_SUM:
                 break
             digits -= 1  # rounding to integers added a little
@@ -91,6 +94,13 @@ class IntegerTimes:
         self.corrections = np.zeros((n, n), dtype=np.int64)
         for (k, i), delta in matrix.items():
             self.corrections[k, i] = delta
+        #: ``[s][i]``: task ``i``'s setup time with setup ``s`` held (TaskTimes.setups), in
+        #: integer units: the rule of :meth:`~hrc_asp.problem.times.TaskTimes.setup_matrix`.
+        self.setup: list[list[int]] = times.setup_matrix(self.changes)
+        #: Whether some setup attribute costs time to change.
+        self.any_change = any(self.changes)
+        #: The least a change between two different setups costs (0 if some change is free).
+        self.least_change = min(self.changes, default=0)
 
     def to_time(self, value: int | np.integer) -> float:
         """A sum in integer units as a time (the float nearest to the exact decimal)."""
@@ -170,14 +180,15 @@ class _DynamicProgram:
         self.rules = rules
         self.track_last = rules is not None and rules.track_last
         self.times = IntegerTimes(problem) if times is None else times
-        # Tools as dense indices 1..T (0 = none held), whatever their ids.
-        tool_ids = sorted(set(problem.tools))
-        self.task_tool = np.array([1 + tool_ids.index(tool) for tool in problem.tools],
-                                  dtype=np.int64)
-        # Memory value m: the held tool's index, or 1 + the last task's index (0 = none).
-        self.width = n + 1 if self.track_last else len(tool_ids) + 1
-        self.tool_of_memory = (np.concatenate(([0], self.task_tool)) if self.track_last
-                               else np.arange(self.width, dtype=np.int64))
+        # Setups as dense indices 1..S (0 = none held): TaskTimes.setup_of.
+        self.task_setup = np.array(problem.times.setup_of, dtype=np.int64)
+        # Memory value m: the held setup's index, or 1 + the last task's index (0 = none).
+        self.width = n + 1 if self.track_last else len(problem.times.setups)
+        self.setup_of_memory = (np.concatenate(([0], self.task_setup)) if self.track_last
+                                else np.arange(self.width, dtype=np.int64))
+        # Per task: its setup time by held setup (a column of IntegerTimes.setup).
+        self.setup_columns = [np.array([row[i] for row in self.times.setup], dtype=np.int64)
+                              for i in range(n)]
         # Sort keys done * width + memory fit int64 unless 2**n * width passes 2**63; then
         # the layers are sorted on the two columns (slower, only near the 60-task limit).
         self.packed = self.width << n <= 1 << 63
@@ -190,11 +201,7 @@ class _DynamicProgram:
         t = np.full(done.shape, self.times.base[i], dtype=np.int64)
         for k, delta in self.column_terms[i]:
             t += delta * ((done >> k) & 1)
-        held = self.tool_of_memory[memory]
-        change = held != self.task_tool[i]
-        if not self.problem.first_pickup_is_change:
-            change &= held != 0
-        return t + change * self.times.change
+        return t + self.setup_columns[i][self.setup_of_memory[memory]]
 
     def allowed(self, i: int, done: np.ndarray, memory: np.ndarray, position: int) -> np.ndarray:
         """Which states may do task ``i`` next (precedence, and the rules for wanted ones).
@@ -213,7 +220,7 @@ class _DynamicProgram:
         return ok
 
     def next_memory(self, i: int) -> int:
-        return i + 1 if self.track_last else int(self.task_tool[i])
+        return i + 1 if self.track_last else int(self.task_setup[i])
 
     def _moves(self, layer: _Layer, position: int) -> list[tuple[int, np.ndarray]]:
         """Per task, the states of ``layer`` that may do it next; refuses a layer too large.

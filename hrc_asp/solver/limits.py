@@ -96,12 +96,12 @@ class DPEstimate:
 
 
 def _memory_groups(problem: AssemblyProblem, track_last: bool) -> list[int]:
-    """Bit masks of tasks sharing one DP memory value: one per tool, or one per task."""
+    """Bit masks of tasks sharing one DP memory value: one per setup (tool), or one per task."""
     if track_last:
         return [1 << i for i in range(problem.n_tasks)]
     groups: dict[int, int] = {}
-    for i, tool in enumerate(problem.tools):
-        groups[tool] = groups.get(tool, 0) | 1 << i
+    for i, setup in enumerate(problem.times.setup_of):
+        groups[setup] = groups.get(setup, 0) | 1 << i
     return list(groups.values())
 
 
