@@ -90,6 +90,25 @@ def test_help_for_every_command():
         assert result.returncode == 0 and "usage: hrc-asp" in result.stdout
 
 
+def test_a_reader_that_closes_the_pipe_gets_the_line_and_no_error():
+    """`hrc-asp solve airplane | head -1`: the line, and nothing on stderr."""
+    command = [sys.executable, "-m", "hrc_asp.cli", "solve", "airplane"]
+    # A reader that closes the pipe before anything is written: the write meets a broken pipe.
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    process.stdout.close()
+    err = process.stderr.read()
+    assert process.wait(timeout=120) == 1 and err == ""
+    head = shutil.which("head")
+    if head is not None:  # the command itself: the line it shows, nothing on stderr
+        with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as first:
+            shown = subprocess.run([head, "-1"], stdin=first.stdout, capture_output=True,
+                                   text=True, check=True, timeout=120)
+            first.stdout.close()
+            assert first.stderr.read() == b"" and first.wait(timeout=120) in (0, 1)
+        assert shown.stdout == "67 t.u.: 7 1 8 4 5 2 6 3\n"
+
+
 def test_console_script_is_installed():
     exe = shutil.which("hrc-asp", path=str(Path(sys.executable).parent))
     assert exe is not None

@@ -6,12 +6,13 @@
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``play``) and
 :mod:`~hrc_asp.cli.tune_commands` (``tune``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
-written), 2 bad input, 130 interrupted.
+written, or standard output closed by its reader), 2 bad input, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -49,7 +50,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = show_warning
         try:
-            return args.run(args)
+            status = args.run(args)
+            sys.stdout.flush()  # a reader that went away is found here, not at exit
+            return status
+        except BrokenPipeError:
+            return _reader_gone()
         except HrcAspError as exc:  # bad input, named by the library
             return error(exc)
         except OSError as exc:
@@ -58,6 +63,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("hrc-asp: interrupted", file=sys.stderr)
             return 130
+
+
+def _reader_gone() -> int:
+    """Stop quietly when the reader of standard output has closed it (``hrc-asp ... | head
+    -1``): what is still buffered goes to the null device, so the interpreter's flush at exit
+    does not fail again; the exit status is 1, as Python's own for a broken pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is not a file descriptor (captured in a test)
+        pass
+    return 1
 
 
 if __name__ == "__main__":
