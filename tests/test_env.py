@@ -11,10 +11,18 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import hrc_asp
-from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv
+from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv, make_assembly_sequence
 from hrc_asp.errors import InvalidActionError
 
 AIRPLANE = hrc_asp.load_problem("airplane")
+
+
+def without_make_wrappers(env: gym.Env) -> gym.Env:
+    """``env`` without the checker and order wrappers ``gymnasium.make`` adds (what remains:
+    the environment in the wrappers of its observation format)."""
+    while isinstance(env, gym.wrappers.PassiveEnvChecker | gym.wrappers.OrderEnforcing):
+        env = env.env
+    return env
 
 
 def play(env: gym.Env, ids: list[int], seed: int | None = None):
@@ -27,17 +35,20 @@ def play(env: gym.Env, ids: list[int], seed: int | None = None):
 
 
 @pytest.mark.parametrize("invalid_action", ["penalize", "terminate"])
-@pytest.mark.parametrize("dict_observation", [False, True])
+@pytest.mark.parametrize("observation_format", ["flat", "dict"])
 @pytest.mark.parametrize("stochastic", [False, True])
 @pytest.mark.parametrize("observe_history", [False, True])
-def test_gymnasium_and_sb3_checkers(invalid_action, dict_observation, stochastic,
+def test_gymnasium_and_sb3_checkers(invalid_action, observation_format, stochastic,
                                     observe_history):
-    kwargs = dict(invalid_action=invalid_action, dict_observation=dict_observation,
+    kwargs = dict(invalid_action=invalid_action, observation_format=observation_format,
                   stochastic=stochastic, observe_history=observe_history)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the checkers' warnings count as failures
-        gym_check_env(gym.make(ASSEMBLY_SEQUENCE_ID, **kwargs).unwrapped, skip_render_check=False)
-        sb3_check_env(AssemblySequenceEnv(**kwargs), warn=True)
+        # The environment inside the wrappers of its format: the checker says so, once.
+        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
+        gym_check_env(without_make_wrappers(gym.make(ASSEMBLY_SEQUENCE_ID, **kwargs)),
+                      skip_render_check=False)
+        sb3_check_env(make_assembly_sequence(**kwargs), warn=True)
 
 
 def test_make_with_problem_name_path_or_object(tmp_path):
@@ -85,7 +96,7 @@ def test_history_digits_show_the_last_task_and_a_broken_rule():
 
 
 def test_dict_observation_carries_the_mask():
-    env = AssemblySequenceEnv(dict_observation=True)
+    env = make_assembly_sequence(observation_format="dict")
     obs, info = env.reset(seed=0)
     assert set(obs) == {"observation", "action_mask"}
     assert obs["action_mask"].dtype == np.int8

@@ -22,7 +22,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID, hrc_assembly_v0
-from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv
+from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv, make_assembly_sequence
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.mdp.team import HUMAN, ROBOT
@@ -45,6 +45,14 @@ def masked_choice(rng: np.random.Generator, mask: np.ndarray) -> int:
     return int(rng.choice(np.flatnonzero(mask)))
 
 
+def without_make_wrappers(env: gym.Env) -> gym.Env:
+    """``env`` without the checker and order wrappers ``gymnasium.make`` adds (what remains:
+    the environment in the wrappers of its observation format, if any)."""
+    while isinstance(env, gym.wrappers.PassiveEnvChecker | gym.wrappers.OrderEnforcing):
+        env = env.env
+    return env
+
+
 def shapes(info: dict) -> dict:
     """Key -> shape (nested dicts recursively): what a replay buffer needs to stay equal."""
     return {k: shapes(v) if isinstance(v, dict) else np.shape(v) for k, v in info.items()}
@@ -63,11 +71,13 @@ def quiet():
 def test_gymnasium_and_sb3_checkers_pass_for_every_format(observation_format):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # AssemblySequence-v0 inside the wrappers of its format: the checker says so, once.
+        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
         for env_id in GYM_IDS:
             env = gym.make(env_id, observation_format=observation_format,
                            render_mode="rgb_array")
-            gym_check_env(env.unwrapped, skip_render_check=False)
-        sb3_check_env(AssemblySequenceEnv(observation_format=observation_format), warn=True)
+            gym_check_env(without_make_wrappers(env), skip_render_check=False)
+        sb3_check_env(make_assembly_sequence(observation_format=observation_format), warn=True)
         sb3_check_env(RobotAssistEnv(observation_format=observation_format), warn=True)
 
 
@@ -125,7 +135,7 @@ def test_spaces_dicts_on_the_parallel_and_aec_envs():
 
 # ---------------------------------------------------------------- observation formats
 @pytest.mark.parametrize("make", [
-    lambda fmt: AssemblySequenceEnv(observation_format=fmt),
+    lambda fmt: make_assembly_sequence(observation_format=fmt),
     lambda fmt: RobotAssistEnv(observation_format=fmt),
     lambda fmt: hrc_assembly_v0.parallel_env(observation_format=fmt),
 ], ids=["sequence", "robot", "team"])
@@ -157,14 +167,12 @@ def test_observation_formats_carry_the_mask_of_the_info(make):
 
 
 def test_dict_observation_is_the_older_spelling_of_dict():
-    assert AssemblySequenceEnv(dict_observation=True).observation_format == "dict"
     assert RobotAssistEnv(dict_observation=False).observation_format == "flat"
-    assert AssemblySequenceEnv(dict_observation=True, observation_format="dict").dict_observation
-    for cls in (AssemblySequenceEnv, RobotAssistEnv):
-        with pytest.raises(ConfigurationError, match="disagree"):
-            cls(dict_observation=True, observation_format="rllib")
+    with pytest.raises(ConfigurationError, match="disagree"):
+        RobotAssistEnv(dict_observation=True, observation_format="rllib")
+    for make in (make_assembly_sequence, RobotAssistEnv):
         with pytest.raises(ConfigurationError, match="observation_format must be one of"):
-            cls(observation_format="onehot")
+            make(observation_format="onehot")
 
 
 def test_the_box_format_is_the_state_as_sb3_encodes_it():
@@ -174,8 +182,8 @@ def test_the_box_format_is_the_state_as_sb3_encodes_it():
 
     for history in (False, True):
         flat = AssemblySequenceEnv(observe_history=history)
-        box = AssemblySequenceEnv(observation_format="box", observe_history=history)
-        rllib = AssemblySequenceEnv(observation_format="rllib", observe_history=history)
+        box = make_assembly_sequence(observation_format="box", observe_history=history)
+        rllib = make_assembly_sequence(observation_format="rllib", observe_history=history)
         observations = [env.reset(seed=0)[0] for env in (flat, box, rllib)]
         for _ in range(N):
             encoded = preprocess_obs(torch.as_tensor(observations[0][None]),
@@ -189,7 +197,7 @@ def test_the_box_format_is_the_state_as_sb3_encodes_it():
 def test_supersuit_box_wrappers_take_the_box_single_agent_env():
     supersuit = pytest.importorskip("supersuit")
     env = supersuit.normalize_obs_v0(supersuit.dtype_v0(
-        supersuit.flatten_v0(AssemblySequenceEnv(observation_format="box")), np.float32))
+        supersuit.flatten_v0(make_assembly_sequence(observation_format="box")), np.float32))
     observation, info = env.reset(seed=0)
     assert observation.shape == (2 * N + AIRPLANE.n_tools + 1,) and info["action_mask"].any()
 
@@ -213,7 +221,7 @@ def test_tianshou_masked_dqn_takes_the_tianshou_mask_unmodified():
     from tianshou.algorithm.random import MARLRandomDiscreteMaskedOffPolicyAlgorithm
     from tianshou.data import Batch
 
-    env = AssemblySequenceEnv(observation_format="tianshou")
+    env = make_assembly_sequence(observation_format="tianshou")
     observation, _ = env.reset(seed=0)
     policy = DiscreteQLearningPolicy(model=torch.nn.Linear(N + 1, N),
                                      action_space=env.action_space)
@@ -254,11 +262,11 @@ def test_infos_have_the_same_keys_and_shapes_every_step():
 def test_ragged_data_through_methods_and_ragged_info():
     ids = [7, 1, 8, 4, 5, 2, 6, 3]
     for ragged in (False, True):
-        env = AssemblySequenceEnv(ragged_info=ragged)
+        env = make_assembly_sequence(ragged_info=ragged)
         env.reset(seed=0)
         for tid in ids:
             *_, info = env.step(AIRPLANE.index_of[tid])
-        assert env.sequence() == ids and ("sequence" in info) == ragged
+        assert env.unwrapped.sequence() == ids and ("sequence" in info) == ragged
         if ragged:
             assert info["sequence"] == ids
         team = hrc_assembly_v0.parallel_env(ragged_info=ragged, invalid_action="raise")

@@ -90,14 +90,15 @@ team_problems = st.builds(team_problem, st.integers(1, 8), st.integers(0, 10_000
 # ---------------------------------------------------------------- AssemblySequence-v0
 @FUZZ
 @given(problems, st.sampled_from(["penalize", "terminate", "raise"]), st.booleans(),
-       st.booleans(), st.booleans(), st.integers(0, 2**31 - 1), st.data())
+       st.booleans(), st.sampled_from(["flat", "box", "dict", "tianshou", "rllib"]),
+       st.integers(0, 2**31 - 1), st.data())
 def test_assembly_sequence_env_under_fuzzed_actions(problem, mode, stochastic, history,
-                                                    dict_obs, seed, data):
+                                                    observation_format, seed, data):
     n = problem.n_tasks
     max_steps = n + data.draw(st.integers(0, 2 * n), label="extra steps")
     env = gym.make(ASSEMBLY_SEQUENCE_ID, problem=problem, invalid_action=mode,
-                   stochastic=stochastic, observe_history=history, dict_observation=dict_obs,
-                   max_steps=max_steps)
+                   stochastic=stochastic, observe_history=history,
+                   observation_format=observation_format, max_steps=max_steps)
     core = env.unwrapped
     _, info = env.reset(seed=seed)
     steps, ended = 0, False
@@ -116,7 +117,7 @@ def test_assembly_sequence_env_under_fuzzed_actions(problem, mode, stochastic, h
             continue
         assert not expect_error, f"{action!r} was taken"
         steps += 1
-        assert obs in core.observation_space and math.isfinite(reward)
+        assert obs in env.observation_space and math.isfinite(reward)
         done = done_ids(problem, core.mdp.done_mask)
         if int(action) in allowed:
             assert core.mdp.sequence == [*before[1], int(action)]

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 import hrc_asp
 from hrc_asp.cli import main
-from hrc_asp.envs import AssemblySequenceEnv
+from hrc_asp.envs import AssemblySequenceEnv, make_assembly_sequence
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies import load_policy, rollout
 from hrc_asp.policies.baselines import train_greedy
@@ -319,7 +319,7 @@ def test_a_q_table_knows_the_spaces_it_was_trained_for(tmp_path):
     with pytest.raises(PolicyFileError, match="observation"):
         plain.check_spaces(AssemblySequenceEnv("airplane", observe_history=True)
                            .observation_space, None)
-    as_dict = AssemblySequenceEnv("airplane", dict_observation=True)  # the same digits
+    as_dict = make_assembly_sequence("airplane", observation_format="dict")  # the same digits
     plain.check_spaces(as_dict.observation_space, as_dict.action_space)
 
 

@@ -8,14 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hrc_asp.envs.formats import (
-    BOX_FORMATS,
-    ObservationPacker,
-    OneHot,
-    check_observation_format,
-    not_started,
-    observation_space_for,
-)
+from hrc_asp.envs.formats import not_started
 from hrc_asp.envs.options import (
     RENDER_MODES,
     OwnStepLimit,
@@ -30,6 +23,7 @@ from hrc_asp.mdp.cache import remember
 from hrc_asp.mdp.checks import action_index
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.wrappers import RaggedInfo, check_observation_format, with_observation_format
 
 InvalidActionMode = Literal["raise", "penalize", "terminate"]
 INVALID_ACTION_MODES: tuple[InvalidActionMode, ...] = ("raise", "penalize", "terminate")
@@ -50,8 +44,11 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
     the held tool (0 = none yet). With ``observe_history=True`` two digits follow: the last task
     done (0 = none yet, else action + 1) and whether a preference rule is already broken (1) --
     the paper's observation does not show either, so adjacency preferences make it a partially
-    observed problem; these two digits make the state Markov. ``observation_format`` says how
-    the state and the action mask are handed out:
+    observed problem; these two digits make the state Markov.
+
+    Other libraries want the state, or the state and the action mask, in other shapes: the
+    wrappers of :mod:`hrc_asp.wrappers` give them, and ``observation_format=`` of
+    ``gymnasium.make`` (or :func:`make_assembly_sequence`) applies them:
 
     * ``"flat"`` (default): the state alone (Stable-Baselines3, sb3-contrib's ``MaskablePPO``
       with :meth:`action_masks`, unmasked Tianshou);
@@ -63,8 +60,6 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
       masked DQN, Rainbow and random policy read ``obs.mask``);
     * ``"rllib"``: ``Dict({"observations": <the "box" vector>, "action_mask": Box(0, 1, (N,),
       int8)})`` (RLlib's action-masking module).
-
-    ``dict_observation=True`` is the older spelling of ``observation_format="dict"``.
 
     ## Action mask
     ``info["action_mask"]`` (bool, length N) at reset and after every step, the same as
@@ -105,7 +100,8 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
     (eq. 17 deterministic for the same tasks so far) and ``unwanted`` (the verdict of eq. 16:
     False until the assembly is finished, and for an assembly cut off unfinished). The task ids
     done so far, in order, are :meth:`sequence` (until the next reset); with
-    ``ragged_info=True`` the last info of an episode also holds them as ``sequence``.
+    ``ragged_info=True`` (the :class:`~hrc_asp.wrappers.RaggedInfo` wrapper) the last info of
+    an episode also holds them as ``sequence``.
 
     ## Rendering
     ``render_mode`` ``"ansi"`` (:meth:`render` returns the text picture: sequence, tool, clock,
@@ -116,10 +112,11 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
 
     ## Arguments
     ``problem`` (built-in name, TOML path or :class:`~hrc_asp.AssemblyProblem`, default
-    ``"airplane"``), ``stochastic`` (eq. 17's normal task times), ``invalid_action``,
-    ``max_steps`` (at least N), ``invalid_penalty``, ``observe_history``,
-    ``observation_format``, ``dict_observation``, ``ragged_info``, ``normalizer``,
-    ``render_mode``.
+    ``"airplane"``); the setting: ``stochastic`` (eq. 17's normal task times),
+    ``observe_history`` and ``normalizer`` (eq. 16's history, to share); the invalid-action
+    rule: ``invalid_action``, ``invalid_penalty`` and ``max_steps`` (at least N); and
+    ``render_mode``. :func:`make_assembly_sequence` adds ``observation_format`` and
+    ``ragged_info``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 4}
@@ -133,36 +130,21 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
         max_steps: int | None = None,
         invalid_penalty: float = -1.0,
         observe_history: bool = False,
-        observation_format: str | None = None,
-        dict_observation: bool | None = None,
-        ragged_info: bool = False,
         normalizer: RewardNormalizer | None = None,
         render_mode: str | None = None,
     ) -> None:
         self.invalid_action = check_invalid_action(invalid_action, INVALID_ACTION_MODES)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self.observation_format = check_observation_format(observation_format,
-                                                           dict_observation, "flat")
         self.mdp = AssemblyMDP(problem, stochastic=stochastic, normalizer=normalizer)
         self.problem = self.mdp.problem
         n = self.problem.n_tasks
         self.max_steps = check_max_steps(max_steps, n)
         self.invalid_penalty = check_invalid_penalty(invalid_penalty)
         self.observe_history = bool(observe_history)
-        self.dict_observation = self.observation_format == "dict"
-        self.ragged_info = bool(ragged_info)
 
         self.action_space = spaces.Discrete(n)
         digits = [2] * n + [self.problem.n_tools + 1] + ([n + 1, 2] if self.observe_history else [])
-        state_space: spaces.Space = spaces.MultiDiscrete(digits)
-        encode = None
-        if self.observation_format in BOX_FORMATS:
-            encode = OneHot(digits)
-            state_space = encode.space
-        self.observation_space: spaces.Space = observation_space_for(
-            self.observation_format, state_space, n, spaces.MultiBinary(n))
-        self._pack = ObservationPacker(self.observation_format, encode)
-        self._flat = self._pack.is_flat
+        self.observation_space: spaces.Space = spaces.MultiDiscrete(digits)
         self._all_valid = np.ones(n, dtype=bool)
         self._all_valid.setflags(write=False)
         # State key -> read-only (state, mask); callers get copies. One look-up per step.
@@ -246,7 +228,7 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray | dict[str, np.ndarray], dict[str, Any]]:
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.mdp.reset(rng=self.np_random)
         self._steps = 0
@@ -258,11 +240,11 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
         if self.render_mode == "human":
             self.render()
         mask = mask.copy()
-        return self._pack(state.copy(), mask), self._info(mask)
+        return state.copy(), self._info(mask)
 
     def step(
         self, action: int
-    ) -> tuple[np.ndarray | dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         mdp = self.mdp
         if not self._started:  # before anything else, as Gymnasium's order enforcing does
             raise not_started("step()")
@@ -288,8 +270,6 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
             state = self._current_arrays()[0].copy()
             mask = self._all_valid.copy()  # the last step: every action (class docstring)
             info = self._info(mask)
-            if self.ragged_info:
-                info["sequence"] = mdp.sequence_ids
             if not mdp.finished:
                 mdp.finished = True  # a cut-off episode takes no more steps
         else:
@@ -300,9 +280,7 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
                     "deterministic_time": mdp.deterministic_time, "unwanted": False}
         if self.render_mode == "human":
             self.render()
-        if self._flat:
-            return state, float(reward), terminated, truncated, info
-        return self._pack(state, mask), float(reward), terminated, truncated, info
+        return state, float(reward), terminated, truncated, info
 
     def render(self) -> str | np.ndarray | None:
         """The picture of the assembly so far: text (``"ansi"``, printed for ``"human"``) or
@@ -343,3 +321,29 @@ class AssemblySequenceEnv(OwnStepLimit, gym.Env):
             valid = [self.problem.tasks[a].id for a in mdp.valid_actions()]
             lines.append("next possible tasks: " + " ".join(map(str, valid)))
         return "\n".join(lines) + "\n"
+
+
+def make_assembly_sequence(problem: AssemblyProblem | str = "airplane", *,
+                           observation_format: str | None = None, ragged_info: bool = False,
+                           **options: Any) -> gym.Env:
+    """An :class:`AssemblySequenceEnv` in ``observation_format``, with the ragged results in
+    the last info when ``ragged_info``: what ``gymnasium.make("hrc_asp/AssemblySequence-v0",
+    ...)`` builds (it is the registered entry point).
+
+    :param observation_format: ``"flat"`` (default: the environment itself), ``"box"``,
+        ``"dict"``, ``"tianshou"`` or ``"rllib"`` (see :mod:`hrc_asp.wrappers`).
+    :param ragged_info: wrap in :class:`~hrc_asp.wrappers.RaggedInfo` (``sequence``).
+    :param options: the environment's own arguments.
+    """
+    observation_format = check_observation_format(observation_format)
+    env: gym.Env = AssemblySequenceEnv(problem, **options)
+    if ragged_info:
+        env = RaggedInfo(env)
+    # The "dict" format's mask is a MultiBinary here (the team environment's is a Box).
+    return with_observation_format(
+        env, observation_format, mask_space="multibinary" if observation_format == "dict"
+        else "box")
+
+
+# gymnasium.make reads the render modes of its entry point (e.g. for "rgb_array_list").
+make_assembly_sequence.metadata = AssemblySequenceEnv.metadata  # type: ignore[attr-defined]

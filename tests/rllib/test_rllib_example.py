@@ -64,10 +64,10 @@ def test_rllib_ppo_trains_on_the_single_agent_env(observation_format):
     )
     from ray.tune.registry import register_env
 
-    from hrc_asp.envs import AssemblySequenceEnv
+    from hrc_asp.envs import make_assembly_sequence
 
     name = f"hrc_asp-sequence-{observation_format}"
-    register_env(name, lambda _: AssemblySequenceEnv(observation_format=observation_format))
+    register_env(name, lambda _: make_assembly_sequence(observation_format=observation_format))
     config = (PPOConfig().environment(name).env_runners(num_env_runners=0)
               .learners(num_learners=0).debugging(seed=0)
               .training(train_batch_size_per_learner=128, minibatch_size=64, num_epochs=1))
