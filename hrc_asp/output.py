@@ -3,9 +3,12 @@ input files (a problem's name) made safe to show in them."""
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import re
 import secrets
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 _NEW_FILE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
@@ -32,6 +35,15 @@ def write_atomically(path: Path, data: str | bytes) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Mapping[str, object]]) -> None:
+    """Write ``rows`` under a header of ``columns`` as CSV (``\\n`` line ends), atomically."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(columns), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomically(path, buffer.getvalue())
 
 
 # What a terminal must not receive raw: control characters, lone surrogates, line and paragraph
