@@ -2,12 +2,15 @@
 
 Importing the package registers the Gymnasium environments ``hrc_asp/AssemblySequence-v0`` and
 ``hrc_asp/RobotAssist-v0``; the PettingZoo team environment is ``hrc_asp.envs.hrc_assembly_v0``.
+:func:`train` trains any registered learner by name (``hrc_asp.policies.registry``); the
+learning libraries are imported only then.
 """
 
 from hrc_asp.envs import register_envs
 from hrc_asp.errors import HrcAspError, InvalidActionError, ProblemError, ProblemWarning
 from hrc_asp.mdp import AssemblyMDP, RewardNormalizer
 from hrc_asp.mdp.team_optimum import TeamSolution, solve_team
+from hrc_asp.policies.training import train
 from hrc_asp.problem import (
     AdjacentRule,
     AssemblyProblem,
@@ -53,4 +56,5 @@ __all__ = [
     "problem_to_toml",
     "solve",
     "solve_team",
+    "train",
 ]

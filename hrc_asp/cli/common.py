@@ -240,8 +240,8 @@ def add_hyperparameter_arguments(parser: argparse.ArgumentParser, scope: str = "
     learners they apply to)."""
     parser.add_argument("--hyperparameters", type=Path, default=None, metavar="FILE",
                         help="a TOML file whose [params] table sets hyperparameters over the "
-                             "learner's own (the format of "
-                             "hrc_asp/policies/hyperparameters/*.toml)")
+                             "learner's defaults (the format of the best.toml that "
+                             "'hrc-asp tune' writes)")
     parser.add_argument("--set", type=_hyperparameter, action="append", metavar="KEY=VALUE",
                         help="a hyperparameter over the learner's own and the file's, VALUE in "
                              "TOML syntax (learning_rate=3e-4, net_arch=[128,128]); repeatable"

@@ -36,9 +36,11 @@ from hrc_asp.experiments.scaling import (
     run_scaling,
 )
 from hrc_asp.output import terminal_safe
-from hrc_asp.policies import ALGORITHMS
+from hrc_asp.policies.registry import learner_names
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT
 
+#: The learners a scaling study may run (those of the single-agent assembly).
+SINGLE_AGENT = learner_names("single")
 
 def _sizes(text: str) -> tuple[int, ...]:
     """A comma-separated list of problem sizes (tasks), each from MIN_SIZE to MAX_SIZE;
@@ -64,10 +66,10 @@ def _max_episodes(text: str) -> dict[str, int | None]:
     for part in text.split(","):
         name, sep, value = part.partition("=")
         name = name.strip()
-        if not sep or name not in ALGORITHMS:
+        if not sep or name not in SINGLE_AGENT:
             raise argparse.ArgumentTypeError(
                 f"expected LEARNER=EPISODES or LEARNER=none with a learner from "
-                f"{', '.join(ALGORITHMS)}, got {part.strip()!r}")
+                f"{', '.join(SINGLE_AGENT)}, got {part.strip()!r}")
         if name in caps:
             raise argparse.ArgumentTypeError(f"{name} is given twice")
         caps[name] = None if value.strip().lower() == "none" else parse(value.strip())
@@ -92,9 +94,9 @@ def _setting(text: str) -> tuple[str, str, object]:
     """``LEARNER.KEY=VALUE`` with VALUE a TOML value (a bare word is taken as a string)."""
     target, sep, value = text.partition("=")
     learner, dot, key = target.strip().partition(".")
-    if not sep or not dot or not key or learner not in ALGORITHMS or not value.strip():
+    if not sep or not dot or not key or learner not in SINGLE_AGENT or not value.strip():
         raise argparse.ArgumentTypeError(
-            f"expected LEARNER.KEY=VALUE with a learner from {', '.join(ALGORITHMS)}, got "
+            f"expected LEARNER.KEY=VALUE with a learner from {', '.join(SINGLE_AGENT)}, got "
             f"{text!r}")
     return learner, key.strip(), toml_value(value, text)
 
@@ -163,7 +165,7 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
                     f"{', '.join(LEARNERS)} x {', '.join(map(str, SIZES))} tasks x 5 seeds x "
                     "10000 episodes.")
     scale.add_argument("--learners", type=_names, default=LEARNERS,
-                       help=f"comma-separated, from: {', '.join(ALGORITHMS)}")
+                       help=f"comma-separated, from: {', '.join(SINGLE_AGENT)}")
     scale.add_argument("--sizes", type=_sizes, default=SIZES,
                        help=f"comma-separated task counts, {MIN_SIZE} to {MAX_SIZE} "
                             f"(default: {','.join(map(str, SIZES))})")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -32,20 +31,23 @@ from hrc_asp.cli.common import (
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
 from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
-from hrc_asp.experiments.study import (
-    QUICK,
-    StudyConfig,
-    Trial,
-    check_hyperparameters,
-    check_telemetry_backend,
-    make_env,
-    run_study,
+from hrc_asp.experiments.study import QUICK, StudyConfig, Trial, check_telemetry_backend, run_study
+from hrc_asp.output import terminal_safe, write_atomically, write_csv
+from hrc_asp.policies import (
+    LOG_COLUMNS,
+    PAPER_ALGORITHMS,
+    get_learner,
+    learner_entry,
+    learner_names,
+    load_policy,
+    log_rows,
+    rollout,
 )
-from hrc_asp.output import terminal_safe, write_atomically
-from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS, get_algorithm, load_policy, rollout
+from hrc_asp.policies import train as train_learner
 from hrc_asp.problem.io import load_problem, problem_to_toml
 
 ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
+EPISODES_FILE = "episodes.csv"  # beside a saved policy: the run's episode log
 HISTORY_HELP = ("also observe the last task and whether a preference rule is already broken "
                 "(not in the paper; makes the state Markov)")
 
@@ -60,11 +62,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     base = QUICK if args.quick else StudyConfig()
     algorithms = args.algorithms or base.algorithms
     for name in algorithms:
-        get_algorithm(name)  # an unknown name is named as such, before its hyperparameters
+        learner_entry(name)  # an unknown name is named as such, before its hyperparameters
 
     def check(given: dict[str, Any]) -> None:
         for name in algorithms:
-            check_hyperparameters(name, given)
+            get_learner(name).merged_hyperparameters(given)
 
     config = StudyConfig(
         algorithms=algorithms,
@@ -100,11 +102,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     check_tensorboard(args)
     limit_threads(args.threads)
     problem = load_problem(args.problem)
-    algorithm = get_algorithm(args.algorithm)
     overrides = hyperparameter_overrides(
-        args, functools.partial(check_hyperparameters, args.algorithm))
-    factory = functools.partial(make_env, problem, args.stochastic, algorithm.invalid_action,
-                                args.observe_history)
+        args, get_learner(args.algorithm).merged_hyperparameters)
     setting = "stochastic" if args.stochastic else "deterministic"
     # The run's events go where a study trial of the same learner, setting and seed puts them.
     run = Trial(args.algorithm, setting, args.seed, args.episodes, str(args.problem),
@@ -113,9 +112,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     events = run.telemetry_folder()
     with contextlib.nullcontext() if events is None else Telemetry(events) as telemetry, \
             tqdm(total=args.episodes, unit="episode", dynamic_ncols=True) as bar:
-        result = algorithm.load_trainer()(factory, args.seed, args.episodes,
-                                          {**algorithm.hyperparameters(), **overrides}, bar,
-                                          telemetry=telemetry)
+        result = train_learner(args.algorithm, problem, episodes=args.episodes, seed=args.seed,
+                               setting=setting,
+                               env_kwargs={"observe_history": args.observe_history},
+                               progress=bar, telemetry=telemetry, **overrides)
     folder = result.policy.save(args.out, trained_on={
         "algorithm": args.algorithm, "problem": problem.name, "setting": setting,
         "seed": args.seed, "episodes": args.episodes, "observe_history": args.observe_history,
@@ -123,6 +123,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     write_atomically(folder / "problem.toml", problem_to_toml(problem))
     write_atomically(folder / ENVIRONMENT_FILE,
                      json.dumps({"observe_history": args.observe_history}) + "\n")
+    write_csv(folder / EPISODES_FILE, LOG_COLUMNS,
+              log_rows(result.records, args.algorithm, setting, args.seed))
     last = result.records[-100:]
     finished = [r.deterministic_time for r in last if r.finished]
     mean = sum(finished) / len(finished) if finished else float("nan")
@@ -219,7 +221,8 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
     :param problem_help: the help text of a problem argument
     """
-    algorithms = ", ".join(ALGORITHMS)
+    single = learner_names("single")
+    algorithms = ", ".join(single)
     rep = commands.add_parser(
         "reproduce", help="run the paper's study (or part of it) and write the report",
         description="Algorithms x settings x seeds x episodes, in parallel; finished trials "
@@ -250,8 +253,9 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
 
     train = commands.add_parser("train", help="train one algorithm once and save the policy",
                                 description="Train one algorithm with the study's "
-                                            "hyperparameters and save the policy.")
-    train.add_argument("algorithm", choices=list(ALGORITHMS), metavar="ALGORITHM",
+                                            "hyperparameters and save the policy, with the "
+                                            f"run's episode log beside it ({EPISODES_FILE}).")
+    train.add_argument("algorithm", choices=single, metavar="ALGORITHM",
                        help=f"one of: {algorithms}")
     train.add_argument("--problem", default="airplane", help=problem_help)
     train.add_argument("--stochastic", action="store_true", help="stochastic task times")

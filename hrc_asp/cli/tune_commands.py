@@ -17,7 +17,7 @@ from hrc_asp.cli.common import (
     limit_threads,
 )
 from hrc_asp.output import terminal_safe
-from hrc_asp.policies import ALGORITHMS
+from hrc_asp.policies.search_space import tunable_names
 
 SHOWN_APART = ("trial", "value", "final_time", "unwanted", "error")
 
@@ -75,13 +75,13 @@ def add_tune_commands(commands: Any, problem_help: str) -> None:
     tune = commands.add_parser(
         "tune", help="search one learner's hyperparameters (Optuna, resumable)",
         description="A TPE search over the [search] table of the learner's hyperparameter "
-                    "file: each trial trains with its values over the file's [params], once "
-                    "per seed, and scores the mean over seeds of the last 100 episodes' "
+                    "file: each trial trains with its values over the learner's defaults, "
+                    "once per seed, and scores the mean over seeds of the last 100 episodes' "
                     "deterministic time minus the exact optimum. The study is kept in "
                     "OUT/study.log, so a rerun of the same command resumes it (--trials is the "
                     "total); OUT/trials.csv lists the trials, OUT/best.toml holds the best "
                     "one's hyperparameters.")
-    tunable = [name for name, algorithm in ALGORITHMS.items() if algorithm.has_search_space()]
+    tunable = list(tunable_names())
     tune.add_argument("algorithm", choices=tunable, metavar="ALGO",
                       help=f"one of: {', '.join(tunable)} (the learners whose hyperparameter "
                            "file has a [search] table)")

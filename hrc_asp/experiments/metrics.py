@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.policies import ALGORITHMS, PAPER_ALGORITHMS
+from hrc_asp.policies.registry import PAPER_ALGORITHMS, learner_names
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver import dp
@@ -127,7 +127,7 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
 def report_order(key: tuple[str, str]) -> tuple[int, str, bool, str]:
     """Sort key of an (algorithm, setting) pair in the report: the paper's algorithms first,
     then the others in registry order (unknown names last), deterministic before stochastic."""
-    order = list(dict.fromkeys([*PAPER_ALGORITHMS, *ALGORITHMS]))
+    order = list(dict.fromkeys([*PAPER_ALGORITHMS, *learner_names()]))
     rank = {name: n for n, name in enumerate(order)}
     algorithm, setting = key
     return rank.get(algorithm, len(rank)), algorithm, setting != "deterministic", setting

@@ -36,7 +36,7 @@ from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.runner import Backend, run_trials, write_json
 from hrc_asp.experiments.study import StudyConfig, Trial, run_trial
 from hrc_asp.output import terminal_safe, write_atomically
-from hrc_asp.policies import get_algorithm
+from hrc_asp.policies.registry import get_learner, learner_entry
 from hrc_asp.problem.generator import check_seed
 from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.product import generate_product
@@ -60,7 +60,7 @@ DEFAULT_TIME_LIMIT = 300.0
 #: while its planning grows with the problem (about 0.3 s an episode at 48 tasks), so 10 000
 #: of its episodes would cost more than every other trial of the study together.
 MAX_EPISODES: dict[str, int] = {"model-based": 1000}
-#: Hyperparameters over a learner's study ones in this study: the model-based planner plans
+#: Hyperparameters over a learner's defaults in this study: the model-based planner plans
 #: exactly up to 2 000 states per layer and keeps a beam of 500 beyond (its defaults, 20 000 and
 #: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly).
 HYPERPARAMETERS: dict[str, dict[str, Any]] = {"model-based": {"max_states": 2_000,
@@ -80,7 +80,7 @@ REFERENCE = "reference.json"
 @dataclass(frozen=True)
 class ScalingConfig:
     """Which scaling study to run: learners x sizes x seeds x episodes (``max_episodes``:
-    fewer for some learners; ``hyperparameters``: per learner, over its study ones), and the
+    fewer for some learners; ``hyperparameters``: per learner, over its defaults), and the
     references' solver settings (CP-SAT's ``time_limit`` in seconds, ``workers`` threads, 0:
     every core; the DP's ``memory_limit`` in bytes)."""
 
@@ -128,21 +128,18 @@ class ScalingConfig:
             raise ConfigurationError("max_episodes and hyperparameters must map learner names "
                                      "to values")
         for name, cap in self.max_episodes.items():
-            get_algorithm(name)
+            learner_entry(name)  # an unknown name raises
             if isinstance(cap, bool) or not isinstance(cap, int) or cap < 100:
                 raise ConfigurationError(f"max_episodes[{name!r}] must be an integer of at "
                                          f"least 100 (the report averages the last 100), got "
                                          f"{cap!r}")
         for name, given in self.hyperparameters.items():
-            algorithm = get_algorithm(name)
+            learner_entry(name)  # an unknown name raises
             if not isinstance(given, dict):
                 raise ConfigurationError(f"hyperparameters[{name!r}] must be a table of "
                                          f"values, got {given!r}")
-            if given and algorithm.defaults is None:
-                raise ConfigurationError(f"{name} takes no hyperparameters, got "
-                                         f"{', '.join(map(repr, given))}")
             # Unknown keys and values of the wrong type raise here, before any trial.
-            algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
+            get_learner(name).merged_hyperparameters(given)
 
     def study(self, size: int, out: Path) -> StudyConfig:
         """The paper study's configuration of one problem of this study (its file in ``out``)."""

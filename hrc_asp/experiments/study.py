@@ -7,7 +7,6 @@ record :mod:`hrc_asp.experiments.runner` writes, skips when complete and reads b
 from __future__ import annotations
 
 import contextlib
-import functools
 import time
 import warnings
 from collections.abc import Callable
@@ -18,7 +17,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.metrics import TrialLog, reference_solution
 from hrc_asp.experiments.runner import (
@@ -33,29 +31,22 @@ from hrc_asp.experiments.runner import (
     write_trial,
 )
 from hrc_asp.output import terminal_safe
-from hrc_asp.policies import PAPER_ALGORITHMS, get_algorithm
+from hrc_asp.policies.episode_log import LOG_COLUMNS, log_rows
+from hrc_asp.policies.registry import (
+    PAPER_ALGORITHMS,
+    get_learner,
+    learner_entry,
+    learner_names,
+    slowest_first,
+)
 from hrc_asp.policies.telemetry import Telemetry, require_tensorboard, run_folder
+from hrc_asp.policies.training import SETTINGS, setting_env_kwargs
 from hrc_asp.problem.io import load_problem, problem_to_dict
-from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import check_seeds
-
-SETTINGS = ("deterministic", "stochastic")
-LOG_COLUMNS = ("algorithm", "setting", "seed", "episode", "sequence", "assembly_time",
-               "deterministic_time", "unwanted", "finished", "steps", "invalid_actions",
-               "reward")
-#: Slowest first, so the pool's last trials are short ones.
-_COST_ORDER = ("rainbow", "rainbow-masked", "a2c", "ppo", "dqn", "qlearning", "greedy", "random")
-
-
-def make_env(problem: str | Path | AssemblyProblem, stochastic: bool, invalid_action: str,
-             observe_history: bool = False) -> AssemblySequenceEnv:
-    """The single-agent environment a trainer of the study learns on."""
-    return AssemblySequenceEnv(problem, stochastic=stochastic, invalid_action=invalid_action,
-                               observe_history=observe_history)
 
 
 def _versions() -> dict[str, str]:
-    """Versions of this package and the libraries behind the trainers (for the record only)."""
+    """Versions of this package and the libraries behind the learners (for the record only)."""
     versions = {}
     for name in ("hrc-asp", "numpy", "torch", "stable-baselines3", "sb3-contrib", "gymnasium"):
         try:
@@ -63,17 +54,6 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             continue
     return versions
-
-
-def check_hyperparameters(name: str, given: dict[str, Any]) -> dict[str, Any]:
-    """What algorithm ``name`` trains with when ``given`` goes over its study hyperparameters;
-    an unknown key, a value of the wrong type, or any for an algorithm without hyperparameters
-    raises :class:`~hrc_asp.errors.ConfigurationError` naming it."""
-    algorithm = get_algorithm(name)
-    if given and algorithm.defaults is None:
-        raise ConfigurationError(f"{name} takes no hyperparameters, got "
-                                 f"{', '.join(map(repr, given))}")
-    return algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
 
 
 @dataclass(frozen=True)
@@ -87,6 +67,7 @@ class Trial:
     seed: int
     episodes: int
     problem: str
+    #: Over the learner's defaults (:meth:`~hrc_asp.policies.learner.Learner.defaults`).
     hyperparameters: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
     observe_history: bool = False  # the environment's observe_history (last task, broken rule)
     #: The TensorBoard folder of the study (None: no telemetry); not part of the signature nor
@@ -117,19 +98,19 @@ class Trial:
     def signature_facts(self) -> dict[str, Any]:
         """Everything that decides the trial's numbers, as JSON-ready data.
 
-        The hyperparameters are the trainer's defaults with the study's over them, so changing
-        a default makes a result stale too; the trainer's code counts through its registry
-        ``version``. The package's own version is left out on purpose: it changes with every
-        release, also those that change no number, and stays the same while the code changes
-        between releases, so it would rerun good results and keep stale ones.
+        The hyperparameters are the learner's defaults with the trial's over them, so changing
+        a default makes a result stale too; the learner's code counts through its ``version``.
+        The package's own version is left out on purpose: it changes with every release, also
+        those that change no number, and stays the same while the code changes between
+        releases, so it would rerun good results and keep stale ones.
         """
-        algorithm = get_algorithm(self.algorithm)
+        learner = get_learner(self.algorithm)
         # Robot, human and ergonomic data do not change single-agent numbers.
         problem = problem_to_dict(load_problem(self.problem).without_team_data())
         facts: dict[str, Any] = {
-            "algorithm": self.algorithm, "version": algorithm.version, "setting": self.setting,
+            "algorithm": self.algorithm, "version": learner.version, "setting": self.setting,
             "seed": self.seed, "episodes": self.episodes, "problem": problem,
-            "hyperparameters": algorithm.merged_hyperparameters(self.hyperparameters)}
+            "hyperparameters": learner.merged_hyperparameters(self.hyperparameters)}
         if self.observe_history:
             facts["observe_history"] = True
         return facts
@@ -148,23 +129,20 @@ class Trial:
         """Train the trial's algorithm; its episode log and the record's fields.
 
         :param out: the results folder (unused: a trial keeps no files beside its log).
-        :param progress: passed to the trainer (e.g. a progress bar it advances per episode).
+        :param progress: passed to the learner (e.g. a progress bar it advances per episode).
         """
         import torch
 
         torch.set_num_threads(1)  # one worker per core; more threads only fight each other
-        algorithm = get_algorithm(self.algorithm)
-        factory = functools.partial(make_env, self.problem, self.setting == "stochastic",
-                                    algorithm.invalid_action, self.observe_history)
+        learner = get_learner(self.algorithm)(
+            self.problem, self.seed, **self.hyperparameters,
+            env_kwargs=setting_env_kwargs(self.setting, {"observe_history": self.observe_history}))
         folder = self.telemetry_folder()
         start = time.perf_counter()
         with contextlib.nullcontext() if folder is None else Telemetry(folder) as telemetry:
-            result = algorithm.load_trainer()(factory, self.seed, self.episodes,
-                                              dict(self.hyperparameters), progress,
-                                              telemetry=telemetry)
+            result = learner.learn(self.episodes, progress=progress, telemetry=telemetry)
         wall = time.perf_counter() - start
-        rows = [{"algorithm": self.algorithm, "setting": self.setting, "seed": self.seed,
-                 **record.as_row()} for record in result.records]
+        rows = log_rows(result.records, self.algorithm, self.setting, self.seed)
         return TrialOutput(rows, before={"wall_time_s": wall, "episodes": len(result.records),
                                          "hyperparameters": result.hyperparameters},
                            after={"versions": _versions()})
@@ -180,18 +158,20 @@ class StudyConfig:
     episodes: int = 10_000
     problem: str = "airplane"
     observe_history: bool = False
-    #: Hyperparameters over each algorithm's study ones (its ``hyperparameters/*.toml``), the
-    #: same for every algorithm of the study; part of each trial's signature.
+    #: Hyperparameters over each algorithm's defaults, the same for every algorithm of the
+    #: study; part of each trial's signature.
     hyperparameters: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         for name in self.algorithms:
-            get_algorithm(name)  # an unknown name raises
+            if learner_entry(name).agents != "single":  # an unknown name raises too
+                raise ConfigurationError(f"{name} is not a single-agent learner; the study "
+                                         f"runs {', '.join(learner_names('single'))}")
             # Unknown keys and values of the wrong type raise here, before any trial. (Without
-            # overrides there is nothing to check: the shipped files are, by the tests, and
-            # the check imports the trainer, torch included.)
+            # overrides there is nothing to check, and the check imports the learner, torch
+            # included.)
             if self.hyperparameters:
-                check_hyperparameters(name, self.hyperparameters)
+                get_learner(name).merged_hyperparameters(self.hyperparameters)
         for setting in self.settings:
             if setting not in SETTINGS:
                 raise ConfigurationError(f"unknown setting {setting!r} (known: "
@@ -204,12 +184,11 @@ class StudyConfig:
                                      f"last 100), got {self.episodes}")
 
     def trials(self) -> list[Trial]:
-        order = {name: n for n, name in enumerate(_COST_ORDER)}
-        algorithms = sorted(self.algorithms, key=lambda a: order.get(a, -1))
-        return [Trial(a, s, seed, self.episodes, self.problem,
-                      {**get_algorithm(a).hyperparameters(), **self.hyperparameters},
+        """Every trial, the slowest learners' first (so the pool's last trials are short)."""
+        return [Trial(a, s, seed, self.episodes, self.problem, dict(self.hyperparameters),
                       self.observe_history)
-                for a in algorithms for s in self.settings for seed in self.seeds]
+                for a in slowest_first(self.algorithms) for s in self.settings
+                for seed in self.seeds]
 
 
 #: ``hrc-asp reproduce --quick``: every algorithm of the paper, 3 seeds, 1000 episodes.

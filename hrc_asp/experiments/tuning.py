@@ -2,7 +2,7 @@
 
 The searched space is the ``[search]`` table of the learner's hyperparameter TOML
 (:mod:`hrc_asp.policies.search_space`); every trial trains with its values merged over the
-TOML's ``[params]``, through the same :class:`~hrc_asp.experiments.study.Trial` that
+learner's defaults, through the same :class:`~hrc_asp.experiments.study.Trial` that
 ``reproduce`` runs, once per seed, and scores the mean over the seeds of the last
 :data:`~hrc_asp.experiments.metrics.WINDOW` finished episodes' deterministic time minus the exact
 optimum (the best wanted time of :func:`~hrc_asp.experiments.metrics.reference_solution`), in
@@ -49,10 +49,11 @@ from hrc_asp.experiments.metrics import (
     trial_metrics,
 )
 from hrc_asp.experiments.runner import signature_of
-from hrc_asp.experiments.study import SETTINGS, Trial
+from hrc_asp.experiments.study import Trial
 from hrc_asp.output import write_atomically
-from hrc_asp.policies import get_algorithm
-from hrc_asp.policies.search_space import Dimension
+from hrc_asp.policies.registry import get_learner, learner_entry
+from hrc_asp.policies.search_space import Dimension, search_space
+from hrc_asp.policies.training import SETTINGS
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, seeds_text, spawn_seeds
 
@@ -77,7 +78,7 @@ class TuneConfig:
     timeout: float | None = None  # seconds for this run: no new trial starts after it
 
     def __post_init__(self) -> None:
-        get_algorithm(self.algorithm)
+        learner_entry(self.algorithm)  # an unknown name raises
         if not self.seeds:
             raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
@@ -135,9 +136,8 @@ def study_facts(config: TuneConfig, space: Sequence[Dimension], base: dict[str, 
 
     The number of trials and the timeout are left out: a rerun may ask for more.
     """
-    algorithm = get_algorithm(config.algorithm)
     problem = problem_to_dict(load_problem(config.problem).without_team_data())
-    facts = {"algorithm": config.algorithm, "version": algorithm.version,
+    facts = {"algorithm": config.algorithm, "version": get_learner(config.algorithm).version,
              "setting": config.setting, "episodes": config.episodes,
              "seeds": list(config.seeds), "sampler_seed": config.seed,
              "problem": signature_of(problem), "params": base,
@@ -313,8 +313,8 @@ def best_toml(config: TuneConfig, out: Path, trial: FrozenTrial, index: int, com
         f"{config.problem} ({config.setting}, {config.episodes} episodes a trial): "
         f"{trial.value:.4f} t.u. (final time {trial.user_attrs.get('final_time', math.nan):.4f}"
         f", cumulative unwanted {trial.user_attrs.get('unwanted', math.nan):.1f} a seed).",
-        f"# Searched: {', '.join(d.name for d in space)}; the rest is the [params] table of "
-        f"{config.algorithm}.toml.",
+        f"# Searched: {', '.join(d.name for d in space)}; the rest are {config.algorithm}'s "
+        "defaults.",
     ]
     params = trial_hyperparameters(trial, space, base)
     return "\n".join(header) + "\n" + tomli_w.dumps({"params": params})
@@ -338,7 +338,7 @@ def write_results(config: TuneConfig, out: Path, study: optuna.Study,
 def tunable_space(algorithm: str) -> tuple[Dimension, ...]:
     """The learner's search space; a learner without one raises
     :class:`~hrc_asp.errors.ConfigurationError`."""
-    space = get_algorithm(algorithm).search_space()
+    space = search_space(algorithm)
     if not space:
         raise ConfigurationError(f"{algorithm} has no search space (no [search] table in its "
                                  "hyperparameter file): nothing to tune")
@@ -354,10 +354,8 @@ def run_tune(config: TuneConfig, out: Path,
     ``trials.csv``).
     """
     start = time.perf_counter()
-    algorithm = get_algorithm(config.algorithm)
     space = tunable_space(config.algorithm)
-    base = algorithm.hyperparameters()
-    algorithm.merged_hyperparameters(base)  # a broken [params] fails before any training
+    base = get_learner(config.algorithm).merged_hyperparameters()
     optimum = reference_optimum(reference_solution(config.problem))
     study = _open_study(config, out, study_facts(config, space, base))
     before = len(complete_trials(study))
@@ -367,7 +365,7 @@ def run_tune(config: TuneConfig, out: Path,
         try:
             result = evaluate(config, {**base, **values}, optimum)
         except HrcAspError:
-            raise  # a value the trainer refuses: the [search] table needs changing
+            raise  # a value the learner refuses: the [search] table needs changing
         except Exception as exc:  # e.g. a loss that diverged to NaN
             # Scored as the worst trial, not failed: a failed trial is drawn again (the
             # sampler's stream depends on the complete trials), so it would fail forever.

@@ -1,128 +1,29 @@
-"""Learning algorithms behind one trainer interface (see :mod:`hrc_asp.policies.base`).
+"""Learning algorithms behind one interface (:class:`~hrc_asp.policies.learner.Learner`).
 
-``ALGORITHMS`` maps a name to an :class:`Algorithm`: its trainer, how the environment treats
-invalid actions for it (masked learners run under ``"raise"``, so a single invalid action
-would stop the run), and its saved-policy class. Trainers are imported on first use, so
-``import hrc_asp`` stays light.
+:mod:`~hrc_asp.policies.registry` names every learner (imported on first use, so
+``import hrc_asp`` stays light); :func:`train` trains one by name; :func:`load_policy` reads
+any saved policy back.
 """
 
 from __future__ import annotations
 
-import importlib
-import tomllib
-from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import ConfigurationError, PolicyFileError
-from hrc_asp.policies.base import Policy, TrainResult, merge_hyperparameters, rollout
-from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
+from hrc_asp.policies.base import Policy, TrainResult, rollout
+from hrc_asp.policies.episode_log import LOG_COLUMNS, EpisodeLogger, EpisodeRecord, log_rows
+from hrc_asp.policies.learner import Learner
+from hrc_asp.policies.registry import (
+    LEARNERS,
+    PAPER_ALGORITHMS,
+    LearnerEntry,
+    get_learner,
+    learner_entry,
+    learner_names,
+)
 from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, one_line, read_policy_json
-from hrc_asp.policies.search_space import Dimension, parse_search_space
-
-
-@dataclass(frozen=True)
-class Algorithm:
-    """One trainable algorithm: where its trainer and policy class live, how it meets masks."""
-
-    name: str
-    module: str
-    trainer: str
-    policy_class: str
-    invalid_action: str  # the environment's invalid_action mode for this learner
-    description: str
-    #: The trainer's code version, part of every trial signature: bump when a change alters the
-    #: trainer's numbers, so that results made before it are rerun.
-    version: int
-    defaults: str | None = None  # the trainer module's dict of default hyperparameters
-
-    def load_trainer(self) -> Any:
-        return getattr(importlib.import_module(self.module), self.trainer)
-
-    def load_policy_class(self) -> type[Policy]:
-        return getattr(importlib.import_module(self.module), self.policy_class)
-
-    def hyperparameters(self) -> dict[str, Any]:
-        """The study's hyperparameters (``hyperparameters/<name>.toml``, table ``[params]``;
-        its ``[search]`` table is for ``hrc-asp tune`` only, see :meth:`search_space`)."""
-        path = resources.files("hrc_asp.policies") / "hyperparameters" / f"{self.name}.toml"
-        if not path.is_file():
-            return {}
-        return dict(tomllib.loads(path.read_text(encoding="utf-8")).get("params", {}))
-
-    def has_search_space(self) -> bool:
-        """Whether the shipped hyperparameter file has a ``[search]`` table (read, not
-        checked: that needs the trainer, see :meth:`search_space`)."""
-        path = resources.files("hrc_asp.policies") / "hyperparameters" / f"{self.name}.toml"
-        return path.is_file() and "search" in tomllib.loads(path.read_text(encoding="utf-8"))
-
-    def search_space(self, file: str | Path | None = None) -> tuple[Dimension, ...]:
-        """The hyperparameters ``hrc-asp tune`` searches: the ``[search]`` table of ``file``
-        (default: the shipped ``hyperparameters/<name>.toml``), checked against the trainer's
-        defaults; empty when there is none. A malformed one raises
-        :class:`~hrc_asp.errors.ConfigurationError`, naming the file and the key."""
-        if file is None:
-            path: Any = resources.files("hrc_asp.policies") / "hyperparameters" / \
-                f"{self.name}.toml"
-            where = f"hyperparameters/{self.name}.toml"
-            if not path.is_file():
-                return ()
-        else:
-            path, where = Path(file), str(file)
-        try:
-            document = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigurationError(f"{where}: not valid TOML ({exc})") from None
-        table = document.get("search")
-        if table is None:
-            return ()
-        return parse_search_space(where, self.name, table, self.merged_hyperparameters())
-
-    def merged_hyperparameters(self, given: dict[str, Any] | None = None) -> dict[str, Any]:
-        """What the trainer runs with: its defaults, ``given`` over them (unknown keys raise)."""
-        if self.defaults is None:  # a trainer without hyperparameters
-            return dict(given or {})
-        defaults = getattr(importlib.import_module(self.module), self.defaults)
-        return merge_hyperparameters(self.name, defaults, given)
-
-
-_P = "hrc_asp.policies."
-ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
-    Algorithm("qlearning", _P + "qlearning", "train_qlearning", "QTablePolicy", "raise",
-              "tabular Q-Learning (eq. 5), masked", version=2, defaults="DEFAULTS"),
-    Algorithm("dqn", _P + "dqn", "train_dqn", "SB3Policy", "raise",
-              "Stable-Baselines3 DQN, masked selection, exploration and target max",
-              version=2, defaults="DEFAULTS"),
-    Algorithm("a2c", _P + "a2c", "train_a2c", "SB3Policy", "raise",
-              "A2C with action masks (sb3-contrib MaskablePPO configured as A2C)",
-              version=2, defaults="A2C_DEFAULTS"),
-    Algorithm("ppo", _P + "ppo", "train_ppo", "SB3Policy", "raise",
-              "sb3-contrib MaskablePPO", version=2, defaults="PPO_DEFAULTS"),
-    Algorithm("rainbow", _P + "rainbow.training", "train_rainbow", "SB3Policy", "penalize",
-              "Rainbow (all six parts), unmasked, invalid actions penalized, as in the paper",
-              version=2, defaults="DEFAULTS"),
-    Algorithm("rainbow-masked", _P + "rainbow.training", "train_rainbow_masked", "SB3Policy",
-              "raise", "Rainbow with action masks", version=2, defaults="DEFAULTS"),
-    Algorithm("model-based", _P + "model_based", "train_model_based", "ModelBasedPolicy",
-              "raise", "Thompson sampling on a learned time model and preference belief, "
-              "planned by DP", version=1, defaults="DEFAULTS"),
-    Algorithm("random", _P + "baselines", "train_random", "RandomPolicy", "raise",
-              "uniformly random valid action", version=2),
-    Algorithm("greedy", _P + "baselines", "train_greedy", "GreedyPolicy", "raise",
-              "quickest valid task next", version=2),
-)}
-
-PAPER_ALGORITHMS = ("qlearning", "dqn", "a2c", "rainbow")
-
-
-def get_algorithm(name: str) -> Algorithm:
-    """The algorithm called ``name``; a clear error naming the known ones otherwise."""
-    try:
-        return ALGORITHMS[name]
-    except KeyError:
-        raise ConfigurationError(f"unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})"
-                                 ) from None
+from hrc_asp.policies.training import SETTINGS, train
 
 
 def load_policy(folder: str | Path, *, observation_space: Any = None,
@@ -140,11 +41,11 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
     meta = read_policy_json(folder)  # the older HRC layout too
     name = meta["algorithm"]
     try:
-        algorithm = get_algorithm(name)
+        policy_class = get_learner(name).policy_class
     except ConfigurationError as exc:
         raise PolicyFileError(f"{meta_path}: {exc}") from None
     try:
-        policy = algorithm.load_policy_class()._load_model(folder, meta)
+        policy = policy_class._load_model(folder, meta)
     except PolicyFileError:
         raise
     except Exception as exc:  # a policy class's reader meeting a malformed file
@@ -157,14 +58,21 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
 
 
 __all__ = [
-    "ALGORITHMS",
+    "LEARNERS",
+    "LOG_COLUMNS",
     "PAPER_ALGORITHMS",
-    "Algorithm",
+    "SETTINGS",
     "EpisodeLogger",
     "EpisodeRecord",
+    "Learner",
+    "LearnerEntry",
     "Policy",
     "TrainResult",
-    "get_algorithm",
+    "get_learner",
+    "learner_entry",
+    "learner_names",
     "load_policy",
+    "log_rows",
     "rollout",
+    "train",
 ]

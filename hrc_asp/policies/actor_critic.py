@@ -9,14 +9,15 @@ per-step overhead dominates): the ``MultiDiscrete`` one-hot encoding in one ``sc
 the rollout-time forward pass in NumPy on views of the weights
 (:mod:`hrc_asp.policies.fast_path`). Gradient steps run in PyTorch.
 
-Both trainers accept a linearly decaying entropy coefficient (``ent_coef`` to
+Both learners accept a linearly decaying entropy coefficient (``ent_coef`` to
 ``ent_coef_final`` over ``ent_decay_fraction`` of the episodes, :class:`EntropySchedule`),
-which the study's A2C uses (``hyperparameters/a2c.toml`` says why).
+which A2C's defaults use (:class:`~hrc_asp.policies.a2c.A2C` says why).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -27,11 +28,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.policies.base import EnvFactory, Progress, logged_env, merge_hyperparameters
+from hrc_asp.policies.base import EnvFactory, Policy, Progress, logged_env
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
-from hrc_asp.policies.sb3_policy import ACTIVATIONS, register_policy_class
+from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.seeding import trial_seeds
 
@@ -148,14 +150,17 @@ class EntropySchedule(BaseCallback):
         return True
 
 
-def actor_critic_hyperparameters(name: str, defaults: dict[str, Any],
-                                 hyperparameters: dict[str, Any] | None) -> dict[str, Any]:
-    """``defaults`` with ``hyperparameters`` merged over them, checked (unknown keys raise)."""
-    hp = merge_hyperparameters(name, defaults, hyperparameters)
-    if hp["activation_fn"] not in ACTIVATIONS:
-        raise ConfigurationError(f"{name} activation_fn must be one of {', '.join(ACTIVATIONS)}"
-                                 f", got {hp['activation_fn']!r}")
-    return hp
+class MaskedActorCritic(SingleAgentLearner):
+    """What the A2C and PPO learners share: an activation function by name, the policy class."""
+
+    policy_class: ClassVar[type[Policy]] = SB3Policy
+
+    @classmethod
+    def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
+        if hyperparameters["activation_fn"] not in ACTIVATIONS:
+            raise ConfigurationError(f"{cls.name} activation_fn must be one of "
+                                     f"{', '.join(ACTIVATIONS)}, got "
+                                     f"{hyperparameters['activation_fn']!r}")
 
 
 def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[str, Any],
@@ -167,7 +172,7 @@ def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[
     :param name: the algorithm's name (for messages)
     :param model_kwargs: ``MaskablePPO``'s arguments (``policy_kwargs`` merged over the
         network's: ``net_arch``, ``activation_fn`` and ``ortho_init`` of ``hp``)
-    :param hp: the merged hyperparameters (:func:`actor_critic_hyperparameters`)
+    :param hp: the merged hyperparameters (:meth:`MaskedActorCritic.merged_hyperparameters`)
     :param telemetry: where SB3's scalars and the episode metrics go (None: nowhere)
     :return: the trained model and the episode records
     """

@@ -1,10 +1,9 @@
-"""The one interface every algorithm trains through, and saved policies.
+"""What every learner shares: the policy interface, the training result, hyperparameter checks.
 
-A trainer is ``train(env_factory, seed, episodes, hyperparameters, progress=None, *,
-telemetry=None)``: it builds the environment with ``env_factory()``, wraps it in the shared
-:class:`~hrc_asp.policies.episode_log.EpisodeLogger`, trains for exactly ``episodes``
-episodes and returns a :class:`TrainResult` (the policy and the logger's records). With a
-:class:`~hrc_asp.policies.telemetry.Telemetry` it also writes TensorBoard scalars (the
+A learner (:class:`~hrc_asp.policies.learner.Learner`) builds its environment, wraps it in the
+shared :class:`~hrc_asp.policies.episode_log.EpisodeLogger` (:func:`logged_env`), trains for
+exactly its budget and returns a :class:`TrainResult` (the policy and the logger's records).
+With a :class:`~hrc_asp.policies.telemetry.Telemetry` it also writes TensorBoard scalars (the
 results are the same without).
 """
 
@@ -108,15 +107,12 @@ class Policy(ABC):
 
 @dataclass
 class TrainResult:
-    """What a trainer returns: the policy, the episode log and the settings used."""
+    """What a learner returns: the policy, the episode log and the settings used."""
 
     algorithm: str
     policy: Policy
     records: list[EpisodeRecord]
     hyperparameters: dict[str, Any] = field(default_factory=dict)
-
-
-Trainer = Callable[..., TrainResult]
 
 
 def merge_hyperparameters(name: str, defaults: dict[str, Any],
@@ -155,7 +151,7 @@ def check_hyperparameter_type(name: str, key: str, value: object, default: objec
 
 
 def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
-    """The environment every trainer uses: the factory's, inside the shared logger."""
+    """The environment every learner uses: the factory's, inside the shared logger."""
     if not isinstance(episodes, int) or episodes < 1:
         raise ConfigurationError(f"episodes must be a positive integer, got {episodes!r}")
     return EpisodeLogger(env_factory(), budget=episodes)
@@ -177,7 +173,6 @@ __all__ = [
     "Policy",
     "Progress",
     "TrainResult",
-    "Trainer",
     "check_fit",
     "describe_space",
     "logged_env",

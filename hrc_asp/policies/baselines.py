@@ -10,10 +10,10 @@ import numpy as np
 
 from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.saved import file_in_folder
+from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.seeding import trial_seeds
 
 
 def state_key(observation: Any, n_tasks: int) -> tuple[int, ...]:
@@ -98,21 +98,29 @@ def _play(policy: Policy, env_factory: EnvFactory, env_seed: int, episodes: int,
     return TrainResult(policy.algorithm, policy, env.records, {})
 
 
-def train_random(env_factory: EnvFactory, seed: int, episodes: int,
-                 hyperparameters: dict[str, Any] | None = None,
-                 progress: Progress | None = None, *,
-                 telemetry: Telemetry | None = None) -> TrainResult:
-    """Play ``episodes`` episodes with uniformly random valid actions (nothing to learn)."""
-    seeds = trial_seeds(seed)  # the policy's draws are not the environment's
-    return _play(RandomPolicy(seeds.learner), env_factory, seeds.env, episodes, progress,
-                 telemetry)
+class RandomBaseline(SingleAgentLearner):
+    """Plays uniformly random valid actions (nothing to learn): the floor of every curve."""
+
+    name: ClassVar[str] = "random"
+    policy_class: ClassVar[type[Policy]] = RandomPolicy
+    version: ClassVar[int] = 2
+
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        # the policy's draws are not the environment's
+        return _play(RandomPolicy(self.seeds.learner), self.env_factory, self.seeds.env, budget,
+                     progress, telemetry)
 
 
-def train_greedy(env_factory: EnvFactory, seed: int, episodes: int,
-                 hyperparameters: dict[str, Any] | None = None,
-                 progress: Progress | None = None, *,
-                 telemetry: Telemetry | None = None) -> TrainResult:
-    """Play ``episodes`` episodes with the greedy heuristic (nothing to learn)."""
-    problem = env_factory().unwrapped.problem
-    return _play(GreedyPolicy(problem), env_factory, trial_seeds(seed).env, episodes, progress,
-                 telemetry)
+class GreedyBaseline(SingleAgentLearner):
+    """Plays the greedy heuristic, the quickest valid task next (nothing to learn)."""
+
+    name: ClassVar[str] = "greedy"
+    policy_class: ClassVar[type[Policy]] = GreedyPolicy
+    version: ClassVar[int] = 2
+
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        problem = self.env_factory().unwrapped.problem
+        return _play(GreedyPolicy(problem), self.env_factory, self.seeds.env, budget, progress,
+                     telemetry)

@@ -1,4 +1,4 @@
-"""Stable-Baselines3 callbacks shared by the trainers (kept apart so the registry stays light)."""
+"""Stable-Baselines3 callbacks shared by the learners."""
 
 from __future__ import annotations
 

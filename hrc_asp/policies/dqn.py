@@ -21,29 +21,24 @@ of the cost for a single observation); the greedy policy of a trained model
 total time, paid at the end, and the observation does not say how much time the history so far
 took (nor which task came last, which "adjacent" preferences look at), so the 1-step target
 credits an action with the next state's value averaged over all the buffer's histories.
-``hyperparameters/dqn.toml`` has the search and the details.
+:class:`DQN`'s defaults have the search and the details.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3 import DQN
+from stable_baselines3 import DQN as StableBaselinesDQN
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.policies.base import (
-    EnvFactory,
-    Progress,
-    TrainResult,
-    logged_env,
-    merge_hyperparameters,
-)
+from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
 from hrc_asp.policies.masking import (
@@ -54,27 +49,8 @@ from hrc_asp.policies.masking import (
     valid_action_mask,
 )
 from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
-from hrc_asp.seeding import trial_seeds
-
-DEFAULTS: dict[str, Any] = {  # SB3 DQN's; hyperparameters/dqn.toml holds the study's
-    "learning_rate": 1e-4,
-    "buffer_size": 1_000_000,  # transitions
-    "learning_starts": 100,  # steps of uniformly random valid actions first
-    "batch_size": 32,
-    "tau": 1.0,  # hard target updates
-    "gamma": 0.99,
-    "train_freq": 4,  # environment steps between gradient steps
-    "gradient_steps": 1,
-    "n_steps": 1,  # 1-step TD targets (plain DQN); >1: SB3's n-step returns (a Rainbow part)
-    "target_update_interval": 10_000,  # environment steps
-    "exploration_fraction": 0.1,  # of the run, linear decay of epsilon
-    "exploration_initial_eps": 1.0,
-    "exploration_final_eps": 0.05,
-    "max_grad_norm": 10.0,
-    "net_arch": [64, 64],
-    "activation_fn": "relu",
-}
 
 
 class MaskedQNetwork(QNetwork):
@@ -150,7 +126,7 @@ class MaskedDQNPolicy(DQNPolicy):
 register_policy_class("MaskedDQNPolicy", MaskedDQNPolicy)
 
 
-class MaskedDQN(DQN):
+class MaskedDQN(StableBaselinesDQN):
     """SB3 ``DQN`` whose exploration draws uniformly among the valid actions.
 
     Build it with policy ``"MlpPolicy"`` (:class:`MaskedDQNPolicy`) and
@@ -192,46 +168,102 @@ class MaskedDQN(DQN):
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
 
-def train_dqn(env_factory: EnvFactory, seed: int, episodes: int,
-              hyperparameters: dict[str, Any] | None = None,
-              progress: Progress | None = None, *,
-              telemetry: Telemetry | None = None) -> TrainResult:
-    """SB3 DQN with masked greedy selection, exploration and target max (``telemetry``:
-    SB3's scalars and the episode metrics, see :mod:`hrc_asp.policies.telemetry`)."""
-    hp = merge_hyperparameters("DQN", DEFAULTS, hyperparameters)
-    if hp["activation_fn"] not in ACTIVATIONS:
-        raise ConfigurationError(f"DQN activation_fn must be one of {', '.join(ACTIVATIONS)}, "
-                                 f"got {hp['activation_fn']!r}")
-    env = logged_env(env_factory, episodes)
-    problem = env.unwrapped.problem
-    policy_kwargs = {
-        "net_arch": list(hp["net_arch"]),
-        "activation_fn": ACTIVATIONS[hp["activation_fn"]],
-        "prerequisites": prerequisite_matrix(problem).tolist(),
+class DQN(SingleAgentLearner):
+    """SB3 DQN with masked greedy selection, exploration and target max (``telemetry``: SB3's
+    scalars and the episode metrics, see :mod:`hrc_asp.policies.telemetry`)."""
+
+    name: ClassVar[str] = "dqn"
+    policy_class: ClassVar[type[Policy]] = SB3Policy
+    version: ClassVar[int] = 2
+    # 1-step targets (plain DQN, as in the paper; multi-step returns belong to Rainbow).
+    #
+    # How these were chosen: airplane, deterministic setting, 10 000 episodes, one CPU thread;
+    # metric = mean over seeds of the last 100 episodes' deterministic time (optimum 67.0) and
+    # cumulative unwanted sequences. They were chosen by hand that way (70.25 +- 0.74 t.u. on
+    # seeds 0-2, 783 unwanted a seed). The search is now an Optuna study over the [search]
+    # table of hyperparameters/dqn.toml, which reproduces with
+    #   hrc-asp tune dqn --episodes 10000 --seeds 0-2 --trials 16 --out docs/tuning/dqn
+    # Its record is docs/tuning/dqn/ (study.log, trials.csv, best.toml, README.md). Its 16
+    # trials end at 69.8-71.8 t.u.; the best (learning_rate 9.5e-4, buffer 1157, batch 32,
+    # target update every 270 steps, exploration over 32 %, gamma 0.957, [128, 128]) gives
+    # 69.88 on held-out seeds 3-7, where these values give 70.88 (about 900 unwanted a seed
+    # either way). They are kept because the study results in docs/ were made with them.
+    # Outside the search space: n_steps = 8 (an episode; not plain DQN) gave 67.69 +- 0.46 with
+    # 182 unwanted.
+    #
+    # 1-step DQN does not get far here, whatever the settings: its last episodes hover around
+    # 70 t.u. (random play: 72.2) with a policy that keeps changing. The reason is the MDP, not
+    # the code: the reward (eq. 16) is a function of the *total* time, paid at the end, while
+    # the observation (done tasks + tool) says nothing about the time already spent
+    # (corrections and tool changes make it depend on the order) nor about the last task (which
+    # the "adjacent" preferences look at). A 1-step target r + gamma * max Q(s', .) credits an
+    # action with the value of the next state averaged over every history in the replay buffer
+    # that reached it, not with what this history spent, so actions get ranked by how cheaply
+    # the next state is reached on average. A small buffer (recent, more on-policy data) helps
+    # a little, and train_freq 8 is as good as 4 at 60 % of the time. Monte Carlo targets do
+    # not have the bias: with n_steps = 8 (an episode) DQN learns like A2C without exploration
+    # bonus (settles on 68.0 or 67.0), which is why it is given above, but it is Rainbow's
+    # multi-step part, not DQN. (Stable-Baselines3's own defaults, where these differ:
+    # learning_rate 1e-4, buffer_size 1 000 000, learning_starts 100, batch_size 32,
+    # train_freq 4, target_update_interval 10 000, exploration_fraction 0.1,
+    # exploration_final_eps 0.05.)
+    defaults: ClassVar[dict[str, Any]] = {
+        "learning_rate": 1e-3,
+        "buffer_size": 2000,  # transitions
+        "learning_starts": 1000,  # steps of uniformly random valid actions first
+        "batch_size": 64,
+        "tau": 1.0,  # hard target updates
+        "gamma": 0.99,
+        "train_freq": 8,  # environment steps between gradient steps
+        "gradient_steps": 1,
+        "n_steps": 1,  # 1-step TD targets (plain DQN); >1: SB3's n-step returns (a Rainbow part)
+        "target_update_interval": 500,  # environment steps
+        "exploration_fraction": 0.2,  # of the run, linear decay of epsilon
+        "exploration_initial_eps": 1.0,
+        "exploration_final_eps": 0.01,
+        "max_grad_norm": 10.0,
+        "net_arch": [64, 64],
+        "activation_fn": "relu",
     }
-    seeds = trial_seeds(seed)
-    vec_env = DummyVecEnv([lambda: env])  # our VecEnv: SB3 adds no Monitor
-    model = MaskedDQN(
-        "MlpPolicy", vec_env,
-        learning_rate=float(hp["learning_rate"]), buffer_size=int(hp["buffer_size"]),
-        learning_starts=int(hp["learning_starts"]), batch_size=int(hp["batch_size"]),
-        tau=float(hp["tau"]), gamma=float(hp["gamma"]), train_freq=int(hp["train_freq"]),
-        gradient_steps=int(hp["gradient_steps"]), n_steps=int(hp["n_steps"]),
-        target_update_interval=int(hp["target_update_interval"]),
-        exploration_fraction=float(hp["exploration_fraction"]),
-        exploration_initial_eps=float(hp["exploration_initial_eps"]),
-        exploration_final_eps=float(hp["exploration_final_eps"]),
-        max_grad_norm=float(hp["max_grad_norm"]), policy_kwargs=policy_kwargs,
-        seed=seeds.learner, device="cpu", verbose=0)
-    vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
-    if telemetry is not None:
-        model.set_logger(telemetry.logger)
-    # Masked learners take exactly n_tasks steps an episode; a little more than the budget lets
-    # the episode budget, not the step limit, end training (the schedules hardly notice).
-    model.learn(total_timesteps=episodes * problem.n_tasks + int(hp["train_freq"]),
-                callback=EpisodeBudgetCallback(env, progress, telemetry))
-    if len(env.records) != episodes:
-        raise RuntimeError(f"dqn: {len(env.records)} episodes logged, expected {episodes}")
-    return TrainResult("dqn", SB3Policy(model, "dqn"), env.records, hp)
 
+    @classmethod
+    def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
+        if hyperparameters["activation_fn"] not in ACTIVATIONS:
+            raise ConfigurationError(f"{cls.name} activation_fn must be one of "
+                                     f"{', '.join(ACTIVATIONS)}, got "
+                                     f"{hyperparameters['activation_fn']!r}")
 
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        episodes, hp, seeds = budget, self.hyperparameters, self.seeds
+        env = logged_env(self.env_factory, episodes)
+        problem = env.unwrapped.problem
+        policy_kwargs = {
+            "net_arch": list(hp["net_arch"]),
+            "activation_fn": ACTIVATIONS[hp["activation_fn"]],
+            "prerequisites": prerequisite_matrix(problem).tolist(),
+        }
+        vec_env = DummyVecEnv([lambda: env])  # our VecEnv: SB3 adds no Monitor
+        model = MaskedDQN(
+            "MlpPolicy", vec_env,
+            learning_rate=float(hp["learning_rate"]), buffer_size=int(hp["buffer_size"]),
+            learning_starts=int(hp["learning_starts"]), batch_size=int(hp["batch_size"]),
+            tau=float(hp["tau"]), gamma=float(hp["gamma"]), train_freq=int(hp["train_freq"]),
+            gradient_steps=int(hp["gradient_steps"]), n_steps=int(hp["n_steps"]),
+            target_update_interval=int(hp["target_update_interval"]),
+            exploration_fraction=float(hp["exploration_fraction"]),
+            exploration_initial_eps=float(hp["exploration_initial_eps"]),
+            exploration_final_eps=float(hp["exploration_final_eps"]),
+            max_grad_norm=float(hp["max_grad_norm"]), policy_kwargs=policy_kwargs,
+            seed=seeds.learner, device="cpu", verbose=0)
+        vec_env.seed(seeds.env)  # SB3 seeded the env with its own seed; give it its own stream
+        if telemetry is not None:
+            model.set_logger(telemetry.logger)
+        # Masked learners take exactly n_tasks steps an episode; a little more than the budget
+        # lets the episode budget, not the step limit, end training (the schedules hardly
+        # notice).
+        model.learn(total_timesteps=episodes * problem.n_tasks + int(hp["train_freq"]),
+                    callback=EpisodeBudgetCallback(env, progress, telemetry))
+        if len(env.records) != episodes:
+            raise RuntimeError(f"dqn: {len(env.records)} episodes logged, expected {episodes}")
+        return TrainResult("dqn", SB3Policy(model, "dqn"), env.records, hp)

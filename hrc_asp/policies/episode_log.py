@@ -10,6 +10,7 @@ there.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -37,6 +38,20 @@ class EpisodeRecord:
         row = asdict(self)
         row["sequence"] = " ".join(map(str, self.sequence))
         return row
+
+
+#: The columns of an episode log file (a study's trial log, ``hrc-asp train``'s
+#: ``episodes.csv``): who trained, then an :class:`EpisodeRecord` per row.
+LOG_COLUMNS = ("algorithm", "setting", "seed", "episode", "sequence", "assembly_time",
+               "deterministic_time", "unwanted", "finished", "steps", "invalid_actions",
+               "reward")
+
+
+def log_rows(records: Iterable[EpisodeRecord], algorithm: str, setting: str,
+             seed: int) -> list[dict[str, Any]]:
+    """The rows of an episode log (:data:`LOG_COLUMNS`) of one run's ``records``."""
+    return [{"algorithm": algorithm, "setting": setting, "seed": seed, **record.as_row()}
+            for record in records]
 
 
 class EpisodeLogger(gym.Wrapper):
@@ -97,4 +112,4 @@ def find_logger(env: gym.Env | Any) -> EpisodeLogger:
         if isinstance(current, EpisodeLogger):
             return current
         current = getattr(current, "env", None)
-    raise ValueError("the environment has no EpisodeLogger wrapper")  # a trainer's bug
+    raise ValueError("the environment has no EpisodeLogger wrapper")  # a learner's bug

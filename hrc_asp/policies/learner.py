@@ -71,10 +71,31 @@ class Learner(ABC):
         check_seeds([seed])
         self.seed = int(seed)
         self.seeds: TrialSeeds = trial_seeds(self.seed)
-        self.hyperparameters: dict[str, Any] = merge_hyperparameters(
-            self.name, dict(self.defaults), hyperparameters)
+        self.hyperparameters: dict[str, Any] = self.merged_hyperparameters(hyperparameters)
         self.env_kwargs = dict(env_kwargs or {})
         self.env_factory: Callable[[], Any] = self._factory(env)
+
+    @classmethod
+    def merged_hyperparameters(cls, given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """What this learner trains with: :attr:`defaults` with ``given`` over them.
+
+        The one place hyperparameters are merged (a learner, a study's signature and its
+        checks all call it). An unknown key, a value of another type than its default's, a
+        value :meth:`check_hyperparameters` refuses, or any key for a learner without
+        hyperparameters raises :class:`~hrc_asp.errors.ConfigurationError` naming it.
+        """
+        if given and not cls.defaults:
+            raise ConfigurationError(f"{cls.name} takes no hyperparameters, got "
+                                     f"{', '.join(map(repr, given))}")
+        merged = merge_hyperparameters(cls.name, dict(cls.defaults), dict(given or {}))
+        cls.check_hyperparameters(merged)
+        return merged
+
+    @classmethod
+    def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
+        """Refuse merged hyperparameters that have the right types but no meaning here (a
+        learner's own rule, e.g. an activation function it does not know); none by default."""
+        return
 
     @classmethod
     def make_env(cls, problem: str | Path | AssemblyProblem, **env_kwargs: Any) -> Any:

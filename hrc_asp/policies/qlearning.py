@@ -16,14 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from hrc_asp.errors import PolicyFileError
-from hrc_asp.policies.base import (
-    EnvFactory,
-    Policy,
-    Progress,
-    TrainResult,
-    logged_env,
-    merge_hyperparameters,
-)
+from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.baselines import state_key
 from hrc_asp.policies.saved import (
     NPZ_READ_ERRORS,
@@ -35,20 +28,9 @@ from hrc_asp.policies.saved import (
     one_line,
     write_npz,
 )
+from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
-from hrc_asp.seeding import trial_seeds
-
-DEFAULTS: dict[str, Any] = {
-    "learning_rate": 0.1,  # alpha of eq. 5
-    "gamma": 1.0,  # episodic, undiscounted: the reward comes only at the end
-    "epsilon_start": 1.0,
-    "epsilon_end": 0.01,
-    # Linear decay over this fraction of the episode budget (then epsilon_end), so a short run
-    # explores in proportion, like the other learners' schedules.
-    "epsilon_decay_fraction": 0.2,
-    "initial_q": 0.0,
-}
 
 TABLE_FILE = "qtable.npz"
 #: The most Q-values a saved table may hold (512 MiB of float64), however many states its
@@ -212,62 +194,89 @@ def _check_keys(path: Path, policy: QTablePolicy, keys: np.ndarray) -> None:
         raise PolicyFileError(f"{path}: keys: a state appears more than once")
 
 
-def train_qlearning(env_factory: EnvFactory, seed: int, episodes: int,
-                    hyperparameters: dict[str, Any] | None = None,
-                    progress: Progress | None = None, *,
-                    telemetry: Telemetry | None = None) -> TrainResult:
+class QLearning(SingleAgentLearner):
     """Tabular Q-Learning: masked epsilon-greedy behaviour, eq. 5 update with a masked max.
 
     With ``telemetry``, each episode records its epsilon (``rollout/exploration_rate``), the
     mean squared TD error of its updates (``train/loss``), the table's size
     (``train/states``) and the episode metrics.
     """
-    hp = merge_hyperparameters("Q-Learning", DEFAULTS, hyperparameters)
-    env = logged_env(env_factory, episodes)
-    n = env.unwrapped.problem.n_tasks
-    unwrapped = env.unwrapped
-    policy = QTablePolicy(n, hp["initial_q"], n_tools=unwrapped.problem.n_tools,
-                          observe_history=getattr(unwrapped, "observe_history", None))
-    seeds = trial_seeds(seed)
-    rng = np.random.default_rng(seeds.learner)  # exploration: not the environment's stream
-    alpha, gamma = float(hp["learning_rate"]), float(hp["gamma"])
-    start, end = float(hp["epsilon_start"]), float(hp["epsilon_end"])
-    decay = max(1, round(float(hp["epsilon_decay_fraction"]) * episodes))
-    reset_seed: int | None = seeds.env
-    for episode in range(episodes):
-        epsilon = end + (start - end) * max(0.0, 1.0 - episode / decay)
-        observation, info = env.reset(seed=reset_seed)
-        reset_seed = None
-        state = state_key(observation, n)
-        mask = info["action_mask"]
-        squared_td = 0.0
-        while True:
-            valid = np.flatnonzero(mask)
-            q = policy.values(state)
-            if rng.random() < epsilon:
-                action = int(valid[rng.integers(valid.size)])
-            else:
-                action = int(valid[np.argmax(q[valid])])
-            observation, reward, terminated, truncated, info = env.step(action)
+
+    name: ClassVar[str] = "qlearning"
+    policy_class: ClassVar[type[Policy]] = QTablePolicy
+    version: ClassVar[int] = 2
+    # Chosen by hand on the airplane, deterministic setting, 10 000 episodes (mean of the last
+    # 100 episodes' deterministic time; optimum 67.0): a learning rate of 0.3 and epsilon
+    # decaying over 60 % of the run did best among the settings tried then; a slower decay
+    # costs unwanted sequences, a larger initial_q did not help. The search is now an Optuna
+    # study over the [search] table of hyperparameters/qlearning.toml, which reproduces with
+    #   hrc-asp tune qlearning --episodes 10000 --seeds 0-2 --trials 30 --out docs/tuning/qlearning
+    # Its record is docs/tuning/qlearning/ (study.log, trials.csv, best.toml, README.md).
+    # Measured with that objective (seeds 0-2; held-out seeds 3-7 in brackets), these values
+    # give 68.90 (68.93) t.u. and ~1130 (~1110) unwanted a seed; the study's best trial
+    # (learning_rate 0.46, epsilon_end 0.014, epsilon_decay_fraction 0.44, initial_q 0.71)
+    # gives 68.10 (68.50) and ~810 (~800). These are kept because the study results in docs/
+    # were made with them. Visit-count learning rates (alpha / n(s, a)^w) did worse
+    # (70.4 - 72.5): the reward normalizer moves early on, and averaging keeps those stale
+    # values.
+    defaults: ClassVar[dict[str, Any]] = {
+        "learning_rate": 0.3,  # alpha of eq. 5
+        "gamma": 1.0,  # episodic, undiscounted: the reward comes only at the end
+        "epsilon_start": 1.0,
+        "epsilon_end": 0.01,
+        # Linear decay over this fraction of the episode budget (then epsilon_end), so a short
+        # run explores in proportion, like the other learners' schedules.
+        "epsilon_decay_fraction": 0.6,
+        "initial_q": 0.0,
+    }
+
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        episodes, hp, seeds = budget, self.hyperparameters, self.seeds
+        env = logged_env(self.env_factory, episodes)
+        n = env.unwrapped.problem.n_tasks
+        unwrapped = env.unwrapped
+        policy = QTablePolicy(n, hp["initial_q"], n_tools=unwrapped.problem.n_tools,
+                              observe_history=getattr(unwrapped, "observe_history", None))
+        rng = np.random.default_rng(seeds.learner)  # exploration: not the environment's stream
+        alpha, gamma = float(hp["learning_rate"]), float(hp["gamma"])
+        start, end = float(hp["epsilon_start"]), float(hp["epsilon_end"])
+        decay = max(1, round(float(hp["epsilon_decay_fraction"]) * episodes))
+        reset_seed: int | None = seeds.env
+        for episode in range(episodes):
+            epsilon = end + (start - end) * max(0.0, 1.0 - episode / decay)
+            observation, info = env.reset(seed=reset_seed)
+            reset_seed = None
+            state = state_key(observation, n)
             mask = info["action_mask"]
-            next_state = state_key(observation, n)
-            if terminated:
-                target = reward
-            else:
-                next_q = policy.values(next_state)
-                target = reward + gamma * float(next_q[mask].max()) if mask.any() else reward
+            squared_td = 0.0
+            while True:
+                valid = np.flatnonzero(mask)
+                q = policy.values(state)
+                if rng.random() < epsilon:
+                    action = int(valid[rng.integers(valid.size)])
+                else:
+                    action = int(valid[np.argmax(q[valid])])
+                observation, reward, terminated, truncated, info = env.step(action)
+                mask = info["action_mask"]
+                next_state = state_key(observation, n)
+                if terminated:
+                    target = reward
+                else:
+                    next_q = policy.values(next_state)
+                    target = reward + gamma * float(next_q[mask].max()) if mask.any() else reward
+                if telemetry is not None:
+                    squared_td += (target - q[action]) ** 2
+                q[action] = (1.0 - alpha) * q[action] + alpha * target  # eq. 5
+                state = next_state
+                if terminated or truncated:
+                    break
+            if progress is not None:
+                progress.update(1)
             if telemetry is not None:
-                squared_td += (target - q[action]) ** 2
-            q[action] = (1.0 - alpha) * q[action] + alpha * target  # eq. 5
-            state = next_state
-            if terminated or truncated:
-                break
-        if progress is not None:
-            progress.update(1)
-        if telemetry is not None:
-            telemetry.episodes(env.records, **{
-                "rollout/exploration_rate": epsilon, "train/learning_rate": alpha,
-                "train/loss": squared_td / max(1, env.records[-1].steps),
-                "train/states": len(policy.table)})
-    return TrainResult("qlearning", policy, env.records, hp)
+                telemetry.episodes(env.records, **{
+                    "rollout/exploration_rate": epsilon, "train/learning_rate": alpha,
+                    "train/loss": squared_td / max(1, env.records[-1].steps),
+                    "train/states": len(policy.table)})
+        return TrainResult("qlearning", policy, env.records, hp)
 

@@ -51,7 +51,7 @@ from hrc_asp.problem.validation import show_value
 MAX_LAYERS = 64
 LEGACY_MODEL_FILE = "model.zip"
 
-#: Activation functions a saved policy may name (the trainers' ``activation_fn`` choices).
+#: Activation functions a saved policy may name (the learners' ``activation_fn`` choices).
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 #: Policy-network classes a saved policy may name. sb3's own are here; each learner module

@@ -1,7 +1,8 @@
-"""The hyperparameter search space a learner's TOML declares in its ``[search]`` table.
+"""The hyperparameter search space of a learner: the ``[search]`` table of its TOML file.
 
-Beside ``[params]`` (the values training uses), a hyperparameter file may hold ``[search]``:
-one entry per hyperparameter to search, each either a range or a list of choices::
+A learner's defaults live on its class; its shipped file ``hyperparameters/<name>.toml`` holds
+what ``hrc-asp tune`` searches: one entry per hyperparameter, each either a range or a list of
+choices::
 
     [search]
     learning_rate = { low = 1e-4, high = 1e-2, log = true }   # a float range, log-uniform
@@ -17,11 +18,17 @@ anything). Training ignores the table; ``hrc-asp tune`` searches it
 from __future__ import annotations
 
 import math
+import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib import resources
+from importlib.resources.abc import Traversable
+from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import check_hyperparameter_type
+from hrc_asp.policies.registry import get_learner, learner_entry, learner_names
 
 _RANGE_FIELDS = frozenset({"low", "high", "log", "step"})
 
@@ -43,8 +50,48 @@ def _number(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+def search_file(name: str) -> Traversable:
+    """The shipped hyperparameter file of learner ``name`` (it may not exist)."""
+    learner_entry(name)  # an unknown name raises
+    return resources.files("hrc_asp.policies") / "hyperparameters" / f"{name}.toml"
+
+
+def has_search_space(name: str) -> bool:
+    """Whether learner ``name``'s shipped file has a ``[search]`` table (read, not checked:
+    that needs the learner's defaults, see :func:`search_space`)."""
+    path = search_file(name)
+    return path.is_file() and "search" in tomllib.loads(path.read_text(encoding="utf-8"))
+
+
+def tunable_names() -> tuple[str, ...]:
+    """The registered learners with a ``[search]`` table, in registry order."""
+    return tuple(name for name in learner_names() if has_search_space(name))
+
+
+def search_space(name: str, file: str | Path | None = None) -> tuple[Dimension, ...]:
+    """What ``hrc-asp tune`` searches for learner ``name``: the ``[search]`` table of ``file``
+    (default: its shipped ``hyperparameters/<name>.toml``), checked against the learner's
+    defaults; empty when there is none. A malformed one raises
+    :class:`~hrc_asp.errors.ConfigurationError`, naming the file and the key."""
+    if file is None:
+        path: Any = search_file(name)
+        where = f"hyperparameters/{name}.toml"
+        if not path.is_file():
+            return ()
+    else:
+        path, where = Path(file), str(file)
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{where}: not valid TOML ({exc})") from None
+    table = document.get("search")
+    if table is None:
+        return ()
+    return parse_search_space(where, name, table, get_learner(name).merged_hyperparameters())
+
+
 def parse_search_space(where: str, learner: str, table: object,
-                       defaults: dict[str, Any]) -> tuple[Dimension, ...]:
+                       defaults: Mapping[str, Any]) -> tuple[Dimension, ...]:
     """The dimensions of a ``[search]`` table, checked against the learner's ``defaults``.
 
     :param where: the file, for messages (every error names it and the key)
@@ -125,4 +172,11 @@ def _range(key: str, spec: dict[str, Any], default: object, fail: Any) -> Dimens
                      None if step is None else float(step))
 
 
-__all__ = ["Dimension", "parse_search_space"]
+__all__ = [
+    "Dimension",
+    "has_search_space",
+    "parse_search_space",
+    "search_file",
+    "search_space",
+    "tunable_names",
+]

@@ -4,10 +4,6 @@ See :mod:`hrc_asp.policies.model_based.learner` for the design; it reads nothing
 problem, only what the environment shows every learner.
 """
 
-from hrc_asp.policies.model_based.learner import (
-    DEFAULTS,
-    ModelBasedPolicy,
-    train_model_based,
-)
+from hrc_asp.policies.model_based.learner import ModelBased, ModelBasedPolicy
 
-__all__ = ["DEFAULTS", "ModelBasedPolicy", "train_model_based"]
+__all__ = ["ModelBased", "ModelBasedPolicy"]

@@ -33,14 +33,7 @@ import gymnasium as gym
 import numpy as np
 
 from hrc_asp.errors import PolicyFileError, ProblemWarning
-from hrc_asp.policies.base import (
-    EnvFactory,
-    Policy,
-    Progress,
-    TrainResult,
-    logged_env,
-    merge_hyperparameters,
-)
+from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
 from hrc_asp.policies.model_based.time_model import TimeModel, features, step_costs
@@ -54,24 +47,9 @@ from hrc_asp.policies.saved import (
     one_line,
     write_npz,
 )
+from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS, show_value
-from hrc_asp.seeding import trial_seeds
-
-#: risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
-#: settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20 deterministic
-#: airplane seeds settled 1.49 % above the best and never tried the sequences around it.
-DEFAULTS: dict[str, Any] = {
-    "expected_rules": 3.0,  # prior number of preference rules among the candidates
-    "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
-    "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
-    "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
-    "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
-    "noise_prior_std": 0.01,  # prior guess of the time noise, relative
-    "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
-    "max_states": 20_000,  # per DP layer; more: beam search
-    "beam_width": 2_000,
-}
 
 MODEL_FILE = "model.npz"
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
@@ -199,7 +177,7 @@ def _read_arrays(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]]
     return arrays
 
 
-class _Learner:
+class _Belief:
     """The learner's state between episodes: structure, time model, rule belief."""
 
     def __init__(self, n: int, hp: dict[str, Any], rng: np.random.Generator) -> None:
@@ -223,7 +201,7 @@ class _Learner:
             warnings.warn(f"model-based: more than {self.hp['max_states']} states in a layer "
                           f"of the {self.n}-task plan; planning by beam search (width "
                           f"{self.hp['beam_width']}) instead of exactly", ProblemWarning,
-                          stacklevel=4)
+                          stacklevel=5)
         return found
 
     def next_plan(self) -> list[int] | None:
@@ -270,10 +248,7 @@ class _Learner:
                                 beam_width=int(self.hp["beam_width"]))
 
 
-def train_model_based(env_factory: EnvFactory, seed: int, episodes: int,
-                      hyperparameters: dict[str, Any] | None = None,
-                      progress: Progress | None = None, *,
-                      telemetry: Telemetry | None = None) -> TrainResult:
+class ModelBased(SingleAgentLearner):
     """Thompson sampling on a learned time model and preference belief (see the module).
 
     With ``telemetry``, each episode records whether it followed a plan (``train/planned``),
@@ -281,47 +256,68 @@ def train_model_based(env_factory: EnvFactory, seed: int, episodes: int,
     episode's sequence before learning from it (``train/time_error``, t.u.) and the episode
     metrics.
     """
-    hp = merge_hyperparameters("model-based", DEFAULTS, hyperparameters)
-    env = logged_env(env_factory, episodes)
-    n = int(env.action_space.n)
-    seeds = trial_seeds(seed)
-    learner = _Learner(n, hp, np.random.default_rng(seeds.learner))
-    reset_seed: int | None = seeds.env
-    for _ in range(episodes):
-        planned = learner.next_plan()
-        observation, info = env.reset(seed=reset_seed)
-        reset_seed = None
-        sequence: list[int] = []
-        while True:
-            done, _ = _digits(observation, n)
-            mask = np.asarray(info["action_mask"], dtype=bool)
-            learner.observe(done, mask)
-            k = len(sequence)
-            if planned is not None and k < len(planned) and mask[planned[k]]:
-                action = planned[k]
-            else:
-                valid = np.flatnonzero(mask)
-                action = int(valid[learner.rng.integers(valid.size)])
-            observation, _, terminated, truncated, info = env.step(action)
-            sequence.append(action)
-            learner.tools[action] = _digits(observation, n)[1]
-            if terminated or truncated:
-                break
-        scalars: dict[str, float] = {}
-        if telemetry is not None:
-            scalars = {"train/planned": planned is not None,
-                       "train/live_rules": int(learner.rules.live.sum())}
-            if terminated and learner.time is not None:  # the model's guess, before learning
-                guess = float(learner.time.mean() @ features(sequence, learner.tools))
-                scalars["train/time_error"] = abs(guess - float(info["assembly_time"]))
-        if terminated:
-            learner.learn(sequence, float(info["assembly_time"]), bool(info["unwanted"]))
-        if progress is not None:
-            progress.update(1)
-        if telemetry is not None:
-            telemetry.episodes(env.records, **scalars)
-    policy = learner.policy()
-    if not policy.found_wanted:
-        warnings.warn(f"model-based: no wanted sequence found in {episodes} episodes (every "
-                      "sequence tried was unwanted)", ProblemWarning, stacklevel=2)
-    return TrainResult("model-based", policy, env.records, hp)
+
+    name: ClassVar[str] = "model-based"
+    policy_class: ClassVar[type[Policy]] = ModelBasedPolicy
+    version: ClassVar[int] = 1
+    # risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
+    # settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20
+    # deterministic airplane seeds settled 1.49 % above the best and never tried the sequences
+    # around it.
+    defaults: ClassVar[dict[str, Any]] = {
+        "expected_rules": 3.0,  # prior number of preference rules among the candidates
+        "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
+        "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
+        "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
+        "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
+        "noise_prior_std": 0.01,  # prior guess of the time noise, relative
+        "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
+        "max_states": 20_000,  # per DP layer; more: beam search
+        "beam_width": 2_000,
+    }
+
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        episodes, hp, seeds = budget, self.hyperparameters, self.seeds
+        env = logged_env(self.env_factory, episodes)
+        n = int(env.action_space.n)
+        belief = _Belief(n, hp, np.random.default_rng(seeds.learner))
+        reset_seed: int | None = seeds.env
+        for _ in range(episodes):
+            planned = belief.next_plan()
+            observation, info = env.reset(seed=reset_seed)
+            reset_seed = None
+            sequence: list[int] = []
+            while True:
+                done, _ = _digits(observation, n)
+                mask = np.asarray(info["action_mask"], dtype=bool)
+                belief.observe(done, mask)
+                k = len(sequence)
+                if planned is not None and k < len(planned) and mask[planned[k]]:
+                    action = planned[k]
+                else:
+                    valid = np.flatnonzero(mask)
+                    action = int(valid[belief.rng.integers(valid.size)])
+                observation, _, terminated, truncated, info = env.step(action)
+                sequence.append(action)
+                belief.tools[action] = _digits(observation, n)[1]
+                if terminated or truncated:
+                    break
+            scalars: dict[str, float] = {}
+            if telemetry is not None:
+                scalars = {"train/planned": planned is not None,
+                           "train/live_rules": int(belief.rules.live.sum())}
+                if terminated and belief.time is not None:  # the model's guess, before learning
+                    guess = float(belief.time.mean() @ features(sequence, belief.tools))
+                    scalars["train/time_error"] = abs(guess - float(info["assembly_time"]))
+            if terminated:
+                belief.learn(sequence, float(info["assembly_time"]), bool(info["unwanted"]))
+            if progress is not None:
+                progress.update(1)
+            if telemetry is not None:
+                telemetry.episodes(env.records, **scalars)
+        policy = belief.policy()
+        if not policy.found_wanted:
+            warnings.warn(f"model-based: no wanted sequence found in {episodes} episodes (every "
+                          "sequence tried was unwanted)", ProblemWarning, stacklevel=3)
+        return TrainResult("model-based", policy, env.records, hp)

@@ -32,9 +32,10 @@ Turning a part off gives the plain DQN piece (one-step targets, uniform replay, 
 a scalar Q with the Huber loss, epsilon-greedy exploration with a linear decay over
 ``epsilon_decay_episodes``).
 
-**Masking.** ``train_rainbow`` is the paper's agent: unmasked, the environment penalizes an
-invalid action (-1, state unchanged). ``train_rainbow_masked`` (the paper's future work) differs
-only in passing the problem's prerequisite matrix to the network, which then computes the valid
+**Masking.** :class:`~training.Rainbow` is the paper's agent: unmasked, the environment
+penalizes an invalid action (-1, state unchanged). :class:`~training.RainbowMasked` (the
+paper's future work) differs only in passing the problem's prerequisite matrix to the network,
+which then computes the valid
 actions from each observation (:class:`~hrc_asp.policies.masking.ObservationMask`) and gives
 invalid ones :data:`~hrc_asp.policies.masking.INVALID_Q`: greedy and noisy selection, the
 epsilon-greedy and warm-up random actions, and the target's argmax over next actions (of the
@@ -53,8 +54,8 @@ The modules, by concern: :mod:`~hrc_asp.policies.rainbow.distributional` (C51's 
 projection), :mod:`~hrc_asp.policies.rainbow.network` (the Q-network),
 :mod:`~hrc_asp.policies.rainbow.actor` (its NumPy forward pass),
 :mod:`~hrc_asp.policies.rainbow.agent` (the policy and the algorithm, its train step),
-:mod:`~hrc_asp.policies.rainbow.training` (hyperparameters and trainers), ``noisy`` and
-``replay``.
+:mod:`~hrc_asp.policies.rainbow.training` (the learners), their
+:mod:`~hrc_asp.policies.rainbow.defaults`, ``noisy`` and ``replay``.
 """
 
 from hrc_asp.policies.rainbow.actor import NumpyActor
@@ -66,18 +67,13 @@ from hrc_asp.policies.rainbow.distributional import (
     n_step_return_bounds,
 )
 from hrc_asp.policies.rainbow.network import RainbowQNetwork, dueling_aggregate
-from hrc_asp.policies.rainbow.training import (
-    DEFAULTS,
-    build_rainbow,
-    rainbow_hyperparameters,
-    train_rainbow,
-    train_rainbow_masked,
-)
+from hrc_asp.policies.rainbow.training import Rainbow, RainbowMasked, build_rainbow
 
 __all__ = [
-    "DEFAULTS",
     "NumpyActor",
+    "Rainbow",
     "RainbowDQN",
+    "RainbowMasked",
     "RainbowPolicy",
     "RainbowQNetwork",
     "atom_support",
@@ -86,7 +82,4 @@ __all__ = [
     "check_support",
     "dueling_aggregate",
     "n_step_return_bounds",
-    "rainbow_hyperparameters",
-    "train_rainbow",
-    "train_rainbow_masked",
 ]

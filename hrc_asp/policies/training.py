@@ -1,0 +1,69 @@
+"""``hrc_asp.train``: train any registered learner by name, as ``hrc-asp train`` does.
+
+::
+
+    result = hrc_asp.train("qlearning", "airplane", episodes=1_000, seed=3)
+    result.records[-1].deterministic_time       # the episode log, one record per episode
+    result.policy.save("policies/q")
+
+The same seed gives the same episode log here, in ``hrc-asp train`` (its ``episodes.csv``) and
+in a study's trial; the learner's defaults are the study's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from hrc_asp.errors import ConfigurationError
+from hrc_asp.policies.registry import get_learner
+
+if TYPE_CHECKING:
+    from hrc_asp.policies.base import Progress, TrainResult
+    from hrc_asp.policies.telemetry import Telemetry
+    from hrc_asp.problem.model import AssemblyProblem
+
+#: The settings of the paper: deterministic task times, or stochastic ones (eq. 17).
+SETTINGS = ("deterministic", "stochastic")
+
+
+def setting_env_kwargs(setting: str,
+                       env_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """``env_kwargs`` with the setting's ``stochastic`` option; an unknown setting, or a
+    ``stochastic`` of its own, raises :class:`~hrc_asp.errors.ConfigurationError`."""
+    if setting not in SETTINGS:
+        raise ConfigurationError(f"unknown setting {setting!r} (known: {', '.join(SETTINGS)})")
+    options = dict(env_kwargs or {})
+    if "stochastic" in options:
+        raise ConfigurationError("give the setting ('deterministic' or 'stochastic'), not "
+                                 "stochastic in env_kwargs")
+    options["stochastic"] = setting == "stochastic"
+    return options
+
+
+def train(algorithm: str, problem: str | Path | AssemblyProblem, *,
+          episodes: int | None = None, steps: int | None = None, seed: int = 0,
+          setting: str = "deterministic", env_kwargs: Mapping[str, Any] | None = None,
+          progress: Progress | None = None, telemetry: Telemetry | None = None,
+          **hyperparameters: Any) -> TrainResult:
+    """Train the learner ``algorithm`` on ``problem`` for ``episodes`` episodes (or ``steps``
+    environment steps, for a learner that counts those) and return its
+    :class:`~hrc_asp.policies.base.TrainResult`: the policy, the episode log and the
+    hyperparameters it trained with.
+
+    :param problem: a built-in name, a TOML path or an
+        :class:`~hrc_asp.problem.model.AssemblyProblem`.
+    :param seed: the trial seed (the environment's and the learner's streams come from it).
+    :param setting: ``"deterministic"`` or ``"stochastic"`` task times.
+    :param env_kwargs: the environment's other options (e.g. ``observe_history=True``).
+    :param progress: a tqdm-like bar, advanced per unit of the budget.
+    :param telemetry: where TensorBoard scalars go (the numbers are the same without).
+    :param hyperparameters: over the learner's defaults; unknown keys and wrong types raise.
+    """
+    learner = get_learner(algorithm)(problem, seed, env_kwargs=setting_env_kwargs(
+        setting, env_kwargs), **hyperparameters)
+    return learner.learn(episodes, steps=steps, progress=progress, telemetry=telemetry)
+
+
+__all__ = ["SETTINGS", "setting_env_kwargs", "train"]
