@@ -22,8 +22,9 @@ import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.mdp.reward import RewardNormalizer
-from hrc_asp.policies import get_algorithm, rollout
+from hrc_asp.policies import rollout
 from hrc_asp.policies.baselines import state_key
+from hrc_asp.policies.qlearning import QLearning
 from hrc_asp.problem.parts import BeforeRule
 
 
@@ -155,9 +156,6 @@ def run(name: str, seeds: int, episodes: int) -> dict[str, Any]:
     which, given, env_options = variants()[name]
     problem = problem_variant(which)
     best = hrc_asp.solve(problem).best_wanted_time
-    algorithm = get_algorithm("qlearning")
-    hp = algorithm.merged_hyperparameters({**algorithm.hyperparameters(), **given})
-    train = algorithm.load_trainer()
     history = bool(env_options.get("observe_history", False))
     final, greedy, greedy_unwanted, unwanted = [], [], 0, []
     for seed in range(seeds):
@@ -171,7 +169,7 @@ def run(name: str, seeds: int, episodes: int) -> dict[str, Any]:
                 solution = hrc_asp.solve(problem)
                 env = DenseReward(env, solution.best_wanted_time, solution.max_time)
             return env
-        result = train(factory, seed, episodes, hp)
+        result = QLearning(factory, seed, **given).learn(episodes)
         last = result.records[-100:]
         final.append(100 * (np.mean([r.deterministic_time for r in last]) / best - 1))
         unwanted.append(sum(r.unwanted for r in result.records))
@@ -233,11 +231,9 @@ def bias(seeds: int, episodes: int) -> None:
             return reward
         return max(best_from([*prefix, int(a)]) for a in np.flatnonzero(info["action_mask"]))
 
-    algorithm = get_algorithm("qlearning")
-    hp = algorithm.merged_hyperparameters(algorithm.hyperparameters())
     chosen, others, wrong = [], [], 0
     for seed in range(seeds):
-        table = algorithm.load_trainer()(make, seed, episodes, hp).policy.table
+        table = QLearning(make, seed).learn(episodes).policy.table
         env = make()
         observation, info = env.reset(seed=0)
         prefix: list[int] = []

@@ -5,8 +5,8 @@ with the same network and hyperparameters in two ways:
 
 * bare: Stable-Baselines3's own ``DQN`` / ``A2C`` on ``AssemblySequenceEnv`` (penalize mode,
   no masks), no episode logger, no callback;
-* ours: ``hrc_asp.policies`` trainers (``train_dqn`` / ``train_a2c``): the shared
-  ``EpisodeLogger`` wrapper, the episode-budget callback and action masking.
+* ours: ``hrc_asp.train("dqn" | "a2c", ...)``: the shared ``EpisodeLogger`` wrapper, the
+  episode-budget callback and action masking.
 
 ``overhead = ours / bare - 1`` on the median wall time per step; the goal is at most 10 %.
 Negative means our stack is faster (its masked DQN, for example, evaluates the behaviour
@@ -27,22 +27,16 @@ import time
 import torch
 from stable_baselines3 import A2C, DQN
 
+import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.policies import get_algorithm
-from hrc_asp.policies.a2c import A2C_DEFAULTS, train_a2c
-from hrc_asp.policies.dqn import DEFAULTS as DQN_DEFAULTS
-from hrc_asp.policies.dqn import train_dqn
+from hrc_asp.policies import get_learner
 from hrc_asp.policies.sb3_policy import ACTIVATIONS
 
 SEED = 0
 
 
-def _hp(name: str, defaults: dict) -> dict:
-    return {**defaults, **get_algorithm(name).hyperparameters()}
-
-
 def bare_dqn(steps: int) -> None:
-    hp = _hp("dqn", DQN_DEFAULTS)
+    hp = get_learner("dqn").defaults
     model = DQN("MlpPolicy", AssemblySequenceEnv(invalid_action="penalize"),
                 learning_rate=hp["learning_rate"], buffer_size=hp["buffer_size"],
                 learning_starts=hp["learning_starts"], batch_size=hp["batch_size"],
@@ -60,7 +54,7 @@ def bare_dqn(steps: int) -> None:
 
 
 def bare_a2c(steps: int) -> None:
-    hp = _hp("a2c", A2C_DEFAULTS)
+    hp = get_learner("a2c").defaults
     model = A2C("MlpPolicy", AssemblySequenceEnv(invalid_action="penalize"),
                 learning_rate=hp["learning_rate"], n_steps=hp["n_steps"], gamma=hp["gamma"],
                 gae_lambda=hp["gae_lambda"], ent_coef=hp["ent_coef"], vf_coef=hp["vf_coef"],
@@ -71,10 +65,8 @@ def bare_a2c(steps: int) -> None:
     model.learn(total_timesteps=steps)
 
 
-def ours(trainer, steps: int) -> None:
-    factory = functools.partial(AssemblySequenceEnv, "airplane", invalid_action="raise")
-    name = "dqn" if trainer is train_dqn else "a2c"
-    trainer(factory, SEED, steps // 8, get_algorithm(name).hyperparameters())
+def ours(name: str, steps: int) -> None:
+    hrc_asp.train(name, "airplane", episodes=steps // 8, seed=SEED)
 
 
 def timed(run, steps: int) -> float:
@@ -90,8 +82,8 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     steps = args.episodes * 8
-    pairs = {"dqn": (bare_dqn, functools.partial(ours, train_dqn)),
-             "a2c": (bare_a2c, functools.partial(ours, train_a2c))}
+    pairs = {"dqn": (bare_dqn, functools.partial(ours, "dqn")),
+             "a2c": (bare_a2c, functools.partial(ours, "a2c"))}
     print(f"{steps} steps per measurement, {args.repeats} interleaved repeats, median reported,"
           f" torch {torch.__version__}, 1 thread")
     print(f"{'algorithm':10} {'bare us/step':>13} {'ours us/step':>13} {'overhead':>9}  goal")

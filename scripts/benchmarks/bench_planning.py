@@ -36,15 +36,15 @@ import numpy as np  # noqa: E402
 
 from hrc_asp import generate  # noqa: E402
 from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv  # noqa: E402
+from hrc_asp.policies.model_based import ModelBased  # noqa: E402
 from hrc_asp.policies.model_based import learner as learner_module  # noqa: E402
-from hrc_asp.policies.model_based import train_model_based  # noqa: E402
 
 
 def planning_times(problem: Any, seed: int, episodes: int) -> tuple[list[float], bool]:
     """Seconds spent planning in each episode after the first, and whether a warning said
     that beam search replaced the exact DP."""
     times: list[float] = []
-    original = learner_module._Learner.next_plan
+    original = learner_module._Belief.next_plan
 
     def timed(self: Any) -> list[int] | None:
         start = time.perf_counter()
@@ -53,14 +53,13 @@ def planning_times(problem: Any, seed: int, episodes: int) -> tuple[list[float],
             times.append(time.perf_counter() - start)
         return result
 
-    learner_module._Learner.next_plan = timed  # type: ignore[method-assign]
+    learner_module._Belief.next_plan = timed  # type: ignore[method-assign]
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            train_model_based(lambda: AssemblySequenceEnv(problem, invalid_action="raise"), seed,
-                              episodes, None)
+            ModelBased(problem, seed).learn(episodes)
     finally:
-        learner_module._Learner.next_plan = original  # type: ignore[method-assign]
+        learner_module._Belief.next_plan = original  # type: ignore[method-assign]
     return times, any("beam search" in str(w.message) for w in caught)
 
 

@@ -13,7 +13,7 @@ import argparse
 import gymnasium as gym
 
 import hrc_asp
-from hrc_asp.policies import get_algorithm, rollout
+from hrc_asp.policies import rollout
 
 
 def main() -> None:
@@ -25,15 +25,9 @@ def main() -> None:
     best = hrc_asp.solve("airplane")
     print(f"exact: {best.best_wanted_time:g} t.u., sequence {list(best.best_wanted_sequence)}")
 
-    algorithm = get_algorithm("qlearning")
-
-    def make_env() -> gym.Env:
-        return gym.make("hrc_asp/AssemblySequence-v0", problem="airplane",
-                        invalid_action=algorithm.invalid_action)
-
-    result = algorithm.load_trainer()(make_env, args.seed, args.episodes,
-                                      algorithm.hyperparameters())
-    final = rollout(result.policy, make_env(), seed=args.seed)
+    result = hrc_asp.train("qlearning", "airplane", episodes=args.episodes, seed=args.seed)
+    env = gym.make("hrc_asp/AssemblySequence-v0", problem="airplane")
+    final = rollout(result.policy, env, seed=args.seed)
     time = final["deterministic_time"]
     gap = 100 * (time - best.best_wanted_time) / best.best_wanted_time
     unwanted = sum(record.unwanted for record in result.records)
