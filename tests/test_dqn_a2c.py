@@ -1,5 +1,6 @@
-"""DQN, A2C and PPO with action masks: they learn, never act invalidly, repeat, save and load;
-the MaskablePPO configuration performs SB3's A2C update; DQN's masks hold everywhere."""
+"""DQN, A2C and PPO with action masks: they learn, never act invalidly, save and load; the
+MaskablePPO configuration performs SB3's A2C update; DQN's masks hold everywhere. (What every
+learner promises, the same seed giving the same log among it, is in ``test_learners.py``.)"""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ from stable_baselines3 import A2C
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.policies import get_algorithm, load_policy, rollout
-from hrc_asp.policies.a2c import A2C_DEFAULTS, a2c_model_kwargs
+from hrc_asp.policies import load_policy, rollout
+from hrc_asp.policies.a2c import A2C as A2CLearner
+from hrc_asp.policies.a2c import a2c_model_kwargs
 from hrc_asp.policies.actor_critic import MaskedActorCriticPolicy
-from hrc_asp.policies.baselines import train_random
 from hrc_asp.policies.dqn import MaskedDQN
 from hrc_asp.policies.masking import INVALID_Q, ObservationMask, prerequisite_matrix
 
@@ -35,24 +37,15 @@ def one_thread():
     th.set_num_threads(threads)
 
 
-def factory(stochastic: bool = False, invalid_action: str = "raise"):
-    return lambda: AssemblySequenceEnv("airplane", stochastic=stochastic,
-                                       invalid_action=invalid_action)
-
-
-def train(name: str, episodes: int, seed: int = 0, invalid_action: str = "raise", **overrides):
-    algorithm = get_algorithm(name)
-    hyperparameters = {**algorithm.hyperparameters(), **overrides}
-    return algorithm.load_trainer()(factory(invalid_action=invalid_action), seed, episodes,
-                                    hyperparameters)
+def factory():
+    return lambda: AssemblySequenceEnv("airplane", invalid_action="raise")
 
 
 @pytest.fixture(scope="module")
 def runs():
-    # "penalize": an invalid action would be counted in the log (and cost -1), not raised, so
-    # the masks are checked by counting; with valid actions only it is the "raise" run.
-    return {name: train(name, EPISODES[name], invalid_action="penalize",
-                        **SHORT_RUN.get(name, {})) for name in ALGORITHMS}
+    # Each learner's own environment raises on an invalid action: a finished run took none.
+    return {name: hrc_asp.train(name, "airplane", episodes=EPISODES[name],
+                                **SHORT_RUN.get(name, {})) for name in ALGORITHMS}
 
 
 def summary(records):
@@ -66,19 +59,11 @@ def test_learns_better_than_random_and_never_acts_invalidly(runs, name):
     assert len(result.records) == EPISODES[name]
     assert all(r.invalid_actions == 0 and r.finished and r.steps == 8 for r in result.records)
     time, unwanted = summary(result.records)
-    random_time, random_unwanted = summary(train_random(factory(), 0, EPISODES[name]).records)
+    random_time, random_unwanted = summary(
+        hrc_asp.train("random", "airplane", episodes=EPISODES[name]).records)
     margin = 0.5 if name == "dqn" else 1.0  # 1-step DQN learns little here (dqn.toml says why)
     assert time < random_time - margin, (time, random_time)
     assert unwanted < random_unwanted, (unwanted, random_unwanted)
-
-
-@pytest.mark.parametrize("name", ALGORITHMS)
-def test_same_seed_same_records(name):
-    first = train(name, 150, seed=3, **({"learning_starts": 200} if name == "dqn" else {}))
-    second = train(name, 150, seed=3, **({"learning_starts": 200} if name == "dqn" else {}))
-    assert first.records == second.records
-    other = train(name, 150, seed=4, **({"learning_starts": 200} if name == "dqn" else {}))
-    assert other.records != first.records
 
 
 @pytest.mark.parametrize("name", ALGORITHMS)
@@ -92,14 +77,8 @@ def test_save_load_rollout_gives_a_feasible_sequence(runs, name, tmp_path):
     assert rollout(policy, env, seed=0)["sequence"] == info["sequence"]  # same greedy policy
 
 
-@pytest.mark.parametrize("name", ALGORITHMS)
-def test_unknown_hyperparameter_is_an_error(name):
-    with pytest.raises(ValueError, match="'no_such_key'"):
-        get_algorithm(name).load_trainer()(factory(), 0, 1, {"no_such_key": 1})
-
-
 def test_stochastic_setting_runs():
-    result = get_algorithm("a2c").load_trainer()(factory(stochastic=True), 0, 300)
+    result = hrc_asp.train("a2c", "airplane", episodes=300, setting="stochastic")
     assert len(result.records) == 300
     assert any(r.assembly_time != r.deterministic_time for r in result.records)
 
@@ -107,7 +86,7 @@ def test_stochastic_setting_runs():
 # ---------------------------------------------------------------- A2C is MaskablePPO's update
 def test_configured_maskable_ppo_performs_the_a2c_update():
     """Same weights, same rollout: one update of SB3's A2C and of our MaskablePPO agree."""
-    hp = {**A2C_DEFAULTS, "n_steps": 24, "ent_coef": 0.01, "gamma": 0.95}
+    hp = {**A2CLearner.defaults, "n_steps": 24, "ent_coef": 0.01, "gamma": 0.95}
     kwargs = a2c_model_kwargs(hp)
     net = {"net_arch": hp["net_arch"], "activation_fn": th.nn.Tanh, "ortho_init": True}
     env = DummyVecEnv([factory()])

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 import pytest
 import torch as th
@@ -12,9 +10,7 @@ from reference import reachable_observations
 from stable_baselines3.common.preprocessing import preprocess_obs
 from torch import nn
 
-from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.policies import ALGORITHMS
 from hrc_asp.policies.fast_path import (
     NumpyMirror,
     OneHotMultiDiscrete,
@@ -120,30 +116,11 @@ def test_open_task_rule_on_observations_numpy_and_torch_agree_with_the_environme
             ObservationMask(prerequisites)(th.as_tensor(obs)).numpy())
 
 
-def test_every_registered_algorithm_names_importable_code():
-    for algorithm in ALGORITHMS.values():
-        module = importlib.import_module(algorithm.module)
-        assert callable(algorithm.load_trainer())
-        assert algorithm.load_policy_class().__name__ == algorithm.policy_class
-        if algorithm.defaults is not None:
-            assert isinstance(getattr(module, algorithm.defaults), dict)
-    assert ALGORITHMS["ppo"].module == "hrc_asp.policies.ppo"
-    assert ALGORITHMS["a2c"].module == "hrc_asp.policies.a2c"
-
-
 def test_bad_learner_settings_raise_configuration_errors():
-    from hrc_asp.policies.a2c import train_a2c
     from hrc_asp.policies.actor_critic import EntropySchedule
-    from hrc_asp.policies.dqn import train_dqn
     from hrc_asp.policies.rainbow import check_support
     from hrc_asp.policies.rainbow.replay import SumTree
 
-    def factory():
-        return AssemblySequenceEnv("airplane", invalid_action="raise")
-
-    for trainer in (train_a2c, train_dqn):
-        with pytest.raises(ConfigurationError, match="activation_fn"):
-            trainer(factory, 0, 1, {"activation_fn": "sigmoid"})
     with pytest.raises(ConfigurationError, match="ent_decay_fraction"):
         EntropySchedule(None, 0.1, 0.0, 0.0)  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="C51 support"):

@@ -15,9 +15,9 @@ from hrc_asp import AssemblyProblem, PositionRule, Task, generate, solve
 from hrc_asp.cli import main
 from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv
 from hrc_asp.errors import PolicyFileError, ProblemWarning
-from hrc_asp.policies import get_algorithm, load_policy, rollout
-from hrc_asp.policies.baselines import train_random
-from hrc_asp.policies.model_based import ModelBasedPolicy, train_model_based
+from hrc_asp.policies import load_policy, rollout
+from hrc_asp.policies.baselines import RandomBaseline
+from hrc_asp.policies.model_based import ModelBased, ModelBasedPolicy
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
 from hrc_asp.problem.io import load_problem
@@ -77,21 +77,15 @@ def test_the_guard_refuses_a_reader_outside_the_environment():
 
 def test_it_learns_without_reading_the_problem():
     readers: list[str] = []
-    result = train_model_based(lambda: guarded_airplane(readers), 0, 100, None)
+    result = ModelBased(lambda: guarded_airplane(readers), 0).learn(100)
     assert readers == []
     assert len(result.records) == 100 and all(r.finished for r in result.records)
     times = np.array([r.deterministic_time for r in result.records])
     unwanted = np.array([r.unwanted for r in result.records])
     assert times[80:].mean() <= BEST_AIRPLANE * 1.01
     assert unwanted[80:].sum() <= 1 and unwanted.sum() <= 10
-    floor = train_random(airplane_env, 0, 100, None)
+    floor = RandomBaseline(airplane_env, 0).learn(100)
     assert times[50:].mean() < np.mean([r.deterministic_time for r in floor.records[50:]]) - 2
-
-
-def test_the_same_seed_gives_the_same_records():
-    first = train_model_based(airplane_env, 3, 30, None).records
-    assert first == train_model_based(airplane_env, 3, 30, None).records
-    assert first != train_model_based(airplane_env, 4, 30, None).records
 
 
 def test_the_planner_finds_the_best_wanted_sequence_of_a_known_model():
@@ -138,7 +132,7 @@ def test_broken_rules_and_the_belief():
 
 
 def test_a_saved_policy_acts_the_same_after_loading(tmp_path):
-    result = train_model_based(airplane_env, 1, 60, None)
+    result = ModelBased(airplane_env, 1).learn(60)
     folder = result.policy.save(tmp_path / "policy")
     loaded = load_policy(folder)
     assert isinstance(loaded, ModelBasedPolicy)
@@ -154,11 +148,10 @@ def test_the_commands_train_and_sequence(tmp_path, capsys):
     assert main(["sequence", str(folder), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert "sequence" in json.dumps(doc)
-    assert get_algorithm("model-based").invalid_action == "raise"
 
 
 def _saved(tmp_path) -> tuple[Any, dict[str, Any]]:
-    result = train_model_based(airplane_env, 0, 5, None)
+    result = ModelBased(airplane_env, 0).learn(5)
     folder = result.policy.save(tmp_path / "p")
     return folder, json.loads((folder / "policy.json").read_text())
 
@@ -205,9 +198,9 @@ def test_a_malformed_model_file_is_refused(tmp_path, change):
 def test_a_problem_where_every_sequence_is_unwanted_ends_each_episode_and_says_so(tmp_path):
     problem = AssemblyProblem("all unwanted", (Task(1, "a", 1.0, 1), Task(2, "b", 2.0, 2)), 1.0,
                               preferences=(PositionRule(1, 1), PositionRule(2, 1)))
-    with pytest.warns(ProblemWarning, match="no wanted sequence"):
-        result = train_model_based(
-            lambda: AssemblySequenceEnv(problem, invalid_action="raise"), 0, 12, None)
+    with pytest.warns(ProblemWarning, match="no wanted sequence") as caught:
+        result = ModelBased(problem, 0).learn(12)
+    assert caught[0].filename == __file__  # it names the line that called learn()
     assert len(result.records) == 12
     assert all(r.finished and r.unwanted for r in result.records)
     assert result.policy.found_wanted is False
@@ -220,11 +213,11 @@ def test_a_problem_too_large_for_the_dp_is_planned_by_beam_search_with_a_warning
     problem = generate(12, 0, n_preferences=3)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = train_model_based(
-            lambda: AssemblySequenceEnv(problem, invalid_action="raise"), 0, 20,
-            {"max_states": 8, "beam_width": 4})
-    messages = [str(w.message) for w in caught if issubclass(w.category, ProblemWarning)]
+        result = ModelBased(problem, 0, max_states=8, beam_width=4).learn(20)
+    warned = [w for w in caught if issubclass(w.category, ProblemWarning)]
+    messages = [str(w.message) for w in warned]
     assert len(messages) == 1 and "beam search" in messages[0]
+    assert warned[0].filename == __file__  # it names the line that called learn()
     assert len(result.records) == 20 and all(r.finished for r in result.records)
     # the plans follow the learned model: a few episodes in, sequences repeat or improve
     times = [r.deterministic_time for r in result.records]

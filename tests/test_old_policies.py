@@ -9,7 +9,6 @@ gave when it was saved.
 
 from __future__ import annotations
 
-import functools
 import json
 import re
 import shutil
@@ -29,7 +28,7 @@ from hrc_asp.hrc.controllers import (
     save_hrc_policy,
 )
 from hrc_asp.hrc.training import train_robot
-from hrc_asp.policies import get_algorithm, load_policy
+from hrc_asp.policies import load_policy
 from hrc_asp.policies.baselines import RandomPolicy
 from hrc_asp.policies.saved import (
     LEGACY_HRC_FILE,
@@ -147,8 +146,7 @@ def test_sequence_of_an_hrc_policy_says_what_it_is(capsys):
 def fresh(tmp_path_factory) -> tuple[Path, Path]:
     """A freshly saved single-agent (A2C) policy and HRC robot policy (tiny budgets)."""
     tmp = tmp_path_factory.mktemp("fresh")
-    factory = functools.partial(AssemblySequenceEnv, "airplane", invalid_action="raise")
-    single = get_algorithm("a2c").load_trainer()(factory, 0, 10, {}).policy.save(tmp / "a2c")
+    single = hrc_asp.train("a2c", "airplane", episodes=10).policy.save(tmp / "a2c")
     model = train_robot("airplane", 64, seed=0,
                         hyperparameters={"n_steps": 32, "batch_size": 32, "n_epochs": 1})
     hrc = save_hrc_policy(model, tmp / "robot", {"problem": "airplane", "mode": "robot"})

@@ -27,8 +27,8 @@ from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies import load_policy, rollout
-from hrc_asp.policies.baselines import train_greedy
-from hrc_asp.policies.qlearning import QTablePolicy, train_qlearning
+from hrc_asp.policies.baselines import GreedyBaseline
+from hrc_asp.policies.qlearning import QLearning, QTablePolicy
 from hrc_asp.policies.saved import POLICY_FILE
 from hrc_asp.problem.validation import MAX_TASKS
 
@@ -41,12 +41,12 @@ def _env(problem="airplane", **options):
 
 @functools.cache
 def _qlearning(history: bool = False):
-    return train_qlearning(_env(observe_history=history), 0, 300).policy
+    return QLearning(_env(observe_history=history)).learn(300).policy
 
 
 @functools.cache
 def _greedy():
-    return train_greedy(_env(), 0, 2).policy
+    return GreedyBaseline(_env()).learn(2).policy
 
 
 def _saved(tmp_path: Path, kind: str = "q", history: bool = False) -> Path:

@@ -12,8 +12,8 @@ import pytest
 
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.policies import get_algorithm
 from hrc_asp.policies.baselines import state_key
+from hrc_asp.policies.qlearning import QLearning
 from hrc_asp.seeding import trial_seeds
 
 SEED = 3
@@ -21,11 +21,8 @@ SEED = 3
 
 def train(problem: hrc_asp.AssemblyProblem, episodes: int, **given: float):
     """Q-Learning on ``problem`` (deterministic, masked) with ``given`` over the defaults."""
-    algorithm = get_algorithm("qlearning")
-    hp = algorithm.merged_hyperparameters(given)
-    result = algorithm.load_trainer()(
-        lambda: AssemblySequenceEnv(problem, invalid_action="raise"), SEED, episodes, hp)
-    return result, hp
+    result = QLearning(problem, SEED, **given).learn(episodes)
+    return result, result.hyperparameters
 
 
 def replay(problem: hrc_asp.AssemblyProblem, result, hp, greedy_from: int | None = None,

@@ -9,19 +9,17 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
+import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.policies import get_algorithm, load_policy, rollout
-from hrc_asp.policies.baselines import train_random
+from hrc_asp.policies import load_policy, rollout
 from hrc_asp.policies.masking import INVALID_Q, prerequisite_matrix
 from hrc_asp.policies.rainbow import (
-    DEFAULTS,
     NumpyActor,
+    Rainbow,
+    RainbowMasked,
     RainbowQNetwork,
     categorical_projection,
     dueling_aggregate,
-    rainbow_hyperparameters,
-    train_rainbow,
-    train_rainbow_masked,
 )
 from hrc_asp.policies.rainbow.noisy import NoisyLinear
 from hrc_asp.policies.rainbow.replay import (
@@ -280,17 +278,12 @@ def test_numpy_actor_matches_the_network(masked, parts):
 
 def test_hyperparameters():
     with pytest.raises(ValueError, match="'learnign_rate'"):
-        rainbow_hyperparameters({"learnign_rate": 1e-3})
-    for name in ("rainbow", "rainbow-masked"):
-        study = get_algorithm(name).hyperparameters()
-        assert study, f"{name}.toml has no [params]"
-        assert set(study) <= set(DEFAULTS)
-        rainbow_hyperparameters(study)
-
-
-def test_unmasked_rainbow_refuses_a_raising_env():
-    with pytest.raises(ValueError, match="penalize"):
-        train_rainbow(raise_env, 0, 5, TINY)
+        Rainbow.merged_hyperparameters({"learnign_rate": 1e-3})
+    # The two agents differ only where invalid actions change the returns and the exploration
+    # (hrc_asp.policies.rainbow.defaults says why).
+    assert Rainbow.defaults.keys() == RainbowMasked.defaults.keys()
+    assert {key for key, value in Rainbow.defaults.items()
+            if RainbowMasked.defaults[key] != value} == {"v_min", "sigma0", "gamma"}
 
 
 @pytest.mark.parametrize("switch", [
@@ -300,22 +293,15 @@ def test_unmasked_rainbow_refuses_a_raising_env():
      "distributional": False, "noisy": False},
 ], ids=["double", "prioritized", "dueling", "n_steps", "distributional", "noisy", "all"])
 def test_each_part_can_be_switched_off(switch):
-    result = train_rainbow_masked(raise_env, 1, 40, {**TINY, **switch})
+    result = RainbowMasked(raise_env, 1, **{**TINY, **switch}).learn(40)
     model = result.policy.model
     assert len(result.records) == 40 and model._n_updates > 0
-    assert result.hyperparameters == {**DEFAULTS, **TINY, **switch}
+    assert result.hyperparameters == {**RainbowMasked.defaults, **TINY, **switch}
     if switch.get("noisy", True):
         assert model.exploration_rate == 0.0  # noisy nets explore, not epsilon
     else:
         assert 0.0 < model.exploration_rate <= 1.0
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
-
-
-def test_same_seed_same_records():
-    first = train_rainbow(penalize_env, 3, 30, TINY).records
-    second = train_rainbow(penalize_env, 3, 30, TINY).records
-    assert first == second
-    assert train_rainbow(penalize_env, 4, 30, TINY).records != first
 
 
 # ---------------------------------------------------------------------------- learning
@@ -326,19 +312,14 @@ EPISODES = 2000
 
 @pytest.fixture(scope="module")
 def random_records():
-    return train_random(raise_env, 0, EPISODES).records
+    return hrc_asp.train("random", "airplane", episodes=EPISODES).records
 
 
 @pytest.fixture(scope="module")
 def trained():
-    return {
-        "rainbow": train_rainbow(penalize_env, 0, EPISODES, get_algorithm("rainbow")
-                                 .hyperparameters()),
-        # "penalize": an invalid action would be counted in the log, not raised (the masked
-        # agent's actions are all valid, so this is the "raise" run)
-        "rainbow-masked": train_rainbow_masked(penalize_env, 0, EPISODES,
-                                               get_algorithm("rainbow-masked").hyperparameters()),
-    }
+    # Each in its own environment: the masked agent's raises on an invalid action.
+    return {name: hrc_asp.train(name, "airplane", episodes=EPISODES)
+            for name in ("rainbow", "rainbow-masked")}
 
 
 def _late_time(records) -> float:

@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 import torch as th
 
-from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.policies import get_algorithm
-from hrc_asp.policies.rainbow import (
-    n_step_return_bounds,
-    rainbow_hyperparameters,
-    train_rainbow,
-    train_rainbow_masked,
-)
+from hrc_asp.policies import get_learner
+from hrc_asp.policies.rainbow import Rainbow, RainbowMasked, n_step_return_bounds
 
 th.set_num_threads(1)
 
@@ -25,7 +19,7 @@ def lowest_unmasked_return(n_steps: int, gamma: float, penalty: float = -1.0) ->
 
 @pytest.mark.parametrize("name", ["rainbow", "rainbow-masked"])
 def test_the_study_support_covers_the_n_step_returns(name):
-    hp = rainbow_hyperparameters(get_algorithm(name).hyperparameters())
+    hp = get_learner(name).defaults
     low = -1.0 if name == "rainbow-masked" else lowest_unmasked_return(hp["n_steps"],
                                                                         hp["gamma"])
     assert hp["v_min"] <= low, (hp["v_min"], low)
@@ -35,16 +29,10 @@ def test_the_study_support_covers_the_n_step_returns(name):
         pytest.approx((low, 1.0))
 
 
-def test_the_default_support_covers_the_unmasked_n_step_returns():
-    hp = rainbow_hyperparameters()
-    assert hp["v_min"] <= lowest_unmasked_return(hp["n_steps"], hp["gamma"])
-
-
 def test_buffered_n_step_returns_lie_in_the_support():
     """A short unmasked run (mostly random actions, many penalties): nothing is clipped."""
-    hp = {**get_algorithm("rainbow").hyperparameters(), "learning_starts": 2000,
-          "buffer_size": 4000, "net_arch": [16], "head_arch": [16]}
-    result = train_rainbow(lambda: AssemblySequenceEnv(invalid_action="penalize"), 0, 60, hp)
+    result = Rainbow("airplane", learning_starts=2000, buffer_size=4000, net_arch=[16],
+                     head_arch=[16]).learn(60)
     model = result.policy.model
     buffer = model.replay_buffer
     size = buffer.buffer_size if buffer.full else buffer.pos
@@ -59,11 +47,8 @@ def test_buffered_n_step_returns_lie_in_the_support():
 
 def test_a_support_too_narrow_for_the_penalties_is_refused():
     with pytest.raises(ValueError, match=r"v_min = -2\.0, .* -7\.7"):
-        train_rainbow(lambda: AssemblySequenceEnv(invalid_action="penalize"), 0, 2,
-                      {"v_min": -2.0, "n_steps": 8, "gamma": 0.99})
+        Rainbow("airplane", v_min=-2.0, n_steps=8, gamma=0.99).learn(2)
     with pytest.raises(ValueError, match=r"v_max = 0\.5"):
-        train_rainbow_masked(lambda: AssemblySequenceEnv(invalid_action="raise"), 0, 2,
-                             {"v_min": -2.0, "v_max": 0.5})
+        RainbowMasked("airplane", v_min=-2.0, v_max=0.5).learn(2)
     # without C51 there is no support to check
-    train_rainbow(lambda: AssemblySequenceEnv(invalid_action="penalize"), 0, 2,
-                  {"v_min": -2.0, "distributional": False, "learning_starts": 10})
+    Rainbow("airplane", v_min=-2.0, distributional=False, learning_starts=10).learn(2)

@@ -11,7 +11,6 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
 from hrc_asp.experiments import runner, study
 from hrc_asp.experiments.figures import sequence_time_bins
@@ -129,11 +128,6 @@ def test_a_record_without_a_checksum_vouches_only_where_the_study_allows_it(tmp_
     assert len(recorded_logs(tmp_path, parse, unchecked_length="length")[0]) == 1
     log.write_text("".join(log.read_text().splitlines(keepends=True)[:2]))
     assert recorded_logs(tmp_path, parse, unchecked_length="length")[1] == [log.name]
-
-
-def test_make_env_builds_the_studys_environment():
-    env = study.make_env("airplane", False, "raise")
-    assert isinstance(env, AssemblySequenceEnv) and env.invalid_action == "raise"
 
 
 @pytest.mark.parametrize("make", [

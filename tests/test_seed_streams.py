@@ -3,7 +3,8 @@
 Gymnasium's ``np_random`` for ``reset(seed=s)`` is the generator ``numpy.random.default_rng(s)``
 gives, so a learner seeded with the trial seed itself would draw the environment's numbers.
 These tests record the seed of every seeded reset and the initial state of every generator a
-learner creates, and check that no two of them coincide; and that the same seed still repeats.
+learner creates, and check that no two of them coincide (that the same seed still repeats is
+``test_learners.py``'s).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.hrc.training import PAIR_COPIES, train_joint, train_robot
-from hrc_asp.policies import get_algorithm
+from hrc_asp.policies import get_learner
 
 th.set_num_threads(1)
 
@@ -79,13 +80,11 @@ def env_words(seed: int) -> list[int]:
 
 
 def train(name: str, seed: int, episodes: int = 30, stochastic: bool = True):
-    algorithm = get_algorithm(name)
-    mode = "penalize" if name == "rainbow" else "raise"
+    learner = get_learner(name)
     seeds: list[int] = []
-    hyperparameters = {**algorithm.hyperparameters(), **SHORT[name]}
-    result = algorithm.load_trainer()(
-        lambda: RecordingEnv(seeds, stochastic=stochastic, invalid_action=mode), seed, episodes,
-        hyperparameters)
+    result = learner(lambda: RecordingEnv(seeds, stochastic=stochastic,
+                                          invalid_action=learner.invalid_action),
+                     seed, **SHORT[name]).learn(episodes)
     assert len(seeds) == 1, seeds  # one seeded reset; later ones continue the stream
     return result, seeds[0]
 
@@ -120,14 +119,6 @@ def test_different_trial_seeds_share_no_stream(name, generators):
     learner4 = [first_words(g) for g in generators]
     streams = [env_words(env3), env_words(env4), *learner3, *learner4]
     assert len({tuple(s) for s in streams}) == len(streams)
-
-
-@pytest.mark.parametrize("name", ["qlearning", "random", "a2c"])
-def test_same_seed_same_log(name):
-    first, _ = train(name, 5)
-    second, _ = train(name, 5)
-    assert first.records == second.records
-    assert train(name, 6)[0].records != first.records
 
 
 # ---------------------------------------------------------------- human-robot training

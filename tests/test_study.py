@@ -15,16 +15,15 @@ from hrc_asp.experiments.metrics import moving_average, summarize, trial_metrics
 from hrc_asp.experiments.report import write_report
 from hrc_asp.experiments.runner import signature_of, trial_paths
 from hrc_asp.experiments.study import StudyConfig, run_study
-from hrc_asp.policies import get_algorithm, load_policy, rollout
-from hrc_asp.policies.baselines import train_greedy, train_random
-from hrc_asp.policies.qlearning import train_qlearning
+from hrc_asp.policies import get_learner, load_policy, rollout
+from hrc_asp.policies.baselines import GreedyBaseline, RandomBaseline
+from hrc_asp.policies.qlearning import QLearning
 
 TINY = StudyConfig(algorithms=("qlearning", "random"), seeds=(0, 1), episodes=150)
 
 
-def airplane_env(invalid_action: str = "raise", stochastic: bool = False):
-    return functools.partial(AssemblySequenceEnv, "airplane", invalid_action=invalid_action,
-                             stochastic=stochastic)
+def airplane_env():
+    return functools.partial(AssemblySequenceEnv, "airplane", invalid_action="raise")
 
 
 def logs_of(folder):
@@ -105,10 +104,10 @@ def test_qlearning_learns_beyond_random():
     episodes, late = 1500, slice(-300, None)
     learned_times, random_times, learned_unwanted, random_unwanted = [], [], 0, 0
     for seed in range(3):
-        # "penalize": an invalid action would be counted (under "raise" it would stop the run).
-        learned = train_qlearning(airplane_env("penalize"), seed, episodes,
-                                  {"epsilon_decay_fraction": 0.53, "learning_rate": 0.3})
-        floor = train_random(airplane_env(), seed, episodes)
+        # Its environment raises on an invalid action: a finished run took none.
+        learned = QLearning("airplane", seed, epsilon_decay_fraction=0.53,
+                            learning_rate=0.3).learn(episodes)
+        floor = RandomBaseline("airplane", seed).learn(episodes)
         assert len(learned.records) == episodes
         assert sum(r.invalid_actions for r in learned.records) == 0
         learned_times += [r.deterministic_time for r in learned.records[late]]
@@ -120,13 +119,13 @@ def test_qlearning_learns_beyond_random():
 
 
 def test_baselines_and_policy_round_trip(tmp_path):
-    greedy = train_greedy(airplane_env(), 0, 5)
+    greedy = GreedyBaseline("airplane").learn(5)
     # Quickest task first: 8 (9) < 1 (10) < 7 (11); then 1 (10); 4 (6); 2 (7 - 0.5 = 6.5);
     # 3 and 6 tie at 7 (lowest index first); 6 (7); 5 (12) < 7 (11 + 1 + change 2 = 14); 7.
     # 9 + 10 + 6 + 6.5 + 7 + 7 + 12 + 14 = 71.5.
     assert {r.sequence for r in greedy.records} == {(8, 1, 4, 2, 3, 6, 5, 7)}
     assert greedy.records[0].deterministic_time == 71.5
-    learned = train_qlearning(airplane_env(), 3, 300)
+    learned = QLearning("airplane", 3).learn(300)
     for result in (greedy, learned):
         folder = result.policy.save(tmp_path / result.algorithm)
         loaded = load_policy(folder)
@@ -138,7 +137,7 @@ def test_baselines_and_policy_round_trip(tmp_path):
 def test_qlearning_with_history_keys_its_table_on_the_full_state(tmp_path):
     factory = functools.partial(AssemblySequenceEnv, "airplane", invalid_action="raise",
                                 observe_history=True)
-    result = train_qlearning(factory, 0, 200)
+    result = QLearning(factory).learn(200)
     assert {len(key) for key in result.policy.table} == {4}  # done, tool, last, broken
     loaded = load_policy(result.policy.save(tmp_path / "q"))
     assert loaded.table.keys() == result.policy.table.keys()
@@ -147,8 +146,6 @@ def test_qlearning_with_history_keys_its_table_on_the_full_state(tmp_path):
 
 
 def test_history_trials_are_separate_and_the_signature_hashes_the_trials_facts():
-    from hrc_asp.policies.qlearning import DEFAULTS
-
     paper = StudyConfig(algorithms=("qlearning",), seeds=(0,), episodes=150).trials()[0]
     history = StudyConfig(algorithms=("qlearning",), seeds=(0,), episodes=150,
                           observe_history=True).trials()[0]
@@ -157,11 +154,11 @@ def test_history_trials_are_separate_and_the_signature_hashes_the_trials_facts()
     facts = paper.signature_facts()
     assert "observe_history" not in facts and history.signature_facts()["observe_history"]
     assert {k: facts[k] for k in ("algorithm", "version", "setting", "seed", "episodes")} == {
-        "algorithm": "qlearning", "version": get_algorithm("qlearning").version,
+        "algorithm": "qlearning", "version": get_learner("qlearning").version,
         "setting": "deterministic", "seed": 0, "episodes": 150}
-    # The trainer's defaults, the study's TOML over them.
-    assert facts["hyperparameters"].keys() == DEFAULTS.keys()
-    assert facts["hyperparameters"]["learning_rate"] == 0.3 != DEFAULTS["learning_rate"]
+    # The learner's defaults: the study's values.
+    assert facts["hyperparameters"] == QLearning.defaults
+    assert facts["hyperparameters"]["learning_rate"] == 0.3
     # The problem as data (no TOML writer's bytes), without the team data.
     assert facts["problem"]["problem"]["name"] == "airplane"
     assert [t["id"] for t in facts["problem"]["tasks"]] == list(range(1, 9))
@@ -171,11 +168,6 @@ def test_history_trials_are_separate_and_the_signature_hashes_the_trials_facts()
     assert signature_of({"seed": 0, "algorithm": "qlearning", "x": [1.5, None]}) == \
         hashlib.sha256(b'{"algorithm": "qlearning", "seed": 0, "x": [1.5, null]}'
                        ).hexdigest()[:16] == "720997507df1cf69"
-
-
-def test_unknown_hyperparameter_is_an_error():
-    with pytest.raises(ValueError, match="learning_rat"):
-        train_qlearning(airplane_env(), 0, 10, {"learning_rat": 0.1})
 
 
 def test_cli_reproduce_train_sequence_plot(tmp_path, capsys):
@@ -210,10 +202,3 @@ def test_cli_study_commands_reject_bad_input(argv, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.strip()
-
-
-def test_registry_knows_every_algorithm_and_its_mask_mode():
-    assert get_algorithm("rainbow").invalid_action == "penalize"
-    assert get_algorithm("rainbow-masked").invalid_action == "raise"
-    with pytest.raises(ValueError, match="known"):
-        get_algorithm("sarsa")

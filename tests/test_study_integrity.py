@@ -18,7 +18,7 @@ from hrc_asp.experiments.metrics import TrialLog, summarize, trial_metrics
 from hrc_asp.experiments.report import markdown_table, summary_csv, write_report
 from hrc_asp.experiments.runner import trial_paths
 from hrc_asp.experiments.study import StudyConfig, Trial, read_trials, run_study
-from hrc_asp.policies import ALGORITHMS, get_algorithm
+from hrc_asp.policies import get_learner
 from hrc_asp.problem.io import load_problem, problem_from_dict, problem_to_dict, problem_to_toml
 
 CONFIG = StudyConfig(algorithms=("qlearning", "random"), settings=("deterministic",),
@@ -53,39 +53,31 @@ def run_copy(clean_run, tmp_path):
 # ------------------------------------------------------------------ signatures
 
 
-def test_signature_changes_with_a_trainer_default_that_the_toml_does_not_set(monkeypatch):
-    from hrc_asp.policies import a2c
+def test_signature_changes_with_a_learner_default(monkeypatch):
+    from hrc_asp.policies.a2c import A2C
 
-    toml = get_algorithm("a2c").hyperparameters()
-    trial = Trial("a2c", "deterministic", 0, 150, "airplane", toml)
-    assert "ortho_init" not in trial.hyperparameters  # only the trainer's default decides it
+    trial = Trial("a2c", "deterministic", 0, 150, "airplane")
+    assert "ortho_init" not in trial.hyperparameters  # only the learner's default decides it
     before = trial.signature()
-    monkeypatch.setitem(a2c.A2C_DEFAULTS, "ortho_init", not a2c.A2C_DEFAULTS["ortho_init"])
+    monkeypatch.setitem(A2C.defaults, "ortho_init", not A2C.defaults["ortho_init"])
     assert trial.signature() != before
 
 
-def test_signature_changes_with_the_trainer_version(monkeypatch):
+def test_signature_changes_with_the_learner_version(monkeypatch):
     trial = CONFIG.trials()[0]
     before = trial.signature()
-    algorithm = get_algorithm(trial.algorithm)
-    monkeypatch.setitem(ALGORITHMS, trial.algorithm,
-                        dataclasses.replace(algorithm, version=algorithm.version + 1))
+    learner = get_learner(trial.algorithm)
+    monkeypatch.setattr(learner, "version", learner.version + 1)
     assert trial.signature() != before
 
 
-#: Learners whose numbers changed with the independent seed streams: their trials made before
-#: must be rerun, so their version is at least 2.
-SEEDED_AGAIN = ("qlearning", "dqn", "a2c", "ppo", "rainbow", "rainbow-masked", "random", "greedy")
-
-
-def test_every_algorithm_has_a_version_and_merges_its_trainer_defaults():
-    for algorithm in ALGORITHMS.values():
-        assert isinstance(algorithm.version, int) and algorithm.version >= 1
-        assert algorithm.name not in SEEDED_AGAIN or algorithm.version >= 2, algorithm.name
-        merged = algorithm.merged_hyperparameters(algorithm.hyperparameters())
-        assert algorithm.hyperparameters().items() <= merged.items()
-    with pytest.raises(ValueError, match="learning_rat"):
-        get_algorithm("qlearning").merged_hyperparameters({"learning_rat": 0.1})
+def test_signature_changes_with_a_trial_hyperparameter():
+    trial = CONFIG.trials()[0]
+    assert trial.hyperparameters == {}  # the learner's defaults
+    assert dataclasses.replace(trial, hyperparameters={"learning_rate": 0.2}).signature() != \
+        trial.signature()
+    same = {"learning_rate": get_learner(trial.algorithm).defaults["learning_rate"]}
+    assert dataclasses.replace(trial, hyperparameters=same).signature() == trial.signature()
 
 
 # ------------------------------------------------------------------ recorded logs (study)

@@ -13,15 +13,10 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.experiments.study import StudyConfig, Trial, run_study
+from hrc_asp.policies import get_learner
 from hrc_asp.policies import telemetry as telemetry_module
-from hrc_asp.policies.a2c import train_a2c
 from hrc_asp.policies.base import logged_env
-from hrc_asp.policies.dqn import train_dqn
-from hrc_asp.policies.model_based import train_model_based
-from hrc_asp.policies.ppo import train_ppo
-from hrc_asp.policies.qlearning import train_qlearning
-from hrc_asp.policies.rainbow import DEFAULTS as RAINBOW_DEFAULTS
-from hrc_asp.policies.rainbow import build_rainbow, train_rainbow, train_rainbow_masked
+from hrc_asp.policies.rainbow import Rainbow, build_rainbow
 from hrc_asp.policies.telemetry import EVENT_FILES, Telemetry, run_folder
 
 EPISODE_TAGS = {"episode/reward", "episode/deterministic_time", "episode/assembly_time",
@@ -42,10 +37,14 @@ def env_factory(invalid_action: str = "raise"):
     return functools.partial(AssemblySequenceEnv, "airplane", invalid_action=invalid_action)
 
 
-def train_with_telemetry(trainer, folder, episodes, hp, invalid_action="raise", seed=0):
+def train(name, episodes, hp, seed=0, telemetry=None):
+    return get_learner(name)("airplane", seed, **(hp or {})).learn(episodes, telemetry=telemetry)
+
+
+def train_with_telemetry(name, folder, episodes, hp, seed=0):
     telemetry = Telemetry(folder)
     try:
-        result = trainer(env_factory(invalid_action), seed, episodes, hp, telemetry=telemetry)
+        result = train(name, episodes, hp, seed, telemetry)
     finally:
         telemetry.close()
     return result, scalars(folder)
@@ -62,7 +61,7 @@ def check_episode_tags(tags, records):
 
 
 def test_qlearning_records_epsilon_loss_and_episodes(tmp_path):
-    result, tags = train_with_telemetry(train_qlearning, tmp_path, 30, None)
+    result, tags = train_with_telemetry("qlearning", tmp_path, 30, None)
     check_episode_tags(tags, result.records)
     assert {"rollout/exploration_rate", "train/loss", "train/states"} <= set(tags)
     epsilons = [v for _, v in tags["rollout/exploration_rate"]]
@@ -70,14 +69,14 @@ def test_qlearning_records_epsilon_loss_and_episodes(tmp_path):
 
 
 def test_dqn_records_sb3s_scalars(tmp_path):
-    result, tags = train_with_telemetry(train_dqn, tmp_path, 20, {"learning_starts": 40})
+    result, tags = train_with_telemetry("dqn", tmp_path, 20, {"learning_starts": 40})
     check_episode_tags(tags, result.records)
     assert {"train/loss", "train/learning_rate", "rollout/exploration_rate"} <= set(tags)
 
 
 def test_ppo_records_losses_and_entropy(tmp_path):
-    result, tags = train_with_telemetry(train_ppo, tmp_path, 20, {"n_steps": 32,
-                                                                  "batch_size": 32})
+    result, tags = train_with_telemetry("ppo", tmp_path, 20, {"n_steps": 32,
+                                                             "batch_size": 32})
     check_episode_tags(tags, result.records)
     assert {"train/entropy_loss", "train/value_loss", "train/policy_gradient_loss",
             "train/approx_kl", "train/loss"} <= set(tags)
@@ -85,7 +84,7 @@ def test_ppo_records_losses_and_entropy(tmp_path):
 
 def test_rainbow_records_what_sb3s_dqn_records(tmp_path):
     hp = {"learning_starts": 40, "noisy": False}
-    result, tags = train_with_telemetry(train_rainbow, tmp_path, 20, hp, "penalize")
+    result, tags = train_with_telemetry("rainbow", tmp_path, 20, hp)
     check_episode_tags(tags, result.records)
     assert {"train/loss", "train/learning_rate", "rollout/exploration_rate",
             "train/prioritized_beta"} <= set(tags)
@@ -97,7 +96,7 @@ def test_rainbow_agent_records_into_any_sb3_logger(tmp_path):
     """The agent's own logger.record calls, as SB3's DQN makes them (n_updates: not to
     TensorBoard, but to the other outputs)."""
     env = logged_env(env_factory("penalize"), 1000)
-    model = build_rainbow(env, {**RAINBOW_DEFAULTS, "learning_starts": 20}, 0)
+    model = build_rainbow(env, {**Rainbow.defaults, "learning_starts": 20}, 0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(200, log_interval=1)
     header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
@@ -107,30 +106,30 @@ def test_rainbow_agent_records_into_any_sb3_logger(tmp_path):
 
 def test_rainbow_without_an_output_records_nothing_per_step():
     env = logged_env(env_factory("penalize"), 1000)
-    model = build_rainbow(env, {**RAINBOW_DEFAULTS, "learning_starts": 20}, 0)
+    model = build_rainbow(env, {**Rainbow.defaults, "learning_starts": 20}, 0)
     model.learn(100, log_interval=None)
     assert not model._recording
     assert not {"train/loss", "rollout/exploration_rate"} & set(model.logger.name_to_value)
 
 
 def test_model_based_records_its_belief(tmp_path):
-    result, tags = train_with_telemetry(train_model_based, tmp_path, 10, None)
+    result, tags = train_with_telemetry("model-based", tmp_path, 10, None)
     check_episode_tags(tags, result.records)
     assert {"train/planned", "train/live_rules", "train/time_error"} <= set(tags)
 
 
-@pytest.mark.parametrize("trainer, hp, mode", [
-    (train_qlearning, None, "raise"),
-    (train_dqn, {"learning_starts": 40}, "raise"),
-    (train_rainbow, {"learning_starts": 40}, "penalize"),
-    (train_rainbow_masked, {"learning_starts": 40}, "raise"),
-    (train_ppo, None, "raise"),
-    (train_a2c, None, "raise"),
-    (train_model_based, None, "raise"),
+@pytest.mark.parametrize("name, hp", [
+    ("qlearning", None),
+    ("dqn", {"learning_starts": 40}),
+    ("rainbow", {"learning_starts": 40}),
+    ("rainbow-masked", {"learning_starts": 40}),
+    ("ppo", None),
+    ("a2c", None),
+    ("model-based", None),
 ])
-def test_telemetry_changes_no_number(tmp_path, trainer, hp, mode):
-    plain = trainer(env_factory(mode), 3, 15, hp)
-    logged, _ = train_with_telemetry(trainer, tmp_path, 15, hp, mode, seed=3)
+def test_telemetry_changes_no_number(tmp_path, name, hp):
+    plain = train(name, 15, hp, seed=3)
+    logged, _ = train_with_telemetry(name, tmp_path, 15, hp, seed=3)
     assert logged.records == plain.records
 
 

@@ -23,7 +23,8 @@ from hrc_asp.experiments.tuning import (
     run_tune,
     seeds_text,
 )
-from hrc_asp.policies import ALGORITHMS, get_algorithm
+from hrc_asp.policies import get_learner, learner_names
+from hrc_asp.policies.search_space import search_file, search_space, tunable_names
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 TINY = TuneConfig("qlearning", episodes=50, seeds=(0, 1), trials=3, seed=7)
@@ -43,16 +44,28 @@ def _search_file(tmp_path: Path, body: str) -> Path:
 # ----------------------------------------------------------------------------- [search]
 
 
-def test_every_shipped_search_table_is_valid_and_training_ignores_it() -> None:
+def test_every_shipped_search_table_is_valid_and_names_the_learners_hyperparameters() -> None:
     tuned = []
-    for name, algorithm in ALGORITHMS.items():
-        space = algorithm.search_space()
+    for name in learner_names():
+        space = search_space(name)
         if space:
             tuned.append(name)
-        assert "search" not in algorithm.hyperparameters()
         for dimension in space:
-            assert dimension.name in algorithm.merged_hyperparameters()
+            assert dimension.name in get_learner(name).defaults
     assert {"qlearning", "dqn"} <= set(tuned)
+    assert tuple(tuned) == tunable_names()  # what the command line offers
+
+
+def test_the_shipped_files_hold_only_search_tables() -> None:
+    """The defaults live on the learner classes, so a file cannot disagree with them."""
+    files = sorted(search_file(name).name for name in learner_names()
+                   if search_file(name).is_file())
+    assert files == sorted(f"{name}.toml" for name in ("a2c", "dqn", "ppo", "qlearning",
+                                                       "rainbow", "rainbow-masked"))
+    for name in learner_names():
+        if search_file(name).is_file():
+            assert tomllib.loads(search_file(name).read_text(encoding="utf-8")).keys() == \
+                {"search"}, name
 
 
 @pytest.mark.parametrize(("body", "key", "why"), [
@@ -69,7 +82,7 @@ def test_a_bad_search_entry_names_the_file_and_the_key(tmp_path: Path, body: str
                                                        why: str) -> None:
     path = _search_file(tmp_path, body)
     with pytest.raises(ConfigurationError) as caught:
-        get_algorithm("qlearning").search_space(path)
+        search_space("qlearning", path)
     message = str(caught.value)
     assert message.startswith(f"{path}: [search] {key}: ")
     assert why in message
@@ -79,10 +92,10 @@ def test_an_integer_hyperparameter_takes_an_integer_range_only(tmp_path: Path) -
     path = _search_file(tmp_path, "batch_size = { low = 16.5, high = 64 }\n")
     with pytest.raises(ConfigurationError, match=r"\[search\] batch_size: low must be an "
                                                  r"integer like the default"):
-        get_algorithm("dqn").search_space(path)
+        search_space("dqn", path)
     good = _search_file(tmp_path, "batch_size = { low = 16, high = 64, step = 16 }\n"
                                   "net_arch = { choices = [[64], [32, 32]] }\n")
-    batch, net = get_algorithm("dqn").search_space(good)
+    batch, net = search_space("dqn", good)
     assert (batch.kind, batch.low, batch.high, batch.step) == ("int", 16, 64, 16)
     assert net.choices == ([64], [32, 32])
 
@@ -106,9 +119,9 @@ def test_same_seed_same_trials_and_best_toml_trains_to_the_best_value(tmp_path: 
     assert "hrc-asp tune qlearning --problem airplane --episodes 50 --seeds 0-1 --trials 3 " \
            "--seed 7" in text
     params = tomllib.loads(text)["params"]
-    algorithm = get_algorithm("qlearning")
-    assert params.keys() == algorithm.hyperparameters().keys()
-    algorithm.merged_hyperparameters(params)  # loads as hyperparameters
+    learner = get_learner("qlearning")
+    assert params.keys() == learner.defaults.keys()
+    learner.merged_hyperparameters(params)  # loads as hyperparameters
     assert result.best is not None
     again = evaluate(TINY, params, result.optimum)
     assert again["value"] == result.best["value"]

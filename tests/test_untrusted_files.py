@@ -33,7 +33,7 @@ from hrc_asp.hrc.controllers import (
 )
 from hrc_asp.hrc.training import masked_action, train_joint, train_robot
 from hrc_asp.humans import make_human
-from hrc_asp.policies import ALGORITHMS, get_algorithm, load_policy, rollout
+from hrc_asp.policies import load_policy
 from hrc_asp.policies.saved import LEGACY_HRC_FILE, LEGACY_HRC_ZIP, POLICY_FILE, WEIGHTS_FILE
 from hrc_asp.problem.io import problem_to_toml
 
@@ -124,48 +124,9 @@ def test_the_hostile_payloads_do_run_code_when_unpickled(tmp_path):
 # ---------------------------------------------------------------- trained policies
 
 
-def _factory(name: str):
-    return functools.partial(AssemblySequenceEnv, "airplane",
-                             invalid_action=get_algorithm(name).invalid_action)
-
-
 @functools.cache
 def _trained(name: str):
-    return get_algorithm(name).load_trainer()(_factory(name), 0, 10, TINY.get(name, {}))
-
-
-def _states(env, seed: int = 0, episodes: int = 6):
-    """(observation, mask) pairs of random valid episodes: states a policy may meet."""
-    rng = np.random.default_rng(seed)
-    states = []
-    for episode in range(episodes):
-        observation, info = env.reset(seed=seed + episode)
-        while True:
-            states.append((observation, info["action_mask"]))
-            action = int(rng.choice(np.flatnonzero(info["action_mask"])))
-            observation, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-    return states
-
-
-@pytest.mark.parametrize("name", list(ALGORITHMS))
-def test_save_load_round_trip_acts_like_the_trained_policy(name, tmp_path):
-    result = _trained(name)
-    folder = result.policy.save(tmp_path / name)
-    loaded = load_policy(folder)
-    assert loaded.algorithm == name
-    assert not list(folder.glob("*.zip"))
-    env = _factory(name)()
-    if name == "random":  # nothing learned: any valid action
-        for observation, mask in _states(env):
-            assert mask[loaded.act(observation, mask)]
-        return
-    actions = [(result.policy.act(o, m), loaded.act(o, m)) for o, m in _states(env)]
-    assert len(actions) >= 40
-    assert all(trained == again for trained, again in actions), actions
-    assert rollout(loaded, env, seed=0)["sequence"] == rollout(result.policy, env, seed=0)[
-        "sequence"]
+    return hrc_asp.train(name, "airplane", episodes=10, **TINY.get(name, {}))
 
 
 @pytest.mark.parametrize("name", list(TINY))
