@@ -12,7 +12,6 @@ import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.hrc.controllers import greedy_robot, play_team_episode
 from hrc_asp.humans import (
     AdaptiveHuman,
     Decision,
@@ -24,6 +23,7 @@ from hrc_asp.humans import (
 )
 from hrc_asp.humans.adaptive import alternative_to
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
+from hrc_asp.policies.team import GreedyRobotPolicy, play_team_episode
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import PositionRule, Task
 
@@ -146,12 +146,12 @@ def greedy_team_episode(human: AdaptiveHuman, problem: AssemblyProblem, seed: in
     team.reset(np.random.default_rng(seed))
     counter = CountingRng(100 + seed)
     human.rng = counter
-    robot = greedy_robot(problem)
+    robot = GreedyRobotPolicy(problem)
     steps: list[tuple] = []
     finished = False
     while not finished:
         mask = team.action_mask(ROBOT)
-        plan = robot(team, np.zeros(0), mask)
+        plan = robot.action_for(team.done_mask, team.tools[ROBOT], mask)
         decision = team.decision(plan)
         own = FatiguedHuman.choose(human, decision)
         alternative = alternative_to(problem, decision, own) if own != team.wait else None
@@ -233,7 +233,7 @@ def team_conflicts(problem: AssemblyProblem, model: str, options: dict) -> int:
     """Conflicts in one (deterministic) team episode beside the greedy robot."""
     env = hrc_assembly_v0.parallel_env(problem, human_model=model, human_options=options,
                                        invalid_action="raise")
-    return play_team_episode(env, greedy_robot(problem), None, 0)["conflicts"]
+    return play_team_episode(env, GreedyRobotPolicy(problem), None, 0)["conflicts"]
 
 
 def test_an_adaptive_human_conflicts_less_with_the_greedy_robot():

@@ -302,13 +302,13 @@ def test_problem_names_are_escaped(tmp_path: Path, capsys: pytest.CaptureFixture
 
 
 def test_play_escapes_the_problem_name(tmp_path: Path) -> None:
+    from hrc_asp.cli.play import play
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-    from hrc_asp.hrc.controllers import robot_controller
-    from hrc_asp.hrc.play import play
+    from hrc_asp.policies.team import robot_policy
 
     problem = hrc_asp.load_problem("airplane").replace(name="air\u202eplane")
     env = parallel_env(problem=problem, render_mode="ansi")
-    robot, _ = robot_controller("greedy", env.problem)
+    robot = robot_policy("greedy", env.problem)
     written: list[str] = []
     assert play(env, robot, seed=0, read=lambda prompt: "q", write=written.append) is None
     shown = "\n".join(written)
@@ -371,14 +371,13 @@ def test_play_with_a_robot_policy_for_another_problem(capsys: pytest.CaptureFixt
                                                       tmp_path: Path) -> None:
     """6 tasks and 5 tools give the airplane's observation width (3N + 2T + 7 = 35) but other
     actions: a check of the width alone let this policy crash inside the network."""
-    from hrc_asp.hrc.controllers import save_hrc_policy
-    from hrc_asp.hrc.training import train_robot
+    from hrc_asp.policies.team.ppo import RobotPPO
 
     problem = hrc_asp.generate(6, 0, n_tools=5)
-    model = train_robot(problem, 32, seed=0,
-                        hyperparameters={"n_steps": 32, "batch_size": 32, "n_epochs": 1})
-    assert model.observation_space.shape == (35,)
-    folder = save_hrc_policy(model, tmp_path / "robot", {"mode": "robot"})
+    policy = RobotPPO(problem, seed=0, n_steps=32, batch_size=32, n_epochs=1).learn(
+        steps=32).policy
+    assert policy.network.observation_space.shape == (35,)
+    folder = policy.save(tmp_path / "robot", trained_on={"mode": "robot"})
     code, _, err = run(capsys, "play", "--robot", str(folder))
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
     assert str(folder) in err and "action" in err, err

@@ -27,13 +27,8 @@ from hrc_asp.experiments.cross_play import (
     run_cross_play,
     write_cross_play_report,
 )
-from hrc_asp.hrc.controllers import (
-    greedy_robot,
-    load_hrc_policy,
-    play_team_episode,
-    policy_controller,
-)
 from hrc_asp.humans import human_model_names
+from hrc_asp.policies.team import GreedyRobotPolicy, load_team_policy, play_team_episode
 
 TRAIN = ("fatigued", "boltzmann-fatigued")
 HELDOUT = ("fatigued-slow",)
@@ -132,13 +127,14 @@ def test_the_cells_are_the_episodes_of_those_robots_beside_those_humans(study):
              for r in matrix(study)}
     trial = TINY.trials()[2]
     assert trial.robot == "boltzmann-fatigued"
-    policy, facts = load_hrc_policy(study / "policies" / f"robot-{trial.name}")
+    policy = load_team_policy(study / "policies" / f"robot-{trial.name}")
+    facts = policy.trained_on
     assert facts["human_model"] == "boltzmann-fatigued" and facts["timesteps"] == 64
     for human in ("fatigued", "fatigued-slow"):
         env = hrc_assembly_v0.parallel_env(human_model=human, invalid_action="raise")
-        for robot, controller in ((GREEDY, greedy_robot(env.problem)),
-                                  ("boltzmann-fatigued", policy_controller(policy))):
-            makespans = [play_team_episode(env, controller, None, episode)["makespan"]
+        for robot, policy_of in ((GREEDY, GreedyRobotPolicy(env.problem)),
+                                 ("boltzmann-fatigued", policy)):
+            makespans = [play_team_episode(env, policy_of, None, episode)["makespan"]
                          for episode in range(2)]
             assert cells[(robot, human)] == pytest.approx(sum(makespans) / 2, abs=1e-9)
 
@@ -271,7 +267,7 @@ def test_the_constraints_rests_are_counted(tmp_path: Path) -> None:
     env = parallel_env(problem="airplane", human_model="fatigued",
                        human_options={"fatigue_limit": 0.2}, invalid_action="raise",
                        fatigue_constraint=True)
-    play_team_episode(env, greedy_robot(env.problem), None, 0)
+    play_team_episode(env, GreedyRobotPolicy(env.problem), None, 0)
     assert env.team.rests == 1
     (greedy,) = [row for row in matrix(tmp_path) if row["trained_with"] == "greedy robot"]
     assert float(greedy["rests"]) == 1.0

@@ -9,24 +9,21 @@ import pytest
 
 import hrc_asp
 from hrc_asp.cli import main
+from hrc_asp.cli.play import play
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
-from hrc_asp.hrc.controllers import (
-    greedy_robot,
-    load_hrc_policy,
-    play_team_episode,
-    policy_controller,
-    random_controller,
-)
-from hrc_asp.hrc.play import play
-from hrc_asp.hrc.training import joint_vec_env, train_joint, train_robot
 from hrc_asp.mdp.team import HUMAN, ROBOT
+from hrc_asp.policies.baselines import RandomPolicy
+from hrc_asp.policies.team import GreedyRobotPolicy, load_team_policy, play_team_episode
+from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
+from hrc_asp.policies.team.vec_env import pair_vec_env
+from hrc_asp.seeding import trial_seeds
 
 AIRPLANE = hrc_asp.load_problem("airplane")
 
 
 def test_supersuit_vector_env_hands_the_masks_to_the_learner():
-    venv = joint_vec_env("airplane", copies=2, seed=3)
+    venv = pair_vec_env(PairPPO.make_env("airplane"), copies=2, env_seed=trial_seeds(3).env)
     observations = venv.reset()
     assert venv.num_envs == 4 and observations.shape == (4, venv.observation_space.shape[0])
     assert venv.has_attr("action_masks")
@@ -47,27 +44,24 @@ def _mean_makespan(robot, episodes=8):
 
 
 def test_trained_robot_beats_random_and_greedy_robots():
-    model = train_robot("airplane", 4_000, seed=0)
-    trained = _mean_makespan(policy_controller(model))
-    random_robot = _mean_makespan(random_controller(np.random.default_rng(0)))
-    greedy = _mean_makespan(greedy_robot(AIRPLANE))
+    trained = _mean_makespan(RobotPPO("airplane", seed=0).learn(steps=4_000).policy)
+    random_robot = _mean_makespan(RandomPolicy(0))
+    greedy = _mean_makespan(GreedyRobotPolicy(AIRPLANE))
     assert trained < random_robot - 3.0
     assert trained < greedy
 
 
 def test_joint_training_learns_a_team_that_finishes_without_invalid_actions():
-    before = train_joint("airplane", 500, seed=1)  # one rollout
-    after = train_joint("airplane", 8_000, seed=1)
+    before = PairPPO("airplane", seed=1).learn(steps=500).policy  # one rollout
+    after = PairPPO("airplane", seed=1).learn(steps=8_000).policy
     # "penalize": an invalid action is counted (and taken as a wait), not raised
     env = hrc_assembly_v0.parallel_env(invalid_action="penalize")
     makespans = {}
-    for name, model in (("before", before), ("after", after)):
-        policy = policy_controller(model)
+    for name, policy in (("before", before), ("after", after)):
         summary = play_team_episode(env, policy, policy, seed=0)
         assert summary["finished"] and sum(summary["invalid_actions"].values()) == 0
         makespans[name] = summary["makespan"]
-    random_pair = np.mean([play_team_episode(env, random_controller(np.random.default_rng(s)),
-                                             random_controller(np.random.default_rng(s + 9)),
+    random_pair = np.mean([play_team_episode(env, RandomPolicy(s), RandomPolicy(s + 9),
                                              seed=s)["makespan"] for s in range(8)])
     assert makespans["after"] < makespans["before"], makespans  # training improved the team
     assert makespans["after"] < random_pair
@@ -96,7 +90,7 @@ def test_hrc_study_resumes_and_reports(tmp_path):
 def test_cli_train_hrc_and_play_with_the_saved_robot(tmp_path, monkeypatch, capsys):
     folder = tmp_path / "robot"
     assert main(["train-hrc", "robot", "--steps", "300", "--out", str(folder)]) == 0
-    _, facts = load_hrc_policy(folder)
+    facts = load_team_policy(folder).trained_on
     assert facts["mode"] == "robot" and facts["problem"] == "airplane"
     # The person types an impossible task, then always the first task offered.
     typed = iter(["42"] + ["first"] * 50)
@@ -116,14 +110,15 @@ def test_cli_train_hrc_and_play_with_the_saved_robot(tmp_path, monkeypatch, caps
 def test_play_quits_cleanly_and_runs_with_greedy_robot():
     env = hrc_assembly_v0.parallel_env(render_mode="ansi", invalid_action="raise")
     lines: list[str] = []
-    assert play(env, greedy_robot(AIRPLANE), read=lambda _: "q", write=lines.append) is None
+    assert play(env, GreedyRobotPolicy(AIRPLANE), read=lambda _: "q",
+                write=lines.append) is None
     assert lines[-1].startswith("stopped")
     answers = iter(["w", "8", "7", "1", "2", "3", "4", "5", "6"] * 3)
 
     def read(prompt):
         return next(answers)
 
-    summary = play(env, greedy_robot(AIRPLANE), read=read, write=lines.append)
+    summary = play(env, GreedyRobotPolicy(AIRPLANE), read=read, write=lines.append)
     assert summary is not None and summary["finished"]
     assert "you cannot wait now" in "\n".join(lines)
     assert {ROBOT, HUMAN} == set(summary["schedule"])
@@ -153,19 +148,20 @@ def test_hrc_commands_reject_bad_input(argv, message, capsys):
 def test_broken_saved_policies_are_clear_errors(tmp_path, capsys):
     folder = tmp_path / "p"
     folder.mkdir()
-    (folder / "hrc_policy.json").write_text("[1, 2]")
-    (folder / "policy.zip").write_text("not a zip")
+    (folder / "policy.json").write_text("[1, 2]")
     assert main(["play", "--robot", str(folder)]) == 2
     assert "expected a JSON object" in capsys.readouterr().err
-    (folder / "hrc_policy.json").write_text("{}")
+    (folder / "policy.json").write_text('{"algorithm": "random"}')
     assert main(["play", "--robot", str(folder)]) == 2
     assert "not a MaskablePPO policy" in capsys.readouterr().err
 
 
 def test_saved_policy_facts_are_json(tmp_path):
-    model = train_robot("airplane", 200, seed=0)
-    from hrc_asp.hrc.controllers import save_hrc_policy
-
-    folder = save_hrc_policy(model, tmp_path / "p", {"mode": "robot"})
+    policy = RobotPPO("airplane", seed=0).learn(steps=200).policy
+    folder = policy.save(tmp_path / "p", trained_on={"mode": "robot"})
     facts = json.loads((folder / "policy.json").read_text())["trained_on"]
-    assert facts["observation_shape"] == [model.observation_space.shape[0]]
+    assert facts == {"mode": "robot"}
+    folder = policy.save(tmp_path / "q")  # what the learner recorded
+    facts = json.loads((folder / "policy.json").read_text())["trained_on"]
+    assert facts["observation_shape"] == [policy.network.observation_space.shape[0]]
+    assert facts["mode"] == "robot" and facts["timesteps"] == 200 and facts["seed"] == 0

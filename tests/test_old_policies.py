@@ -1,10 +1,10 @@
-"""Policies saved in the older layouts still load, and act as they did when saved.
+"""Policies saved by earlier versions still load, and act as they did when saved.
 
-``tests/data/old_policies`` holds folders in those layouts: single-agent policies
-(``policy.json`` without a ``"weights"`` entry, beside ``weights.pt`` or ``qtable.npz``, and the
-``problem.toml`` and ``environment.json`` that ``hrc-asp train`` adds) and an HRC robot policy
-in the older HRC layout (``hrc_policy.json`` beside ``policy.pt``). Each must give the output it
-gave when it was saved.
+``tests/data/old_policies`` holds such folders: single-agent policies (``policy.json`` without a
+``"weights"`` entry, beside ``weights.pt`` or ``qtable.npz``, and the ``problem.toml`` and
+``environment.json`` that ``hrc-asp train`` adds) and an HRC robot policy (``policy.json``
+beside ``weights.pt``, the layout of every policy). Each must give the output it gave when it
+was saved.
 """
 
 from __future__ import annotations
@@ -21,24 +21,12 @@ import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
 from hrc_asp.errors import PolicyFileError
-from hrc_asp.hrc.controllers import (
-    load_hrc_policy,
-    play_team_episode,
-    policy_controller,
-    robot_controller,
-    save_hrc_policy,
-)
-from hrc_asp.hrc.training import train_robot
 from hrc_asp.policies import get_algorithm, load_policy
 from hrc_asp.policies.baselines import RandomPolicy
-from hrc_asp.policies.saved import (
-    LEGACY_HRC_FILE,
-    LEGACY_HRC_WEIGHTS,
-    POLICY_FILE,
-    TRAINED_ON,
-    WEIGHTS_FILE,
-)
+from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, WEIGHTS_FILE
 from hrc_asp.policies.sb3_policy import SB3Policy
+from hrc_asp.policies.team import load_team_policy, play_team_episode, robot_policy
+from hrc_asp.policies.team.ppo import RobotPPO
 
 OLD = Path(__file__).parent / "data" / "old_policies"
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -50,7 +38,7 @@ SEQUENCES = {
     "rainbow": (1, "the policy did not finish the assembly (did [8])"),
     "qlearning": (0, "69.5 t.u.: 1 2 3 4 5 6 8 7"),
 }
-#: The old HRC robot with the model's human, reset with seed 0.
+#: The saved HRC robot with the model's human, reset with seed 0.
 ROBOT_MAKESPAN = 54.82700422373825
 ROBOT_SEQUENCE = [8, 1, 7, 2, 4, 3, 5, 6]
 ROBOT_FACTS = {"problem": "airplane", "mode": "robot", "timesteps": 256, "seed": 0,
@@ -90,15 +78,15 @@ def _play(robot) -> dict:
     return play_team_episode(hrc_assembly_v0.parallel_env(), robot, None, seed=0)
 
 
-def test_the_old_hrc_robot_plays_as_it_did():
-    robot, facts = robot_controller(str(OLD / "hrc_robot"), AIRPLANE)
+def test_the_saved_hrc_robot_plays_as_it_did():
+    robot = robot_policy(str(OLD / "hrc_robot"), AIRPLANE)
     summary = _play(robot)
     assert summary["makespan"] == ROBOT_MAKESPAN
     assert summary["sequence"] == ROBOT_SEQUENCE
-    assert facts == ROBOT_FACTS
+    assert robot.trained_on == ROBOT_FACTS
 
 
-def test_the_old_hrc_layout_is_read_by_the_one_reader():
+def test_the_saved_hrc_robot_is_read_by_the_one_reader():
     policy = load_policy(OLD / "hrc_robot")
     assert isinstance(policy, SB3Policy) and policy.algorithm == "ppo"
     assert policy.trained_on == ROBOT_FACTS
@@ -108,21 +96,21 @@ def test_the_old_hrc_layout_is_read_by_the_one_reader():
         policy.check_spaces(AssemblySequenceEnv(AIRPLANE).observation_space, None)
 
 
-def test_an_old_hrc_policy_saved_again_is_in_the_current_layout(tmp_path):
+def test_the_saved_hrc_robot_saved_again_plays_the_same(tmp_path):
     folder = load_policy(OLD / "hrc_robot").save(tmp_path / "robot")
     assert sorted(p.name for p in folder.iterdir()) == sorted([POLICY_FILE, WEIGHTS_FILE])
-    network, facts = load_hrc_policy(folder)
-    assert facts == ROBOT_FACTS
-    summary = _play(policy_controller(network))
+    policy = load_team_policy(folder)
+    assert policy.trained_on == ROBOT_FACTS
+    summary = _play(policy)
     assert (summary["makespan"], summary["sequence"]) == (ROBOT_MAKESPAN, ROBOT_SEQUENCE)
 
 
-def test_an_old_hrc_folder_without_its_weights_is_a_clear_error(tmp_path):
+def test_an_hrc_folder_without_its_weights_is_a_clear_error(tmp_path):
     folder = tmp_path / "robot"
     shutil.copytree(OLD / "hrc_robot", folder)
-    (folder / LEGACY_HRC_WEIGHTS).unlink()
-    for load in (load_policy, load_hrc_policy):
-        with pytest.raises(PolicyFileError, match=LEGACY_HRC_WEIGHTS) as error:
+    (folder / WEIGHTS_FILE).unlink()
+    for load in (load_policy, load_team_policy):
+        with pytest.raises(PolicyFileError, match=WEIGHTS_FILE) as error:
             load(folder)
         assert str(error.value).startswith(str(folder)) and "\n" not in str(error.value)
 
@@ -131,7 +119,7 @@ def test_an_old_hrc_folder_without_its_weights_is_a_clear_error(tmp_path):
 def test_a_single_agent_policy_is_not_taken_for_an_hrc_robot(name):
     # a2c is a MaskablePPO network too: what it was trained on tells it apart
     with pytest.raises(PolicyFileError, match=r"not a (MaskablePPO|human-robot) policy"):
-        load_hrc_policy(OLD / name)
+        load_team_policy(OLD / name)
 
 
 def test_sequence_of_an_hrc_policy_says_what_it_is(capsys):
@@ -149,9 +137,9 @@ def fresh(tmp_path_factory) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("fresh")
     factory = functools.partial(AssemblySequenceEnv, "airplane", invalid_action="raise")
     single = get_algorithm("a2c").load_trainer()(factory, 0, 10, {}).policy.save(tmp / "a2c")
-    model = train_robot("airplane", 64, seed=0,
-                        hyperparameters={"n_steps": 32, "batch_size": 32, "n_epochs": 1})
-    hrc = save_hrc_policy(model, tmp / "robot", {"problem": "airplane", "mode": "robot"})
+    robot = RobotPPO("airplane", seed=0, n_steps=32, batch_size=32, n_epochs=1).learn(steps=64)
+    hrc = robot.policy.save(tmp / "robot",
+                            trained_on={"problem": "airplane", **robot.policy.trained_on})
     return single, hrc
 
 
@@ -167,15 +155,16 @@ def test_single_agent_and_hrc_policies_share_one_layout(fresh):
     assert set(single_meta["policy"]) == set(hrc_meta["policy"]) == {
         "class", "observation_space", "action_space", "kwargs"}
     assert (single_meta["algorithm"], hrc_meta["algorithm"]) == ("a2c", "ppo")
-    assert hrc_meta[TRAINED_ON] == {"problem": "airplane", "mode": "robot",
-                                    "observation_shape": [35]}
-    assert not (hrc / LEGACY_HRC_FILE).exists()
+    assert hrc_meta[TRAINED_ON] == {
+        "problem": "airplane", "mode": "robot", "timesteps": 64, "seed": 0,
+        "hyperparameters": {**RobotPPO.defaults, "n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        "observation_shape": [35]}
 
 
 def test_one_reader_loads_both_kinds(fresh):
     single, hrc = fresh
     assert load_policy(single).algorithm == "a2c"
     policy = load_policy(hrc)
-    network, facts = load_hrc_policy(hrc)
-    assert facts == policy.trained_on and facts["mode"] == "robot"
-    assert type(network) is type(policy.network)
+    team = load_team_policy(hrc)
+    assert team.trained_on == policy.trained_on and team.trained_on["mode"] == "robot"
+    assert type(team.network) is type(policy.network)

@@ -20,8 +20,9 @@ import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.hrc_assembly_v0 import raw_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.hrc.training import PAIR_COPIES, train_joint, train_robot
 from hrc_asp.policies import get_algorithm
+from hrc_asp.policies.team import robot_policy
+from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
 th.set_num_threads(1)
 
@@ -147,22 +148,22 @@ def team_reset_seeds(monkeypatch):
 
 
 def test_joint_training_seeds_use_disjoint_env_copies(team_reset_seeds):
-    model3 = train_joint("airplane", 64, seed=3, hyperparameters=TINY_PPO)
+    model3 = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.model
     seeds3 = list(team_reset_seeds)
     team_reset_seeds.clear()
-    model4 = train_joint("airplane", 64, seed=4, hyperparameters=TINY_PPO)
+    model4 = PairPPO("airplane", seed=4, **TINY_PPO).learn(steps=64).policy.model
     seeds4 = list(team_reset_seeds)
-    assert len(set(seeds3)) == len(seeds3) == PAIR_COPIES  # one seeded reset per copy
-    assert len(set(seeds4)) == PAIR_COPIES
+    assert len(set(seeds3)) == len(seeds3) == PairPPO.copies  # one seeded reset per copy
+    assert len(set(seeds4)) == PairPPO.copies
     assert not set(seeds3) & set(seeds4), (seeds3, seeds4)
     # and SB3's own seed (torch, NumPy, action space) is none of the copies' seeds
     assert model3.seed not in seeds3 and model4.seed not in seeds4
 
 
 def test_joint_training_same_seed_same_policy():
-    first = train_joint("airplane", 64, seed=3, hyperparameters=TINY_PPO)
-    second = train_joint("airplane", 64, seed=3, hyperparameters=TINY_PPO)
-    for a, b in zip(first.policy.parameters(), second.policy.parameters(), strict=True):
+    first = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
+    second = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
+    for a, b in zip(first.parameters(), second.parameters(), strict=True):
         assert th.equal(a, b)
 
 
@@ -176,21 +177,15 @@ def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):
         return original(self, seed=seed, options=options)
 
     monkeypatch.setattr(RobotAssistEnv, "reset", reset)
-    model = train_robot("airplane", 16, seed=2, hyperparameters=TINY_PPO)
+    model = RobotPPO("airplane", seed=2, **TINY_PPO).learn(steps=16).policy.model
     assert len(seeds) == 1 and seeds[0] != model.seed
     assert env_words(seeds[0]) != env_words(model.seed)
 
 
-def test_random_robot_of_play_does_not_draw_the_environments_stream(monkeypatch):
-    import hrc_asp.hrc.controllers as agents
-
-    captured = []
-    original = agents.random_controller
-    monkeypatch.setattr(agents, "random_controller",
-                        lambda rng: captured.append(rng) or original(rng))
-    agents.robot_controller("random", hrc_asp.load_problem("airplane"), seed=5)
+def test_random_robot_of_play_does_not_draw_the_environments_stream():
+    robot = robot_policy("random", hrc_asp.load_problem("airplane"), seed=5)
     env_words = np.random.default_rng(5).integers(0, 2**63, 4)
-    assert not np.array_equal(captured[0].integers(0, 2**63, 4), env_words)
+    assert not np.array_equal(robot.rng.integers(0, 2**63, 4), env_words)
 
 
 @pytest.mark.parametrize("seeds", [(-1,), (2**32,), (1.5,), (True,)])

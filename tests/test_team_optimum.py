@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 
 import hrc_asp
 from hrc_asp.cli import main
-from hrc_asp.hrc.controllers import greedy_robot
 from hrc_asp.humans import FatiguedHuman, make_human
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.mdp.team_optimum import solve_team
+from hrc_asp.policies.team import GreedyRobotPolicy
 from hrc_asp.problem.parts import RobotSpec
 
 # A human who tires quickly, so that fatigue slows it and some assemblies pass the limit.
@@ -112,20 +112,22 @@ def rollouts(problem, model, options, seed: int, count: int, dynamics=None,
     """(makespan, unwanted) of random masked joint policies, the simulated human beside the
     greedy robot, and the greedy robot beside a random human."""
     rng = np.random.default_rng(seed)
-    greedy = greedy_robot(problem)
+    greedy = GreedyRobotPolicy(problem)
     out = []
     for k in range(count + 2):
         team = new_team(problem, model, options, dynamics)
         while not team.finished:
             masks = {agent: team.action_mask(agent) for agent in (ROBOT, HUMAN)}
             if k == count:  # the simulated human and the greedy robot
-                actions = {ROBOT: greedy(team, None, masks[ROBOT]),
+                actions = {ROBOT: greedy.action_for(team.done_mask, team.tools[ROBOT],
+                                                    masks[ROBOT]),
                            HUMAN: team.human.choose(team.decision())}
             else:
                 actions = {agent: int(rng.choice(np.flatnonzero(mask)))
                            for agent, mask in masks.items()}
                 if k == count + 1:
-                    actions[ROBOT] = greedy(team, None, masks[ROBOT])
+                    actions[ROBOT] = greedy.action_for(team.done_mask, team.tools[ROBOT],
+                                                       masks[ROBOT])
                 if actions[ROBOT] == actions[HUMAN] == team.wait and not team.running \
                         and masks[HUMAN][:-1].any():
                     actions[HUMAN] = int(np.flatnonzero(masks[HUMAN][:-1])[0])

@@ -22,8 +22,9 @@ import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.options import human_for
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.hrc.controllers import play_team_episode, random_controller
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
+from hrc_asp.policies.baselines import RandomPolicy
+from hrc_asp.policies.team import play_team_episode
 from hrc_asp.problem.parts import RobotSpec
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -282,14 +283,13 @@ def test_play_team_episode_matches_asking_the_human_every_step(case):
     env = hrc_assembly_v0.parallel_env(problem, **options)
     reference = hrc_assembly_v0.parallel_env(problem, **options)
     for seed in range(8):
-        got = play_team_episode(env, random_controller(np.random.default_rng(seed)), None,
-                                seed)
-        robot = random_controller(np.random.default_rng(seed))
+        got = play_team_episode(env, RandomPolicy(seed), None, seed)
+        robot = RandomPolicy(seed)
         observations, _ = reference.reset(seed=seed)
         team = reference.team
         while reference.agents:
             obs = observations[ROBOT]
-            action = robot(team, obs["observation"], obs["action_mask"].astype(bool))
+            action = robot.act(obs["observation"], obs["action_mask"].astype(bool))
             human = team.human.choose(team.decision(action))
             observations, _, _, _, infos = reference.step({ROBOT: action, HUMAN: human})
         want = {**infos[ROBOT], **team.summary()}

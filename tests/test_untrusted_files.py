@@ -25,16 +25,11 @@ from hypothesis import strategies as st
 
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
-from hrc_asp.hrc.controllers import (
-    load_hrc_policy,
-    policy_controller,
-    robot_controller,
-    save_hrc_policy,
-)
-from hrc_asp.hrc.training import masked_action, train_joint, train_robot
 from hrc_asp.humans import make_human
 from hrc_asp.policies import ALGORITHMS, get_algorithm, load_policy, rollout
-from hrc_asp.policies.saved import LEGACY_HRC_FILE, LEGACY_HRC_ZIP, POLICY_FILE, WEIGHTS_FILE
+from hrc_asp.policies.saved import POLICY_FILE, WEIGHTS_FILE
+from hrc_asp.policies.team import load_team_policy, robot_policy
+from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 from hrc_asp.problem.io import problem_to_toml
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -401,8 +396,12 @@ def test_a_policy_for_another_environment_is_refused(name, tmp_path):
 
 @functools.cache
 def _hrc_trained(mode: str):
-    trainer = train_robot if mode == "robot" else train_joint
-    return trainer("airplane", 64, seed=0, hyperparameters=HRC_TINY)
+    learner = RobotPPO if mode == "robot" else PairPPO
+    return learner("airplane", seed=0, **HRC_TINY).learn(steps=64).policy
+
+
+def _save(policy, folder, trained_on):
+    return policy.save(folder, trained_on={**trained_on, **policy.trained_on})
 
 
 def _team_states(seed: int = 0, episodes: int = 4):
@@ -422,69 +421,76 @@ def _team_states(seed: int = 0, episodes: int = 4):
     return states
 
 
+def _masked_action(model, observation, mask) -> int:
+    """The greedy action of a MaskablePPO model or network for one observation and mask."""
+    action, _ = model.predict(np.asarray(observation), action_masks=np.asarray(mask, dtype=bool),
+                              deterministic=True)
+    return int(action)
+
+
 @pytest.mark.parametrize("mode", ["robot", "pair"])
 def test_hrc_save_load_round_trip_acts_like_the_trained_model(mode, tmp_path):
-    model = _hrc_trained(mode)
-    folder = save_hrc_policy(model, tmp_path / mode, {"mode": mode, "problem": "airplane"})
-    assert not (folder / LEGACY_HRC_ZIP).exists()
-    loaded, facts = load_hrc_policy(folder)
+    trained = _hrc_trained(mode)
+    model = trained.model
+    folder = _save(trained, tmp_path / mode, {"mode": mode, "problem": "airplane"})
+    assert sorted(p.name for p in folder.iterdir()) == [POLICY_FILE, WEIGHTS_FILE]
+    again = load_team_policy(folder)
+    facts = again.trained_on
     assert facts["mode"] == mode and facts["observation_shape"] == [
         model.observation_space.shape[0]]
     states = _team_states()
     assert len(states) > 30
     for observation, mask in states:
-        assert masked_action(loaded, observation, mask) == masked_action(model, observation, mask)
-    trained, again = policy_controller(model), policy_controller(loaded)
-    env = hrc_assembly_v0.parallel_env(invalid_action="raise")
-    team = env.team
+        assert _masked_action(again.network, observation, mask) == \
+            _masked_action(model, observation, mask)
     for observation, mask in states[:10]:
-        assert trained(team, observation, mask) == again(team, observation, mask)
+        assert trained.act(observation, mask) == again.act(observation, mask)
 
 
-def test_hrc_policy_of_the_old_format_is_refused_without_running_code(tmp_path, marker):
+def test_a_folder_without_policy_json_is_refused_without_running_code(tmp_path, marker):
     folder = tmp_path / "robot"
     folder.mkdir()
-    (folder / LEGACY_HRC_FILE).write_text(json.dumps({"mode": "robot",
-                                                     "observation_shape": [47]}))
-    hostile_sb3_zip(folder / LEGACY_HRC_ZIP, marker)
-    with pytest.raises(ValueError, match="old format") as error:
-        load_hrc_policy(folder)
+    (folder / "hrc_policy.json").write_text(json.dumps({"mode": "robot",
+                                                        "observation_shape": [47]}))
+    hostile_sb3_zip(folder / "policy.zip", marker)
+    with pytest.raises(ValueError, match="not a saved HRC policy") as error:
+        load_team_policy(folder)
     assert str(folder) in str(error.value) and "\n" not in str(error.value)
-    with pytest.raises(ValueError, match="old format"):
-        robot_controller(str(folder), AIRPLANE)
+    with pytest.raises(ValueError, match="not a saved HRC policy"):
+        robot_policy(str(folder), AIRPLANE)
 
 
 def test_hostile_hrc_weights_are_not_unpickled(tmp_path, marker):
-    folder = save_hrc_policy(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
+    folder = _save(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
     weights = [p for p in folder.iterdir() if p.name != POLICY_FILE]
     assert len(weights) == 1
     hostile_torch_file(weights[0], marker)
     with pytest.raises(ValueError, match="not a file of tensors"):
-        load_hrc_policy(folder)
+        load_team_policy(folder)
 
 
 def test_hrc_policy_naming_a_module_imports_nothing(tmp_path, evil_module):
-    folder = save_hrc_policy(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
+    folder = _save(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
     meta = json.loads((folder / POLICY_FILE).read_text())
     meta["policy"]["class"] = "evilmod:Model"
     (folder / POLICY_FILE).write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="not a registered policy class"):
-        load_hrc_policy(folder)
+        load_team_policy(folder)
     assert not evil_module.exists() and "evilmod" not in sys.modules
 
 
 def test_hrc_policy_for_another_environment_is_refused(tmp_path):
-    folder = save_hrc_policy(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
+    folder = _save(_hrc_trained("robot"), tmp_path / "robot", {"mode": "robot"})
     env = hrc_assembly_v0.parallel_env()
     space = env.observation_space("robot")["observation"]
-    network, _ = load_hrc_policy(folder, observation_space=space,
-                                 action_space=env.action_space("robot"))
-    assert network.observation_space == space
+    policy = load_team_policy(folder, observation_space=space,
+                              action_space=env.action_space("robot"))
+    assert policy.network.observation_space == space
     other = spaces.Box(0.0, 1.0, (space.shape[0] + 3,), dtype=np.float32)
     with pytest.raises(ValueError, match=f"{folder}: .*observation"):
-        load_hrc_policy(folder, observation_space=other, action_space=env.action_space("robot"))
+        load_team_policy(folder, observation_space=other, action_space=env.action_space("robot"))
     with pytest.raises(ValueError, match="observation"):
-        robot_controller(str(folder), AIRPLANE, observation_space=other)
+        robot_policy(str(folder), AIRPLANE, observation_space=other)
 
 
 # ---------------------------------------------------------------- problem files and human models

@@ -25,6 +25,7 @@ from hrc_asp.cli.common import (
     hyperparameter_overrides,
     limit_threads,
 )
+from hrc_asp.cli.play import play
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.cross_play import (
@@ -34,11 +35,10 @@ from hrc_asp.experiments.cross_play import (
     write_cross_play_report,
 )
 from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
-from hrc_asp.hrc.controllers import robot_controller, save_hrc_policy
-from hrc_asp.hrc.play import play
 from hrc_asp.humans import make_human
 from hrc_asp.mdp.team import CONFLICT_RULES
 from hrc_asp.output import terminal_safe
+from hrc_asp.policies.team.evaluate import robot_policy
 from hrc_asp.problem.io import load_problem
 
 
@@ -51,26 +51,25 @@ def _human_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_train_hrc(args: argparse.Namespace) -> int:
-    from hrc_asp.hrc.training import PPO_DEFAULTS, train_joint, train_robot  # torch and SB3
     from hrc_asp.policies.base import merge_hyperparameters
+    from hrc_asp.policies.team.ppo import PairPPO, RobotPPO  # torch and SB3
     from hrc_asp.policies.telemetry import Telemetry, run_folder
 
     check_tensorboard(args)
     kwargs = _human_args(args)
+    learner_class = RobotPPO if args.mode == "robot" else PairPPO
     overrides = hyperparameter_overrides(
-        args, lambda given: merge_hyperparameters("PPO", PPO_DEFAULTS, given))
+        args, lambda given: merge_hyperparameters(learner_class.name,
+                                                  dict(learner_class.defaults), given))
     limit_threads(args.threads)
-    trainer = train_robot if args.mode == "robot" else train_joint
+    learner = learner_class(args.problem, args.seed, env_kwargs=kwargs, **overrides)
     events = None if args.tensorboard is None else Telemetry(run_folder(
         args.tensorboard, f"ppo-{args.mode}", load_problem(args.problem).name, args.seed))
     with contextlib.nullcontext() if events is None else events as telemetry, \
             tqdm(total=args.steps, unit="step", dynamic_ncols=True) as bar:
-        model = trainer(args.problem, args.steps, args.seed, progress=bar,
-                        hyperparameters=overrides, telemetry=telemetry, **kwargs)
-    facts = {"problem": args.problem, "mode": args.mode,
-             "timesteps": args.steps, "seed": args.seed, **kwargs,
-             "hyperparameters": merge_hyperparameters("PPO", PPO_DEFAULTS, overrides)}
-    folder = save_hrc_policy(model, args.out, facts)
+        result = learner.learn(steps=args.steps, progress=bar, telemetry=telemetry)
+    facts = {"problem": args.problem, **kwargs, **(result.policy.trained_on or {})}
+    folder = result.policy.save(args.out, trained_on=facts)
     print(f"saved the {args.mode} policy to {terminal_safe(folder)}")
     return 0
 
@@ -147,7 +146,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     kwargs = _human_args(args)
     env = parallel_env(problem=args.problem, render_mode="ansi", invalid_action="raise",
                        **kwargs)
-    robot, _ = robot_controller(
+    robot = robot_policy(
         args.robot, env.problem, args.seed,
         observation_space=env.observation_space("robot")["observation"],
         action_space=env.action_space("robot"))

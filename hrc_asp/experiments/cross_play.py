@@ -5,9 +5,10 @@ human-AI coordination question of Overcooked-AI). For each seed and each trainin
 robot is trained on ``RobotAssist-v0`` beside that human (MaskablePPO, as in
 :mod:`hrc_asp.experiments.hrc_study`) and then evaluated beside every human of the study: the
 training humans and held-out humans that no robot trained beside. The greedy robot (critical
-path first, :func:`~hrc_asp.hrc.controllers.greedy_robot`) is evaluated beside every human too,
-as the untrained reference. Every robot sees the same evaluation episodes (episode seed
-``10000 * seed + episode``), so the cells of one column differ only by the robot.
+path first, :class:`~hrc_asp.policies.team.baselines.GreedyRobotPolicy`) is evaluated beside
+every human too, as the untrained reference. Every robot sees the same evaluation episodes
+(episode seed ``10000 * seed + episode``), so the cells of one column differ only by the
+robot.
 
 Each (seed, training human) pair, and the greedy robot of each seed, is one trial of
 :mod:`hrc_asp.experiments.runner`: an interrupted study resumes, the work spreads over worker
@@ -311,10 +312,10 @@ class CrossPlayTrial:
             "episodes": config.episodes, "stochastic": config.stochastic,
             "team_options": config.team_options}
         if self.trained_with is not None:
-            from hrc_asp.hrc.training import PPO_DEFAULTS
+            from hrc_asp.policies.team.ppo import RobotPPO
 
             facts |= {"trained_with": self.trained_with.as_dict(),
-                      "robot_steps": config.robot_steps, "ppo": PPO_DEFAULTS}
+                      "robot_steps": config.robot_steps, "ppo": dict(RobotPPO.defaults)}
         return signature_of(facts)
 
     def identity(self) -> dict[str, Any]:
@@ -323,33 +324,29 @@ class CrossPlayTrial:
     def produce(self, out: Path) -> TrialOutput:
         """Train the robot (saved under ``out/policies``), evaluate it beside every human."""
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-        from hrc_asp.hrc.controllers import (
-            greedy_robot,
-            play_team_episode,
-            policy_controller,
-            save_hrc_policy,
-        )
+        from hrc_asp.policies.base import Policy
+        from hrc_asp.policies.team.baselines import GreedyRobotPolicy
+        from hrc_asp.policies.team.evaluate import play_team_episode
 
         config, seed, spec = self.config, self.seed, self.trained_with
         problem = load_problem(config.problem)
         start = time.perf_counter()
+        robot: Policy
         if spec is None:
-            robot = greedy_robot(problem)
+            robot = GreedyRobotPolicy(problem)
         else:
             import torch
 
-            from hrc_asp.hrc.training import train_robot
+            from hrc_asp.policies.team.ppo import RobotPPO
 
             torch.set_num_threads(1)
-            model = train_robot(problem, config.robot_steps, seed, human_model=spec.model,
-                                human_options=spec.kwargs, stochastic=config.stochastic,
-                                team_options=config.team_options)
-            save_hrc_policy(model, out / "policies" / f"robot-{self.name}",
-                            {"problem": config.problem, "mode": "robot",
-                             "human_model": spec.model, "human_options": spec.kwargs,
-                             "stochastic": config.stochastic, **config.team_options,
-                             "timesteps": config.robot_steps, "seed": seed})
-            robot = policy_controller(model)
+            facts = {"human_model": spec.model, "human_options": spec.kwargs,
+                     "stochastic": config.stochastic}
+            learner = RobotPPO(problem, seed, env_kwargs={**facts, **config.team_options})
+            robot = learner.learn(steps=config.robot_steps).policy
+            robot.save(out / "policies" / f"robot-{self.name}",
+                       trained_on={"problem": config.problem, **facts, **config.team_options,
+                                   **(robot.trained_on or {})})
         train_time = time.perf_counter() - start
         rows = []
         for human in config.evaluated:

@@ -87,11 +87,11 @@ class HRCStudyConfig:
 
     def signature(self, seed: int) -> str:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
-        from hrc_asp.hrc.training import PAIR_COPIES, PPO_DEFAULTS
+        from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
         return signature_of({**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
                              "problem": problem_to_dict(load_problem(self.problem)),
-                             "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES})
+                             "ppo": dict(RobotPPO.defaults), "pair_copies": PairPPO.copies})
 
 
 def _name(seed: int) -> str:
@@ -132,15 +132,10 @@ class HRCTrial:
         import torch
 
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
-        from hrc_asp.hrc.controllers import (
-            greedy_robot,
-            human_alone_episode,
-            play_team_episode,
-            policy_controller,
-            random_controller,
-            save_hrc_policy,
-        )
-        from hrc_asp.hrc.training import train_joint, train_robot
+        from hrc_asp.policies.baselines import RandomPolicy
+        from hrc_asp.policies.team.baselines import GreedyRobotPolicy
+        from hrc_asp.policies.team.evaluate import human_alone_episode, play_team_episode
+        from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
         config, seed = self.config, self.seed
         torch.set_num_threads(1)
@@ -151,22 +146,21 @@ class HRCTrial:
                   "stochastic": config.stochastic}
         start = time.perf_counter()
         team_options = config.team_options
-        robot_model = train_robot(problem, config.robot_steps, seed, team_options=team_options,
-                                  **kwargs)
-        joint_model = train_joint(problem, config.joint_steps, seed, team_options=team_options,
-                                  **kwargs)
+        env_kwargs = {**kwargs, **team_options}
+        robot = RobotPPO(problem, seed, env_kwargs=env_kwargs).learn(steps=config.robot_steps)
+        pair = PairPPO(problem, seed, env_kwargs=env_kwargs).learn(steps=config.joint_steps)
         train_time = time.perf_counter() - start
         facts = {"problem": config.problem, "human_model": config.human_model,
                  "human_options": config.human_options, "stochastic": config.stochastic,
                  **team_options}
-        save_hrc_policy(robot_model, out / "policies" / f"robot-seed{seed:02d}",
-                        {**facts, "mode": "robot", "timesteps": config.robot_steps, "seed": seed})
-        save_hrc_policy(joint_model, out / "policies" / f"pair-seed{seed:02d}",
-                        {**facts, "mode": "pair", "timesteps": config.joint_steps, "seed": seed})
+        for result in (robot, pair):
+            trained_on = result.policy.trained_on or {}
+            result.policy.save(out / "policies" / f"{trained_on['mode']}-seed{seed:02d}",
+                               trained_on={**facts, **trained_on})
 
-        greedy = greedy_robot(problem)
-        robot_policy = policy_controller(robot_model)
-        pair_policy = policy_controller(joint_model)
+        greedy = GreedyRobotPolicy(problem)
+        robot_policy, pair_policy = robot.policy, pair.policy
+
         def team_episode(robot: Any, human: Any, s: int) -> dict[str, Any]:
             return {**play_team_episode(env, robot, human, s),
                     "fatigue_limit": env.team.human.fatigue_limit}  # a drawn human's own
@@ -176,8 +170,7 @@ class HRCTrial:
                 problem, config.human_model, config.human_options, list(best), s,
                 config.stochastic, config.fatigue_constraint),
             # The robot's generator is not the environment's (seeded with s too).
-            "random robot": lambda s: team_episode(
-                random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
+            "random robot": lambda s: team_episode(RandomPolicy(trial_seeds(s).learner), None, s),
             "greedy robot": lambda s: team_episode(greedy, None, s),
             "trained robot": lambda s: team_episode(robot_policy, None, s),
             "trained pair": lambda s: team_episode(pair_policy, pair_policy, s),

@@ -10,7 +10,7 @@ In the team assembly the plans meet at one point: both agents pick the same task
 adaptive human is the fatigued human (:class:`~hrc_asp.humans.builtin.FatiguedHuman`: same
 fatigue, durations, judging and rule for resting) who sees the robot's action first
 (:attr:`Decision.robot_plan`, given by ``RobotAssist-v0`` and the team episodes of
-:mod:`hrc_asp.hrc.controllers`). Its choice at a decision is:
+:mod:`hrc_asp.policies.team.evaluate`). Its choice at a decision is:
 
 1. ``c``, the fatigued human's choice (rest, or the quickest task that breaks no rule);
 2. if ``robot_plan`` is a task (not WAIT, not None) equal to ``c`` and the human has an

@@ -124,9 +124,9 @@ class HumanModel(ABC):
         """The action the simulated human takes (a valid one: see ``decision.action_mask``).
 
         Called only when the human is idle: while it works, WAIT is its only valid action and
-        the environments (``RobotAssist-v0``, :func:`~hrc_asp.hrc.controllers.play_team_episode`)
-        take it without asking, so a model must not count on a call (or a random draw) at
-        every team step.
+        the environments (``RobotAssist-v0``,
+        :func:`~hrc_asp.policies.team.evaluate.play_team_episode`) take it without asking, so
+        a model must not count on a call (or a random draw) at every team step.
         """
 
 

@@ -115,6 +115,19 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
 
 PAPER_ALGORITHMS = ("qlearning", "dqn", "a2c", "rainbow")
 
+#: Saved-policy classes of team learners whose policies no single-agent algorithm reads, by
+#: the name their ``policy.json`` records (``module:Class``, imported on first use).
+TEAM_POLICY_CLASSES = {"robot-greedy": _P + "team.baselines:GreedyRobotPolicy"}
+
+
+def _policy_class(name: str) -> type[Policy]:
+    """The saved-policy class of the algorithm called ``name`` (a clear error if unknown)."""
+    target = TEAM_POLICY_CLASSES.get(name)
+    if target is None:
+        return get_algorithm(name).load_policy_class()
+    module, _, cls = target.partition(":")
+    return getattr(importlib.import_module(module), cls)
+
 
 def get_algorithm(name: str) -> Algorithm:
     """The algorithm called ``name``; a clear error naming the known ones otherwise."""
@@ -127,9 +140,9 @@ def get_algorithm(name: str) -> Algorithm:
 
 def load_policy(folder: str | Path, *, observation_space: Any = None,
                 action_space: Any = None) -> Policy:
-    """Load a policy saved with :meth:`Policy.save` (single-agent or human-robot, the older
-    human-robot layout too; see :mod:`hrc_asp.policies.saved`); with spaces given, check it
-    can act there. What it was trained on, if recorded, is its ``trained_on``.
+    """Load a policy saved with :meth:`Policy.save` (single-agent or human-robot; see
+    :mod:`hrc_asp.policies.saved`); with spaces given, check it can act there. What it was
+    trained on, if recorded, is its ``trained_on``.
 
     A policy folder is data: only JSON, tensors (``weights_only``) and NumPy arrays are read,
     and only registered classes are built. A broken or foreign folder, or one made for other
@@ -137,14 +150,14 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
     """
     folder = Path(folder)
     meta_path = folder / POLICY_FILE
-    meta = read_policy_json(folder)  # the older HRC layout too
+    meta = read_policy_json(folder)
     name = meta["algorithm"]
     try:
-        algorithm = get_algorithm(name)
+        policy_class = _policy_class(name)
     except ConfigurationError as exc:
         raise PolicyFileError(f"{meta_path}: {exc}") from None
     try:
-        policy = algorithm.load_policy_class()._load_model(folder, meta)
+        policy = policy_class._load_model(folder, meta)
     except PolicyFileError:
         raise
     except Exception as exc:  # a policy class's reader meeting a malformed file

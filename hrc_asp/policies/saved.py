@@ -16,9 +16,7 @@ human-robot policy is a MaskablePPO network saved as the ``"ppo"`` learner's, it
 training budget.
 
 The folder is data: :func:`read_policy_json` reads JSON only, files are read only from the
-folder itself (:func:`file_in_folder`), and JSON files are bounded in size. Folders of the
-older human-robot layout (``hrc_policy.json`` with the network's description and what it was
-trained on, beside ``policy.pt``) read as the current layout.
+folder itself (:func:`file_in_folder`), and JSON files are bounded in size.
 """
 
 from __future__ import annotations
@@ -43,11 +41,6 @@ WEIGHTS_FILE = "weights.pt"
 TRAINED_ON = "trained_on"
 #: The learner whose policy class reads a human-robot policy (sb3-contrib's MaskablePPO).
 HRC_ALGORITHM = "ppo"
-#: The older human-robot layout: its description file and its weights file.
-LEGACY_HRC_FILE = "hrc_policy.json"
-LEGACY_HRC_WEIGHTS = "policy.pt"
-#: An older human-robot folder still: a Stable-Baselines3 zip, whose loading unpickles code.
-LEGACY_HRC_ZIP = "policy.zip"
 #: Largest JSON file of a saved policy that is read (a description is a few kilobytes).
 MAX_JSON_BYTES = 1 << 20
 
@@ -172,8 +165,8 @@ def write_npz(path: Path, **arrays: np.ndarray) -> None:
 
 
 def is_policy_folder(folder: Path) -> bool:
-    """Whether ``folder`` holds a policy description, of the current or the older layout."""
-    return (folder / POLICY_FILE).is_file() or (folder / LEGACY_HRC_FILE).is_file()
+    """Whether ``folder`` holds a policy description (``policy.json``)."""
+    return (folder / POLICY_FILE).is_file()
 
 
 def write_policy_json(folder: Path, algorithm: str, fields: dict[str, Any],
@@ -188,13 +181,11 @@ def write_policy_json(folder: Path, algorithm: str, fields: dict[str, Any],
 
 def read_policy_json(folder: Path) -> dict[str, Any]:
     """The ``policy.json`` of ``folder`` as a JSON object, its ``algorithm`` a string and its
-    ``trained_on`` (if any) an object; an older human-robot folder read as the current layout.
+    ``trained_on`` (if any) an object.
 
-    A folder that is neither, or a malformed file, raises :class:`PolicyFileError` naming it.
+    A folder without one, or a malformed file, raises :class:`PolicyFileError` naming it.
     """
     meta_path = folder / POLICY_FILE
-    if not meta_path.is_file() and (folder / LEGACY_HRC_FILE).is_file():
-        return _read_legacy_hrc(folder)
     if not meta_path.is_file():
         raise PolicyFileError(f"{folder}: not a saved policy (no {POLICY_FILE})")
     meta = read_json_object(meta_path)
@@ -208,23 +199,3 @@ def read_policy_json(folder: Path) -> dict[str, Any]:
                               f"{show_value(trained_on)}")
     return meta
 
-
-def _read_legacy_hrc(folder: Path) -> dict[str, Any]:
-    """``hrc_policy.json`` (what it was trained on, and the network's description under
-    ``"policy"``) beside ``policy.pt``, as the ``policy.json`` of the current layout."""
-    meta_path = folder / LEGACY_HRC_FILE
-    facts = read_json_object(meta_path)
-    description = facts.pop("policy", None)
-    if description is None:
-        if (folder / LEGACY_HRC_ZIP).is_file():
-            raise PolicyFileError(
-                f"{folder}: not a MaskablePPO policy that can be loaded safely: "
-                f"{LEGACY_HRC_ZIP} is the old format, whose loading runs code stored in the "
-                "file; train the policy again with 'hrc-asp train-hrc'")
-        raise PolicyFileError(f"{meta_path}: not a MaskablePPO policy (no 'policy' description "
-                              "of the network)")
-    problem = not_own_file(folder / LEGACY_HRC_WEIGHTS)
-    if problem:
-        raise PolicyFileError(f"{folder / LEGACY_HRC_WEIGHTS}: {problem.removeprefix('which ')}")
-    return {"algorithm": HRC_ALGORITHM, "policy": description, "weights": LEGACY_HRC_WEIGHTS,
-            TRAINED_ON: facts}

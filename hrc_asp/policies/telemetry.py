@@ -8,9 +8,9 @@ their own scalars into it (``train/loss``, ``train/entropy_loss``, ``rollout/exp
 ``record`` calls. Every learner of the single-agent environment also records the episode
 metrics of the shared :class:`~hrc_asp.policies.episode_log.EpisodeLogger` once per episode
 (``episode/reward``, ``episode/deterministic_time``, ``episode/unwanted``,
-``episode/invalid_actions``, ...), and then the logger is dumped; the human-robot trainers
-record the team's (``hrc_asp.hrc.training``). The step of every scalar is the number of
-environment steps taken so far, as in SB3.
+``episode/invalid_actions``, ...), and then the logger is dumped; the team learners record
+the team's (:mod:`hrc_asp.policies.team.callbacks`). The step of every scalar is the number
+of environment steps taken so far, as in SB3.
 
 Without telemetry, nothing here runs: the trainers add no callback and make no ``record`` call
 per step. Recording reads numbers and draws no random number, so a run's results are the same

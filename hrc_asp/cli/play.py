@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from hrc_asp.hrc.controllers import Controller
 from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.output import terminal_safe
+from hrc_asp.policies.base import Policy
 
 
 def _screen(text: str) -> str:
@@ -45,14 +45,14 @@ def parse_choice(text: str, env: Any, mask: np.ndarray) -> int | str:
     return index
 
 
-def play(env: Any, robot: Controller, seed: int | None = None,
+def play(env: Any, robot: Policy, seed: int | None = None,
          read: Callable[[str], str] | None = None, write: Callable[[str], Any] = print,
          ) -> dict[str, Any] | None:
     """Run one episode with the person as the human; the final summary, or None if they quit.
 
     ``env`` is a ``hrc_assembly_v0.parallel_env(render_mode="ansi")``; steps where the human
-    is busy or has nothing to start play through without asking. ``read`` defaults to
-    :func:`input`.
+    is busy or has nothing to start play through without asking; ``robot`` acts on the robot's
+    observation vector and mask. ``read`` defaults to :func:`input`.
     """
     read = read if read is not None else input
     observations, _ = env.reset(seed=seed)
@@ -75,8 +75,8 @@ def play(env: Any, robot: Controller, seed: int | None = None,
         else:
             choice = env.team.wait
         robot_obs = observations[ROBOT]
-        robot_action = robot(env.team, robot_obs["observation"],
-                             robot_obs["action_mask"].astype(bool))
+        robot_action = robot.act(robot_obs["observation"],
+                                 robot_obs["action_mask"].astype(bool))
         observations, _, _, _, infos = env.step({HUMAN: choice, ROBOT: robot_action})
     summary = {**infos[HUMAN], "schedule": env.schedule(), "sequence": env.sequence()}
     write(_screen(env.render()))

@@ -1,1 +1,0 @@
-"""Human-robot collaboration: robot controllers, two-agent training and terminal play."""

@@ -1,0 +1,45 @@
+"""What one team episode did, as every team learner's episode log records it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class TeamEpisodeRecord:
+    """One finished training episode of a team (robot beside a simulated human, or a pair).
+
+    ``invalid_actions`` counts both agents' (always 0 under ``invalid_action="raise"``);
+    ``reward`` is the robot's return (the team reward); ``steps`` the team steps taken.
+    """
+
+    episode: int
+    makespan: float
+    unwanted: bool
+    finished: bool
+    peak_fatigue: float
+    conflicts: int
+    invalid_actions: int
+    steps: int
+    reward: float
+
+    def as_row(self) -> dict[str, Any]:
+        """The record as one row of a CSV file."""
+        return asdict(self)
+
+
+def team_record(episode: int, info: Mapping[str, Any], steps: int,
+                reward: float) -> TeamEpisodeRecord:
+    """The record of an episode from the robot's final info (of either team environment)."""
+    invalid = info.get("invalid_actions", 0)
+    return TeamEpisodeRecord(
+        episode=episode, makespan=float(info["makespan"]), unwanted=bool(info["unwanted"]),
+        finished=bool(info["finished"]), peak_fatigue=float(info["peak_fatigue"]),
+        conflicts=int(info["conflicts"]),
+        invalid_actions=int(sum(invalid.values()) if isinstance(invalid, Mapping) else invalid),
+        steps=int(steps), reward=float(reward))
+
+
+__all__ = ["TeamEpisodeRecord", "team_record"]
