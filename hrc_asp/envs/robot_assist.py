@@ -128,6 +128,11 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         return self.team_env.team
 
     @property
+    def invalid_action(self) -> str:
+        """What an invalid action does: ``"penalize"`` or ``"raise"`` (see the class)."""
+        return self.team_env.invalid_action
+
+    @property
     def human(self) -> HumanModel:
         return self.team_env.human
 

@@ -10,20 +10,17 @@ step budget, so a floor's episode log is made like a trained robot's.
 from __future__ import annotations
 
 from abc import abstractmethod
-from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
 from hrc_asp.policies.base import Policy, Progress, TrainResult
-from hrc_asp.policies.baselines import RandomPolicy
+from hrc_asp.policies.baselines import GreedyPolicy, RandomPolicy
 from hrc_asp.policies.learner import Learner
-from hrc_asp.policies.saved import file_in_folder
 from hrc_asp.policies.team.envs import Problem, robot_env
 from hrc_asp.policies.team.records import TeamEpisodeRecord, team_record
 from hrc_asp.policies.telemetry import Telemetry
-from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.model import AssemblyProblem
 
 
@@ -52,20 +49,21 @@ def observation_vector(observation: Any) -> np.ndarray:
     return np.asarray(observation)
 
 
-class GreedyRobotPolicy(Policy):
+class GreedyRobotPolicy(GreedyPolicy):
     """Critical path first (Hu's list-scheduling rule): the valid task with the most work
     waiting for it, the robot's quicker one on a tie (then the lower index); WAIT when no
     task is open to the robot.
 
     Shortest-task-first, the other classic rule, is the simulated human's own rule: a robot
     following it picks the human's task at every joint decision and loses the conflict
-    (under the ``"wait"`` conflict rule it then never works at all).
+    (under the ``"wait"`` conflict rule it then never works at all). Saved like the
+    single-agent greedy policy: its problem is all it needs.
     """
 
     algorithm: ClassVar[str] = "robot-greedy"
 
     def __init__(self, problem: AssemblyProblem) -> None:
-        self.problem = problem
+        super().__init__(problem)
         self._tail = waiting_work(problem)
         self._tool_digits = slice(2 * problem.n_tasks, 2 * problem.n_tasks + problem.n_tools + 1)
 
@@ -93,14 +91,6 @@ class GreedyRobotPolicy(Policy):
     def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
         """Any observation that starts with the team's digits; one action per task and WAIT."""
         return None, gym.spaces.Discrete(self.problem.n_tasks + 1)
-
-    def _save_model(self, folder: Path) -> dict[str, Any]:
-        (folder / "problem.toml").write_text(problem_to_toml(self.problem))
-        return {"problem": "problem.toml"}
-
-    @classmethod
-    def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        return cls(load_problem(file_in_folder(folder, meta, "problem")))
 
 
 def play_steps(policy: Policy, env: gym.Env, env_seed: int, steps: int,

@@ -19,7 +19,7 @@ def _options(name: str, invalid_action: str, env_kwargs: dict[str, Any]) -> dict
     return {"invalid_action": invalid_action, **env_kwargs}
 
 
-def robot_env(name: str, problem: Problem, invalid_action: str, **env_kwargs: Any) -> Any:
+def robot_env(name: str, problem: Problem, invalid_action: str, /, **env_kwargs: Any) -> Any:
     """``RobotAssist-v0`` for ``problem`` (the human played by its model), for learner
     ``name``."""
     from hrc_asp.envs.robot_assist import RobotAssistEnv
@@ -27,7 +27,7 @@ def robot_env(name: str, problem: Problem, invalid_action: str, **env_kwargs: An
     return RobotAssistEnv(problem, **_options(name, invalid_action, env_kwargs))
 
 
-def pair_env(name: str, problem: Problem, invalid_action: str, **env_kwargs: Any) -> Any:
+def pair_env(name: str, problem: Problem, invalid_action: str, /, **env_kwargs: Any) -> Any:
     """The PettingZoo team environment for ``problem`` (both agents), for learner ``name``."""
     from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 
