@@ -68,6 +68,15 @@ LEARNERS: dict[str, LearnerEntry] = {entry.name: entry for entry in (
                  "uniformly random valid action"),
     LearnerEntry("greedy", _P + "baselines:GreedyBaseline", "single", 2,
                  "quickest valid task next"),
+    LearnerEntry("robot-random", _P + "team.baselines:RobotRandom", "robot", 1,
+                 "uniformly random valid robot action beside the simulated human"),
+    LearnerEntry("robot-greedy", _P + "team.baselines:RobotGreedy", "robot", 2,
+                 "critical path first, the robot's quicker task on a tie"),
+    LearnerEntry("robot-ppo", _P + "team.ppo:RobotPPO", "robot", 6,
+                 "the robot's MaskablePPO on RobotAssist-v0, the human played by its model"),
+    LearnerEntry("pair-ppo", _P + "team.ppo:PairPPO", "pair", 7,
+                 "one MaskablePPO policy shared by robot and human (PettingZoo env through "
+                 "SuperSuit)"),
 )}
 
 #: The paper's algorithms: what ``hrc-asp reproduce`` runs by default.
