@@ -6,8 +6,7 @@ Importing the package registers the Gymnasium environments ``hrc_asp/AssemblySeq
 
 from hrc_asp.envs import register_envs
 from hrc_asp.errors import HrcAspError, InvalidActionError, ProblemError, ProblemWarning
-from hrc_asp.mdp import AssemblyMDP, RewardNormalizer
-from hrc_asp.mdp.team_optimum import TeamSolution, solve_team
+from hrc_asp.mdp import AssemblyMDP, RewardNormalizer, TeamRules
 from hrc_asp.problem import (
     AdjacentRule,
     AssemblyProblem,
@@ -22,7 +21,14 @@ from hrc_asp.problem import (
     parse_problem,
     problem_to_toml,
 )
-from hrc_asp.solver import Solution, SolverLimitError, enumerate_sequences, solve
+from hrc_asp.solver import (
+    Solution,
+    SolverLimitError,
+    TeamSolution,
+    enumerate_sequences,
+    solve,
+    solve_team,
+)
 
 __version__ = "0.1.0"
 
@@ -44,6 +50,7 @@ __all__ = [
     "Solution",
     "SolverLimitError",
     "Task",
+    "TeamRules",
     "TeamSolution",
     "builtin_problems",
     "enumerate_sequences",

@@ -15,6 +15,7 @@ from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import make_human
 from hrc_asp.mdp.assembly import AssemblyMDP
 from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -151,10 +152,10 @@ def test_team_dynamics_reject_malformed_actions_even_when_penalizing(value):
 def test_robot_assist_rejects_malformed_actions(mode, value):
     env = RobotAssistEnv(human_model="preference", invalid_action=mode)
     env.reset(seed=0)
-    before = env.team.clock, started(env.team_env)
+    before = env.team.clock, started(env)
     with pytest.raises(InvalidActionError, match="robot: action must be an integer"):
         env.step(value)
-    assert (env.team.clock, started(env.team_env)) == before
+    assert (env.team.clock, started(env)) == before
 
 
 def test_robot_assist_rejects_0_99_through_gym_make():
@@ -172,7 +173,7 @@ def test_robot_assist_takes_numpy_integers(value):
     env.reset(seed=0)
     task = int(np.flatnonzero(env.action_masks()[:-1])[0])
     env.step(value + task)
-    assert (ROBOT, task) in started(env.team_env)
+    assert (ROBOT, task) in started(env)
 
 
 # ---------------------------------------------------------------- numeric options
@@ -211,8 +212,8 @@ BAD_MAX_STEPS = [True, 1.0, 1.5, math.nan, math.inf, -1, 0, "10", None]
     # (PettingZoo's max_cycles), which here, with N = 1, is the same bound.
     (lambda **kw: AssemblySequenceEnv(ONE_TASK, **kw),
      r"max_steps must be an integer >= the number of tasks \(1\), got"),
-    (lambda **kw: hrc_assembly_v0.parallel_env(problem=ONE_TASK, **kw),
-     r"max_steps must be an integer >= 1, got"),
+    (lambda max_steps: hrc_assembly_v0.parallel_env(problem=ONE_TASK, max_cycles=max_steps),
+     r"max_cycles must be an integer >= 1, got"),
     (lambda **kw: RobotAssistEnv(ONE_TASK, **kw), r"max_steps must be an integer >= 1, got"),
 ], ids=["AssemblySequenceEnv", "parallel_env", "RobotAssistEnv"])
 def test_max_steps_must_be_an_integer_of_at_least_n(make, expected, max_steps):
@@ -228,7 +229,8 @@ def test_max_cycles_is_checked_under_its_own_name(max_cycles):
 
 def test_max_steps_takes_numpy_integers():
     assert AssemblySequenceEnv(max_steps=np.int64(9)).max_steps == 9
-    assert type(hrc_assembly_v0.parallel_env(max_steps=np.int32(9)).max_steps) is int
+    assert type(hrc_assembly_v0.parallel_env(max_cycles=np.int32(9)).max_cycles) is int
+    assert type(RobotAssistEnv(max_steps=np.int32(9)).max_steps) is int
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -0.1, True, "0.1", None])
@@ -236,8 +238,7 @@ def test_std_fraction_must_be_a_finite_number_at_least_0(value):
     with pytest.raises(ValueError, match="std_fraction must be a finite number >= 0"):
         AssemblyMDP("airplane", std_fraction=value)
     with pytest.raises(ValueError, match="std_fraction must be a finite number >= 0"):
-        TeamAssembly(AIRPLANE, make_human("preference", AIRPLANE),
-                     std_fraction=value)
+        TeamRules(std_fraction=value)
 
 
 @pytest.mark.parametrize(("option", "value"), [
@@ -253,7 +254,7 @@ def test_every_env_refuses_a_step_after_the_end_the_same_way():
     single = AssemblySequenceEnv(invalid_action="terminate")
     single.reset(seed=0)
     single.step(IDX[5])  # waits for others: the episode ends
-    team = hrc_assembly_v0.parallel_env(human_model="preference", max_steps=AIRPLANE.n_tasks)
+    team = hrc_assembly_v0.parallel_env(human_model="preference", max_cycles=AIRPLANE.n_tasks)
     team.reset(seed=0)
     while team.agents:
         team.step({ROBOT: WAIT, HUMAN: WAIT})  # penalized until truncated

@@ -23,6 +23,7 @@ from hrc_asp.humans import (
     quickest_wanted_task,
 )
 from hrc_asp.humans.adaptive import alternative_to
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import PositionRule, Task
@@ -142,7 +143,7 @@ def greedy_team_episode(human: AdaptiveHuman, problem: AssemblyProblem, seed: in
                         stochastic: bool = False) -> tuple[list[tuple], TeamAssembly]:
     """A team episode beside the greedy robot, the human seeing its plan; per decision
     (plan, the fatigued human's choice, the alternative, the human's choice, draws so far)."""
-    team = TeamAssembly(problem, human, stochastic=stochastic)
+    team = TeamAssembly(problem, human, TeamRules(stochastic=stochastic))
     team.reset(np.random.default_rng(seed))
     counter = CountingRng(100 + seed)
     human.rng = counter
@@ -194,7 +195,7 @@ def robot_assist_episode(model: str, options: dict, seed: int, stochastic: bool)
     """A RobotAssist episode; the robot takes the valid task quickest for the human (the
     fatigued human's own rule, so it plans the human's task often), else WAIT."""
     env = RobotAssistEnv(AIRPLANE, human_model=model, human_options=options,
-                         stochastic=stochastic, invalid_action="raise")
+                         rules=TeamRules(stochastic=stochastic), invalid_action="raise")
     _, info = env.reset(seed=seed)
     finished, rewards = False, []
     while not finished:

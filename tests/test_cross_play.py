@@ -34,6 +34,7 @@ from hrc_asp.hrc.controllers import (
     policy_controller,
 )
 from hrc_asp.humans import human_model_names
+from hrc_asp.mdp.rules import TeamRules
 
 TRAIN = ("fatigued", "boltzmann-fatigued")
 HELDOUT = ("fatigued-slow",)
@@ -101,7 +102,7 @@ def test_the_defaults_cover_the_presets_a_population_and_held_out_models():
     ({"train_humans": ("no-such-human",)}, "human spec 'no-such-human': unknown human model"),
     ({"heldout_humans": ("fatigued:speed=2",)}, "human spec 'fatigued:speed=2': .*unknown "
                                                  "option 'speed'"),
-    ({"conflict_rule": "coin"}, "conflict_rule"),
+    ({"rules": "redecide"}, "rules must be a TeamRules"),
     ({"seeds": ()}, "seed"),
     ({"robot_steps": 0}, "robot_steps"),
 ])
@@ -252,8 +253,8 @@ def test_the_command_passes_the_team_rules_and_writes_them_into_the_report_comma
                  "--fatigue-constraint", "--stochastic", "--train-human", "fatigued",
                  "--heldout-human", "fatigued-slow"]) == 2
     config = seen["config"]
-    assert (config.conflict_rule, config.fatigue_constraint, config.stochastic) == \
-        ("wait", True, True)
+    assert config.rules == TeamRules(conflict_rule="wait", fatigue_constraint=True,
+                                     stochastic=True)
     assert seen["out"] == Path("runs") / "cross-play"
     assert config.command().endswith("--heldout-human fatigued-slow --stochastic "
                                      "--conflict-rule wait --fatigue-constraint")
@@ -265,12 +266,13 @@ def test_the_constraints_rests_are_counted(tmp_path: Path) -> None:
     the infos."""
     tight = "fatigued:fatigue_limit=0.2"
     config = CrossPlayConfig(train_humans=(tight,), heldout_humans=(), seeds=(0,),
-                             robot_steps=64, episodes=1, fatigue_constraint=True)
+                             robot_steps=64, episodes=1,
+                             rules=TeamRules(fatigue_constraint=True))
     run_cross_play(config, tmp_path, jobs=1)
     write_cross_play_report(tmp_path)
     env = parallel_env(problem="airplane", human_model="fatigued",
                        human_options={"fatigue_limit": 0.2}, invalid_action="raise",
-                       fatigue_constraint=True)
+                       rules=TeamRules(fatigue_constraint=True))
     play_team_episode(env, greedy_robot(env.problem), None, 0)
     assert env.team.rests == 1
     (greedy,) = [row for row in matrix(tmp_path) if row["trained_with"] == "greedy robot"]

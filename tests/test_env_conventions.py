@@ -104,9 +104,6 @@ def test_problem_is_positional_and_max_cycles_is_the_limit():
         _, _, terms, truncs, _ = env.step(actions)
         steps += 1
     assert steps == 3 and all(truncs.values()) and not any(terms.values())
-    assert hrc_assembly_v0.parallel_env(max_steps=5).max_cycles == 5  # the older name
-    with pytest.raises(ConfigurationError, match="not both"):
-        hrc_assembly_v0.parallel_env(max_cycles=5, max_steps=5)
     with pytest.raises(ConfigurationError, match="max_cycles"):
         hrc_assembly_v0.parallel_env(max_cycles=0)
 
@@ -158,13 +155,24 @@ def test_observation_formats_carry_the_mask_of_the_info(make):
 
 def test_dict_observation_is_the_older_spelling_of_dict():
     assert AssemblySequenceEnv(dict_observation=True).observation_format == "dict"
-    assert RobotAssistEnv(dict_observation=False).observation_format == "flat"
     assert AssemblySequenceEnv(dict_observation=True, observation_format="dict").dict_observation
+    with pytest.raises(ConfigurationError, match="disagree"):
+        AssemblySequenceEnv(dict_observation=True, observation_format="rllib")
     for cls in (AssemblySequenceEnv, RobotAssistEnv):
-        with pytest.raises(ConfigurationError, match="disagree"):
-            cls(dict_observation=True, observation_format="rllib")
         with pytest.raises(ConfigurationError, match="observation_format must be one of"):
             cls(observation_format="onehot")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: RobotAssistEnv(dict_observation=True),
+    lambda: RobotAssistEnv(stochastic=True),
+    lambda: hrc_assembly_v0.parallel_env(max_steps=5),
+    lambda: hrc_assembly_v0.parallel_env(fatigue_constraint=True),
+    lambda: hrc_assembly_v0.env(conflict_rule="wait"),
+], ids=["dict_observation", "stochastic", "max_steps", "fatigue_constraint", "conflict_rule"])
+def test_the_team_envs_take_their_rules_as_one_value_and_no_older_names(make):
+    with pytest.raises(TypeError, match="unexpected keyword argument"):
+        make()
 
 
 def test_the_box_format_is_the_state_as_sb3_encodes_it():

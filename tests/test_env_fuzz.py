@@ -19,6 +19,7 @@ import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import InvalidActionError
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import RobotSpec
@@ -167,8 +168,9 @@ def check_team_masks(env, observations) -> None:
 def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic, seed, data):
     n = problem.n_tasks
     max_steps = n + data.draw(st.integers(0, 2 * n), label="extra steps")
-    env = hrc_assembly_v0.parallel_env(problem=problem, human_model=model, stochastic=stochastic,
-                                       invalid_action=mode, max_steps=max_steps)
+    env = hrc_assembly_v0.parallel_env(problem=problem, human_model=model,
+                                       rules=TeamRules(stochastic=stochastic),
+                                       invalid_action=mode, max_cycles=max_steps)
     observations, _ = env.reset(seed=seed)
     check_team_masks(env, observations)
     steps = 0
@@ -222,8 +224,8 @@ def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic
 def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic, seed, data):
     n = problem.n_tasks
     max_steps = n + data.draw(st.integers(0, 2 * n), label="extra steps")
-    env = RobotAssistEnv(problem, human_model=model, stochastic=stochastic, invalid_action=mode,
-                         max_steps=max_steps)
+    env = RobotAssistEnv(problem, human_model=model, rules=TeamRules(stochastic=stochastic),
+                         invalid_action=mode, max_steps=max_steps)
     try:
         _, info = env.reset(seed=seed)
     except RuntimeError as err:  # documented: the human finished before the robot could choose
@@ -235,9 +237,9 @@ def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic,
         mask = info["action_mask"]
         assert mask[:-1].any(), "every step is a real choice of the robot"
         assert np.array_equal(mask, env.action_masks())
-        check_team_masks(env.team_env, {ROBOT: {"action_mask": mask},
+        check_team_masks(env, {ROBOT: {"action_mask": mask},
                                         HUMAN: {"action_mask": team.action_mask(HUMAN)}})
-        before = (team.clock, len(team.works), dict(team.invalid_actions), env.team_env._steps)
+        before = (team.clock, len(team.works), dict(team.invalid_actions), env._steps)
         action = draw_action(data, mask)
         malformed = not is_index(action) or not 0 <= action <= n
         invalid = not malformed and not mask[int(action)]
@@ -247,18 +249,18 @@ def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic,
             event("refused")
             assert malformed or (invalid and mode == "raise"), f"{action!r} was refused"
             assert (team.clock, len(team.works), team.invalid_actions,
-                    env.team_env._steps) == before
+                    env._steps) == before
             continue
         assert not malformed and not (invalid and mode == "raise"), f"{action!r} was taken"
         assert obs in env.observation_space and math.isfinite(reward)
-        assert env.team_env._steps <= max_steps
+        assert env._steps <= max_steps
         finished = team.done_mask == problem.full_mask
         assert terminated == finished
-        assert truncated == (not finished and env.team_env._steps == max_steps)
+        assert truncated == (not finished and env._steps == max_steps)
         ended = terminated or truncated
     event("finished" if team.finished else "cut off")
     if not any(team.invalid_actions.values()):
-        assert env.team_env._steps <= n + team.conflicts, \
+        assert env._steps <= n + team.conflicts, \
             "every step with valid actions ends with a completion, but for a lost pick"
     try:
         env.step(draw_action(data, np.ones(n + 1, dtype=bool)))

@@ -22,6 +22,7 @@ from hrc_asp.envs import ROBOT_ASSIST_ID, hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import make_human
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
 from hrc_asp.problem.parts import RobotSpec
 
@@ -30,8 +31,8 @@ IDX = AIRPLANE.index_of
 WAIT = AIRPLANE.n_tasks
 
 
-def team(model: str = "fatigued", **kwargs) -> TeamAssembly:
-    t = TeamAssembly(AIRPLANE, make_human(model, AIRPLANE), **kwargs)
+def team(model: str = "fatigued", **rules) -> TeamAssembly:
+    t = TeamAssembly(AIRPLANE, make_human(model, AIRPLANE), TeamRules(**rules))
     t.reset(np.random.default_rng(0))
     return t
 
@@ -47,8 +48,9 @@ def test_pettingzoo_api_tests(model):
 
 @pytest.mark.parametrize("stochastic", [False, True])
 def test_pettingzoo_seed_tests(stochastic):
-    parallel_seed_test(lambda: hrc_assembly_v0.parallel_env(stochastic=stochastic))
-    seed_test(lambda: hrc_assembly_v0.env(stochastic=stochastic))
+    rules = TeamRules(stochastic=stochastic)
+    parallel_seed_test(lambda: hrc_assembly_v0.parallel_env(rules=rules))
+    seed_test(lambda: hrc_assembly_v0.env(rules=rules))
 
 
 def test_robot_assist_passes_gymnasium_and_sb3_checkers():
@@ -56,7 +58,8 @@ def test_robot_assist_passes_gymnasium_and_sb3_checkers():
         warnings.simplefilter("error")
         gym_check_env(gym.make(ROBOT_ASSIST_ID).unwrapped, skip_render_check=True)
         sb3_check_env(RobotAssistEnv(), warn=True)
-        sb3_check_env(RobotAssistEnv(dict_observation=True, stochastic=True), warn=True)
+        sb3_check_env(RobotAssistEnv(observation_format="dict", rules=TeamRules(stochastic=True)),
+                      warn=True)
 
 
 # ---------------------------------------------------------------- dynamics by hand
@@ -215,8 +218,8 @@ team_problems = st.builds(_team_problem, st.integers(1, 9), st.integers(0, 10_00
        st.sampled_from(["preference", "fatigued"]), st.sampled_from(["redecide", "wait"]))
 def test_team_invariants_on_random_problems(problem, seed, stochastic, model, rule):
     env = hrc_assembly_v0.parallel_env(problem=problem, human_model=model,
-                                       stochastic=stochastic, invalid_action="raise",
-                                       conflict_rule=rule)
+                                       rules=TeamRules(stochastic=stochastic, conflict_rule=rule),
+                                       invalid_action="raise")
     observations, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     clock, steps = 0.0, 0
@@ -267,3 +270,31 @@ def test_team_state_cache_stays_within_its_bound(monkeypatch):
             observations, *_ = env.step(actions)
             assert len(env.team._open) <= 50
     assert len(seen) > 150 and env.team._open  # many more states than the bound, still cached
+
+
+def test_the_team_envs_share_a_normalizer_by_assignment():
+    """The eq. 16 normalizer is the team's own; assigning one shares its history."""
+    shared = hrc_asp.RewardNormalizer()
+    envs = [hrc_assembly_v0.parallel_env(invalid_action="raise"),
+            RobotAssistEnv(invalid_action="raise")]
+    for env in envs:
+        assert env.normalizer is env.team.normalizer is not shared
+        env.normalizer = shared
+        assert env.team.normalizer is shared
+    rng = np.random.default_rng(0)
+    for env in envs:
+        if isinstance(env, RobotAssistEnv):
+            _, info = env.reset(seed=0)
+            done = False
+            while not done:
+                *_, terminated, truncated, info = env.step(
+                    int(rng.choice(np.flatnonzero(info["action_mask"]))))
+                done = terminated or truncated
+        else:
+            env.reset(seed=0)
+            while env.agents:
+                env.step({a: int(rng.choice(np.flatnonzero(env.action_mask(a))))
+                          for a in env.agents})
+    assert shared.episodes == 2
+    with pytest.raises(ValueError, match="normalizer must be a RewardNormalizer"):
+        envs[0].normalizer = None

@@ -21,7 +21,8 @@ from hrc_asp.experiments.hrc_study import (
     write_hrc_report,
 )
 from hrc_asp.humans.fatigue import over_limit
-from hrc_asp.mdp.team_optimum import solve_team
+from hrc_asp.mdp.rules import TeamRules
+from hrc_asp.solver.team import solve_team
 
 TINY = {"seeds": (0,), "robot_steps": 64, "joint_steps": 64, "episodes": 2}
 
@@ -83,9 +84,11 @@ def test_the_gap_is_makespan_minus_the_exact_optimum(penalty):
 
 def test_config_validation():
     with pytest.raises(ConfigurationError, match="conflict_rule"):
-        HRCStudyConfig(conflict_rule="coin flip")
+        HRCStudyConfig(rules=TeamRules(conflict_rule="coin flip"))
     with pytest.raises(ConfigurationError, match="fatigue_constraint"):
-        HRCStudyConfig(fatigue_constraint="yes")  # type: ignore[arg-type]
+        HRCStudyConfig(rules=TeamRules(fatigue_constraint="yes"))  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="rules must be a TeamRules"):
+        HRCStudyConfig(rules="wait")  # type: ignore[arg-type]
 
 
 def test_a_randomized_human_has_no_optimum():
@@ -97,7 +100,7 @@ def test_the_constraint_reruns_and_compares(penalty, tmp_path, capsys):
     _, clean = penalty
     out = tmp_path / "constraint"
     shutil.copytree(clean, out)
-    constrained = HRCStudyConfig(**TINY, fatigue_constraint=True)
+    constrained = HRCStudyConfig(**TINY, rules=TeamRules(fatigue_constraint=True))
     assert not hrc_study.is_complete(out, constrained, 0)
     facts = run_hrc_study(constrained, out, jobs=1)
     assert facts["ran"] == 1 and facts["config"]["fatigue_constraint"] is True

@@ -22,6 +22,7 @@ from hrc_asp.humans import (
     quickest_wanted_task,
 )
 from hrc_asp.humans.boltzmann import boltzmann_probabilities, choice_costs, valid_tasks
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import AdjacentRule, PositionRule, Task
@@ -96,7 +97,8 @@ def test_rational_boltzmann_human_matches_the_preference_human_on_the_airplane()
     boltzmann.reset(np.random.default_rng(0))
     checked = 0
     for seed in range(3):
-        team = TeamAssembly(problem, make_human("preference", problem), stochastic=True)
+        team = TeamAssembly(problem, make_human("preference", problem),
+                            TeamRules(stochastic=True))
         team.reset(np.random.default_rng(seed))
         rng = np.random.default_rng(100 + seed)
         finished = False

@@ -88,6 +88,8 @@ def test_gymnasium_ids(env_id: str) -> None:
 
 
 def test_pettingzoo_module() -> None:
+    from pettingzoo import AECEnv, ParallelEnv
+
     from hrc_asp.envs import hrc_assembly_v0
 
     parallel = hrc_assembly_v0.parallel_env()
@@ -96,7 +98,10 @@ def test_pettingzoo_module() -> None:
     aec = hrc_assembly_v0.env()
     aec.reset(seed=0)
     assert aec.agent_selection in aec.possible_agents
-    assert hrc_assembly_v0.raw_env.metadata["name"] == "hrc_assembly_v0"
+    assert hrc_assembly_v0.parallel_env.metadata["name"] == "hrc_assembly_v0"
+    # PettingZoo's naming: parallel_env the Parallel class, raw_env and env the AEC version
+    assert isinstance(parallel, ParallelEnv) and isinstance(aec, AECEnv)
+    assert isinstance(hrc_assembly_v0.raw_env(), AECEnv)
 
 
 # ----------------------------------------------------------------------------- errors

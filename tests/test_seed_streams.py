@@ -18,7 +18,7 @@ from gymnasium.utils.seeding import np_random
 
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.envs.hrc_assembly_v0 import raw_env
+from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.hrc.training import PAIR_COPIES, train_joint, train_robot
 from hrc_asp.policies import get_algorithm
@@ -135,14 +135,14 @@ def test_same_seed_same_log(name):
 def team_reset_seeds(monkeypatch):
     """The seeds of every seeded reset of a team environment copy."""
     seeds: list[int] = []
-    original = raw_env.reset
+    original = parallel_env.reset
 
     def reset(self, seed=None, options=None):
         if seed is not None:
             seeds.append(seed)
         return original(self, seed=seed, options=options)
 
-    monkeypatch.setattr(raw_env, "reset", reset)
+    monkeypatch.setattr(parallel_env, "reset", reset)
     return seeds
 
 

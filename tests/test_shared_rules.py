@@ -18,6 +18,7 @@ from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError, InvalidActionError, PluginError
 from hrc_asp.humans import make_human, register_human_model
 from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.mdp.times import MIN_TIME_FRACTION, draw_task_time
 from hrc_asp.problem import BeforeRule, RobotSpec, has_wanted_sequence
@@ -148,7 +149,7 @@ def test_the_mdp_and_the_team_draw_their_times_with_draw_task_time():
         mdp.step(action)
         assert mdp.assembly_time - before == pytest.approx(expected, rel=1e-12)
 
-    team = TeamAssembly(AIRPLANE, make_human("preference", AIRPLANE), stochastic=True)
+    team = TeamAssembly(AIRPLANE, make_human("preference", AIRPLANE), TeamRules(stochastic=True))
     team.reset(np.random.default_rng(3))
     replay = np.random.default_rng(3)
     human, robot = AIRPLANE.index_of[7], AIRPLANE.index_of[1]
@@ -166,7 +167,7 @@ ENVS = {
 }
 
 
-@pytest.mark.parametrize("make", ENVS.values(), ids=ENVS.keys())
+@pytest.mark.parametrize("name", ENVS)
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("render_mode", "video", "render_mode must be one of"),
     ("invalid_action", "ignore", "invalid_action must be "),
@@ -174,10 +175,12 @@ ENVS = {
     ("max_steps", 0, "max_steps must be an integer >= "),
     ("invalid_penalty", float("nan"), "invalid_penalty must be a finite number, got nan"),
 ])
-def test_every_environment_refuses_bad_options_as_configuration_errors(make, option, value,
+def test_every_environment_refuses_bad_options_as_configuration_errors(name, option, value,
                                                                        message):
+    if name == "parallel_env" and option == "max_steps":  # PettingZoo's name of the limit
+        option, message = "max_cycles", message.replace("max_steps", "max_cycles")
     with pytest.raises(ConfigurationError, match=re.escape(message)):
-        make(**{option: value})
+        ENVS[name](**{option: value})
 
 
 def test_option_messages_name_the_choices():
@@ -222,7 +225,7 @@ def test_unknown_agents_are_invalid_actions():
 
 @pytest.mark.parametrize("make", [
     lambda: AssemblyMDP(AIRPLANE, std_fraction=-0.1),
-    lambda: TeamAssembly(AIRPLANE, make_human("preference", AIRPLANE), std_fraction=None),
+    lambda: TeamRules(std_fraction=None),
     lambda: RewardNormalizer(window=0),
     lambda: RewardNormalizer(n_std=float("inf")),
     lambda: RewardNormalizer().record(float("nan")),

@@ -16,7 +16,8 @@ from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.humans import make_human
 from hrc_asp.humans.fatigue import fatigue_after_rest, fatigue_after_work, slowed_duration
-from hrc_asp.mdp.team import CONFLICT_RULES, HUMAN, ROBOT, TeamAssembly
+from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
+from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.parts import RobotSpec
 
 AIRPLANE = hrc_asp.load_problem("airplane")
@@ -25,8 +26,9 @@ WAIT = AIRPLANE.n_tasks
 RATE, RECOVERY = 0.02, 0.05  # the fatigued human's defaults
 
 
-def team(model: str = "fatigued", problem=AIRPLANE, human_options=None, **kwargs):
-    t = TeamAssembly(problem, make_human(model, problem, **(human_options or {})), **kwargs)
+def team(model: str = "fatigued", problem=AIRPLANE, human_options=None, **rules):
+    t = TeamAssembly(problem, make_human(model, problem, **(human_options or {})),
+                     TeamRules(**rules))
     t.reset(np.random.default_rng(0))
     return t
 
@@ -49,7 +51,7 @@ def test_the_loser_of_a_pick_decides_again_at_the_same_instant():
     assert t.clock == 10.0  # the human's task 1 (10 t.u.) ends first
 
 
-def test_the_wait_rule_keeps_the_first_version():
+def test_under_the_wait_rule_the_loser_waits_for_the_next_completion():
     t = team("preference", conflict_rule="wait")
     t.step({ROBOT: IDX[1], HUMAN: IDX[1]})
     assert t.conflicts == 1 and t.clock == 10.0 and [w.agent for w in t.works] == [HUMAN]
@@ -58,7 +60,7 @@ def test_the_wait_rule_keeps_the_first_version():
 
 
 def test_a_robot_with_the_humans_rule_is_no_longer_left_idle():
-    """Shortest-task-first beside the fatigued human: under the first rule the robot loses
+    """Shortest-task-first beside the fatigued human: under the wait rule the robot loses
     every pick and never works (79.4 t.u.); deciding again, it works beside the human."""
     results = {}
     for rule in CONFLICT_RULES:
@@ -85,8 +87,8 @@ def test_a_conflict_the_robot_cannot_redecide_advances_the_clock():
 def test_an_unknown_conflict_rule_is_refused(bad):
     with pytest.raises(ConfigurationError, match="conflict_rule must be one of redecide, wait"):
         team(conflict_rule=bad)
-    with pytest.raises(ConfigurationError, match="conflict_rule"):
-        hrc_assembly_v0.parallel_env(conflict_rule=bad)
+    with pytest.raises(ConfigurationError, match="rules must be a TeamRules"):
+        hrc_assembly_v0.parallel_env(rules={"conflict_rule": bad})
 
 
 def test_fatigue_constraint_must_be_a_flag():
@@ -183,13 +185,15 @@ def test_a_human_who_never_tires_is_not_constrained():
 
 
 def test_the_environments_take_both_options():
-    env = hrc_assembly_v0.parallel_env(human_options={"fatigue_limit": 0.2},
-                                       fatigue_constraint=True, conflict_rule="wait")
+    rules = TeamRules(fatigue_constraint=True, conflict_rule="wait")
+    env = hrc_assembly_v0.parallel_env(human_options={"fatigue_limit": 0.2}, rules=rules)
     env.reset(seed=0)
-    assert env.team.fatigue_constraint and env.team.conflict_rule == "wait"
-    robot_env = RobotAssistEnv(fatigue_constraint=True)
+    assert env.rules is env.team.rules is rules
+    assert env.team.rules.fatigue_constraint and env.team.rules.conflict_rule == "wait"
+    robot_env = RobotAssistEnv(rules=TeamRules(fatigue_constraint=True))
     robot_env.reset(seed=0)
-    assert robot_env.team.fatigue_constraint and robot_env.team.conflict_rule == "redecide"
+    assert robot_env.team.rules.fatigue_constraint
+    assert robot_env.team.rules.conflict_rule == "redecide"
 
 
 @settings(max_examples=40, deadline=None)
@@ -204,8 +208,9 @@ def test_random_play_under_the_constraint(n, seed, limit, rule, stochastic):
         dataclasses.replace(t, ergonomic_load=float(load))
         for t, load in zip(problem.tasks, loads, strict=True)))
     t = TeamAssembly(problem, make_human("fatigued", problem, fatigue_limit=limit,
-                                         fatigue_rate=0.05), stochastic=stochastic,
-                     conflict_rule=rule, fatigue_constraint=True)
+                                         fatigue_rate=0.05),
+                     TeamRules(stochastic=stochastic, conflict_rule=rule,
+                               fatigue_constraint=True))
     t.reset(np.random.default_rng(seed))
     rng = np.random.default_rng(seed)
     exempt_started = False

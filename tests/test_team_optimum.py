@@ -16,9 +16,10 @@ import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.hrc.controllers import greedy_robot
 from hrc_asp.humans import FatiguedHuman, make_human
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
-from hrc_asp.mdp.team_optimum import solve_team
 from hrc_asp.problem.parts import RobotSpec
+from hrc_asp.solver.team import solve_team
 
 # A human who tires quickly, so that fatigue slows it and some assemblies pass the limit.
 TIRING = {"fatigue_rate": 0.08, "recovery_rate": 0.1, "slowdown": 1.0, "fatigue_limit": 0.5}
@@ -46,15 +47,15 @@ def loaded(n: int, seed: int) -> hrc_asp.AssemblyProblem:
     return problem.replace(tasks=tasks)
 
 
-#: The team dynamics' options the solver is checked under: the default (conflict rule
-#: "redecide"), the first version's conflict rule, and the fatigue limit as a constraint.
+#: The team dynamics' rules the solver is checked under: the default (conflict rule
+#: "redecide"), the conflict rule "wait", and the fatigue limit as a constraint.
 DYNAMICS = [{}, {"conflict_rule": "wait"}, {"fatigue_constraint": True},
             {"fatigue_constraint": True, "conflict_rule": "wait"}]
 
 
 def new_team(problem, model, options, dynamics=None) -> TeamAssembly:
-    team = TeamAssembly(problem, make_human(model, problem, **options), stochastic=False,
-                        **(dynamics or {}))
+    team = TeamAssembly(problem, make_human(model, problem, **options),
+                        TeamRules(**(dynamics or {})))
     team.reset(np.random.default_rng(0))
     return team
 
@@ -70,7 +71,8 @@ def brute_force(problem, model, options, dynamics=None) -> float | None:
         human = np.flatnonzero(team.action_mask(HUMAN))
         for r in robot:
             for h in human:
-                if r == h == team.wait and not team.running and not team.fatigue_constraint:
+                if r == h == team.wait and not team.running \
+                        and not team.rules.fatigue_constraint:
                     continue  # never allowed by the masks (with the constraint: a rest)
                 child = copy.deepcopy(team)
                 child.step({ROBOT: int(r), HUMAN: int(h)})
@@ -150,7 +152,7 @@ def rollouts(problem, model, options, seed: int, count: int, dynamics=None,
 def test_the_optimum_is_the_brute_force_minimum(n, seed, model, options, dynamics):
     problem = loaded(n, seed)
     expected = brute_force(problem, model, options, dynamics)
-    solution = solve_team(problem, model, options, **dynamics)
+    solution = solve_team(problem, model, options, rules=TeamRules(**dynamics))
     assert solution.optimal
     if expected is None:
         assert solution.makespan is None and solution.lower_bound == math.inf
@@ -178,7 +180,7 @@ def test_the_optimum_with_forced_rests_is_the_brute_force_minimum(n, seed, robot
     options = {**TIRING, "fatigue_limit": limit}
     dynamics = {"fatigue_constraint": True, "conflict_rule": rule}
     expected = brute_force(problem, "fatigued", options, dynamics)
-    solution = solve_team(problem, "fatigued", options, **dynamics)
+    solution = solve_team(problem, "fatigued", options, rules=TeamRules(**dynamics))
     assert solution.optimal and solution.makespan == pytest.approx(expected, abs=1e-9)
     team = new_team(problem, "fatigued", options, dynamics)
     for actions in solution.actions:
@@ -215,7 +217,7 @@ def test_a_hand_checked_chain():
 def test_no_rollout_beats_the_optimum(n, seed, tiring, dynamics):
     problem = loaded(n, seed)
     model, options = ("fatigued", TIRING) if tiring else ("preference", {})
-    solution = solve_team(problem, model, options, time_limit=30.0, **dynamics)
+    solution = solve_team(problem, model, options, rules=TeamRules(**dynamics), time_limit=30.0)
     assert solution.optimal
     wanted = [t for t, unwanted in rollouts(problem, model, options, seed, 25, dynamics)
               if not unwanted]

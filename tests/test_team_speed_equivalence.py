@@ -5,8 +5,8 @@ beside the environment with the same seed and actions: the observation vector fr
 documented layout, each mask from ``is_valid`` action by action (its per-state cache emptied
 first), each info from the team's state, and the human's decision from eq. 18
 (``problem.task_time``) and the human model. The reference asks the simulated human at every
-team step, busy or not, as the first version did; the environments skip it while the human is
-busy, which must change nothing for the built-in models (no draw, the same trajectory).
+team step, busy or not; the environments skip it while the human is busy, which must change
+nothing for the built-in models (no draw, the same trajectory).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.options import human_for
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.hrc.controllers import play_team_episode, random_controller
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import AGENTS, HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.parts import RobotSpec
 
@@ -107,8 +108,7 @@ def assert_reference_decision(team: TeamAssembly) -> None:
 def reference_team(problem, case: Case) -> TeamAssembly:
     """The reference dynamics (one for all episodes: eq. 16's normalizer keeps its history)."""
     return TeamAssembly(problem, human_for(problem, case.model, case.human_options),
-                        stochastic=case.stochastic, conflict_rule=case.conflict_rule,
-                        fatigue_constraint=case.fatigue_constraint)
+                        case.rules())
 
 
 def pick(rng: np.random.Generator, mask: np.ndarray, unmasked: bool) -> int:
@@ -130,11 +130,14 @@ class Case(NamedTuple):
     human_options: dict | None = None
     rests: bool = False  # the episodes include rests forced by the fatigue constraint
 
+    def rules(self) -> TeamRules:
+        return TeamRules(stochastic=self.stochastic, conflict_rule=self.conflict_rule,
+                         fatigue_constraint=self.fatigue_constraint)
+
     def env_options(self) -> dict:
         return {"human_model": self.model, "human_options": self.human_options,
-                "stochastic": self.stochastic, "invalid_action": self.invalid_action,
-                "ragged_info": self.ragged_info, "conflict_rule": self.conflict_rule,
-                "fatigue_constraint": self.fatigue_constraint}
+                "rules": self.rules(), "invalid_action": self.invalid_action,
+                "ragged_info": self.ragged_info}
 
 
 #: A human who tires fast, so that the fatigue constraint forces rests on the airplane.
@@ -221,7 +224,7 @@ def test_robot_assist_matches_the_reference(case):
     problem = PROBLEMS[name]
     env = RobotAssistEnv(problem, observation_format=fmt, max_steps=2 * problem.n_tasks,
                          **case.env_options())
-    penalty, wait = env.team_env.invalid_penalty, problem.n_tasks
+    penalty, wait = env.invalid_penalty, problem.n_tasks
     rng = np.random.default_rng(2)
 
     def team_step(team: TeamAssembly, robot_action: int) -> tuple[float, bool]:

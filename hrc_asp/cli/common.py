@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
 from hrc_asp.humans.registry import option_value
+from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
 from hrc_asp.seeding import MAX_SEED
@@ -58,6 +59,45 @@ def check_backend_arguments(args: argparse.Namespace) -> None:
     without Ray installed, as a :class:`~hrc_asp.errors.ConfigurationError` (one line, exit
     2), before any work starts."""
     check_backend(args.backend, args.address)
+
+
+def add_team_rule_arguments(parser: argparse.ArgumentParser, *, stochastic: bool = True,
+                            scope: str = "") -> None:
+    """Add the team rules' options to a team command's parser: ``--conflict-rule``,
+    ``--fatigue-constraint`` and, with ``stochastic``, ``--stochastic`` and ``--std-fraction``
+    (:func:`team_rules` reads them). ``scope`` begins each help text (``"with --team: "``)."""
+    parser.add_argument("--conflict-rule", choices=CONFLICT_RULES, default=None,
+                        help=f"{scope}after both picked the same task (the human gets it), the "
+                             "robot decides again at once (redecide) or waits for the next "
+                             "completion (wait) (default: redecide)")
+    parser.add_argument("--fatigue-constraint", action="store_true",
+                        help=f"{scope}the human's fatigue limit as a hard constraint (it may not "
+                             "start a task that would end above it, and rests) instead of a "
+                             "verdict")
+    if stochastic:
+        parser.add_argument("--stochastic", action="store_true", help="stochastic task times")
+        parser.add_argument("--std-fraction", type=_nonnegative, default=None, metavar="F",
+                            help="with --stochastic: the standard deviation of a task's time, "
+                                 "relative to it (default: 0.1)")
+
+
+def team_rules(args: argparse.Namespace) -> TeamRules:
+    """The :class:`~hrc_asp.mdp.rules.TeamRules` that a team command's options give
+    (:func:`add_team_rule_arguments`); ``--std-fraction`` without ``--stochastic`` is refused."""
+    stochastic = getattr(args, "stochastic", False)
+    spread = getattr(args, "std_fraction", None)
+    if spread is not None and not stochastic:
+        raise ConfigurationError("--std-fraction applies with --stochastic only")
+    given = {} if spread is None else {"std_fraction": spread}
+    return TeamRules(conflict_rule=args.conflict_rule or CONFLICT_RULES[0],
+                     fatigue_constraint=args.fatigue_constraint, stochastic=stochastic, **given)
+
+
+def team_rule_options_given(args: argparse.Namespace) -> list[str]:
+    """The team rules' options given on the command line (where a command refuses them)."""
+    return [option for option, given in (("--conflict-rule", args.conflict_rule is not None),
+                                         ("--fatigue-constraint", args.fatigue_constraint))
+            if given]
 
 
 def problem_help() -> str:
@@ -178,6 +218,17 @@ def _seeds(text: str) -> tuple[int, ...]:
         if sum(map(len, ranges)) > MAX_SEEDS:
             raise argparse.ArgumentTypeError(f"{too_many} more in {_shown(text)}")
     return tuple(dict.fromkeys(seed for r in ranges for seed in r))
+
+
+def _nonnegative(text: str) -> float:
+    """A finite number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {_shown(text)}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {_shown(text)}")
+    return value
 
 
 def _probability(text: str) -> float:

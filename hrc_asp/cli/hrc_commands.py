@@ -19,11 +19,13 @@ from hrc_asp.cli.common import (
     _seeds,
     add_backend_arguments,
     add_hyperparameter_arguments,
+    add_team_rule_arguments,
     add_tensorboard_argument,
     check_backend_arguments,
     check_tensorboard,
     hyperparameter_overrides,
     limit_threads,
+    team_rules,
 )
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.errors import ConfigurationError
@@ -37,17 +39,17 @@ from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_h
 from hrc_asp.hrc.controllers import robot_controller, save_hrc_policy
 from hrc_asp.hrc.play import play
 from hrc_asp.humans import make_human
-from hrc_asp.mdp.team import CONFLICT_RULES
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import load_problem
 
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
-    """The human model's arguments of a command, checked by building the model once."""
+    """The human model's arguments of a command, checked by building the model once, and the
+    team's rules."""
     options = dict(args.human_option or [])
     make_human(args.human_model, load_problem(args.problem), **options)  # fail early, clearly
     return {"human_model": args.human_model, "human_options": options,
-            "stochastic": args.stochastic}
+            "rules": team_rules(args)}
 
 
 def _cmd_train_hrc(args: argparse.Namespace) -> int:
@@ -68,7 +70,8 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
         model = trainer(args.problem, args.steps, args.seed, progress=bar,
                         hyperparameters=overrides, telemetry=telemetry, **kwargs)
     facts = {"problem": args.problem, "mode": args.mode,
-             "timesteps": args.steps, "seed": args.seed, **kwargs,
+             "timesteps": args.steps, "seed": args.seed, "human_model": args.human_model,
+             "human_options": kwargs["human_options"], **kwargs["rules"].as_dict(),
              "hyperparameters": merge_hyperparameters("PPO", PPO_DEFAULTS, overrides)}
     folder = save_hrc_policy(model, args.out, facts)
     print(f"saved the {args.mode} policy to {terminal_safe(folder)}")
@@ -85,9 +88,7 @@ def _cmd_hrc_study(args: argparse.Namespace) -> int:
     check_backend_arguments(args)
     kwargs = _human_args(args)
     config = HRCStudyConfig(problem=args.problem, seeds=args.seeds, robot_steps=args.robot_steps,
-                            joint_steps=args.joint_steps, episodes=args.episodes,
-                            conflict_rule=args.conflict_rule,
-                            fatigue_constraint=args.fatigue_constraint, **kwargs)
+                            joint_steps=args.joint_steps, episodes=args.episodes, **kwargs)
     with tqdm(total=len(config.seeds), unit="seed", dynamic_ncols=True) as bar:
         facts = run_hrc_study(config, args.out, jobs=args.jobs,
                               on_done=lambda seed, record: bar.update(1),
@@ -118,12 +119,10 @@ def _cmd_cross_play(args: argparse.Namespace) -> int:
     check_backend_arguments(args)
     given: dict[str, Any] = {key: value for key, value in (
         ("train_humans", tuple(args.train_human or ())),
-        ("heldout_humans", tuple(args.heldout_human or ())),
-        ("conflict_rule", getattr(args, "conflict_rule", None)),
-        ("fatigue_constraint", getattr(args, "fatigue_constraint", None))) if value}
+        ("heldout_humans", tuple(args.heldout_human or ()))) if value}
     config = CrossPlayConfig(problem=args.problem, seeds=args.seeds,
                              robot_steps=args.robot_steps, episodes=args.episodes,
-                             stochastic=args.stochastic, **given)
+                             rules=team_rules(args), **given)
     out = args.out or Path("runs") / "cross-play"
     with tqdm(total=len(config.trials()), unit="trial", dynamic_ncols=True) as bar:
         facts = run_cross_play(config, out, jobs=args.jobs,
@@ -171,7 +170,7 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                                  "(default: the problem's [human] model)")
         parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                             help="a parameter of the human model (repeatable)")
-        parser.add_argument("--stochastic", action="store_true", help="stochastic task times")
+        add_team_rule_arguments(parser)
 
     train = commands.add_parser(
         "train-hrc", help="train the robot (beside a simulated human) or a robot-human pair",
@@ -206,13 +205,6 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                             "--cross-play)")
     study.add_argument("--episodes", type=_positive_int, default=20,
                        help="evaluation episodes per team and seed (default: 20)")
-    study.add_argument("--conflict-rule", choices=CONFLICT_RULES, default="redecide",
-                       help="after both picked the same task (the human gets it), the robot "
-                            "decides again at once (redecide) or waits for the next "
-                            "completion (wait) (default: redecide)")
-    study.add_argument("--fatigue-constraint", action="store_true",
-                       help="the human's fatigue limit as a hard constraint (it may not start "
-                            "a task that would end above it, and rests) instead of a verdict")
     study.add_argument("--out", type=Path, default=None,
                        help="run folder (default: runs/hrc-study, or runs/cross-play with "
                             "--cross-play)")

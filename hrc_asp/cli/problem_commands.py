@@ -17,11 +17,12 @@ from hrc_asp.cli.common import (
     _probability,
     _seconds,
     _seed,
+    add_team_rule_arguments,
+    team_rule_options_given,
+    team_rules,
     warn,
 )
 from hrc_asp.errors import ConfigurationError, SolverLimitError
-from hrc_asp.mdp.team import CONFLICT_RULES
-from hrc_asp.mdp.team_optimum import solve_team
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
@@ -32,6 +33,7 @@ from hrc_asp.solver.dp import solve
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_SOLVER_TASKS, estimate_dp
 from hrc_asp.solver.sampling import sample_stats
 from hrc_asp.solver.select import METHODS, choose_method, reference_from_dp
+from hrc_asp.solver.team import solve_team
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -109,9 +111,7 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
         raise ConfigurationError("--method and --workers do not apply to --team (its search is "
                                  "an exact branch-and-bound on one core)")
     result = solve_team(args.problem, args.human_model, dict(args.human_option or []),
-                        time_limit=args.time_limit, seed=args.seed,
-                        conflict_rule=args.conflict_rule or "redecide",
-                        fatigue_constraint=args.fatigue_constraint)
+                        rules=team_rules(args), time_limit=args.time_limit, seed=args.seed)
     if args.json:
         print(json.dumps(result.to_dict()))
         return 0
@@ -130,10 +130,12 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     if args.team:
         return _cmd_solve_team(args)
-    if args.human_model is not None or args.human_option or args.fatigue_constraint \
-            or args.conflict_rule is not None:
-        raise ConfigurationError("--human-model, --human-option, --conflict-rule and "
-                                 "--fatigue-constraint apply to --team only")
+    given = [option for option, value in (("--human-model", args.human_model is not None),
+                                          ("--human-option", args.human_option)) if value]
+    given += team_rule_options_given(args)
+    if given:
+        verb = "apply" if len(given) > 1 else "applies"
+        raise ConfigurationError(f"{', '.join(given)} {verb} to --team only")
     problem = load_problem(args.problem)
     if choose_method(problem, args.method, args.memory_limit) == "dp":
         result = reference_from_dp(solve(problem, max_sequences=1))
@@ -240,13 +242,7 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                                 "(default: the problem's [human] model)")
     solve_cmd.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                            help="with --team: a parameter of the human model (repeatable)")
-    solve_cmd.add_argument("--conflict-rule", choices=CONFLICT_RULES, default=None,
-                           help="with --team: after both picked the same task, the robot "
-                                "decides again at once (redecide, default) or waits for the "
-                                "next completion (wait)")
-    solve_cmd.add_argument("--fatigue-constraint", action="store_true",
-                           help="with --team: the human may not start a task that would take "
-                                "it over its fatigue limit")
+    add_team_rule_arguments(solve_cmd, stochastic=False, scope="with --team: ")
     solve_cmd.set_defaults(run=_cmd_solve)
 
     gen = commands.add_parser(

@@ -2,9 +2,10 @@
 
 Each function takes one option as the caller gave it and returns it in the form the
 environment keeps (``max_steps`` as an int, ``invalid_penalty`` as a float, a human model
-ready for this problem), or raises :class:`~hrc_asp.errors.ConfigurationError` with a
-message naming the option. The dynamics check their own options (``std_fraction``, the
-reward normalizer's settings) in :mod:`hrc_asp.mdp`.
+ready for this problem, a team's dynamics), or raises
+:class:`~hrc_asp.errors.ConfigurationError` with a message naming the option. The dynamics
+check their own options (``std_fraction``, the team's :class:`~hrc_asp.mdp.rules.TeamRules`,
+the reward normalizer's settings) in :mod:`hrc_asp.mdp`.
 """
 
 from __future__ import annotations
@@ -17,10 +18,16 @@ from typing import Any
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import HumanModel, make_human
 from hrc_asp.mdp.checks import finite_number, integer_at_least
+from hrc_asp.mdp.rules import TeamRules
+from hrc_asp.mdp.team import TeamAssembly
+from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 
 #: The render modes of every environment: text, text printed, picture.
 RENDER_MODES = ["ansi", "human", "rgb_array"]
+#: What a team environment's ``invalid_action`` may be: take the action as WAIT and penalize
+#: it, or raise.
+TEAM_INVALID_ACTIONS = ("penalize", "raise")
 
 
 def _choices(values: Sequence[str]) -> str:
@@ -58,16 +65,13 @@ def check_max_steps(max_steps: object, n_tasks: int) -> int:
     return integer_at_least(max_steps, n_tasks, "max_steps", f"the number of tasks ({n_tasks})")
 
 
-def check_max_cycles(max_cycles: object, max_steps: object, n_tasks: int) -> int:
-    """The team environment's step limit as an int >= 1 (below ``n_tasks`` an episode is cut
-    off before it can finish); ``max_cycles`` is PettingZoo's name for it, ``max_steps`` the
-    older one; neither given means ``10 * n_tasks``."""
-    if max_cycles is not None and max_steps is not None:
-        raise ConfigurationError("give max_cycles or max_steps (its older name), not both")
-    value = max_cycles if max_cycles is not None else max_steps
+def check_team_step_limit(value: object, n_tasks: int, name: str) -> int:
+    """A team environment's step limit (``max_cycles`` in PettingZoo's, ``max_steps`` in
+    Gymnasium's) as an int >= 1 (below ``n_tasks`` an episode is cut off before it can
+    finish); ``None`` means ``10 * n_tasks``."""
     if value is None:
         return 10 * n_tasks
-    return integer_at_least(value, 1, "max_cycles" if max_cycles is not None else "max_steps")
+    return integer_at_least(value, 1, name)
 
 
 class OwnStepLimit:
@@ -100,6 +104,15 @@ def check_robot_has_tasks(problem: AssemblyProblem) -> None:
     if not any(problem.robot_can_do):
         raise ConfigurationError(f"{problem.name}: the robot can do none of the tasks "
                                  "([robot] cannot_do lists them all): it has nothing to decide")
+
+
+def team_for(problem: AssemblyProblem | str,
+             human_model: str | type[HumanModel] | HumanModel | None,
+             human_options: dict[str, Any] | None, rules: TeamRules | None) -> TeamAssembly:
+    """A team environment's own dynamics: the problem loaded, its human model
+    (:func:`human_for`) and ``rules`` (default :class:`~hrc_asp.mdp.rules.TeamRules`)."""
+    problem = load_problem(problem)
+    return TeamAssembly(problem, human_for(problem, human_model, human_options), rules)
 
 
 def human_for(problem: AssemblyProblem, human_model: str | type[HumanModel] | HumanModel | None,

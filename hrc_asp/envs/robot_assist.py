@@ -14,25 +14,37 @@ from hrc_asp.envs.formats import (
     not_started,
     observation_space_for,
 )
-from hrc_asp.envs.hrc_assembly_v0 import raw_env
-from hrc_asp.envs.options import RENDER_MODES, OwnStepLimit, check_robot_has_tasks
-from hrc_asp.errors import InvalidActionError
+from hrc_asp.envs.options import (
+    RENDER_MODES,
+    TEAM_INVALID_ACTIONS,
+    OwnStepLimit,
+    check_invalid_action,
+    check_invalid_penalty,
+    check_render_mode,
+    check_robot_has_tasks,
+    check_team_step_limit,
+    team_for,
+)
+from hrc_asp.envs.team_observation import TeamObservation, render_team
+from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.humans import HumanModel
-from hrc_asp.mdp.checks import action_index
+from hrc_asp.mdp.agents import HUMAN, ROBOT
+from hrc_asp.mdp.checks import action_in_range
 from hrc_asp.mdp.reward import RewardNormalizer
-from hrc_asp.mdp.team import HUMAN, ROBOT
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.model import AssemblyProblem
 
 
 class RobotAssistEnv(OwnStepLimit, gym.Env):
     """Decide the robot's tasks while a simulated human works beside it.
 
-    The team assembly of ``hrc_asp.envs.hrc_assembly_v0`` seen by the robot alone: whenever
-    the human is idle its model chooses the human's action (``HumanModel.choose``), seeing
-    the robot's action of that step (``Decision.robot_plan``), and steps in which the robot
-    could only WAIT (it is busy, or nothing is open to it) are played through, so each step
-    here is a real choice of the robot. After a pick the robot lost to the human, the next
-    step is the robot's new choice at the same instant.
+    The team assembly (:class:`~hrc_asp.mdp.team.TeamAssembly`, as in
+    ``hrc_asp.envs.hrc_assembly_v0``) seen by the robot alone: whenever the human is idle its
+    model chooses the human's action (``HumanModel.choose``), seeing the robot's action of
+    that step (``Decision.robot_plan``), and steps in which the robot could only WAIT (it is
+    busy, or nothing is open to it) are played through, so each step here is a real choice
+    of the robot. After a pick the robot lost to the human, the next step is the robot's new
+    choice at the same instant.
 
     ## Action space
     ``Discrete(N + 1)``: start task ``a`` (``a < N``) or WAIT (``N``). An action outside the
@@ -42,11 +54,11 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
 
     ## Observation space
     The robot's observation vector of the PettingZoo environment, ``Box(0, 1, (3N + 2T + 7,),
-    float32)`` (see its docstring). ``observation_format``: ``"flat"`` (default, the vector
-    alone; ``"box"`` is the same here), ``"dict"`` (``{"observation", "action_mask"}``, int8
-    mask), ``"tianshou"`` (``{"obs", "mask"}``, bool mask) or ``"rllib"``
-    (``{"observations", "action_mask"}``, int8 mask); ``dict_observation=True`` is the older
-    spelling of ``"dict"``.
+    float32)`` (see its docstring; both are built by
+    :class:`~hrc_asp.envs.team_observation.TeamObservation`). ``observation_format``:
+    ``"flat"`` (default, the vector alone; ``"box"`` is the same here), ``"dict"``
+    (``{"observation", "action_mask"}``, int8 mask), ``"tianshou"`` (``{"obs", "mask"}``, bool
+    mask) or ``"rllib"`` (``{"observations", "action_mask"}``, int8 mask).
 
     ## Action mask
     ``info["action_mask"]`` (bool, N + 1) at reset and after every step, the same as
@@ -78,9 +90,9 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
 
     ## Arguments
     Those of the PettingZoo environment (``problem``, ``human_model``, ``human_options``,
-    ``stochastic``, ``invalid_action``, ``invalid_penalty``, ``max_steps``, ``ragged_info``,
-    ``normalizer``, ``render_mode``, ``conflict_rule``, ``fatigue_constraint``),
-    ``observation_format`` and ``dict_observation``.
+    ``rules``, ``invalid_action``, ``invalid_penalty``, ``observation_format``,
+    ``ragged_info``, ``render_mode``), with the step limit ``max_steps`` (Gymnasium's name)
+    instead of ``max_cycles``. The eq. 16 normalizer is the team's own (:attr:`normalizer`).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 2}
@@ -91,45 +103,56 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         *,
         human_model: str | type[HumanModel] | HumanModel | None = None,
         human_options: dict[str, Any] | None = None,
-        stochastic: bool = False,
+        rules: TeamRules | None = None,
         invalid_action: str = "penalize",
         invalid_penalty: float = -1.0,
         max_steps: int | None = None,
-        normalizer: RewardNormalizer | None = None,
         observation_format: str | None = None,
-        dict_observation: bool | None = None,
         ragged_info: bool = False,
         render_mode: str | None = None,
-        conflict_rule: str = "redecide",
-        fatigue_constraint: bool = False,
     ) -> None:
-        self.observation_format = check_observation_format(observation_format,
-                                                           dict_observation, "flat")
-        self.team_env = raw_env(problem, human_model=human_model, human_options=human_options,
-                                stochastic=stochastic, invalid_action=invalid_action,
-                                invalid_penalty=invalid_penalty, max_steps=max_steps,
-                                ragged_info=ragged_info, normalizer=normalizer,
-                                render_mode=render_mode, conflict_rule=conflict_rule,
-                                fatigue_constraint=fatigue_constraint)
-        self.problem = self.team_env.problem
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.invalid_action = check_invalid_action(invalid_action, TEAM_INVALID_ACTIONS)
+        self.invalid_penalty = check_invalid_penalty(invalid_penalty)
+        self.observation_format = check_observation_format(observation_format, None, "flat")
+        self.ragged_info = bool(ragged_info)
+        self.team = team_for(problem, human_model, human_options, rules)
+        self.problem = self.team.problem
         check_robot_has_tasks(self.problem)
-        self.max_steps = self.team_env.max_steps
-        self.render_mode = render_mode
-        self.dict_observation = self.observation_format == "dict"
         n = self.problem.n_tasks
-        vector = self.team_env.observation_space(ROBOT)["observation"]
-        self.observation_space = observation_space_for(self.observation_format, vector, n + 1)
+        self.max_steps = check_team_step_limit(max_steps, n, "max_steps")
+        self._view = TeamObservation(self.team)
+        self.observation_space = observation_space_for(self.observation_format,
+                                                       self._view.space, n + 1)
         self._pack = ObservationPacker(self.observation_format)
         self.action_space = spaces.Discrete(n + 1)
+        self._penalize = self.invalid_action == "penalize"
+        self._rng = np.random.default_rng()  # the team's; seeded by reset(seed=...)
+        self._steps = 0  # team steps of this episode, the played-through ones included
+        self._running = False  # an episode runs (reset, and its last step not taken)
+        self._last = False  # the episode's last step was taken (every action is then valid)
         self._mask: np.ndarray | None = None
 
     @property
-    def team(self):
-        return self.team_env.team
+    def human(self) -> HumanModel:
+        return self.team.human
 
     @property
-    def human(self) -> HumanModel:
-        return self.team_env.human
+    def rules(self) -> TeamRules:
+        """The team dynamics' rules."""
+        return self.team.rules
+
+    @property
+    def normalizer(self) -> RewardNormalizer:
+        """The eq. 16 normalizer, whose history spans episodes; assign one to several
+        environments to share it."""
+        return self.team.normalizer
+
+    @normalizer.setter
+    def normalizer(self, normalizer: RewardNormalizer) -> None:
+        if not isinstance(normalizer, RewardNormalizer):
+            raise ConfigurationError(f"normalizer must be a RewardNormalizer, got {normalizer!r}")
+        self.team.normalizer = normalizer
 
     def action_masks(self) -> np.ndarray:
         """The robot's valid actions now, as booleans (all True after the last step)."""
@@ -139,16 +162,16 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
 
     def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
         """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
-        return self.team_env.schedule()
+        return self.team.schedule()
 
     def sequence(self) -> list[int]:
         """The task ids started so far, in start order (valid until the next reset)."""
-        return self.team_env.sequence()
+        return self.problem.ids_of(self.team.started)
 
     def _output(self):
         """The robot's observation now, and its info with the bool mask (only the robot's
         outputs are built: the human's are never seen here)."""
-        vector, info = self.team_env.agent_output(ROBOT, np.bool_)
+        vector, info = self._view.output(ROBOT, np.bool_, self._last, self.ragged_info)
         mask = info["action_mask"]
         self._mask = mask.copy()
         return self._pack(vector, mask), info
@@ -156,55 +179,63 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
     def _team_step(self, robot_action: int) -> tuple[float, bool, bool]:
         """One team step, the human played by its model; the robot's reward (with its
         invalid penalty), terminated, truncated. ``robot_action`` is a checked int."""
-        env = self.team_env
-        team = env.team
+        team = self.team
         human_action = team.simulated_human_action(robot_action)  # the robot acted first
-        actions = {ROBOT: robot_action, HUMAN: human_action}
-        if type(human_action) is int and 0 <= human_action <= team.wait:
-            reward, terminated, truncated = env.step_checked(actions)
-        else:  # the PettingZoo environment's checks and errors
-            reward, terminated, truncated = env.step_team(actions)
+        if type(human_action) is not int or not 0 <= human_action <= team.wait:
+            human_action = action_in_range(human_action, team.wait + 1, HUMAN)
+        reward, terminated = team.step({ROBOT: robot_action, HUMAN: human_action},
+                                       penalize=self._penalize)
+        self._steps += 1
+        truncated = not terminated and self._steps >= self.max_steps
+        if terminated or truncated:
+            self._last = True
+            self._running = False
+        if self.render_mode == "human":
+            self.render()
+        reward = float(reward)
         if ROBOT in team.invalid_agents:
-            reward += env.invalid_penalty
+            reward += self.invalid_penalty
         return reward, terminated, truncated
 
     def _play_through(self, reward: float, terminated: bool = False, truncated: bool = False,
                       ) -> tuple[float, bool, bool]:
         """Step the team while the robot can only WAIT; the summed reward and the episode's
         end."""
-        env = self.team_env
-        team = env.team
+        team = self.team
         wait = team.wait
-        while env.agents and not team.task_mask(ROBOT):
+        while self._running and not team.task_mask(ROBOT):
             step_reward, terminated, truncated = self._team_step(wait)
             reward += step_reward
         return reward, terminated, truncated
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.team_env.reset_team(seed=seed)  # its generator drives it all
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)  # the team's generator drives it all
+        self.team.reset(self._rng)
+        self._steps = 0
+        self._running, self._last = True, False
+        if self.render_mode == "human":
+            self.render()
         self._play_through(0.0)
-        if not self.team_env.agents:
+        if not self._running:
             raise RuntimeError(f"{self.problem.name}: the simulated human finished the assembly "
                                "before the robot could start any task; there is no decision "
                                "for the robot to learn")
         return self._output()
 
     def step(self, action: int):
-        env = self.team_env
-        if not env.agents:
+        if not self._running:
             if self._mask is None:
                 raise not_started("step()")
             raise InvalidActionError("the episode has ended; call reset() before step()")
-        n = self.problem.n_tasks
-        action = action_index(action, n + 1, ROBOT)  # checked before the human moves
-        if not 0 <= action <= n:
-            raise InvalidActionError(f"{ROBOT}: action {action} is outside Discrete({n + 1})")
-        if env.invalid_action == "raise" and not self.team.is_valid(ROBOT, action):
-            raise InvalidActionError(self.team.why_invalid(ROBOT, action))
+        team = self.team
+        action = action_in_range(action, team.wait + 1, ROBOT)  # checked before the human moves
+        if not self._penalize and not team.is_valid(ROBOT, action):
+            raise InvalidActionError(team.why_invalid(ROBOT, action))
         reward, terminated, truncated = self._play_through(*self._team_step(action))
         observation, info = self._output()
-        return observation, float(reward), terminated, truncated, info
+        return observation, reward, terminated, truncated, info
 
     def render(self):
-        return self.team_env.render()
+        return render_team(self.team, self.render_mode)

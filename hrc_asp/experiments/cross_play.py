@@ -41,7 +41,7 @@ from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans import human_model_names, make_human
 from hrc_asp.humans.registry import option_value
-from hrc_asp.mdp.team import CONFLICT_RULES, check_conflict_rule, check_flag
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, seeds_text
@@ -176,7 +176,7 @@ def default_heldout_humans() -> tuple[HumanSpec, ...]:
 @dataclass(frozen=True)
 class CrossPlayConfig:
     """What to run: problem, the humans robots train beside, the held-out humans, seeds,
-    budgets and the team's rules (``conflict_rule``, ``fatigue_constraint``)."""
+    budgets and the team's rules."""
 
     problem: str = "airplane"
     train_humans: tuple[HumanSpec, ...] = DEFAULT_TRAIN_HUMANS
@@ -184,9 +184,7 @@ class CrossPlayConfig:
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     robot_steps: int = 50_000
     episodes: int = 20
-    stochastic: bool = False
-    conflict_rule: str = "redecide"
-    fatigue_constraint: bool = False
+    rules: TeamRules = field(default_factory=TeamRules)
 
     def __post_init__(self) -> None:
         if not self.seeds:
@@ -195,8 +193,8 @@ class CrossPlayConfig:
         for name in ("robot_steps", "episodes"):
             if getattr(self, name) < 1:
                 raise ConfigurationError(f"{name} must be at least 1, got {getattr(self, name)}")
-        check_conflict_rule(self.conflict_rule)
-        check_flag(self.fatigue_constraint, "fatigue_constraint")
+        if not isinstance(self.rules, TeamRules):
+            raise ConfigurationError(f"rules must be a TeamRules, got {self.rules!r}")
         train = tuple(HumanSpec.coerce(s) for s in self.train_humans)
         heldout = tuple(HumanSpec.coerce(s) for s in self.heldout_humans)
         object.__setattr__(self, "train_humans", train)
@@ -218,12 +216,6 @@ class CrossPlayConfig:
         """Every human the robots are evaluated beside: training humans, then held-out ones."""
         return (*self.train_humans, *self.heldout_humans)
 
-    @property
-    def team_options(self) -> dict[str, Any]:
-        """The team environment's rules, as keyword arguments."""
-        return {"conflict_rule": self.conflict_rule,
-                "fatigue_constraint": self.fatigue_constraint}
-
     def trials(self) -> list[CrossPlayTrial]:
         """Per seed: the greedy robot's trial, then one per training human."""
         return [CrossPlayTrial(self, seed, spec)
@@ -235,8 +227,7 @@ class CrossPlayConfig:
                 "train_humans": [s.as_dict() for s in self.train_humans],
                 "heldout_humans": [s.as_dict() for s in self.heldout_humans],
                 "seeds": list(self.seeds), "robot_steps": self.robot_steps,
-                "episodes": self.episodes, "stochastic": self.stochastic,
-                **self.team_options}
+                "episodes": self.episodes, **self.rules.as_dict()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> CrossPlayConfig:
@@ -247,8 +238,7 @@ class CrossPlayConfig:
         return cls(problem=data["problem"], train_humans=specs("train_humans"),
                    heldout_humans=specs("heldout_humans"), seeds=tuple(data["seeds"]),
                    robot_steps=data["robot_steps"], episodes=data["episodes"],
-                   stochastic=data["stochastic"], conflict_rule=data["conflict_rule"],
-                   fatigue_constraint=data["fatigue_constraint"])
+                   rules=TeamRules.from_dict(data))
 
     def command(self) -> str:
         """The ``hrc-asp`` command line that runs this study."""
@@ -259,13 +249,7 @@ class CrossPlayConfig:
                               ("--heldout-human", self.heldout_humans)):
             for spec in specs:
                 parts += [option, spec.label]
-        if self.stochastic:
-            parts.append("--stochastic")
-        if self.conflict_rule != CONFLICT_RULES[0]:
-            parts += ["--conflict-rule", self.conflict_rule]
-        if self.fatigue_constraint:
-            parts.append("--fatigue-constraint")
-        return shlex.join(parts)
+        return shlex.join(parts + self.rules.command_arguments())
 
 
 def _slug(label: str) -> str:
@@ -308,8 +292,7 @@ class CrossPlayTrial:
             "version": VERSION, "seed": self.seed, "robot": self.robot,
             "problem": problem_to_dict(load_problem(config.problem)),
             "evaluated_with": [s.as_dict() for s in config.evaluated],
-            "episodes": config.episodes, "stochastic": config.stochastic,
-            "team_options": config.team_options}
+            "episodes": config.episodes, "rules": config.rules.as_dict()}
         if self.trained_with is not None:
             from hrc_asp.hrc.training import PPO_DEFAULTS
 
@@ -342,20 +325,19 @@ class CrossPlayTrial:
 
             torch.set_num_threads(1)
             model = train_robot(problem, config.robot_steps, seed, human_model=spec.model,
-                                human_options=spec.kwargs, stochastic=config.stochastic,
-                                team_options=config.team_options)
+                                human_options=spec.kwargs, rules=config.rules)
             save_hrc_policy(model, out / "policies" / f"robot-{self.name}",
                             {"problem": config.problem, "mode": "robot",
                              "human_model": spec.model, "human_options": spec.kwargs,
-                             "stochastic": config.stochastic, **config.team_options,
+                             **config.rules.as_dict(),
                              "timesteps": config.robot_steps, "seed": seed})
             robot = policy_controller(model)
         train_time = time.perf_counter() - start
         rows = []
         for human in config.evaluated:
             env = parallel_env(problem=problem, human_model=human.model,
-                               human_options=human.kwargs, stochastic=config.stochastic,
-                               invalid_action="raise", **config.team_options)
+                               human_options=human.kwargs, rules=config.rules,
+                               invalid_action="raise")
             for episode in range(config.episodes):
                 summary = play_team_episode(env, robot, None, 10_000 * seed + episode)
                 rows.append({"robot": self.robot, "evaluated_with": human.label, "seed": seed,
@@ -521,15 +503,14 @@ def write_cross_play_report(out: Path) -> Path:
     ids = {s.label: f"H{i + 1}" for i, s in enumerate(config.evaluated)}
     records = [runner.vouched_record(runner.trial_paths(out, t)[0]) or {} for t in complete]
     compute = sum(float(r.get("wall_time_s", 0.0)) for r in records)
-    rules = (f"conflict rule `{config.conflict_rule}`, fatigue limit "
-             f"{'a hard constraint' if config.fatigue_constraint else 'judged (unwanted)'}")
+    rules = config.rules.label()
     lines = [
         f"# Cross-play: {markdown_text(problem.name)}",
         "",
         f"{len(config.seeds)} seed(s); per seed and training human a robot trained for "
         f"{config.robot_steps} steps on `RobotAssist-v0` beside that human (MaskablePPO), then "
         f"played {config.episodes} evaluation episodes beside every human below "
-        f"({'stochastic' if config.stochastic else 'deterministic'} task times; {rules}). "
+        f"({'stochastic' if config.rules.stochastic else 'deterministic'} task times; {rules}). "
         "Every robot played the same episodes (episode seed 10000 · seed + episode). "
         "Cells: mean ± std over seeds of the per-seed means (the mean alone for one "
         "seed); rows: the human the robot trained "

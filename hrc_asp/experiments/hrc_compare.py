@@ -2,9 +2,10 @@
 
 Each study folder is one written by ``hrc-asp hrc-study`` (its ``hrc_study.json`` and the
 ``summary.csv`` of its report). The studies must be comparable: the same problem, human model
-(and options), task-time setting and number of seeds; what may differ is the team dynamics
-(``conflict_rule``, ``fatigue_constraint``) and the budgets. For every team the table gives
-each study's makespan, unwanted rate, fatigue-violation rate, peak fatigue, constraint rests
+(and options), task-time setting (and spread) and number of seeds; what may differ is the
+rest of the team's rules (:class:`~hrc_asp.mdp.rules.TeamRules`: the conflict rule, the
+fatigue limit as verdict or constraint) and the budgets. For every team the table gives each
+study's makespan, unwanted rate, fatigue-violation rate, peak fatigue, constraint rests
 and gap to the exact team optimum, mean ± std over seeds, side by side.
 """
 
@@ -18,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.hrc_study import FIRST_CONFLICT_RULE, METHODS
+from hrc_asp.experiments.hrc_study import METHODS
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem
 
@@ -71,12 +73,6 @@ def _cell(row: dict[str, str] | None, column: str, digits: int) -> str:
     return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
-def _dynamics(config: dict[str, Any]) -> str:
-    limit = "constraint" if config.get("fatigue_constraint") else "verdict (penalty)"
-    rule = config.get("conflict_rule", FIRST_CONFLICT_RULE)
-    return f"conflict rule `{rule}`, fatigue limit as {limit}"
-
-
 def _code(text: str) -> str:
     """``text`` as a markdown code span (backticks and line breaks taken out)."""
     return "`" + terminal_safe(text).replace("`", "'").replace("\n", " ") + "`"
@@ -99,6 +95,9 @@ def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = 
     for folder, (facts, _) in zip(folders[1:], studies[1:], strict=True):
         config = facts["config"]
         differ = [key for key in SAME if config[key] != first[key]]
+        spread = TeamRules.from_dict(config).std_fraction
+        if config["stochastic"] and spread != TeamRules.from_dict(first).std_fraction:
+            differ.append("std_fraction")
         if len(config["seeds"]) != len(first["seeds"]):
             differ.append("number of seeds")
         if differ:
@@ -120,7 +119,7 @@ def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = 
         best = "no optimum" if not optimum else (
             f"optimum {optimum['makespan']:.2f} t.u."
             + ("" if optimum.get("optimal") else " (not proven)"))
-        lines.append(f"- **{name}**: {_dynamics(facts['config'])}; {best}")
+        lines.append(f"- **{name}**: {TeamRules.from_dict(facts['config']).label()}; {best}")
     for method in METHODS:
         if not any(method in table for _, table in studies):
             continue

@@ -9,12 +9,12 @@ interrupted study resumes; the report gives makespan, unwanted rate and the huma
 fatigue, mean ± std over seeds, and Gantt charts of the trained teams with the human's fatigue
 under them.
 
-The team dynamics' options are part of the study: ``conflict_rule`` (what the robot does after
-both picked the same task) and ``fatigue_constraint`` (the human's fatigue limit as a hard
-constraint rather than a verdict: see :class:`~hrc_asp.mdp.team.TeamAssembly`). Once per study,
-:func:`run_hrc_study` also computes the exact team optimum under those dynamics
-(:func:`~hrc_asp.mdp.team_optimum.solve_team`, deterministic times) and keeps it in
-``hrc_study.json``; the report gives every team's gap to it.
+The team dynamics' rules are part of the study (:class:`~hrc_asp.mdp.rules.TeamRules`: what
+the robot does after both picked the same task, the human's fatigue limit as a verdict or a
+hard constraint, stochastic task times). Once per study, :func:`run_hrc_study` also computes
+the exact team optimum under those rules (:func:`~hrc_asp.solver.team.solve_team`,
+deterministic times) and keeps it in ``hrc_study.json``; the report gives every team's gap to
+it.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans.fatigue import over_limit
-from hrc_asp.mdp.team import check_conflict_rule, check_flag
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds, trial_seeds
@@ -48,15 +48,13 @@ COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
 #: Part of every seed's signature: bump when a change alters the numbers of the robot's or the
 #: pair's training, the team environment or the human models, so that older trials are rerun.
 VERSION = 3
-#: The conflict rule of a study recorded before the option existed.
-FIRST_CONFLICT_RULE = "wait"
 #: Seconds the exact team optimum may search (past it: the best found, not proven optimal).
 OPTIMUM_TIME_LIMIT = 60.0
 
 
 @dataclass(frozen=True)
 class HRCStudyConfig:
-    """What to run: problem, human model, seeds and budgets."""
+    """What to run: problem, human model, seeds, budgets and the team's rules."""
 
     problem: str = "airplane"
     human_model: str | None = None  # None: the problem's [human] model
@@ -65,31 +63,29 @@ class HRCStudyConfig:
     robot_steps: int = 50_000
     joint_steps: int = 100_000
     episodes: int = 20
-    stochastic: bool = False
-    conflict_rule: str = "redecide"  # the team dynamics' rule after both picked one task
-    fatigue_constraint: bool = False  # the fatigue limit as a hard constraint of the human
+    rules: TeamRules = field(default_factory=TeamRules)
 
     def __post_init__(self) -> None:
         if not self.seeds:
             raise ConfigurationError("at least one seed is needed")
         check_seeds(self.seeds)
-        check_conflict_rule(self.conflict_rule)
-        check_flag(self.fatigue_constraint, "fatigue_constraint")
+        if not isinstance(self.rules, TeamRules):
+            raise ConfigurationError(f"rules must be a TeamRules, got {self.rules!r}")
         for name in ("robot_steps", "joint_steps", "episodes"):
             if getattr(self, name) < 1:
                 raise ConfigurationError(f"{name} must be at least 1, got {getattr(self, name)}")
 
-    @property
-    def team_options(self) -> dict[str, Any]:
-        """The team dynamics' options, as training and the environments take them."""
-        return {"conflict_rule": self.conflict_rule,
-                "fatigue_constraint": self.fatigue_constraint}
+    def as_dict(self) -> dict[str, Any]:
+        """The configuration as JSON, the rules' fields beside the others (``hrc_study.json``'s
+        ``config``)."""
+        facts = asdict(self)
+        return {**facts, **facts.pop("rules")}
 
     def signature(self, seed: int) -> str:
         """Hash of everything that decides one seed's numbers (a stale trial is rerun)."""
         from hrc_asp.hrc.training import PAIR_COPIES, PPO_DEFAULTS
 
-        return signature_of({**asdict(self), "seeds": None, "seed": seed, "version": VERSION,
+        return signature_of({**self.as_dict(), "seeds": None, "seed": seed, "version": VERSION,
                              "problem": problem_to_dict(load_problem(self.problem)),
                              "ppo": PPO_DEFAULTS, "pair_copies": PAIR_COPIES})
 
@@ -148,17 +144,13 @@ class HRCTrial:
         solution = solve(problem)  # before training: a problem too large fails at once
         best = solution.best_wanted_sequence or solution.optimal_sequences[0]
         kwargs = {"human_model": config.human_model, "human_options": config.human_options,
-                  "stochastic": config.stochastic}
+                  "rules": config.rules}
         start = time.perf_counter()
-        team_options = config.team_options
-        robot_model = train_robot(problem, config.robot_steps, seed, team_options=team_options,
-                                  **kwargs)
-        joint_model = train_joint(problem, config.joint_steps, seed, team_options=team_options,
-                                  **kwargs)
+        robot_model = train_robot(problem, config.robot_steps, seed, **kwargs)
+        joint_model = train_joint(problem, config.joint_steps, seed, **kwargs)
         train_time = time.perf_counter() - start
         facts = {"problem": config.problem, "human_model": config.human_model,
-                 "human_options": config.human_options, "stochastic": config.stochastic,
-                 **team_options}
+                 "human_options": config.human_options, **config.rules.as_dict()}
         save_hrc_policy(robot_model, out / "policies" / f"robot-seed{seed:02d}",
                         {**facts, "mode": "robot", "timesteps": config.robot_steps, "seed": seed})
         save_hrc_policy(joint_model, out / "policies" / f"pair-seed{seed:02d}",
@@ -173,8 +165,7 @@ class HRCTrial:
 
         teams: dict[str, Callable[[int], dict[str, Any]]] = {
             "human alone": lambda s: human_alone_episode(
-                problem, config.human_model, config.human_options, list(best), s,
-                config.stochastic, config.fatigue_constraint),
+                problem, config.human_model, config.human_options, list(best), s, config.rules),
             # The robot's generator is not the environment's (seeded with s too).
             "random robot": lambda s: team_episode(
                 random_controller(np.random.default_rng(trial_seeds(s).learner)), None, s),
@@ -182,7 +173,7 @@ class HRCTrial:
             "trained robot": lambda s: team_episode(robot_policy, None, s),
             "trained pair": lambda s: team_episode(pair_policy, pair_policy, s),
         }
-        env = parallel_env(problem=problem, invalid_action="raise", **kwargs, **team_options)
+        env = parallel_env(problem=problem, invalid_action="raise", **kwargs)
         rows, gantt, fatigue, limits = [], {}, {}, {}
         for method, episode_fn in teams.items():
             for episode in range(config.episodes):
@@ -240,7 +231,7 @@ def run_hrc_study(config: HRCStudyConfig, out: Path, jobs: int | None = None,
     ran = runner.run_trials(trials, out, jobs, done, run=_run_seed_trial, backend=backend,
                             address=address)
     optimum, note = study_optimum(config, out / "hrc_study.json")
-    facts = {"config": asdict(config), "ran": ran.ran, "jobs": ran.jobs,
+    facts = {"config": config.as_dict(), "ran": ran.ran, "jobs": ran.jobs,
              "wall_time_s": ran.wall_time_s, "optimum": optimum, "optimum_note": note,
              "optimum_key": _optimum_key(config)}
     runner.write_json(out / "hrc_study.json", facts)
@@ -252,7 +243,8 @@ def _optimum_key(config: HRCStudyConfig) -> str:
     return signature_of({"problem": problem_to_dict(load_problem(config.problem)),
                          "human_model": config.human_model,
                          "human_options": config.human_options, "version": VERSION,
-                         "time_limit": OPTIMUM_TIME_LIMIT, **config.team_options})
+                         "time_limit": OPTIMUM_TIME_LIMIT,
+                         **config.rules.deterministic().as_dict()})
 
 
 def study_optimum(config: HRCStudyConfig, previous: Path | None = None,
@@ -268,7 +260,7 @@ def study_optimum(config: HRCStudyConfig, previous: Path | None = None,
     """
     from hrc_asp.humans import make_human
     from hrc_asp.humans.randomized import RandomizedHuman
-    from hrc_asp.mdp.team_optimum import solve_team
+    from hrc_asp.solver.team import solve_team
 
     key = _optimum_key(config)
     if previous is not None and previous.is_file():
@@ -283,7 +275,7 @@ def study_optimum(config: HRCStudyConfig, previous: Path | None = None,
                       "episode, so no single schedule is optimal")
     try:
         solution = solve_team(problem, config.human_model, config.human_options,
-                              time_limit=OPTIMUM_TIME_LIMIT, **config.team_options)
+                              rules=config.rules, time_limit=OPTIMUM_TIME_LIMIT)
     except HrcAspError as error:
         return None, f"none: {error}"
     if solution.makespan is None:
@@ -373,9 +365,7 @@ def optimum_fatigue(config: dict[str, Any], problem: Any, optimum: dict[str, Any
     from hrc_asp.mdp.team import TeamAssembly
 
     human = make_human(config["human_model"], problem, **config["human_options"])
-    team = TeamAssembly(problem, human, stochastic=False,
-                        conflict_rule=config.get("conflict_rule", FIRST_CONFLICT_RULE),
-                        fatigue_constraint=config.get("fatigue_constraint", False))
+    team = TeamAssembly(problem, human, TeamRules.from_dict(config).deterministic())
     team.reset(np.random.default_rng(0))
     limit = human.fatigue_limit
     for action in optimum.get("actions") or []:
@@ -421,7 +411,7 @@ def write_hrc_report(out: Path) -> Path:
     table = summarize_hrc(rows, None if optimum is None else float(optimum["makespan"]))
     problem = load_problem(config["problem"])
     human = config["human_model"] or problem.human_options.get("model", "preference")
-    constraint = config.get("fatigue_constraint", False)
+    rules = TeamRules.from_dict(config)
     gap = optimum is not None
     lines = [
         f"# Human-robot study: {markdown_text(problem.name)}, {markdown_text(str(human))} human",
@@ -430,7 +420,7 @@ def write_hrc_report(out: Path) -> Path:
         f"`RobotAssist-v0` and the shared pair policy for {config['joint_steps']} steps "
         "(SuperSuit + MaskablePPO; steps of all agent slots together); "
         f"{config['episodes']} evaluation episodes per team and "
-        f"seed ({'stochastic' if config['stochastic'] else 'deterministic'} task times). "
+        f"seed ({'stochastic' if rules.stochastic else 'deterministic'} task times). "
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
         "the human judged unwanted; violations the share whose peak fatigue passed the "
         "human's limit; rests: times per episode the fatigue constraint stopped the team for "
@@ -438,15 +428,9 @@ def write_hrc_report(out: Path) -> Path:
         "the exact team optimum, the best *wanted* assembly, over every episode (an "
         "unwanted assembly can be quicker, so a gap can be negative).",
         "",
-        f"Conflict rule: `{config.get('conflict_rule', FIRST_CONFLICT_RULE)}` "
-        + ("(the robot decides again at once after losing a pick). "
-           if config.get("conflict_rule", FIRST_CONFLICT_RULE) == "redecide"
-           else "(the robot waits for the next completion after losing a pick). ")
-        + ("Fatigue limit: a hard **constraint** (the human may not start a task that would "
-           "end above it; it rests instead)." if constraint else
-           "Fatigue limit: a **verdict** (passing it makes the assembly unwanted: a penalty)."),
+        rules.description(),
         "",
-        *_optimum_lines(optimum, facts.get("optimum_note"), bool(config["stochastic"])),
+        *_optimum_lines(optimum, facts.get("optimum_note"), rules.stochastic),
         "",
         "| team | makespan [t.u.] |" + (" gap to optimum [t.u.] |" if gap else "")
         + " unwanted rate | fatigue violations | peak fatigue | rests | conflicts "

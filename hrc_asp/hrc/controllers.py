@@ -16,6 +16,7 @@ import numpy as np
 
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.humans import make_human
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
 from hrc_asp.policies import load_policy
 from hrc_asp.policies.saved import HRC_ALGORITHM, POLICY_FILE, WEIGHTS_FILE, is_policy_folder
@@ -153,12 +154,11 @@ def play_team_episode(env: Any, robot: Controller, human: Controller | None,
 
 
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,
-                        sequence_ids: list[int], seed: int, stochastic: bool,
-                        fatigue_constraint: bool = False) -> dict[str, Any]:
-    """The human doing the single-agent best wanted sequence alone (resting before a task
-    that would take it over its fatigue limit, with ``fatigue_constraint``): the team's
-    summary and the human's ``fatigue_limit`` (a randomized human's own)."""
+                        sequence_ids: list[int], seed: int,
+                        rules: TeamRules | None = None) -> dict[str, Any]:
+    """The human doing the single-agent best wanted sequence alone under the team's ``rules``
+    (resting, under the fatigue constraint, before a task that would take it over its fatigue
+    limit): the team's summary and the human's ``fatigue_limit`` (a randomized human's own)."""
     human = make_human(human_model, problem, **(options or {}))
-    summary = human_alone(problem, human, sequence_ids, np.random.default_rng(seed),
-                          stochastic, fatigue_constraint)
+    summary = human_alone(problem, human, sequence_ids, np.random.default_rng(seed), rules)
     return {**summary, "fatigue_limit": human.fatigue_limit}

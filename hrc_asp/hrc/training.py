@@ -36,6 +36,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.policies.base import merge_hyperparameters
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.model import AssemblyProblem
@@ -192,33 +193,30 @@ def _number(value: Any) -> float | None:
 
 
 def _env_kwargs(human_model: Any, human_options: dict[str, Any] | None,
-                stochastic: bool, team_options: dict[str, Any] | None) -> dict[str, Any]:
-    return {"human_model": human_model, "human_options": human_options,
-            "stochastic": stochastic, "invalid_action": "raise", **(team_options or {})}
+                rules: TeamRules | None) -> dict[str, Any]:
+    return {"human_model": human_model, "human_options": human_options, "rules": rules,
+            "invalid_action": "raise"}
 
 
 def robot_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
-                  human_options: dict[str, Any] | None = None, stochastic: bool = False,
-                  seed: int = 0, team_options: dict[str, Any] | None = None) -> VecEnv:
-    """``RobotAssist-v0`` as a one-environment SB3 vector environment, seeded with the
-    environment's seed of trial seed ``seed``; ``team_options``: the environment's
-    ``conflict_rule`` and ``fatigue_constraint``."""
+                  human_options: dict[str, Any] | None = None, rules: TeamRules | None = None,
+                  seed: int = 0) -> VecEnv:
+    """``RobotAssist-v0`` under the team's ``rules`` as a one-environment SB3 vector
+    environment, seeded with the environment's seed of trial seed ``seed``."""
     venv = DummyVecEnv([lambda: RobotAssistEnv(problem, **_env_kwargs(
-        human_model, human_options, stochastic, team_options))])
+        human_model, human_options, rules))])
     venv.seed(trial_seeds(seed).env)
     return venv
 
 
 def joint_vec_env(problem: AssemblyProblem | str, human_model: Any = None,
-                  human_options: dict[str, Any] | None = None, stochastic: bool = False,
-                  copies: int = PAIR_COPIES, seed: int = 0,
-                  team_options: dict[str, Any] | None = None) -> VecEnv:
+                  human_options: dict[str, Any] | None = None, rules: TeamRules | None = None,
+                  copies: int = PAIR_COPIES, seed: int = 0) -> VecEnv:
     """The PettingZoo team environment as ``2 x copies`` SB3 slots (SuperSuit), masks split;
     each copy seeded from the environment's seed of trial seed ``seed``."""
     import supersuit as ss
 
-    team = parallel_env(problem=problem, **_env_kwargs(human_model, human_options, stochastic,
-                                                       team_options))
+    team = parallel_env(problem=problem, **_env_kwargs(human_model, human_options, rules))
     venv = ss.pettingzoo_env_to_vec_env_v1(team)
     venv = ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
     masked = VecActionMaskFromObservation(venv)
@@ -252,25 +250,23 @@ def _learn(model: MaskablePPO, timesteps: int, progress: Any,
 
 def train_robot(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
-                stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
-                progress: Any = None, telemetry: Telemetry | None = None,
-                team_options: dict[str, Any] | None = None) -> MaskablePPO:
-    """Train the robot on ``RobotAssist-v0`` (the human played by its model); ``team_options``:
-    the environment's ``conflict_rule`` and ``fatigue_constraint``."""
-    venv = robot_vec_env(problem, human_model, human_options, stochastic, seed, team_options)
+                rules: TeamRules | None = None, hyperparameters: dict[str, Any] | None = None,
+                progress: Any = None, telemetry: Telemetry | None = None) -> MaskablePPO:
+    """Train the robot on ``RobotAssist-v0`` (the human played by its model) under the
+    team's ``rules``."""
+    venv = robot_vec_env(problem, human_model, human_options, rules, seed)
     model = _ppo(venv, seed, hyperparameters)
     return _learn(model, timesteps, progress, telemetry)
 
 
 def train_joint(problem: AssemblyProblem | str, timesteps: int, seed: int = 0,
                 human_model: Any = None, human_options: dict[str, Any] | None = None,
-                stochastic: bool = False, hyperparameters: dict[str, Any] | None = None,
+                rules: TeamRules | None = None, hyperparameters: dict[str, Any] | None = None,
                 copies: int = PAIR_COPIES, progress: Any = None,
-                telemetry: Telemetry | None = None,
-                team_options: dict[str, Any] | None = None) -> MaskablePPO:
-    """Train one shared policy for robot and human on the PettingZoo environment (SuperSuit)."""
-    venv = joint_vec_env(problem, human_model, human_options, stochastic, copies, seed,
-                         team_options)
+                telemetry: Telemetry | None = None) -> MaskablePPO:
+    """Train one shared policy for robot and human on the PettingZoo environment (SuperSuit)
+    under the team's ``rules``."""
+    venv = joint_vec_env(problem, human_model, human_options, rules, copies, seed)
     model = _ppo(venv, seed, hyperparameters)
     return _learn(model, timesteps, progress, telemetry)
 

@@ -36,6 +36,16 @@ def action_index(action: object, n_actions: int | None = None, agent: str = "") 
                              f"got {action!r}")
 
 
+def action_in_range(action: object, n_actions: int, agent: str = "") -> int:
+    """``action`` as a Python int in ``0..n_actions - 1`` (:func:`action_index`'s integers);
+    else :class:`InvalidActionError` naming ``agent`` and the space."""
+    index = action_index(action, n_actions, agent)
+    if not 0 <= index < n_actions:
+        raise InvalidActionError(f"{agent + ': ' if agent else ''}action {index} is outside "
+                                 f"Discrete({n_actions})")
+    return index
+
+
 def finite_number(value: object, name: str, minimum: float | None = None) -> float:
     """``value`` as a float if it is a finite real number (not a bool), at least ``minimum``
     when given; else a :class:`~hrc_asp.errors.ConfigurationError` naming ``name``."""

@@ -8,24 +8,19 @@ robot's Gymnasium view and the human-alone baseline, so all of them follow the s
 - Each agent has its own tool. A task's time is eq. 18 with the agent's base time (the
   human's ``base_time``, the robot's ``robot_time`` or speed factor) and tool change time,
   and the corrections of the tasks finished when it starts. The human model then turns that
-  nominal time into this human's time now (fatigue slows it down); in the stochastic setting
+  nominal time into this human's time now (fatigue slows it down); under stochastic rules
   the time is drawn from ``N(t, (std_fraction * t)^2)``, clipped below at ``0.01 t``, by the
   same draw as the single-agent MDP's (:func:`~hrc_asp.mdp.times.draw_task_time`).
 - A decision is taken whenever some agent is idle. A busy agent can only WAIT. An idle agent
   may WAIT while some task is in progress (it waits for the next completion); when no task is
   in progress, an idle agent that can start a task must start one, so the team never stalls.
-- If both pick the same task, the human gets it. With the default ``conflict_rule``
-  ``"redecide"`` the robot then decides again at the same instant (the clock does not move
-  while the robot, idle after losing the pick, can still start a task); with ``"wait"`` it
-  waits for the next completion, as in the first version of these dynamics.
-- With ``fatigue_constraint`` the human's fatigue limit (:attr:`HumanModel.fatigue_limit`)
-  is a hard constraint: the human may not start a task that would end above it (predicted
-  by :meth:`HumanModel.fatigue_after_task` with the expected time). A task that would still
-  end above the limit after the longest rest (:data:`LONGEST_REST`, predicted by
-  :meth:`HumanModel.fatigue_after_idle`) cannot be helped by resting and stays allowed.
-  When nothing is in progress, the robot can start nothing and the human may start no task
-  only because of its fatigue, the human rests: the clock moves on by the shortest rest
-  after which one of its open tasks is allowed. The human still judges the assembly as it
+- If both pick the same task, the human gets it. Under the default conflict rule
+  (:class:`~hrc_asp.mdp.rules.TeamRules`) ``"redecide"`` the robot then decides again at the
+  same instant (the clock does not move while the robot, idle after losing the pick, can
+  still start a task); under ``"wait"`` it waits for the next completion.
+- Under the rules' fatigue constraint the human's fatigue limit
+  (:attr:`HumanModel.fatigue_limit`) is a hard constraint, and the human may have to rest
+  (:mod:`hrc_asp.mdp.fatigue_constraint`). The human still judges the assembly as it
   always does, so a violation (only possible with an exempt task or a stochastic overrun)
   still makes it unwanted.
 - After a decision the clock jumps to the next completion (but for the robot's new choice
@@ -47,23 +42,17 @@ import numpy as np
 
 from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
+from hrc_asp.mdp.agents import AGENTS, HUMAN, ROBOT
 from hrc_asp.mdp.cache import remember
-from hrc_asp.mdp.checks import action_index, finite_number
+from hrc_asp.mdp.checks import action_index
+from hrc_asp.mdp.fatigue_constraint import rest_before, rest_needed, within_limit
 from hrc_asp.mdp.reward import RewardNormalizer
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.times import draw_task_time
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import RobotSpec
 
-ROBOT, HUMAN = "robot", "human"
-AGENTS = (ROBOT, HUMAN)
 _ORDER = (HUMAN, ROBOT)  # who gets a task both picked, and who starts first
-#: What happens to the robot after it lost a pick: decide again now, or wait for a completion.
-CONFLICT_RULES = ("redecide", "wait")
-#: The longest rest the fatigue constraint considers (time units): a task that would still end
-#: above the human's limit after it is beyond the limit whatever the rest, and stays allowed.
-LONGEST_REST = 1e6
-#: The relative (and absolute, in time units) margin added to the least rest found.
-REST_MARGIN = 1e-9
 
 
 class Work(NamedTuple):
@@ -80,25 +69,24 @@ class TeamAssembly:
 
     :param problem: the problem, with its ``[robot]`` data and ergonomic loads.
     :param human: the human model (fatigue, durations, judging).
-    :param stochastic: draw task times from ``N(t, (std_fraction * t)^2)``.
+    :param rules: the conflict rule, the fatigue limit as verdict or constraint, and the task
+        times (deterministic by default).
     :param normalizer: the eq. 16 normalizer (shared across episodes; a new one by default).
-    :param std_fraction: standard deviation of a stochastic task time, relative to ``t``.
-    :param conflict_rule: ``"redecide"`` (default) or ``"wait"``: what the robot does after
-        both picked the same task.
-    :param fatigue_constraint: the human may not start a task that would take it over its
-        fatigue limit.
     """
 
-    def __init__(self, problem: AssemblyProblem, human: HumanModel, *, stochastic: bool = False,
-                 normalizer: RewardNormalizer | None = None, std_fraction: float = 0.1,
-                 conflict_rule: str = "redecide", fatigue_constraint: bool = False) -> None:
+    def __init__(self, problem: AssemblyProblem, human: HumanModel,
+                 rules: TeamRules | None = None, *,
+                 normalizer: RewardNormalizer | None = None) -> None:
+        rules = TeamRules() if rules is None else rules
+        if not isinstance(rules, TeamRules):
+            raise ConfigurationError(f"rules must be a TeamRules, got {rules!r}")
         self.problem = problem
         self.human = human
-        self.stochastic = bool(stochastic)
-        self.conflict_rule = check_conflict_rule(conflict_rule)
-        self.fatigue_constraint = check_flag(fatigue_constraint, "fatigue_constraint")
-        self._redecide = self.conflict_rule == "redecide"
-        self.std_fraction = finite_number(std_fraction, "std_fraction", 0.0)
+        self.rules = rules
+        # The rules as attributes, read on every start and mask (for speed).
+        self._stochastic, self._std_fraction = rules.stochastic, rules.std_fraction
+        self._redecide = rules.redecide
+        self._constrained = rules.fatigue_constraint
         self.normalizer = RewardNormalizer() if normalizer is None else normalizer
         n = problem.n_tasks
         self.n_tasks = n
@@ -196,74 +184,13 @@ class TeamAssembly:
         for work in running.values():
             busy |= 1 << work.action
         tasks = open_tasks & ~busy & self._capable[agent]
-        if agent == HUMAN and self.fatigue_constraint and tasks:
-            return self._within_limit(tasks)
+        if agent == HUMAN and self._constrained and tasks:
+            return within_limit(self, tasks)
         return tasks
 
-    # ------------------------------------------------------------------ fatigue constraint
-    def _fatigue_at_end(self, action: int, fatigue: float) -> float:
-        """The human's fatigue at the end of ``action`` if started now at ``fatigue``."""
-        return self.human.fatigue_after_task(action, self.nominal_time(HUMAN, action), fatigue)
-
-    def _within_limit(self, tasks: int) -> int:
-        """The tasks of ``tasks`` the human may start under the fatigue constraint."""
-        limit = self.human.fatigue_limit
-        if limit is None:
-            return tasks
-        fatigue, allowed = self.human.fatigue, 0
-        while tasks:
-            low = tasks & -tasks
-            a = low.bit_length() - 1
-            tasks ^= low
-            if self._fatigue_at_end(a, fatigue) <= limit or not self._fits_after(
-                    a, fatigue, LONGEST_REST, limit):
-                allowed |= low  # within the limit, or beyond it whatever the rest
-        return allowed
-
-    def _fits_after(self, a: int, fatigue: float, rest: float, limit: float) -> bool:
-        """Whether task ``a``, started after resting ``rest`` from ``fatigue``, ends within
-        ``limit``."""
-        return self._fatigue_at_end(a, self.human.fatigue_after_idle(fatigue, rest)) <= limit
-
-    def _rest_needed(self) -> float:
-        """The shortest idle time after which the human may start one of its open tasks,
-        while nothing is in progress and its fatigue holds it back from all of them (``inf``
-        in any other case)."""
-        limit = self.human.fatigue_limit
-        if not self.fatigue_constraint or limit is None or self.running \
-                or self.task_mask(HUMAN) or self.task_mask(ROBOT):
-            return math.inf
-        tasks = self.problem.open_tasks(self.done_mask) & self._capable[HUMAN]
-        best = math.inf
-        while tasks:  # each one ends above the limit now and within it after some rest
-            low = tasks & -tasks
-            tasks ^= low
-            best = min(best, self._rest_before(low.bit_length() - 1, limit))
-        return best
-
-    def _rest_before(self, a: int, limit: float) -> float:
-        """The shortest rest after which task ``a`` (ending above ``limit`` if started now,
-        within it after :data:`LONGEST_REST`) ends within the limit."""
-        fatigue = self.human.fatigue
-
-        def fits(rest: float) -> bool:
-            return self._fits_after(a, fatigue, rest, limit)
-
-        # Bisection on the rest (fatigue falls with rest, and the end fatigue with it); a
-        # hand-written search because the rest has no closed form once the fatigue also slows
-        # the task down. The upper end always fits (it reaches LONGEST_REST at the latest).
-        low_rest, high_rest = 0.0, min(1.0, LONGEST_REST)
-        while not fits(high_rest):
-            low_rest, high_rest = high_rest, min(2.0 * high_rest, LONGEST_REST)
-        for _ in range(60):
-            middle = 0.5 * (low_rest + high_rest)
-            if fits(middle):
-                high_rest = middle
-            else:
-                low_rest = middle
-        # A little longer than the least rest: the task then ends a hair below the limit,
-        # not within a rounding error of it (the fatigue is updated in several steps).
-        return high_rest * (1.0 + REST_MARGIN) + REST_MARGIN
+    def capable(self, agent: str) -> int:
+        """Bit ``a``: ``agent`` can do task ``a`` (the robot's ``[robot]`` data)."""
+        return self._capable[agent]
 
     def _wait_valid(self, agent: str, tasks: int) -> bool:
         """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
@@ -404,7 +331,7 @@ class TeamAssembly:
         if conflict and self._redecide and self.task_mask(ROBOT):
             return 0.0, False  # the robot lost the pick: it decides again at this instant
         if not self.running:
-            rest = self._rest_needed()
+            rest = rest_needed(self) if self._constrained else math.inf
             if rest < math.inf:  # the fatigue constraint holds the human back: it rests
                 self._idle(rest)
                 return 0.0, False
@@ -441,8 +368,8 @@ class TeamAssembly:
             t = self.nominal_time(agent, action)
         if agent == HUMAN:
             t = self.human.duration(action, t)
-        if self.stochastic:
-            t = draw_task_time(self.rng, t, self.std_fraction)
+        if self._stochastic:
+            t = draw_task_time(self.rng, t, self._std_fraction)
         work = Work(agent, action, self.clock, self.clock + t)
         self.running[agent] = work
         self.works.append(work)
@@ -503,36 +430,22 @@ class TeamAssembly:
                 "sequence": self.problem.ids_of(self.started)}
 
 
-def check_conflict_rule(rule: object) -> str:
-    """``rule`` if it is one of :data:`CONFLICT_RULES`, else a ConfigurationError."""
-    if rule not in CONFLICT_RULES:
-        raise ConfigurationError(f"conflict_rule must be one of {', '.join(CONFLICT_RULES)}, "
-                                 f"got {rule!r}")
-    return str(rule)
-
-
-def check_flag(value: object, name: str) -> bool:
-    """``value`` if it is a bool, else a ConfigurationError naming ``name``."""
-    if not isinstance(value, bool | np.bool_):
-        raise ConfigurationError(f"{name} must be true or false, got {value!r}")
-    return bool(value)
-
-
 def human_alone(problem: AssemblyProblem, human: HumanModel, sequence_ids: list[int],
-                rng: np.random.Generator | None = None, stochastic: bool = False,
-                fatigue_constraint: bool = False) -> dict[str, object]:
-    """The human doing ``sequence_ids`` alone (the robot idle): the final summary.
+                rng: np.random.Generator | None = None,
+                rules: TeamRules | None = None) -> dict[str, object]:
+    """The human doing ``sequence_ids`` alone (the robot idle) under ``rules``: the final
+    summary.
 
-    With ``fatigue_constraint`` the human rests before a task of the sequence that would take
+    Under the fatigue constraint the human rests before a task of the sequence that would take
     it over its fatigue limit, as briefly as the constraint allows (the team's ``rests``).
     """
+    rules = TeamRules() if rules is None else rules
     idle_robot = RobotSpec(cannot_do=problem.task_ids)
-    team = TeamAssembly(problem.replace(robot=idle_robot), human, stochastic=stochastic,
-                        fatigue_constraint=fatigue_constraint)
+    team = TeamAssembly(problem.replace(robot=idle_robot), human, rules)
     team.reset(rng if rng is not None else np.random.default_rng(0))
     index = problem.index_of
     for tid in sequence_ids:
-        if fatigue_constraint and not team.task_mask(HUMAN) >> index[tid] & 1:
-            team._idle(team._rest_before(index[tid], float(human.fatigue_limit)))
+        if rules.fatigue_constraint and not team.task_mask(HUMAN) >> index[tid] & 1:
+            team._idle(rest_before(team, index[tid], float(human.fatigue_limit)))
         team.step({HUMAN: index[tid], ROBOT: team.wait})
     return team.summary()

@@ -4,7 +4,8 @@ The DP's limits are :data:`hrc_asp.solver.limits.MAX_SOLVER_TASKS`,
 :data:`~hrc_asp.solver.limits.MAX_LAYER_STATES` and a memory budget checked by
 :func:`~hrc_asp.solver.limits.estimate_dp` before it runs; beyond them
 :func:`~hrc_asp.solver.cpsat.solve_cpsat` (CP-SAT) gives the best wanted sequence with a
-proven bound, and :func:`solve_reference` chooses between the two.
+proven bound, and :func:`solve_reference` chooses between the two. :func:`solve_team`
+(:mod:`hrc_asp.solver.team`) gives the best robot-and-human schedule under the team dynamics.
 """
 
 from hrc_asp.errors import SolverLimitError
@@ -13,6 +14,7 @@ from hrc_asp.solver.dp import Solution, enumerate_sequences, solve
 from hrc_asp.solver.limits import DPEstimate, check_solver_limits, estimate_dp
 from hrc_asp.solver.sampling import SampledStats, sample_stats
 from hrc_asp.solver.select import choose_method, solve_reference
+from hrc_asp.solver.team import TeamSolution, solve_team
 
 __all__ = [
     "DPEstimate",
@@ -20,6 +22,7 @@ __all__ = [
     "SampledStats",
     "Solution",
     "SolverLimitError",
+    "TeamSolution",
     "check_solver_limits",
     "choose_method",
     "enumerate_sequences",
@@ -28,4 +31,5 @@ __all__ = [
     "solve",
     "solve_cpsat",
     "solve_reference",
+    "solve_team",
 ]

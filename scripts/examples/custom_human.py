@@ -13,6 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from hrc_asp import TeamRules
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.humans import Decision, HumanModel, register_human_model
 
@@ -37,7 +38,7 @@ def main() -> None:
 
     register_human_model(HurriedHuman.name, HurriedHuman)
     env = hrc_assembly_v0.parallel_env(problem="airplane", human_model="hurried",
-                                       stochastic=True)
+                                       rules=TeamRules(stochastic=True))
     for episode in range(args.episodes):
         observations, _ = env.reset(seed=args.seed + episode)
         infos = {}

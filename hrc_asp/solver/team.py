@@ -1,7 +1,8 @@
 """The exact team optimum: the best robot-and-human schedule under :class:`TeamAssembly`'s rules.
 
 :func:`solve_team` searches the team's joint decisions depth first, exactly as
-:class:`~hrc_asp.mdp.team.TeamAssembly` simulates them with deterministic times: each node is
+:class:`~hrc_asp.mdp.team.TeamAssembly` simulates them under the given
+:class:`~hrc_asp.mdp.rules.TeamRules` with deterministic times: each node is
 a copy of a ``TeamAssembly`` (its episode state and its human model's state), each edge one
 call of :meth:`~hrc_asp.mdp.team.TeamAssembly.step` with a joint action both agents' action
 masks allow. The dynamics (eq. 18 times, the human model's durations, fatigue and rests, the
@@ -64,6 +65,7 @@ import numpy as np
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.builtin import FatiguedHuman
 from hrc_asp.humans.registry import make_human
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.graph import topological_order
 from hrc_asp.problem.io import load_problem
@@ -228,20 +230,19 @@ def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
 
 
 def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanModel] | None = None,
-               human_options: dict[str, Any] | None = None, *, time_limit: float = 60.0,
-               seed: int = 0, conflict_rule: str = "redecide",
-               fatigue_constraint: bool = False) -> TeamSolution:
+               human_options: dict[str, Any] | None = None, *, rules: TeamRules | None = None,
+               time_limit: float = 60.0, seed: int = 0) -> TeamSolution:
     """The minimum makespan of a wanted team assembly, by branch-and-bound over joint actions.
 
     :param problem: a problem or a problem name/path, with its ``[robot]`` data.
     :param human_model: the human model (default: the problem's ``[human] model``).
     :param human_options: the human model's parameters.
+    :param rules: the team dynamics' rules (default :class:`~hrc_asp.mdp.rules.TeamRules`);
+        the search takes deterministic (expected) task times whatever their ``stochastic``.
     :param time_limit: seconds of search; past it the best assembly found is returned with
         ``optimal=False`` and the proven ``lower_bound``.
     :param seed: seeds the generator the human model is reset with (a randomized human draws
         its parameters from it; times are deterministic).
-    :param conflict_rule, fatigue_constraint: the team dynamics' options
-        (:class:`~hrc_asp.mdp.team.TeamAssembly`).
 
     See the module docstring for the search, the bound and why it is sound.
     """
@@ -250,13 +251,13 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
     check_task_count(problem)
     started_at = time.perf_counter()
     human = make_human(human_model, problem, **(human_options or {}))
-    team = TeamAssembly(problem, human, stochastic=False, conflict_rule=conflict_rule,
-                        fatigue_constraint=fatigue_constraint)
+    rules = TeamRules() if rules is None else rules
+    team = TeamAssembly(problem, human, rules.deterministic())
     fork = _Forker(team, _renewed_attributes(team, np.random.default_rng(seed)))
     safe = all(_known(human, m) for m in ("judge", "duration", "work", "rest", "fatigue_limit",
                                           "fatigue_after_task", "fatigue_after_idle"))
     bound = _Bound(problem, human_exact=_known(human, "duration"))
-    rules = problem.constraints
+    preferences = problem.constraints
     limit = float(human.fatigue_limit) \
         if safe and type(human).judge is FatiguedHuman.judge else math.inf
     memo: dict[tuple, list[tuple[float, float]]] = {}
@@ -296,7 +297,7 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
                 started = node.done_mask | node.busy_mask
                 broken = False
                 for work in child.works[before:]:
-                    broken = broken or rules.breaks(work.action, started, child_last)
+                    broken = broken or preferences.breaks(work.action, started, child_last)
                     started |= 1 << work.action
                     child_last = work.action
                 if broken or child.peak_fatigue > limit:

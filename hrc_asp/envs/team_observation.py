@@ -1,0 +1,145 @@
+"""What the team environments show of a :class:`~hrc_asp.mdp.team.TeamAssembly`.
+
+The PettingZoo environment (:mod:`hrc_asp.envs.hrc_assembly_v0`) and ``RobotAssist-v0``
+(:mod:`hrc_asp.envs.robot_assist`) both sit on a ``TeamAssembly`` and show it through one
+:class:`TeamObservation`: each agent's observation vector, its action mask and its info, and
+:func:`render_team` for the rendered schedule.
+
+The observation vector's layout is documented with the PettingZoo environment
+(:mod:`hrc_asp.envs.hrc_assembly_v0`, "Observation space").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from hrc_asp.envs.gantt import gantt_rgb, gantt_text
+from hrc_asp.mdp.agents import HUMAN, ROBOT
+from hrc_asp.mdp.cache import remember
+from hrc_asp.mdp.team import TeamAssembly
+
+
+class TeamObservation:
+    """Each agent's observation vector, action mask and info, read from ``team``'s state.
+
+    Vectors and masks are fresh arrays on every call; the parts that depend on bit sets only
+    (the done tasks' digits, the masks) are built once per bit set.
+    """
+
+    def __init__(self, team: TeamAssembly) -> None:
+        self.team = team
+        problem = team.problem
+        n, tools = problem.n_tasks, problem.n_tools
+        self.size = 3 * n + 2 * tools + 7
+        #: The vector's space (the same for both agents).
+        self.space = spaces.Box(0.0, 1.0, (self.size,), dtype=np.float32)
+        self._n = n
+        self._time_scale = float(sum(max(h, r) for h, r in
+                                     zip(problem.base_times, problem.robot_times, strict=True)))
+        all_valid = np.ones(n + 1, dtype=bool)
+        #: Every action marked valid (the masks after the last step), by dtype; read-only.
+        self.all_valid = {np.bool_: all_valid, np.int8: all_valid.astype(np.int8)}
+        for array in self.all_valid.values():
+            array.setflags(write=False)
+        # Bit sets -> read-only arrays (copied out): a zero vector holding the done tasks'
+        # digits, and the masks (task bits, WAIT bit at N). Bounded by remember().
+        self._done_digits: dict[int, np.ndarray] = {}
+        self._mask_arrays: dict[int, dict[type, np.ndarray]] = {}
+        # Offsets in the vector: other's task, own tool, other's tool, other's remaining time.
+        self._offsets = (n, 2 * n, 2 * n + tools + 1, 2 * n + 2 * tools + 2)
+
+    def vector(self, agent: str) -> np.ndarray:
+        """The agent's observation vector now (a fresh array)."""
+        team = self.team
+        done = team.done_mask
+        base = self._done_digits.get(done)
+        if base is None:
+            n = self._n
+            base = np.zeros(self.size, dtype=np.float32)
+            base[:n] = [done >> a & 1 for a in range(n)]
+            base.setflags(write=False)
+            remember(self._done_digits, done, base)
+        vector = base.copy()
+        # The clips below are min(1.0, x) and min(1.0, max(0.0, x)) written out (for speed).
+        other = HUMAN if agent == ROBOT else ROBOT
+        busy, own_tool, other_tool, k = self._offsets
+        clock, scale = team.clock, self._time_scale
+        work = team.running.get(other)
+        tools = team.tools
+        if work is not None:
+            vector[busy + work.action] = 1.0
+            remaining = (work.end - clock) / scale
+            vector[k] = remaining if remaining < 1.0 else 1.0
+        vector[own_tool + tools[agent]] = 1.0
+        vector[other_tool + tools[other]] = 1.0
+        if agent == HUMAN:
+            vector[k + 1] = 1.0
+        fatigue = team.human.fatigue
+        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
+        works = team.works
+        vector[k + 4 + works[-1].action if works else k + 3] = 1.0
+        time = clock / scale
+        vector[-1] = time if time < 1.0 else 1.0
+        return vector
+
+    def masks(self, agent: str) -> dict[type, np.ndarray]:
+        """``team.action_mask(agent)`` as read-only arrays by dtype (bool, int8), built once
+        per bit set."""
+        team = self.team
+        bits = team.mask_bits(agent)
+        masks = self._mask_arrays.get(bits)
+        if masks is None:
+            mask = team.action_mask(agent)
+            masks = {np.bool_: mask, np.int8: mask.astype(np.int8)}
+            for array in masks.values():
+                array.setflags(write=False)
+            remember(self._mask_arrays, bits, masks)
+        return masks
+
+    def output(self, agent: str, mask_dtype: type, last: bool, ragged: bool = False,
+               ) -> tuple[np.ndarray, dict[str, Any]]:
+        """One agent's vector and info now, fresh objects: the info's mask (``np.int8`` or
+        ``np.bool_``) holds every action after the ``last`` step, when with ``ragged`` the info
+        also holds ``schedule`` and ``sequence``."""
+        team = self.team
+        masks = self.all_valid if last else self.masks(agent)
+        info = {"action_mask": masks[mask_dtype].copy(), "finished": team.finished,
+                "tasks_done": team.done_mask.bit_count(), "makespan": team.clock,
+                "peak_fatigue": team.peak_fatigue, "unwanted": team.unwanted,
+                "conflicts": team.conflicts, "invalid_actions": dict(team.invalid_actions)}
+        if last and ragged:
+            info["schedule"] = team.schedule()
+            info["sequence"] = team.problem.ids_of(team.started)
+        return self.vector(agent), info
+
+
+def render_team(team: TeamAssembly, render_mode: str | None) -> str | np.ndarray | None:
+    """The schedule so far: a text Gantt chart (``ansi``; printed for ``human``, which returns
+    None) or its picture (``rgb_array``, always with the fatigue panel: one frame size)."""
+    problem = team.problem
+    schedule = team.schedule()
+    if render_mode == "rgb_array":
+        # Always the fatigue panel (flat for a human who never tires): one frame size.
+        return gantt_rgb(schedule, f"{problem.name}: clock {team.clock:.1f} t.u.",
+                         team.clock if team.finished else None,
+                         fatigue=team.fatigue_trace, fatigue_limit=team.human.fatigue_limit)
+    if render_mode is None:
+        return None
+    ids = problem.task_ids
+    running = {agent: ids[w.action] for agent, w in team.running.items()}
+    head = (f"{problem.name}: clock {team.clock:.1f} t.u., "
+            f"{team.done_mask.bit_count()}/{problem.n_tasks} tasks finished, "
+            f"human fatigue {team.human.fatigue:.2f}")
+    if team.finished:
+        head += ", " + ("UNWANTED" if team.unwanted else "wanted")
+    text = head + "\n" + gantt_text(schedule, team.clock, running=running)
+    if render_mode == "human":
+        print(text, end="")
+        return None
+    return text
+
+
+__all__ = ["TeamObservation", "render_team"]
