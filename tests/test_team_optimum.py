@@ -6,6 +6,7 @@ import copy
 import dataclasses
 import json
 import math
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -15,7 +16,24 @@ from hypothesis import strategies as st
 import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.hrc.controllers import greedy_robot
-from hrc_asp.humans import FatiguedHuman, make_human
+from hrc_asp.humans import (
+    AdaptiveHuman,
+    BoltzmannFatiguedHuman,
+    BoltzmannHuman,
+    FatiguedHuman,
+    HumanModel,
+    PreferenceHuman,
+    Pruning,
+    RandomizedHuman,
+    make_human,
+    quickest_wanted_task,
+)
+from hrc_asp.humans.fatigue import (
+    fatigue_after_rest,
+    fatigue_after_work,
+    over_limit,
+    slowed_duration,
+)
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.parts import RobotSpec
@@ -26,8 +44,9 @@ TIRING = {"fatigue_rate": 0.08, "recovery_rate": 0.1, "slowdown": 1.0, "fatigue_
 
 
 class OpaqueFatiguedHuman(FatiguedHuman):
-    """The fatigued human behind methods the solver does not recognise (no pruning, no memo,
-    no human time in the bound): the plain search must find the same optimum."""
+    """The fatigued human behind methods it overrides without declaring what the search may
+    prune by (no pruning, no memo, no human time in the bound): the plain search must find
+    the same optimum."""
 
     name = "opaque-fatigued"
 
@@ -36,6 +55,62 @@ class OpaqueFatiguedHuman(FatiguedHuman):
 
     def judge(self, assembly) -> bool:
         return super().judge(assembly)
+
+
+class RewrittenFatiguedHuman(HumanModel):
+    """The fatigued human written anew on :class:`HumanModel`, none of FatiguedHuman's methods
+    inherited, and no :class:`Pruning` declared."""
+
+    name = "rewritten-fatigued"
+    defaults: ClassVar[dict] = dict(FatiguedHuman.defaults)
+
+    def __init__(self, problem, **options) -> None:
+        super().__init__(problem, **options)
+        self._loads = problem.ergonomic_loads
+        self._fatigue = 0.0
+
+    def reset(self, rng) -> None:
+        super().reset(rng)
+        self._fatigue = 0.0
+
+    @property
+    def fatigue(self) -> float:
+        return self._fatigue
+
+    def duration(self, action: int, nominal: float) -> float:
+        return slowed_duration(nominal, self._fatigue, self.options["slowdown"])
+
+    def work(self, action: int, dt: float) -> None:
+        self._fatigue = fatigue_after_work(self._fatigue, self._loads[action],
+                                           self.options["fatigue_rate"], dt)
+
+    def rest(self, dt: float) -> None:
+        self._fatigue = fatigue_after_rest(self._fatigue, self.options["recovery_rate"], dt)
+
+    @property
+    def fatigue_limit(self) -> float:
+        return self.options["fatigue_limit"]
+
+    def fatigue_after_task(self, action: int, nominal: float, fatigue: float) -> float:
+        duration = slowed_duration(nominal, fatigue, self.options["slowdown"])
+        return fatigue_after_work(fatigue, self._loads[action], self.options["fatigue_rate"],
+                                  duration)
+
+    def fatigue_after_idle(self, fatigue: float, dt: float) -> float:
+        return fatigue_after_rest(fatigue, self.options["recovery_rate"], dt)
+
+    def judge(self, assembly) -> bool:
+        return super().judge(assembly) or over_limit(assembly.peak_fatigue, self.fatigue_limit)
+
+    def choose(self, decision) -> int:
+        return quickest_wanted_task(self.problem, decision)
+
+
+class DeclaredFatiguedHuman(RewrittenFatiguedHuman):
+    """The rewritten fatigued human, declaring what the fatigued human declares."""
+
+    name = "declared-fatigued"
+    pruning = Pruning(never_quicker=True, dominance=True, fatigue_verdict=True)
 
 
 def loaded(n: int, seed: int) -> hrc_asp.AssemblyProblem:
@@ -243,6 +318,54 @@ def test_a_time_limit_gives_a_sound_bound():
     assert cut.makespan is None and cut.nodes == 0
     assert 0 < cut.lower_bound <= exact.makespan + 1e-9
     assert cut.to_dict()["lower_bound"] == cut.lower_bound
+
+
+# ---------------------------------------------------------------- the declared pruning
+def test_the_built_in_models_declare_their_pruning():
+    every = Pruning(never_quicker=True, dominance=True, fatigue_verdict=True)
+    assert PreferenceHuman.pruning == BoltzmannHuman.pruning == Pruning(never_quicker=True,
+                                                                        dominance=True)
+    assert FatiguedHuman.pruning == AdaptiveHuman.pruning == BoltzmannFatiguedHuman.pruning \
+        == every
+    # It overrides every method to delegate to a model drawn anew at each reset.
+    assert RandomizedHuman.pruning == Pruning()
+
+
+def test_a_subclass_keeps_only_the_promises_of_the_methods_it_inherits():
+    assert OpaqueFatiguedHuman.pruning == Pruning()  # duration and judge overridden
+    assert RewrittenFatiguedHuman.pruning == Pruning()
+
+    class Judging(FatiguedHuman):
+        def judge(self, assembly) -> bool:
+            return False
+
+    class Choosing(FatiguedHuman):
+        def choose(self, decision) -> int:
+            return decision.wait
+
+    class Redeclared(Judging):
+        pruning = Pruning(never_quicker=True)
+
+    assert Judging.pruning == Pruning(never_quicker=True)
+    assert Choosing.pruning == FatiguedHuman.pruning
+    assert Redeclared.pruning == Pruning(never_quicker=True)
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS, ids=lambda d: "-".join(map(str, d.values())))
+def test_a_declared_capability_gets_the_pruning(dynamics):
+    """A model that does not inherit FatiguedHuman's methods but declares their pruning is
+    searched as the fatigued human is (the same nodes); undeclared, it is still solved
+    exactly, by the plain search."""
+    problem = loaded(5, 1)
+    rules = TeamRules(**dynamics)
+    builtin = solve_team(problem, "fatigued", TIRING, rules=rules)
+    declared = solve_team(problem, DeclaredFatiguedHuman, TIRING, rules=rules)
+    plain = solve_team(problem, RewrittenFatiguedHuman, TIRING, rules=rules)
+    # (the fatigued human's optimum here is checked against brute force above)
+    assert builtin.optimal and declared.optimal and plain.optimal
+    assert declared.makespan == plain.makespan == builtin.makespan is not None
+    assert declared.nodes == builtin.nodes < plain.nodes
+    assert declared.actions == builtin.actions
 
 
 def test_the_command_line_json(capsys):

@@ -1,7 +1,13 @@
 """Human models for human-robot collaboration: the protocol, built-ins and the plug-in registry."""
 
 from hrc_asp.humans.adaptive import AdaptiveHuman
-from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
+from hrc_asp.humans.base import (
+    Decision,
+    FinishedAssembly,
+    HumanModel,
+    Pruning,
+    quickest_wanted_task,
+)
 from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
 from hrc_asp.humans.presets import FATIGUE_PRESETS
@@ -25,6 +31,7 @@ __all__ = [
     "FinishedAssembly",
     "HumanModel",
     "PreferenceHuman",
+    "Pruning",
     "RandomizedHuman",
     "get_human_model",
     "human_model_names",

@@ -3,7 +3,9 @@
 A human model is what the human-robot environment knows about its human: how long a task
 takes this human now, how fatigue changes while working and resting, whether a finished
 assembly is unwanted, and, when the human is simulated rather than learning, which action to
-take. Subclass :class:`HumanModel` and register it (see :mod:`hrc_asp.humans.registry`).
+take. Subclass :class:`HumanModel` and register it (see :mod:`hrc_asp.humans.registry`); its
+:attr:`HumanModel.pruning` (a :class:`Pruning`) declares what the exact team search may prune
+by.
 """
 
 from __future__ import annotations
@@ -40,6 +42,40 @@ class Decision:
 
 
 @dataclass(frozen=True)
+class Pruning:
+    """What a human model promises the exact team search (:func:`~hrc_asp.solver.team.solve_team`),
+    which prunes by it.
+
+    A model declares it as its class attribute :attr:`HumanModel.pruning`. A promise left
+    False is always sound: the search then expands more nodes and finds the same optimum. A
+    promise that does not hold can make the search miss the optimum.
+    """
+
+    #: ``duration(a, t) >= t`` in every state: the human is never quicker than eq. 18, so the
+    #: search's lower bound may count the human's eq. 18 time (else 0).
+    never_quicker: bool = False
+    #: The verdict (:meth:`HumanModel.judge`) is the problem's preference rules on the start
+    #: order (and, with :attr:`fatigue_verdict`, a peak fatigue over the limit), and the
+    #: model's state is its :attr:`~HumanModel.fatigue` alone, nothing depending on the clock:
+    #: a start that breaks a rule is cut, and of two nodes alike but for their clock and peak
+    #: fatigue, the one reached later and more tired is cut.
+    dominance: bool = False
+    #: With :attr:`dominance`: the verdict is also "unwanted" once the peak fatigue passed
+    #: :attr:`~HumanModel.fatigue_limit`, so a node past it is cut.
+    fatigue_verdict: bool = False
+
+
+#: Per promise of :class:`Pruning`: the methods it is about. A subclass that overrides one of
+#: them without declaring its own ``pruning`` loses that promise.
+PRUNING_METHODS: dict[str, tuple[str, ...]] = {
+    "never_quicker": ("duration",),
+    "dominance": ("judge", "duration", "work", "rest", "fatigue", "fatigue_limit",
+                  "fatigue_after_task", "fatigue_after_idle"),
+    "fatigue_verdict": ("judge", "fatigue_limit"),
+}
+
+
+@dataclass(frozen=True)
 class FinishedAssembly:
     """A finished team assembly, for the human to judge."""
 
@@ -61,6 +97,21 @@ class HumanModel(ABC):
     #: Registry name; parameters this model accepts, with their defaults.
     name: ClassVar[str] = ""
     defaults: ClassVar[dict[str, Any]] = {}
+    #: What the exact team search may prune by (see :class:`Pruning`). This base model never
+    #: tires and judges by the preference rules: its own methods keep every promise but the
+    #: fatigue verdict. A subclass declares its own; one that declares none keeps the promises
+    #: of its parent whose methods (:data:`PRUNING_METHODS`) it does not override.
+    pruning: ClassVar[Pruning] = Pruning(never_quicker=True, dominance=True)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "pruning" in cls.__dict__:
+            return  # declared by the subclass itself
+        parent = next(base for base in cls.__mro__[1:] if "pruning" in base.__dict__)
+        kept = {promise: getattr(parent.pruning, promise) and all(
+                    getattr(cls, method) is getattr(parent, method) for method in methods)
+                for promise, methods in PRUNING_METHODS.items()}
+        cls.pruning = Pruning(**kept)
 
     def __init__(self, problem: AssemblyProblem, **options: Any) -> None:
         self.problem = problem

@@ -8,7 +8,13 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel, quickest_wanted_task
+from hrc_asp.humans.base import (
+    Decision,
+    FinishedAssembly,
+    HumanModel,
+    Pruning,
+    quickest_wanted_task,
+)
 from hrc_asp.humans.fatigue import (
     fatigue_after_rest,
     fatigue_after_work,
@@ -50,6 +56,10 @@ class FatiguedHuman(HumanModel):
         "fatigue_limit": 0.4,
         "rest_threshold": 0.3,
     }
+    #: Fatigue only slows this human (``slowdown >= 0``, fatigue in [0, 1)); its state is the
+    #: fatigue; its verdict is the preference rules and the fatigue limit.
+    pruning: ClassVar[Pruning] = Pruning(never_quicker=True, dominance=True,
+                                         fatigue_verdict=True)
 
     def __init__(self, problem, **options: Any) -> None:
         super().__init__(problem, **options)

@@ -29,27 +29,26 @@ the corrections of the tasks done now, every negative correction of a task not d
 of them may be done before ``a`` starts) and no tool change (or a negative one), and never
 below 0. It is a lower bound of eq. 18 for every done set that can still come, and thus of
 the robot's time. For the human it is a lower bound only where the human model never makes a
-task quicker than eq. 18: that holds for the preference human (its duration is eq. 18) and
-for the fatigued human and its variants, whose duration is eq. 18 times
-``1 + slowdown * fatigue`` with ``slowdown >= 0`` and fatigue in ``[0, 1)``: fatigue only
-slows the human. For any other human model the search takes 0 as the human's least time
-(sound, and weak).
+task quicker than eq. 18, which the model declares (:attr:`Pruning.never_quicker
+<hrc_asp.humans.base.Pruning.never_quicker>`): the preference human does (its duration is
+eq. 18), and so do the fatigued human and its variants, whose duration is eq. 18 times
+``1 + slowdown * fatigue`` with ``slowdown >= 0`` and fatigue in ``[0, 1)``. For a model
+that does not, the search takes 0 as the human's least time (sound, and weak).
 
-Pruning and the memo are used only where they are safe, i.e. for the built-in human models
-whose ``judge``, ``duration``, ``work``, ``rest`` and fatigue predictions (the fatigue
-constraint's) are those of
-:class:`~hrc_asp.humans.HumanModel` or :class:`~hrc_asp.humans.FatiguedHuman`:
+Pruning and the memo are used only where the human model declares them safe
+(:attr:`HumanModel.pruning <hrc_asp.humans.base.HumanModel.pruning>`, a
+:class:`~hrc_asp.humans.base.Pruning`):
 
-- their verdict is the preference rules on the start order (or, for the fatigued human, also
-  a peak fatigue over ``fatigue_limit``), so a node whose start order already breaks a rule
-  (checked incrementally by the problem's preference constraints) or whose peak fatigue
-  already passed the limit has only unwanted completions and is cut;
-- their state is the fatigue alone and their dynamics do not depend on the clock, so the
-  future of a node depends only on (done set, running works with their remaining times, both
-  tools, last task started, fatigue); of two nodes with that key, one reached no later and
-  with no higher peak fatigue does at least as well: the other is cut.
+- ``dominance``: its verdict is the preference rules on the start order, so a node whose
+  start order already breaks a rule (checked incrementally by the problem's preference
+  constraints) has only unwanted completions and is cut; with ``fatigue_verdict`` also a
+  node whose peak fatigue already passed ``fatigue_limit``. Its state is the fatigue alone
+  and its dynamics do not depend on the clock, so the future of a node depends only on
+  (done set, running works with their remaining times, both tools, last task started,
+  fatigue); of two nodes with that key, one reached no later and with no higher peak fatigue
+  does at least as well: the other is cut.
 
-With other human models every node is expanded and judged only when the assembly finishes.
+Without ``dominance`` every node is expanded and judged only when the assembly finishes.
 """
 
 from __future__ import annotations
@@ -63,7 +62,6 @@ from typing import Any
 import numpy as np
 
 from hrc_asp.humans.base import HumanModel
-from hrc_asp.humans.builtin import FatiguedHuman
 from hrc_asp.humans.registry import make_human
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
@@ -71,8 +69,6 @@ from hrc_asp.problem.graph import topological_order
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver.limits import check_task_count
-
-_KNOWN = (HumanModel, FatiguedHuman)
 
 
 @dataclass(frozen=True)
@@ -104,11 +100,6 @@ class TeamSolution:
                 "unwanted": self.unwanted, "peak_fatigue": self.peak_fatigue,
                 "nodes": self.nodes, "wall_time_s": self.wall_time_s,
                 "human_model": self.human_model, "actions": self.actions}
-
-
-def _known(human: HumanModel, method: str) -> bool:
-    """Whether ``human``'s ``method`` is the built-in one this module's arguments rely on."""
-    return any(getattr(type(human), method) is getattr(base, method) for base in _KNOWN)
 
 
 class _Bound:
@@ -254,12 +245,12 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
     rules = TeamRules() if rules is None else rules
     team = TeamAssembly(problem, human, rules.deterministic())
     fork = _Forker(team, _renewed_attributes(team, np.random.default_rng(seed)))
-    safe = all(_known(human, m) for m in ("judge", "duration", "work", "rest", "fatigue_limit",
-                                          "fatigue_after_task", "fatigue_after_idle"))
-    bound = _Bound(problem, human_exact=_known(human, "duration"))
+    pruning = human.pruning
+    safe = pruning.dominance
+    bound = _Bound(problem, human_exact=pruning.never_quicker)
     preferences = problem.constraints
     limit = float(human.fatigue_limit) \
-        if safe and type(human).judge is FatiguedHuman.judge else math.inf
+        if safe and pruning.fatigue_verdict and human.fatigue_limit is not None else math.inf
     memo: dict[tuple, list[tuple[float, float]]] = {}
 
     best: TeamAssembly | None = None
