@@ -8,8 +8,7 @@ learning libraries are imported only then.
 
 from hrc_asp.envs import register_envs
 from hrc_asp.errors import HrcAspError, InvalidActionError, ProblemError, ProblemWarning
-from hrc_asp.mdp import AssemblyMDP, RewardNormalizer
-from hrc_asp.mdp.team_optimum import TeamSolution, solve_team
+from hrc_asp.mdp import AssemblyMDP, RewardNormalizer, TeamRules
 from hrc_asp.policies.training import train
 from hrc_asp.problem import (
     AdjacentRule,
@@ -25,7 +24,14 @@ from hrc_asp.problem import (
     parse_problem,
     problem_to_toml,
 )
-from hrc_asp.solver import Solution, SolverLimitError, enumerate_sequences, solve
+from hrc_asp.solver import (
+    Solution,
+    SolverLimitError,
+    TeamSolution,
+    enumerate_sequences,
+    solve,
+    solve_team,
+)
 
 __version__ = "0.1.0"
 
@@ -47,6 +53,7 @@ __all__ = [
     "Solution",
     "SolverLimitError",
     "Task",
+    "TeamRules",
     "TeamSolution",
     "builtin_problems",
     "enumerate_sequences",

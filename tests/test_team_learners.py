@@ -14,6 +14,7 @@ import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.policies import load_policy
 from hrc_asp.policies.baselines import RandomPolicy
@@ -34,7 +35,7 @@ TINY_PPO = {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "net_arch": [8]}
 LEARNERS: dict[type[Learner], dict] = {
     RobotPPO: TINY_PPO, PairPPO: TINY_PPO, RobotGreedy: {}, RobotRandom: {}}
 #: Stochastic task times, so that every learner's log depends on its seed.
-OPTIONS = {"stochastic": True}
+OPTIONS = {"rules": TeamRules(stochastic=True)}
 STEPS = 96
 
 
@@ -74,7 +75,7 @@ def test_the_learner_is_a_team_learner_with_steps(learner):
     assert learner.budget_unit == "steps" and learner.invalid_action == "raise"
     assert learner.name in ("robot-ppo", "pair-ppo", "robot-greedy", "robot-random")
     env = learner.make_env("airplane", **OPTIONS)
-    assert env.unwrapped.invalid_action == "raise" and env.unwrapped.team.stochastic
+    assert env.unwrapped.invalid_action == "raise" and env.unwrapped.team.rules.stochastic
 
 
 @pytest.mark.parametrize("learner", list(LEARNERS), ids=ids)
@@ -192,7 +193,7 @@ def test_the_greedy_robot_acts_from_its_observation_as_from_the_team():
     team's own state: most waiting work, then the robot's quicker task, then the lower index."""
     tail = waiting_work(AIRPLANE)
     robot = GreedyRobotPolicy(AIRPLANE)
-    for human_model, options in ((None, {}), ("fatigued-fast", {"stochastic": True})):
+    for human_model, options in ((None, {}), ("fatigued-fast", {"rules": TeamRules(stochastic=True)})):
         env = hrc_assembly_v0.parallel_env(human_model=human_model, invalid_action="raise",
                                            **options)
         decisions = 0
