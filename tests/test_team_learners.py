@@ -88,6 +88,21 @@ def test_same_seed_same_records(learner, results):
 
 
 @pytest.mark.parametrize("learner", list(LEARNERS), ids=ids)
+def test_hrc_asp_train_is_the_same_call_for_a_team_learner(learner, results):
+    """A team learner trains through the registry and ``hrc_asp.train`` like any other; the
+    setting becomes the rules' task times."""
+    assert learner.name in hrc_asp.policies.learner_names(
+        "pair" if learner is PairPPO else "robot")
+    result = hrc_asp.train(learner.name, "airplane", steps=STEPS, seed=0, setting="stochastic",
+                           **LEARNERS[learner])
+    assert result.records == results[learner].records
+    with pytest.raises(ConfigurationError, match="counts its budget in steps"):
+        hrc_asp.train(learner.name, "airplane", episodes=5)
+    with pytest.raises(ConfigurationError, match="need setting='stochastic'"):
+        hrc_asp.train(learner.name, "airplane", steps=STEPS, env_kwargs=OPTIONS)
+
+
+@pytest.mark.parametrize("learner", list(LEARNERS), ids=ids)
 def test_the_records_are_the_finished_episodes(learner, results):
     records = results[learner].records
     assert [r.episode for r in records] == list(range(len(records)))

@@ -40,7 +40,7 @@ from hrc_asp.policies.registry import (
     slowest_first,
 )
 from hrc_asp.policies.telemetry import Telemetry, require_tensorboard, run_folder
-from hrc_asp.policies.training import SETTINGS, setting_env_kwargs
+from hrc_asp.policies.training import SETTINGS, check_setting
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import check_seeds
 
@@ -134,9 +134,10 @@ class Trial:
         import torch
 
         torch.set_num_threads(1)  # one worker per core; more threads only fight each other
-        learner = get_learner(self.algorithm)(
-            self.problem, self.seed, **self.hyperparameters,
-            env_kwargs=setting_env_kwargs(self.setting, {"observe_history": self.observe_history}))
+        cls = get_learner(self.algorithm)
+        learner = cls(self.problem, self.seed, **self.hyperparameters,
+                      env_kwargs=cls.setting_env_kwargs(check_setting(self.setting),
+                                                        {"observe_history": self.observe_history}))
         folder = self.telemetry_folder()
         start = time.perf_counter()
         with contextlib.nullcontext() if folder is None else Telemetry(folder) as telemetry:

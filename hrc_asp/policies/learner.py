@@ -98,6 +98,19 @@ class Learner(ABC):
         return
 
     @classmethod
+    def setting_env_kwargs(cls, stochastic: bool,
+                           env_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """``env_kwargs`` with the setting's task times as this learner's environment takes
+        them (here its ``stochastic`` option); a ``stochastic`` of their own raises
+        :class:`~hrc_asp.errors.ConfigurationError`: the setting says it."""
+        options = dict(env_kwargs or {})
+        if "stochastic" in options:
+            raise ConfigurationError("give the setting ('deterministic' or 'stochastic'), not "
+                                     "stochastic in env_kwargs")
+        options["stochastic"] = bool(stochastic)
+        return options
+
+    @classmethod
     def make_env(cls, problem: str | Path | AssemblyProblem, **env_kwargs: Any) -> Any:
         """The environment this learner trains on for ``problem``, under its invalid-action
         rule (``env_kwargs``: the environment's other options)."""

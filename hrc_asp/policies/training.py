@@ -28,18 +28,12 @@ if TYPE_CHECKING:
 SETTINGS = ("deterministic", "stochastic")
 
 
-def setting_env_kwargs(setting: str,
-                       env_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """``env_kwargs`` with the setting's ``stochastic`` option; an unknown setting, or a
-    ``stochastic`` of its own, raises :class:`~hrc_asp.errors.ConfigurationError`."""
+def check_setting(setting: str) -> bool:
+    """Whether ``setting`` is the stochastic one; an unknown setting raises
+    :class:`~hrc_asp.errors.ConfigurationError` naming the known ones."""
     if setting not in SETTINGS:
         raise ConfigurationError(f"unknown setting {setting!r} (known: {', '.join(SETTINGS)})")
-    options = dict(env_kwargs or {})
-    if "stochastic" in options:
-        raise ConfigurationError("give the setting ('deterministic' or 'stochastic'), not "
-                                 "stochastic in env_kwargs")
-    options["stochastic"] = setting == "stochastic"
-    return options
+    return setting == "stochastic"
 
 
 def train(algorithm: str, problem: str | Path | AssemblyProblem, *,
@@ -56,14 +50,16 @@ def train(algorithm: str, problem: str | Path | AssemblyProblem, *,
         :class:`~hrc_asp.problem.model.AssemblyProblem`.
     :param seed: the trial seed (the environment's and the learner's streams come from it).
     :param setting: ``"deterministic"`` or ``"stochastic"`` task times.
-    :param env_kwargs: the environment's other options (e.g. ``observe_history=True``).
+    :param env_kwargs: the environment's other options (e.g. ``observe_history=True``; a team
+        learner's ``human_model``, ``human_options`` and ``rules``).
     :param progress: a tqdm-like bar, advanced per unit of the budget.
     :param telemetry: where TensorBoard scalars go (the numbers are the same without).
     :param hyperparameters: over the learner's defaults; unknown keys and wrong types raise.
     """
-    learner = get_learner(algorithm)(problem, seed, env_kwargs=setting_env_kwargs(
-        setting, env_kwargs), **hyperparameters)
+    cls = get_learner(algorithm)
+    options = cls.setting_env_kwargs(check_setting(setting), env_kwargs)
+    learner = cls(problem, seed, env_kwargs=options, **hyperparameters)
     return learner.learn(episodes, steps=steps, progress=progress, telemetry=telemetry)
 
 
-__all__ = ["SETTINGS", "setting_env_kwargs", "train"]
+__all__ = ["SETTINGS", "check_setting", "train"]

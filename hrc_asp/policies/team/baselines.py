@@ -17,8 +17,8 @@ import numpy as np
 
 from hrc_asp.policies.base import Policy, Progress, TrainResult
 from hrc_asp.policies.baselines import GreedyPolicy, RandomPolicy
-from hrc_asp.policies.learner import Learner
 from hrc_asp.policies.team.envs import Problem, robot_env
+from hrc_asp.policies.team.learner import TeamLearner
 from hrc_asp.policies.team.records import TeamEpisodeRecord, team_record
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.model import AssemblyProblem
@@ -123,11 +123,9 @@ def play_steps(policy: Policy, env: gym.Env, env_seed: int, steps: int,
     return records
 
 
-class RobotBaseline(Learner):
+class RobotBaseline(TeamLearner):
     """A robot policy that learns nothing, played on ``RobotAssist-v0`` for the budget."""
 
-    invalid_action: ClassVar[str] = "raise"
-    budget_unit: ClassVar[str] = "steps"
 
     @classmethod
     def make_env(cls, problem: Problem, **env_kwargs: Any) -> Any:

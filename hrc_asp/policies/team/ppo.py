@@ -29,16 +29,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from hrc_asp.policies.base import Progress, TrainResult
-from hrc_asp.policies.learner import Learner
 from hrc_asp.policies.saved import HRC_ALGORITHM
 from hrc_asp.policies.sb3_policy import SB3Policy
 from hrc_asp.policies.team.callbacks import ProgressCallback, TeamEpisodeLog, VecEpisodeTelemetry
 from hrc_asp.policies.team.envs import Problem, pair_env, robot_env
+from hrc_asp.policies.team.learner import TeamLearner
 from hrc_asp.policies.team.vec_env import PAIR_COPIES, pair_vec_env, robot_vec_env
 from hrc_asp.policies.telemetry import Telemetry
 
 
-class TeamPPO(Learner):
+class TeamPPO(TeamLearner):
     """MaskablePPO on a team environment (the shared machinery of :class:`RobotPPO` and
     :class:`PairPPO`)."""
 
@@ -56,8 +56,6 @@ class TeamPPO(Learner):
         "vf_coef": 0.5,
         "net_arch": [64, 64],
     }
-    invalid_action: ClassVar[str] = "raise"
-    budget_unit: ClassVar[str] = "steps"
     policy_class: ClassVar[type[SB3Policy]] = SB3Policy
     #: What the saved policy's ``trained_on["mode"]`` says it was trained as.
     mode: ClassVar[str]
