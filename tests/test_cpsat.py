@@ -190,7 +190,8 @@ def test_tool_change_relaxation_counts_the_changes_precedence_forces():
         problem = AssemblyProblem("chain", tasks, 2.0, first_pickup_is_change=first)
         times = IntegerTimes(problem)
         solver = cpsat._solver(cp_model, 10.0, 1, 0, None)
-        assert cpsat._change_relaxation(problem, times, cp_model, solver) == forced * times.changes[0]
+        change = times.changes[0]  # the tool's change time, in integer units
+        assert cpsat._change_relaxation(problem, times, cp_model, solver) == forced * change
         check_against_dp(problem)
     # No tool change time: nothing to bound.
     free = AssemblyProblem("chain", tasks, 0.0)
