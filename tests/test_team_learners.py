@@ -208,7 +208,7 @@ def test_the_greedy_robot_acts_from_its_observation_as_from_the_team():
     team's own state: most waiting work, then the robot's quicker task, then the lower index."""
     tail = waiting_work(AIRPLANE)
     robot = GreedyRobotPolicy(AIRPLANE)
-    for human_model, options in ((None, {}), ("fatigued-fast", {"rules": TeamRules(stochastic=True)})):
+    for human_model, options in ((None, {}), ("fatigued-fast", OPTIONS)):
         env = hrc_assembly_v0.parallel_env(human_model=human_model, invalid_action="raise",
                                            **options)
         decisions = 0
