@@ -89,10 +89,10 @@ def check_number(value: object, name: str, low: float | None = None,
     raise ConfigurationError(f"{name} must be {what}, got {value!r}")
 
 
-def check_flag(value: object, name: str) -> bool:
-    """``value``, if it is a bool."""
-    if is_flag(value):
-        return value
+def check_flag(value: object, name: str, *, numpy: bool = False) -> bool:
+    """``value`` as a bool, if it is a bool (with ``numpy``: or a NumPy bool)."""
+    if is_flag(value, numpy=numpy):
+        return bool(value)
     raise ConfigurationError(f"{name} must be true or false, got {value!r}")
 
 

@@ -135,17 +135,21 @@ def test_sb3_policy_folder_is_json_and_tensors_only(name, tmp_path):
     assert all(isinstance(v, torch.Tensor) for v in tensors.values())
 
 
-def test_old_model_zip_folders_are_refused_without_running_code(tmp_path, marker):
-    for name, model_class in (("dqn", "hrc_asp.policies.dqn:MaskedDQN"),
-                              ("a2c", "sb3_contrib.ppo_mask.ppo_mask:MaskablePPO")):
+@pytest.mark.parametrize("name", ["dqn", "a2c"])
+def test_a_stable_baselines3_zip_is_refused_without_running_code(name, tmp_path, marker):
+    """SB3's own ``model.zip`` unpickles code: named by a policy.json that describes no
+    network, or named as the weights of one that does, it is refused and nothing runs."""
+    described = json.loads((_trained(name).policy.save(tmp_path / "p") / POLICY_FILE).read_text())
+    for meta, message in (
+            ({"algorithm": name, "model": "model.zip"}, "has no 'policy' description"),
+            ({**described, "weights": "model.zip"}, "model.zip is not a file of tensors")):
         folder = tmp_path / name
-        folder.mkdir()
+        folder.mkdir(exist_ok=True)
         hostile_sb3_zip(folder / "model.zip", marker)
-        (folder / POLICY_FILE).write_text(json.dumps(
-            {"algorithm": name, "model": "model.zip", "model_class": model_class}))
-        with pytest.raises(ValueError, match="old format") as error:
+        (folder / POLICY_FILE).write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match=message) as error:
             load_policy(folder)
-        assert str(folder) in str(error.value) and "\n" not in str(error.value)
+        assert str(error.value).startswith(str(folder)) and "\n" not in str(error.value)
 
 
 @pytest.mark.parametrize("key", ["model_class", "policy"])
@@ -205,6 +209,7 @@ MALFORMED = [
     (("algorithm",), "no-such", "unknown algorithm"),
     (("policy",), _DELETE, "policy"),
     (("policy",), "MaskedDQNPolicy", "policy"),
+    (("weights",), _DELETE, "'weights' must be the name of a file"),
     (("policy", "class"), 7, "class"),
     (("policy", "observation_space"), _DELETE, "observation_space"),
     (("policy", "observation_space"), "MultiDiscrete", "observation_space"),

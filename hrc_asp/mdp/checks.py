@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import operator
 
-from hrc_asp.checks import check_number
 from hrc_asp.errors import InvalidActionError
 
 
@@ -43,8 +42,3 @@ def action_in_range(action: object, n_actions: int, agent: str = "") -> int:
                                  f"Discrete({n_actions})")
     return index
 
-
-def finite_number(value: object, name: str, minimum: float | None = None) -> float:
-    """``value`` as a float if it is a finite real number (NumPy's too), at least ``minimum``
-    when given: :func:`hrc_asp.checks.check_number` with ``numpy=True``."""
-    return check_number(value, name, minimum, numpy=True)

@@ -14,10 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
+from hrc_asp.checks import check_flag, check_number, is_flag
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.mdp.checks import finite_number
 
 #: What happens to the robot after it lost a pick: decide again now, or wait for a completion.
 CONFLICT_RULES = ("redecide", "wait")
@@ -51,14 +49,12 @@ class TeamRules:
             raise ConfigurationError(f"conflict_rule must be one of {', '.join(CONFLICT_RULES)}"
                                      f", got {self.conflict_rule!r}")
         for field in dataclasses.fields(self):  # the flags: the fields that default to a bool
-            value = getattr(self, field.name)
-            if isinstance(field.default, bool):
-                if not isinstance(value, bool | np.bool_):
-                    raise ConfigurationError(f"{field.name} must be true or false, got {value!r}")
-                object.__setattr__(self, field.name, bool(value))
+            if is_flag(field.default):
+                object.__setattr__(self, field.name, check_flag(getattr(self, field.name),
+                                                                field.name, numpy=True))
         object.__setattr__(self, "conflict_rule", str(self.conflict_rule))
         object.__setattr__(self, "std_fraction",
-                           finite_number(self.std_fraction, "std_fraction", 0.0))
+                           check_number(self.std_fraction, "std_fraction", 0.0, numpy=True))
 
     @property
     def redecide(self) -> bool:

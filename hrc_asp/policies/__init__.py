@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from hrc_asp.checks import one_line
 from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.base import Policy, TrainResult, rollout
 from hrc_asp.policies.episode_log import LOG_COLUMNS, EpisodeLogger, EpisodeRecord, log_rows
@@ -22,15 +23,15 @@ from hrc_asp.policies.registry import (
     learner_entry,
     learner_names,
 )
-from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, one_line, read_policy_json
+from hrc_asp.policies.saved import POLICY_FILE, TRAINED_ON, read_policy_json
 from hrc_asp.policies.training import SETTINGS, train
 
 
 def load_policy(folder: str | Path, *, observation_space: Any = None,
                 action_space: Any = None) -> Policy:
-    """Load a policy saved with :meth:`Policy.save` (single-agent or human-robot, the older
-    human-robot layout too; see :mod:`hrc_asp.policies.saved`); with spaces given, check it
-    can act there. What it was trained on, if recorded, is its ``trained_on``.
+    """Load a policy saved with :meth:`Policy.save` (single-agent or human-robot; see
+    :mod:`hrc_asp.policies.saved`); with spaces given, check it can act there. What it was
+    trained on, if recorded, is its ``trained_on``.
 
     A policy folder is data: only JSON, tensors (``weights_only``) and NumPy arrays are read,
     and only registered classes are built. A broken or foreign folder, or one made for other
@@ -38,7 +39,7 @@ def load_policy(folder: str | Path, *, observation_space: Any = None,
     """
     folder = Path(folder)
     meta_path = folder / POLICY_FILE
-    meta = read_policy_json(folder)  # the older HRC layout too
+    meta = read_policy_json(folder)
     name = meta["algorithm"]
     try:
         policy_class = get_learner(name).policy_class

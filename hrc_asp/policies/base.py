@@ -18,6 +18,7 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 
+from hrc_asp.checks import check_integer, is_flag, is_integer, is_number
 from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 from hrc_asp.policies.saved import write_policy_json
@@ -134,12 +135,12 @@ def check_hyperparameter_type(name: str, key: str, value: object, default: objec
     float; a default of None takes anything), so a typo fails before any training."""
     if default is None:
         return
-    if isinstance(default, bool) or isinstance(value, bool):
-        ok = isinstance(value, bool) and isinstance(default, bool)
+    if is_flag(default) or is_flag(value):
+        ok = is_flag(value) and is_flag(default)
     elif isinstance(default, int):
-        ok = isinstance(value, int)
+        ok = is_integer(value)
     elif isinstance(default, float):
-        ok = isinstance(value, int | float)
+        ok = is_number(value)
     elif isinstance(default, list | tuple):
         ok = isinstance(value, list | tuple)
     else:
@@ -152,9 +153,7 @@ def check_hyperparameter_type(name: str, key: str, value: object, default: objec
 
 def logged_env(env_factory: EnvFactory, episodes: int) -> EpisodeLogger:
     """The environment every learner uses: the factory's, inside the shared logger."""
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ConfigurationError(f"episodes must be a positive integer, got {episodes!r}")
-    return EpisodeLogger(env_factory(), budget=episodes)
+    return EpisodeLogger(env_factory(), budget=check_integer(episodes, "episodes", 1))
 
 
 def rollout(policy: Policy, env: gym.Env, seed: int | None = None) -> dict[str, Any]:

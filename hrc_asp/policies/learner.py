@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
+from hrc_asp.checks import check_integer
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import Policy, Progress, TrainResult, merge_hyperparameters
 from hrc_asp.policies.telemetry import Telemetry
@@ -139,8 +140,7 @@ class Learner(ABC):
             raise ConfigurationError(f"{self.name}: give exactly one budget, episodes= or "
                                      "steps=")
         unit, budget = ("episodes", episodes) if steps is None else ("steps", steps)
-        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-            raise ConfigurationError(f"{unit} must be a positive integer, got {budget!r}")
+        budget = check_integer(budget, unit, 1)
         if unit != self.budget_unit:
             raise ConfigurationError(f"{self.name} counts its budget in {self.budget_unit}, "
                                      f"not {unit}")

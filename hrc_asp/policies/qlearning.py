@@ -8,7 +8,6 @@ states are visited.
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -18,19 +17,10 @@ import numpy as np
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.baselines import state_key
-from hrc_asp.policies.saved import (
-    NPZ_READ_ERRORS,
-    POLICY_FILE,
-    file_in_folder,
-    integer_field,
-    npz_array,
-    npz_header,
-    one_line,
-    write_npz,
-)
+from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
-from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL, show_value
+from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
 
 TABLE_FILE = "qtable.npz"
 #: The most Q-values a saved table may hold (512 MiB of float64), however many states its
@@ -38,7 +28,6 @@ TABLE_FILE = "qtable.npz"
 MAX_TABLE_VALUES = 2**26
 #: The largest magnitude of a saved ``initial_q`` (finite, and a float without overflow).
 MAX_INITIAL_Q = 1e300
-#: What reading an npz member may raise on a broken or hostile file.
 
 
 class QTablePolicy(Policy):
@@ -103,27 +92,16 @@ class QTablePolicy(Policy):
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        where = folder / POLICY_FILE
-        n = integer_field(meta, "n_tasks", 1, MAX_TASKS, where)
-        initial_q = meta.get("initial_q")
-        if isinstance(initial_q, bool) or not isinstance(initial_q, int | float) or \
-                not -MAX_INITIAL_Q <= initial_q <= MAX_INITIAL_Q:  # NaN fails the test too
-            raise PolicyFileError(f"{where}: 'initial_q' must be a number within "
-                                  f"±{MAX_INITIAL_Q:g}, got "
-                                  f"{show_value(initial_q)}")
-        n_tools = (None if "n_tools" not in meta
-                   else integer_field(meta, "n_tools", 1, MAX_TOOL, where))
-        history = meta.get("observe_history")
-        if history is not None and not isinstance(history, bool):
-            raise PolicyFileError(f"{where}: 'observe_history' must be true or false, got "
-                                  f"{show_value(history)}")
-        policy = cls(n, initial_q, n_tools=n_tools, observe_history=history)
-        keys, values = _read_table(file_in_folder(folder, meta, "table"), policy)
+        fields = PolicyFields(folder, meta)
+        n = fields.integer("n_tasks", 1, MAX_TASKS)
+        initial_q = fields.number("initial_q", MAX_INITIAL_Q,
+                                  f"a number within ±{MAX_INITIAL_Q:g}")
+        n_tools = None if "n_tools" not in meta else fields.integer("n_tools", 1, MAX_TOOL)
+        policy = cls(n, initial_q, n_tools=n_tools, observe_history=fields.flag("observe_history"))
+        keys, values = _read_table(fields.file("table"), policy)
         for key, row in zip(keys.tolist(), values, strict=True):
             policy.table[tuple(key)] = row
         return policy
-
-
 
 
 def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarray]:
@@ -132,17 +110,9 @@ def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarra
     Shapes and dtypes are checked in the arrays' headers first, so that no more rows are read
     than the problem has states (and never more than ``MAX_TABLE_VALUES`` values).
     """
-    try:
-        with zipfile.ZipFile(path) as archive:
-            key_shape, key_dtype = npz_header(archive, path, "keys")
-            value_shape, value_dtype = npz_header(archive, path, "values")
-            _check_headers(path, policy, key_shape, key_dtype, value_shape, value_dtype)
-            arrays = [npz_array(archive, path, name) for name in ("keys", "values")]
-    except PolicyFileError:
-        raise
-    except NPZ_READ_ERRORS as exc:  # not a zip archive at all
-        raise PolicyFileError(f"{path}: not a NumPy .npz file ({one_line(exc)})") from None
-    keys, values = arrays
+    arrays = read_npz(path, ("keys", "values"),
+                      lambda headers: _check_headers(path, policy, headers))
+    keys, values = arrays["keys"], arrays["values"]
     _check_keys(path, policy, keys)
     bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
     if bad.size:
@@ -150,10 +120,9 @@ def _read_table(path: Path, policy: QTablePolicy) -> tuple[np.ndarray, np.ndarra
     return keys, values.astype(np.float64)
 
 
-def _check_headers(path: Path, policy: QTablePolicy, key_shape: tuple[int, ...],
-                   key_dtype: np.dtype, value_shape: tuple[int, ...],
-                   value_dtype: np.dtype) -> None:
+def _check_headers(path: Path, policy: QTablePolicy, headers: NpzHeaders) -> None:
     """Refuse arrays that cannot be this policy's table, before their data is read."""
+    (key_shape, key_dtype), (value_shape, value_dtype) = headers["keys"], headers["values"]
     n, history = policy.n_tasks, policy.observe_history
     widths = (2,) if history is False else (4,) if history else (2, 4)
     if key_dtype.kind not in "iu":

@@ -26,14 +26,15 @@ import json
 import tokenize
 import zipfile
 import zlib
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hrc_asp.checks import is_flag, is_integer, is_number, one_line, show_value
 from hrc_asp.errors import PolicyFileError
 from hrc_asp.output import write_atomically
-from hrc_asp.problem.validation import show_value
 
 POLICY_FILE = "policy.json"
 WEIGHTS_FILE = "weights.pt"
@@ -43,12 +44,6 @@ TRAINED_ON = "trained_on"
 HRC_ALGORITHM = "ppo"
 #: Largest JSON file of a saved policy that is read (a description is a few kilobytes).
 MAX_JSON_BYTES = 1 << 20
-
-
-def one_line(exc: BaseException) -> str:
-    """The first line of an exception's message (library messages may run over many)."""
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _reject_constant(name: str) -> Any:
@@ -114,13 +109,42 @@ NPZ_READ_ERRORS = (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error
                    KeyError)
 
 
-def integer_field(meta: dict[str, Any], key: str, low: int, high: int, where: Path) -> int:
-    """``meta[key]`` if it is an integer in ``low..high``; :class:`PolicyFileError` else."""
-    value = meta.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise PolicyFileError(f"{where}: {key!r} must be an integer from {low} to {high}, got "
-                              f"{show_value(value)}")
-    return value
+class PolicyFields:
+    """The fields of a policy's ``policy.json`` (``meta``, untrusted), each read with its
+    check: a wrong one raises :class:`PolicyFileError` naming the file and the key."""
+
+    def __init__(self, folder: Path, meta: dict[str, Any]) -> None:
+        self.folder, self.meta = folder, meta
+        self.where = folder / POLICY_FILE
+
+    def integer(self, key: str, low: int, high: int) -> int:
+        """The field if it is an integer in ``low..high``."""
+        value = self.meta.get(key)
+        if not (is_integer(value) and low <= value <= high):
+            raise PolicyFileError(f"{self.where}: {key!r} must be an integer from {low} to "
+                                  f"{high}, got {show_value(value)}")
+        return value
+
+    def number(self, key: str, bound: float, what: str) -> float:
+        """The field as a float if it is a number within ``±bound`` (NaN is not); the message
+        says it must be ``what``."""
+        value = self.meta.get(key)
+        if not (is_number(value) and -bound <= value <= bound):
+            raise PolicyFileError(f"{self.where}: {key!r} must be {what}, got "
+                                  f"{show_value(value)}")
+        return float(value)
+
+    def flag(self, key: str, default: bool | None = None) -> bool | None:
+        """The field if it is true or false; ``default`` when it is absent."""
+        value = self.meta.get(key, default)
+        if value is not default and not is_flag(value):
+            raise PolicyFileError(f"{self.where}: {key!r} must be true or false, got "
+                                  f"{show_value(value)}")
+        return value
+
+    def file(self, key: str) -> Path:
+        """The file the field names (:func:`file_in_folder`)."""
+        return file_in_folder(self.folder, self.meta, key)
 
 
 def npz_header(archive: zipfile.ZipFile, path: Path, name: str) -> tuple[tuple[int, ...],
@@ -155,6 +179,29 @@ def npz_array(archive: zipfile.ZipFile, path: Path, name: str) -> np.ndarray:
             return np.lib.format.read_array(member, allow_pickle=False)
     except NPZ_READ_ERRORS as exc:
         raise PolicyFileError(f"{path}: {name}: cannot be read ({one_line(exc)})") from None
+
+
+#: The shape and dtype of each array of an npz file, by name, as their headers declare them.
+NpzHeaders = dict[str, tuple[tuple[int, ...], np.dtype]]
+
+
+def read_npz(path: Path, names: Sequence[str],
+             check_headers: Callable[[NpzHeaders], None]) -> dict[str, np.ndarray]:
+    """The arrays ``names`` of the npz file ``path``, read without pickles.
+
+    Their headers are read first and given to ``check_headers``, which raises
+    :class:`PolicyFileError` for arrays the policy cannot hold, so that no more data is read
+    than the policy admits; a file that is not an npz archive raises it too.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            check_headers({name: npz_header(archive, path, name) for name in names})
+            return {name: npz_array(archive, path, name) for name in names}
+    except PolicyFileError:
+        raise
+    except NPZ_READ_ERRORS as exc:  # not a zip archive at all
+        raise PolicyFileError(f"{path}: not a NumPy .npz file "
+                              f"({type(exc).__name__}: {one_line(exc)})") from None
 
 
 def write_npz(path: Path, **arrays: np.ndarray) -> None:

@@ -11,8 +11,8 @@ and no module named in a file is imported, so a policy folder from elsewhere is 
 CSV file.
 
 Stable-Baselines3's own ``model.zip`` (``BaseAlgorithm.save``/``load``) unpickles code stored
-in the file; a folder in that (older) format is refused. The network is what acting needs;
-the optimizer's settings and state, replay buffers and schedules are not saved.
+in the file, so it is never read. The network is what acting needs; the optimizer's settings
+and state, replay buffers and schedules are not saved.
 """
 
 from __future__ import annotations
@@ -35,21 +35,14 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
+from hrc_asp.checks import is_flag, is_integer, is_number, one_line, show_value
 from hrc_asp.errors import ConfigurationError, PluginError, PolicyFileError
 from hrc_asp.output import write_atomically
 from hrc_asp.policies.base import Policy
-from hrc_asp.policies.saved import (
-    POLICY_FILE,
-    WEIGHTS_FILE,
-    file_in_folder,
-    not_own_file,
-    one_line,
-)
-from hrc_asp.problem.validation import show_value
+from hrc_asp.policies.saved import POLICY_FILE, WEIGHTS_FILE, file_in_folder, not_own_file
 
 #: Most hidden layers a saved network's ``net_arch`` / ``head_arch`` list may describe.
 MAX_LAYERS = 64
-LEGACY_MODEL_FILE = "model.zip"
 
 #: Activation functions a saved policy may name (the learners' ``activation_fn`` choices).
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
@@ -115,14 +108,10 @@ def space_to_json(space: gym.Space) -> dict[str, Any]:
                              "(Box, Discrete and MultiDiscrete can)")
 
 
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _int_array(value: Any, what: str) -> np.ndarray:
     """A (nested) list of integers as an int64 array; PolicyFileError naming ``what`` else."""
     array = np.asarray(value, dtype=object)
-    if array.size == 0 or not all(_is_int(v) for v in array.ravel()):
+    if array.size == 0 or not all(is_integer(v) for v in array.ravel()):
         raise PolicyFileError(f"{what} must be a non-empty (nested) list of integers")
     try:
         return np.asarray(value, dtype=np.int64)
@@ -141,7 +130,7 @@ def _bound_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     for index, v in np.ndenumerate(array):
         if isinstance(v, str) and v in numbers:
             out[index] = numbers[v]
-        elif isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+        elif is_number(v) and math.isfinite(v):
             out[index] = float(v)
         else:
             raise PolicyFileError(f"{what} must hold numbers (or \"inf\", \"-inf\"), got "
@@ -157,7 +146,7 @@ def space_from_json(data: Any, what: str) -> gym.Space:
     kind = data.get("type")
     if kind == "Discrete":
         n, start = data.get("n"), data.get("start", 0)
-        if not (_is_int(n) and n >= 1 and _is_int(start)):
+        if not (is_integer(n) and n >= 1 and is_integer(start)):
             raise PolicyFileError(f"{what}: n must be a positive integer and start an integer, got "
                                   f"{show_value(n)}, {show_value(start)}")
         return spaces.Discrete(n, start=start)
@@ -174,7 +163,7 @@ def space_from_json(data: Any, what: str) -> gym.Space:
         return spaces.MultiDiscrete(nvec, dtype=dtype, start=start)
     if kind == "Box":
         shape = data.get("shape")
-        if not (isinstance(shape, list) and all(_is_int(d) and d >= 0 for d in shape)):
+        if not (isinstance(shape, list) and all(is_integer(d) and d >= 0 for d in shape)):
             raise PolicyFileError(f"{what}: shape must be a list of non-negative integers, got "
                                   f"{show_value(shape)}")
         if dtype not in _DTYPES:
@@ -196,7 +185,7 @@ def space_from_json(data: Any, what: str) -> gym.Space:
 
 def _plain(value: Any, what: str) -> Any:
     """``value`` as JSON data (tuples to lists); ConfigurationError for anything else."""
-    if value is None or isinstance(value, bool | str):
+    if value is None or is_flag(value) or isinstance(value, str):
         return value
     if isinstance(value, int | np.integer):
         return int(value)
@@ -230,13 +219,12 @@ def _settings_of(cls: type[BasePolicy]) -> dict[str, Any]:
 def _like_default(value: Any, default: Any) -> bool:
     """Whether a setting read from a file has its default's kind: a bool for a bool, an
     integer for an integer, a finite number for a float (anything for other defaults)."""
-    if isinstance(default, bool):
-        return isinstance(value, bool)
+    if is_flag(default):
+        return is_flag(value)
     if isinstance(default, int):
-        return _is_int(value)
+        return is_integer(value)
     if isinstance(default, float):
-        return (isinstance(value, int | float) and not isinstance(value, bool)
-                and math.isfinite(value))
+        return is_number(value) and math.isfinite(value)
     return True
 
 
@@ -284,7 +272,7 @@ def _arch(value: Any, what: str) -> list[list[int]]:
     lists = list(value.values()) if isinstance(value, dict) else [value]
     for widths in lists:
         if not (isinstance(widths, list) and len(widths) <= MAX_LAYERS
-                and all(_is_int(w) and w >= 1 for w in widths)):
+                and all(is_integer(w) and w >= 1 for w in widths)):
             raise PolicyFileError(f"{what} must be a list of at most {MAX_LAYERS} positive "
                                   f"integers (or a dict of such lists), got {show_value(value)}")
     return lists
@@ -300,7 +288,7 @@ def _check_size(observation_space: gym.Space, action_space: gym.Space,
     features = _features(observation_space)
     outputs = int(getattr(action_space, "n", 1))
     atoms = settings.get("n_atoms")
-    if _is_int(atoms) and atoms > 1 and settings.get("distributional", True):
+    if is_integer(atoms) and atoms > 1 and settings.get("distributional", True):
         outputs *= atoms  # C51: one logit per action and atom
     chains = [[features], [outputs]]
     trunk = settings.get("net_arch")
@@ -483,15 +471,7 @@ class SB3Policy(Policy):
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
         if "policy" not in meta:
-            if "model_class" in meta or (folder / LEGACY_MODEL_FILE).exists():
-                raise PolicyFileError(
-                    f"{folder}: a policy saved in the old format ({LEGACY_MODEL_FILE}), whose "
-                    "loading runs code stored in the file; not loaded: train the policy again "
-                    "to save it in the current format")
             raise PolicyFileError(f"{folder}: {POLICY_FILE} has no 'policy' description of "
                                   "the network")
-        # Folders saved before policy.json named its weights file hold weights.pt.
-        weights = file_in_folder(folder, meta, "weights") if "weights" in meta else \
-            folder / WEIGHTS_FILE
-        network = load_network(folder, meta["policy"], weights)
+        network = load_network(folder, meta["policy"], file_in_folder(folder, meta, "weights"))
         return cls(network, meta["algorithm"])

@@ -25,7 +25,6 @@ The saved policy plays the least risky sequence, fastest by the posterior mean a
 from __future__ import annotations
 
 import warnings
-import zipfile
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -37,23 +36,16 @@ from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
 from hrc_asp.policies.model_based.time_model import TimeModel, features, step_costs
-from hrc_asp.policies.saved import (
-    NPZ_READ_ERRORS,
-    POLICY_FILE,
-    file_in_folder,
-    integer_field,
-    npz_array,
-    npz_header,
-    one_line,
-    write_npz,
-)
+from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
-from hrc_asp.problem.validation import MAX_TASKS, show_value
+from hrc_asp.problem.validation import MAX_TASKS
 
 MODEL_FILE = "model.npz"
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
+#: The largest magnitude of a saved ``change`` (finite, and a float without overflow).
+MAX_FINITE = 1e300
 
 
 def _digits(observation: Any, n: int) -> tuple[np.ndarray, int]:
@@ -126,23 +118,16 @@ class ModelBasedPolicy(Policy):
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
-        where = folder / POLICY_FILE
-        n = integer_field(meta, "n_tasks", 1, MAX_TASKS, where)
-        change = meta.get("change")
-        if isinstance(change, bool) or not isinstance(change, int | float) or \
-                not abs(change) < 1e300:
-            raise PolicyFileError(f"{where}: 'change' must be a finite number, got "
-                                  f"{show_value(change)}")
-        found = meta.get("found_wanted", True)
-        if not isinstance(found, bool):
-            raise PolicyFileError(f"{where}: 'found_wanted' must be true or false, got "
-                                  f"{show_value(found)}")
-        max_states = integer_field(meta, "max_states", 1, 10**7, where)
-        beam_width = integer_field(meta, "beam_width", 1, 10**7, where)
+        fields = PolicyFields(folder, meta)
+        n = fields.integer("n_tasks", 1, MAX_TASKS)
+        change = fields.number("change", MAX_FINITE, "a finite number")
+        found = fields.flag("found_wanted", True)
+        max_states = fields.integer("max_states", 1, 10**7)
+        beam_width = fields.integer("beam_width", 1, 10**7)
         shapes = {"tools": ((n,), "iu"), "prereq": ((n, n), "b"), "pair": ((n, n), "f"),
                   "risk": ((3, n, n), "f")}
-        arrays = _read_arrays(file_in_folder(folder, meta, "model"), shapes)
-        path = folder / MODEL_FILE
+        path = fields.file("model")
+        arrays = read_npz(path, list(shapes), lambda headers: _check_headers(path, shapes, headers))
         if (arrays["tools"] < 1).any():
             raise PolicyFileError(f"{path}: tools: every task's tool must be at least 1")
         for name in ("pair", "risk"):
@@ -150,31 +135,19 @@ class ModelBasedPolicy(Policy):
                 raise PolicyFileError(f"{path}: {name}: holds a value that is not finite")
         if (arrays["risk"] < 0).any():
             raise PolicyFileError(f"{path}: risk: holds a negative value")
-        return cls(arrays["tools"], arrays["prereq"], arrays["pair"], float(change),
+        return cls(arrays["tools"], arrays["prereq"], arrays["pair"], change,
                    arrays["risk"], found_wanted=found, max_states=max_states,
                    beam_width=beam_width)
 
 
-
-def _read_arrays(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]]
-                 ) -> dict[str, np.ndarray]:
-    """The named arrays of an npz file, each header checked (shape, dtype kind) before its
-    data is read, and read without pickles."""
-    arrays: dict[str, np.ndarray] = {}
-    try:
-        with zipfile.ZipFile(path) as archive:
-            for name, (shape, kinds) in shapes.items():
-                given, dtype = npz_header(archive, path, name)
-                if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
-                    raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
-                                          f"{kinds!r}, got {tuple(given)} {dtype}")
-                arrays[name] = npz_array(archive, path, name)
-    except PolicyFileError:
-        raise
-    except NPZ_READ_ERRORS as exc:
-        raise PolicyFileError(f"{path}: not a readable NumPy .npz file "
-                              f"({type(exc).__name__}: {one_line(exc)})") from None
-    return arrays
+def _check_headers(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]],
+                   headers: NpzHeaders) -> None:
+    """Refuse arrays of other shapes or dtype kinds than ``shapes``, before reading them."""
+    for name, (shape, kinds) in shapes.items():
+        given, dtype = headers[name]
+        if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
+            raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
+                                  f"{kinds!r}, got {tuple(given)} {dtype}")
 
 
 class _Belief:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from hrc_asp.checks import is_flag, is_number
 from hrc_asp.policies.team.records import TeamEpisodeRecord, team_record
 from hrc_asp.policies.team.vec_env import FINAL_INFO
 from hrc_asp.policies.telemetry import Telemetry
@@ -110,7 +111,7 @@ def _number(value: Any) -> float | None:
     if isinstance(value, dict):
         parts = [_number(v) for v in value.values()]
         return None if any(p is None for p in parts) else float(sum(parts))  # type: ignore[arg-type]
-    if isinstance(value, bool | int | float | np.number | np.bool_):
+    if is_number(value, numpy=True) or is_flag(value, numpy=True):
         return float(value)
     return None
 
