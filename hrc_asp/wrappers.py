@@ -113,10 +113,10 @@ FORMATS: dict[str, ObservationFormat] = {
 }
 
 
-def check_observation_format(observation_format: object) -> str:
-    """``observation_format`` if it is one of :data:`FORMATS` (None: ``"flat"``)."""
+def check_observation_format(observation_format: object, default: str = "flat") -> str:
+    """``observation_format`` if it is one of :data:`FORMATS` (None: ``default``)."""
     if observation_format is None:
-        return "flat"
+        return default
     if observation_format not in FORMATS:
         raise ConfigurationError(f"observation_format must be one of {list(FORMATS)}, got "
                                  f"{observation_format!r}")

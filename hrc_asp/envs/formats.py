@@ -18,9 +18,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from hrc_asp.errors import ConfigurationError, InvalidActionError
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.wrappers import FORMATS, OneHot
-from hrc_asp.wrappers import check_observation_format as check_format
 
 #: The values ``observation_format`` may take.
 OBSERVATION_FORMATS = tuple(FORMATS)
@@ -40,24 +39,6 @@ class EpisodeNotStartedError(ResetNeeded, InvalidActionError):
 def not_started(call: str) -> EpisodeNotStartedError:
     """The error for ``call`` (``"step()"``, ``"action_masks()"``) before the first reset."""
     return EpisodeNotStartedError(f"call reset() before {call}")
-
-
-def check_observation_format(observation_format: object, dict_observation: object,
-                             default: str) -> str:
-    """The format to use, from ``observation_format`` and the older ``dict_observation`` flag.
-
-    ``dict_observation=True`` means ``"dict"`` and ``False`` means ``"flat"``; given together
-    with an ``observation_format`` that says otherwise, it is refused. Neither given:
-    ``default``.
-    """
-    implied = None if dict_observation is None else ("dict" if dict_observation else "flat")
-    if observation_format is None:
-        return default if implied is None else implied
-    check_format(observation_format)
-    if implied is not None and implied != observation_format:
-        raise ConfigurationError(f"dict_observation={dict_observation!r} and observation_format="
-                                 f"{observation_format!r} disagree; give observation_format only")
-    return str(observation_format)
 
 
 def observation_space_for(observation_format: str, vector: spaces.Space, n_actions: int,
@@ -109,7 +90,6 @@ __all__ = [
     "EpisodeNotStartedError",
     "ObservationPacker",
     "OneHot",
-    "check_observation_format",
     "not_started",
     "observation_space_for",
 ]

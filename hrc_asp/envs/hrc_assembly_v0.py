@@ -110,28 +110,12 @@ from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from hrc_asp.envs.formats import (
-    ObservationPacker,
-    check_observation_format,
-    not_started,
-    observation_space_for,
-)
-from hrc_asp.envs.options import (
-    RENDER_MODES,
-    TEAM_INVALID_ACTIONS,
-    check_invalid_action,
-    check_invalid_penalty,
-    check_render_mode,
-    check_team_step_limit,
-    team_for,
-)
-from hrc_asp.envs.team_observation import TeamObservation, render_team
-from hrc_asp.errors import ConfigurationError, InvalidActionError
-from hrc_asp.humans import HumanModel
+from hrc_asp.envs.formats import not_started
+from hrc_asp.envs.options import RENDER_MODES, check_team_step_limit
+from hrc_asp.envs.team_env import TeamEnvBase
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.mdp.agents import AGENTS, HUMAN, ROBOT
 from hrc_asp.mdp.checks import action_in_range
-from hrc_asp.mdp.reward import RewardNormalizer
-from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.model import AssemblyProblem
 
 
@@ -150,8 +134,11 @@ def raw_env(problem: AssemblyProblem | str = "airplane", **kwargs: Any) -> AECEn
     return parallel_to_aec(parallel_env(problem, **kwargs))
 
 
-class parallel_env(ParallelEnv):  # lower case: PettingZoo's naming convention
-    """A robot and a simulated human share an assembly; see the module docstring."""
+class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming convention
+    """A robot and a simulated human share an assembly; see the module docstring.
+
+    The arguments besides ``max_cycles`` are :class:`~hrc_asp.envs.team_env.TeamEnvBase`'s.
+    """
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "hrc_assembly_v0",
@@ -160,63 +147,16 @@ class parallel_env(ParallelEnv):  # lower case: PettingZoo's naming convention
         "render_fps": 2,
     }
 
-    def __init__(
-        self,
-        problem: AssemblyProblem | str = "airplane",
-        *,
-        human_model: str | type[HumanModel] | HumanModel | None = None,
-        human_options: dict[str, Any] | None = None,
-        rules: TeamRules | None = None,
-        invalid_action: str = "penalize",
-        invalid_penalty: float = -1.0,
-        max_cycles: int | None = None,
-        observation_format: str | None = None,
-        ragged_info: bool = False,
-        render_mode: str | None = None,
-    ) -> None:
-        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self.invalid_action = check_invalid_action(invalid_action, TEAM_INVALID_ACTIONS)
-        self.invalid_penalty = check_invalid_penalty(invalid_penalty)
-        self.observation_format = check_observation_format(observation_format, None, "dict")
-        self.ragged_info = bool(ragged_info)
-        self.team = team_for(problem, human_model, human_options, rules)
-        self.problem = self.team.problem
+    def __init__(self, problem: AssemblyProblem | str = "airplane", *,
+                 max_cycles: int | None = None, **options: Any) -> None:
+        super().__init__(problem, "dict", **options)
         self.max_cycles = check_team_step_limit(max_cycles, self.problem.n_tasks, "max_cycles")
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
-        self._view = TeamObservation(self.team)
-        self._steps = 0
         self._started = False
-        self._rng = np.random.default_rng()
-        n = self.problem.n_tasks
-        self._space = observation_space_for(self.observation_format, self._view.space, n + 1)
-        self._pack = ObservationPacker(self.observation_format)
-        self._action_space = spaces.Discrete(n + 1)
         self.observation_spaces = {agent: self._space for agent in self.possible_agents}
         self.action_spaces = {agent: self._action_space for agent in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (2 * self._view.size,), dtype=np.float32)
-        self._last = False  # the episode's last step was taken (every action is then valid)
-
-    @property
-    def human(self) -> HumanModel:
-        return self.team.human
-
-    @property
-    def rules(self) -> TeamRules:
-        """The team dynamics' rules."""
-        return self.team.rules
-
-    @property
-    def normalizer(self) -> RewardNormalizer:
-        """The eq. 16 normalizer, whose history spans episodes; assign one to several
-        environments to share it."""
-        return self.team.normalizer
-
-    @normalizer.setter
-    def normalizer(self, normalizer: RewardNormalizer) -> None:
-        if not isinstance(normalizer, RewardNormalizer):
-            raise ConfigurationError(f"normalizer must be a RewardNormalizer, got {normalizer!r}")
-        self.team.normalizer = normalizer
 
     def observation_space(self, agent: str) -> spaces.Space:
         """The same space object for both agents (SuperSuit's vector envs need them equal)."""
@@ -235,14 +175,6 @@ class parallel_env(ParallelEnv):  # lower case: PettingZoo's naming convention
                                      f"{', '.join(self.possible_agents)})")
         view = self._view
         return (view.all_valid if self._last else view.masks(agent))[np.bool_].copy()
-
-    def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
-        """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
-        return self.team.schedule()
-
-    def sequence(self) -> list[int]:
-        """The task ids started so far, in start order (valid until the next reset)."""
-        return self.problem.ids_of(self.team.started)
 
     def _outputs(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Both agents' observations and infos now."""
@@ -312,11 +244,6 @@ class parallel_env(ParallelEnv):  # lower case: PettingZoo's naming convention
                                          f"{', '.join(self.agents)})")
             checked[agent] = action_in_range(action, n_actions, agent)
         return checked
-
-    def render(self) -> str | np.ndarray | None:
-        """A text Gantt chart (``ansi``; printed for ``human``) or its picture (``rgb_array``)
-        of the schedule so far."""
-        return render_team(self.team, self.render_mode)
 
     def close(self) -> None:
         return None

@@ -6,36 +6,22 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from hrc_asp.envs.formats import (
-    ObservationPacker,
-    check_observation_format,
-    not_started,
-    observation_space_for,
-)
+from hrc_asp.envs.formats import not_started
 from hrc_asp.envs.options import (
     RENDER_MODES,
-    TEAM_INVALID_ACTIONS,
     OwnStepLimit,
-    check_invalid_action,
-    check_invalid_penalty,
-    check_render_mode,
     check_robot_has_tasks,
     check_team_step_limit,
-    team_for,
 )
-from hrc_asp.envs.team_observation import TeamObservation, render_team
-from hrc_asp.errors import ConfigurationError, InvalidActionError
-from hrc_asp.humans import HumanModel
+from hrc_asp.envs.team_env import TeamEnvBase
+from hrc_asp.errors import InvalidActionError
 from hrc_asp.mdp.agents import HUMAN, ROBOT
 from hrc_asp.mdp.checks import action_in_range
-from hrc_asp.mdp.reward import RewardNormalizer
-from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.model import AssemblyProblem
 
 
-class RobotAssistEnv(OwnStepLimit, gym.Env):
+class RobotAssistEnv(OwnStepLimit, TeamEnvBase, gym.Env):
     """Decide the robot's tasks while a simulated human works beside it.
 
     The team assembly (:class:`~hrc_asp.mdp.team.TeamAssembly`, as in
@@ -97,76 +83,22 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": RENDER_MODES, "render_fps": 2}
 
-    def __init__(
-        self,
-        problem: AssemblyProblem | str = "airplane",
-        *,
-        human_model: str | type[HumanModel] | HumanModel | None = None,
-        human_options: dict[str, Any] | None = None,
-        rules: TeamRules | None = None,
-        invalid_action: str = "penalize",
-        invalid_penalty: float = -1.0,
-        max_steps: int | None = None,
-        observation_format: str | None = None,
-        ragged_info: bool = False,
-        render_mode: str | None = None,
-    ) -> None:
-        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self.invalid_action = check_invalid_action(invalid_action, TEAM_INVALID_ACTIONS)
-        self.invalid_penalty = check_invalid_penalty(invalid_penalty)
-        self.observation_format = check_observation_format(observation_format, None, "flat")
-        self.ragged_info = bool(ragged_info)
-        self.team = team_for(problem, human_model, human_options, rules)
-        self.problem = self.team.problem
+    def __init__(self, problem: AssemblyProblem | str = "airplane", *,
+                 max_steps: int | None = None, **options: Any) -> None:
+        super().__init__(problem, "flat", **options)
         check_robot_has_tasks(self.problem)
-        n = self.problem.n_tasks
-        self.max_steps = check_team_step_limit(max_steps, n, "max_steps")
-        self._view = TeamObservation(self.team)
-        self.observation_space = observation_space_for(self.observation_format,
-                                                       self._view.space, n + 1)
-        self._pack = ObservationPacker(self.observation_format)
-        self.action_space = spaces.Discrete(n + 1)
+        self.max_steps = check_team_step_limit(max_steps, self.problem.n_tasks, "max_steps")
+        self.observation_space = self._space
+        self.action_space = self._action_space
         self._penalize = self.invalid_action == "penalize"
-        self._rng = np.random.default_rng()  # the team's; seeded by reset(seed=...)
-        self._steps = 0  # team steps of this episode, the played-through ones included
         self._running = False  # an episode runs (reset, and its last step not taken)
-        self._last = False  # the episode's last step was taken (every action is then valid)
         self._mask: np.ndarray | None = None
-
-    @property
-    def human(self) -> HumanModel:
-        return self.team.human
-
-    @property
-    def rules(self) -> TeamRules:
-        """The team dynamics' rules."""
-        return self.team.rules
-
-    @property
-    def normalizer(self) -> RewardNormalizer:
-        """The eq. 16 normalizer, whose history spans episodes; assign one to several
-        environments to share it."""
-        return self.team.normalizer
-
-    @normalizer.setter
-    def normalizer(self, normalizer: RewardNormalizer) -> None:
-        if not isinstance(normalizer, RewardNormalizer):
-            raise ConfigurationError(f"normalizer must be a RewardNormalizer, got {normalizer!r}")
-        self.team.normalizer = normalizer
 
     def action_masks(self) -> np.ndarray:
         """The robot's valid actions now, as booleans (all True after the last step)."""
         if self._mask is None:
             raise not_started("action_masks()")
         return self._mask.copy()
-
-    def schedule(self) -> dict[str, list[tuple[int, float, float]]]:
-        """Each agent's tasks so far as ``(task id, start, end)`` (valid until the next reset)."""
-        return self.team.schedule()
-
-    def sequence(self) -> list[int]:
-        """The task ids started so far, in start order (valid until the next reset)."""
-        return self.problem.ids_of(self.team.started)
 
     def _output(self):
         """The robot's observation now, and its info with the bool mask (only the robot's
@@ -236,6 +168,3 @@ class RobotAssistEnv(OwnStepLimit, gym.Env):
         reward, terminated, truncated = self._play_through(*self._team_step(action))
         observation, info = self._output()
         return observation, reward, terminated, truncated, info
-
-    def render(self):
-        return render_team(self.team, self.render_mode)
