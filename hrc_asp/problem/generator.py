@@ -6,10 +6,11 @@ The same arguments (seed included) always give the same problem: every draw come
 
 from __future__ import annotations
 
+from collections.abc import MutableMapping
+
 import numpy as np
 
-from hrc_asp.checks import check_integer
-from hrc_asp.errors import ConfigurationError
+from hrc_asp.checks import check_integer, check_number
 from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import (
@@ -67,8 +68,7 @@ def generate(
     for tid in order:  # a topological order: ancestors are known before their children
         ancestors[tid] = set(after[tid]).union(*(ancestors[p] for p in after[tid]))
 
-    base = {i: float(rng.integers(2, 16)) + float(rng.choice([0.0, 0.5]))
-            for i in range(1, n_tasks + 1)}
+    base = {i: draw_base_time(rng) for i in range(1, n_tasks + 1)}
     tasks = tuple(
         Task(id=i, name=f"task {i}", base_time=base[i], tool=int(rng.integers(1, n_tools + 1)),
              after=tuple(sorted(after[i])))
@@ -82,20 +82,43 @@ def generate(
             # Skip pairs where k can never be done before i (the correction would never apply).
             if k == i or i in ancestors[k] or rng.random() >= correction_density:
                 continue
-            delta = float(rng.choice(CORRECTION_DELTAS))
-            if delta < 0 and lowest[i] + delta < 1.0:
-                continue  # keep every task time >= 1 t.u.
-            if delta < 0:
-                lowest[i] += delta
-            corrections.append(Correction(done=k, task=i, delta=delta))
+            delta = draw_delta(rng, lowest, i)
+            if delta is not None:
+                corrections.append(Correction(done=k, task=i, delta=delta))
+    return finish(rng, tasks, corrections, n_preferences, name=name or f"random-{n_tasks}-{seed}",
+                  description=f"hrc_asp.generate({n_tasks}, seed={seed})",
+                  source=f"generate({n_tasks}, seed={seed})")
 
+
+def draw_base_time(rng: np.random.Generator) -> float:
+    """A task's base time: 2 to 15 t.u., plus 0.5 half of the time."""
+    return float(rng.integers(2, 16)) + float(rng.choice([0.0, 0.5]))
+
+
+def draw_delta(rng: np.random.Generator, lowest: MutableMapping[int, float] | list[float],
+               task: int) -> float | None:
+    """A time correction of ``task`` drawn from :data:`CORRECTION_DELTAS`, or None where it
+    could take the task's time below 1 t.u.: ``lowest[task]``, its lowest time so far, is
+    lowered by each negative one kept."""
+    delta = float(rng.choice(CORRECTION_DELTAS))
+    if delta < 0:
+        if lowest[task] + delta < 1.0:
+            return None  # keep every task time >= 1 t.u.
+        lowest[task] += delta
+    return delta
+
+
+def finish(rng: np.random.Generator, tasks: tuple[Task, ...], corrections: list[Correction],
+           n_preferences: int, *, name: str, description: str, source: str) -> AssemblyProblem:
+    """The generated problem of ``tasks`` and ``corrections``, its tool-change time and up to
+    ``n_preferences`` preference rules (:func:`add_preferences`) drawn from ``rng``."""
     problem = AssemblyProblem(
-        name=name or f"random-{n_tasks}-{seed}",
-        description=f"hrc_asp.generate({n_tasks}, seed={seed})",
+        name=name,
+        description=description,
         tool_change_time=float(rng.choice([1.0, 1.5, 2.0, 3.0])),
         tasks=tasks,
         corrections=tuple(corrections),
-        source=f"generate({n_tasks}, seed={seed})",
+        source=source,
     )
     return add_preferences(problem, rng, n_preferences)
 
@@ -119,8 +142,7 @@ def add_preferences(problem: AssemblyProblem, rng: np.random.Generator,
 
 def check_fraction(label: str, value: object) -> None:
     """Refuse a probability outside 0..1 before any work."""
-    if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
-        raise ConfigurationError(f"{label} must be between 0 and 1, got {value!r}")
+    check_number(value, label, 0.0, 1.0, what="between 0 and 1")
 
 
 def check_seed(seed: object) -> None:

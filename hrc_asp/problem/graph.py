@@ -7,9 +7,17 @@ task ``j``), shared by the problem model, the static analysis, the solver and th
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
+
+
+def set_bits(mask: int) -> Iterator[int]:
+    """The indices of the bits set in ``mask``, lowest first."""
+    while mask:
+        low = mask & -mask
+        yield low.bit_length() - 1
+        mask ^= low
 
 
 def is_open(task: int, done_mask: int | np.ndarray, prerequisite_mask: int) -> bool | np.ndarray:
@@ -42,11 +50,9 @@ def open_tasks(done_mask: int, prerequisite_masks: Sequence[int]) -> int:
 def dependant_lists(prerequisite_masks: Sequence[int]) -> list[list[int]]:
     """Per task, the tasks that wait for it directly (in increasing order)."""
     dependants: list[list[int]] = [[] for _ in prerequisite_masks]
-    for task, rest in enumerate(prerequisite_masks):
-        while rest:
-            low = rest & -rest
-            dependants[low.bit_length() - 1].append(task)
-            rest ^= low
+    for task, prerequisites in enumerate(prerequisite_masks):
+        for prerequisite in set_bits(prerequisites):
+            dependants[prerequisite].append(task)
     return dependants
 
 
@@ -106,25 +112,24 @@ def ancestor_masks(prerequisite_masks: Sequence[int]) -> list[int]:
     order = topological_order(prerequisite_masks)
     if order is not None:
         for i in order:  # every prerequisite's closure is known before its dependants'
-            closure = rest = prerequisite_masks[i]
-            while rest:
-                low = rest & -rest
-                closure |= ancestors[low.bit_length() - 1]
-                rest ^= low
-            ancestors[i] = closure
+            ancestors[i] = _closure(prerequisite_masks[i], ancestors)
         return ancestors
     changed = True
     while changed:  # at most n rounds
         changed = False
         for i in range(n):
-            closure = rest = prerequisite_masks[i]
-            while rest:
-                low = rest & -rest
-                closure |= ancestors[low.bit_length() - 1]
-                rest ^= low
+            closure = _closure(prerequisite_masks[i], ancestors)
             if closure != ancestors[i]:
                 ancestors[i], changed = closure, True
     return ancestors
+
+
+def _closure(prerequisites: int, ancestors: Sequence[int]) -> int:
+    """``prerequisites`` with the ``ancestors`` of each of them."""
+    closure = prerequisites
+    for task in set_bits(prerequisites):
+        closure |= ancestors[task]
+    return closure
 
 
 def maximum_antichain(prerequisite_masks: Sequence[int]) -> list[int]:
@@ -146,11 +151,7 @@ def maximum_antichain(prerequisite_masks: Sequence[int]) -> list[int]:
     match_of_right = [-1] * n
 
     def augment(u: int, seen: list[bool]) -> bool:
-        rest = later[u]
-        while rest:
-            low = rest & -rest
-            v = low.bit_length() - 1
-            rest ^= low
+        for v in set_bits(later[u]):
             if not seen[v]:
                 seen[v] = True
                 if match_of_right[v] < 0 or augment(match_of_right[v], seen):
@@ -168,11 +169,7 @@ def maximum_antichain(prerequisite_masks: Sequence[int]) -> list[int]:
         left_reached[u] = True
     while stack:
         u = stack.pop()
-        rest = later[u]
-        while rest:
-            low = rest & -rest
-            v = low.bit_length() - 1
-            rest ^= low
+        for v in set_bits(later[u]):
             if not right_reached[v]:
                 right_reached[v] = True
                 w = match_of_right[v]

@@ -7,6 +7,7 @@ naming the file and the field. It never lets a parser exception or a traceback t
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import sys
 import tomllib
@@ -21,15 +22,7 @@ from hrc_asp.checks import is_integer, show_value
 from hrc_asp.errors import ProblemError, ProblemWarning
 from hrc_asp.problem.analysis import WANTED_SEARCH_WORK, has_wanted_sequence
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.problem.parts import (
-    AdjacentRule,
-    BeforeRule,
-    Correction,
-    PositionRule,
-    PreferenceRule,
-    RobotSpec,
-    Task,
-)
+from hrc_asp.problem.parts import RULE_TYPES, Correction, PreferenceRule, RobotSpec, Task
 from hrc_asp.problem.validation import MAX_ID
 
 MAX_FILE_BYTES = 1 << 20  # a problem file is a few kB; anything near this is not one
@@ -41,13 +34,10 @@ _TASK_KEYS = {"id": True, "name": False, "base_time": True, "tool": True, "after
               "robot_time": False, "ergonomic_load": False}
 _ROBOT_KEYS = {"speed_factor": False, "tool_change_time": False, "cannot_do": False}
 _CORRECTION_KEYS = {"done": True, "task": True, "delta": True}
+#: Each rule kind's keys (all required): ``kind`` and its class's fields.
 _RULE_KEYS: dict[str, dict[str, bool]] = {
-    "adjacent": {"kind": True, "first": True, "then": True},
-    "before": {"kind": True, "first": True, "then": True},
-    "position": {"kind": True, "task": True, "position": True},
-}
-_RULE_TYPES: dict[str, type] = {"adjacent": AdjacentRule, "before": BeforeRule,
-                                "position": PositionRule}
+    kind: dict.fromkeys(["kind", *(f.name for f in dataclasses.fields(rule))], True)
+    for kind, rule in RULE_TYPES.items()}
 
 
 def builtin_problems() -> list[str]:
@@ -233,7 +223,7 @@ def problem_from_dict(document: dict[str, Any], source: str = "<dict>") -> Assem
                                f"{', '.join(map(repr, _RULE_KEYS))}, got {show_value(kind)}")
         _check_keys(raw, _RULE_KEYS[kind], source, f"preferences[{n}] ({kind})")
         fields = {k: v for k, v in raw.items() if k != "kind"}
-        preferences.append(_RULE_TYPES[kind](**fields))
+        preferences.append(RULE_TYPES[kind](**fields))
     robot_table = _table(document.get("robot", {}), source, "robot")
     _check_keys(robot_table, _ROBOT_KEYS, source, "robot")
     cannot = robot_table.get("cannot_do", [])
@@ -270,11 +260,8 @@ def problem_to_dict(problem: AssemblyProblem) -> dict[str, Any]:
         document["corrections"] = [{"done": c.done, "task": c.task, "delta": float(c.delta)}
                                    for c in problem.corrections]
     if problem.preferences:
-        document["preferences"] = [
-            {"kind": r.kind, "task": r.task, "position": r.position} if isinstance(r, PositionRule)
-            else {"kind": r.kind, "first": r.first, "then": r.then}
-            for r in problem.preferences
-        ]
+        document["preferences"] = [{"kind": r.kind, **dataclasses.asdict(r)}
+                                   for r in problem.preferences]
     robot = problem.robot
     if robot != RobotSpec():
         table: dict[str, Any] = {"speed_factor": float(robot.speed_factor)}

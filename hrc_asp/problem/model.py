@@ -15,14 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from hrc_asp.problem.graph import is_open, open_tasks
-from hrc_asp.problem.parts import (
-    BeforeRule,
-    Correction,
-    PositionRule,
-    PreferenceRule,
-    RobotSpec,
-    Task,
-)
+from hrc_asp.problem.parts import Correction, PreferenceRule, RobotSpec, Task
 from hrc_asp.problem.times import SetupAttribute, TaskTimes
 from hrc_asp.problem.validation import check_problem
 
@@ -45,12 +38,12 @@ class PreferenceConstraints:
         self.forbidden_after: list[frozenset[int]] = [frozenset()] * n
         self.must_be_done: list[int] = [0] * n
         for rule in problem.preferences:
-            if isinstance(rule, PositionRule):
+            if rule.kind == "position":
                 a = idx[rule.task]
                 self.forbidden_positions[a] |= {rule.position - 1}
-            elif isinstance(rule, BeforeRule):
+            elif rule.kind == "before":
                 self.must_be_done[idx[rule.first]] |= 1 << idx[rule.then]
-            else:
+            else:  # adjacent
                 a = idx[rule.then]
                 self.forbidden_after[a] |= {idx[rule.first]}
         #: The precedence of wanted sequences: each action's prerequisites with the tasks its

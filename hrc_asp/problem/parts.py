@@ -113,3 +113,6 @@ class PositionRule:
 
 
 PreferenceRule = AdjacentRule | BeforeRule | PositionRule
+#: The rule classes by their ``kind`` (the ``kind`` key of a problem file's ``[[preferences]]``).
+RULE_TYPES: dict[str, type[PreferenceRule]] = {
+    rule.kind: rule for rule in (AdjacentRule, BeforeRule, PositionRule)}

@@ -29,13 +29,14 @@ import math
 import numpy as np
 
 from hrc_asp.problem.generator import (
-    CORRECTION_DELTAS,
     MAX_PREFERENCES,
-    add_preferences,
     check_count,
     check_fraction,
     check_seed,
     default_tool_count,
+    draw_base_time,
+    draw_delta,
+    finish,
 )
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import Correction, Task
@@ -121,7 +122,7 @@ def generate_product(
     for node in range(1, n_tasks):
         g = group[node]
         tools.append(main_tool[g] if rng.random() < MAIN_TOOL_SHARE else second_tool[g])
-    base = [float(rng.integers(2, 16)) + float(rng.choice([0.0, 0.5])) for _ in range(n_tasks)]
+    base = [draw_base_time(rng) for _ in range(n_tasks)]
     ids = [int(i) + 1 for i in rng.permutation(n_tasks)]  # node -> task id
 
     # Ancestors (tasks that must come first): the nodes of the subtree below each node.
@@ -143,12 +144,9 @@ def generate_product(
                 density *= CROSS_CORRECTION_FACTOR
             if rng.random() >= density:
                 continue
-            delta = float(rng.choice(CORRECTION_DELTAS))
-            if delta < 0 and lowest[i] + delta < 1.0:
-                continue  # keep every task time >= 1 t.u.
-            if delta < 0:
-                lowest[i] += delta
-            corrections.append(Correction(done=ids[k], task=ids[i], delta=delta))
+            delta = draw_delta(rng, lowest, i)
+            if delta is not None:
+                corrections.append(Correction(done=ids[k], task=ids[i], delta=delta))
 
     tasks = tuple(
         Task(id=ids[v], name=_task_name(v, group, tops), base_time=base[v], tool=tools[v],
@@ -156,15 +154,8 @@ def generate_product(
         for v in by_id
     )
     label = f"generate_product({n_tasks}, seed={seed}, n_subassemblies={m})"
-    problem = AssemblyProblem(
-        name=name or f"product-{n_tasks}-{seed}",
-        description=f"hrc_asp.problem.product.{label}",
-        tool_change_time=float(rng.choice([1.0, 1.5, 2.0, 3.0])),
-        tasks=tasks,
-        corrections=tuple(corrections),
-        source=label,
-    )
-    return add_preferences(problem, rng, n_preferences)
+    return finish(rng, tasks, corrections, n_preferences, name=name or f"product-{n_tasks}-{seed}",
+                  description=f"hrc_asp.problem.product.{label}", source=label)
 
 
 def _depth(node: int, successor: list[int]) -> int:
