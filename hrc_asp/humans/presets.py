@@ -22,37 +22,34 @@ preset                     fatigue_rate    recovery_rate
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
-
 from hrc_asp.humans.builtin import FatiguedHuman
 
 
-class FastFatiguingHuman(FatiguedHuman):
+class FatiguePreset(FatiguedHuman):
+    """The fatigued model under a preset's name, with some of its rates changed: a subclass
+    gives them as class arguments (``preset=`` its name, then the changed defaults)."""
+
+    def __init_subclass__(cls, *, preset: str | None = None, **rates: float) -> None:
+        super().__init_subclass__()
+        if preset is not None:  # a subclass of a preset keeps the preset's name and rates
+            cls.name = preset
+            cls.defaults = {**FatiguedHuman.defaults, **rates}
+
+
+class FastFatiguingHuman(FatiguePreset, preset="fatigued-fast", fatigue_rate=0.04):
     """A fatigued human who tires twice as fast (``fatigue_rate`` 0.04)."""
 
-    name: ClassVar[str] = "fatigued-fast"
-    defaults: ClassVar[dict[str, Any]] = {**FatiguedHuman.defaults, "fatigue_rate": 0.04}
 
-
-class SlowFatiguingHuman(FatiguedHuman):
+class SlowFatiguingHuman(FatiguePreset, preset="fatigued-slow", fatigue_rate=0.01):
     """A fatigued human who tires half as fast (``fatigue_rate`` 0.01)."""
 
-    name: ClassVar[str] = "fatigued-slow"
-    defaults: ClassVar[dict[str, Any]] = {**FatiguedHuman.defaults, "fatigue_rate": 0.01}
 
-
-class SlowRecoveringHuman(FatiguedHuman):
+class SlowRecoveringHuman(FatiguePreset, preset="fatigued-slow-recovery", recovery_rate=0.025):
     """A fatigued human who recovers half as fast (``recovery_rate`` 0.025)."""
 
-    name: ClassVar[str] = "fatigued-slow-recovery"
-    defaults: ClassVar[dict[str, Any]] = {**FatiguedHuman.defaults, "recovery_rate": 0.025}
 
-
-class FastRecoveringHuman(FatiguedHuman):
+class FastRecoveringHuman(FatiguePreset, preset="fatigued-fast-recovery", recovery_rate=0.10):
     """A fatigued human who recovers twice as fast (``recovery_rate`` 0.10)."""
-
-    name: ClassVar[str] = "fatigued-fast-recovery"
-    defaults: ClassVar[dict[str, Any]] = {**FatiguedHuman.defaults, "recovery_rate": 0.10}
 
 
 #: The presets, in the order of the table above.

@@ -32,7 +32,12 @@ from hrc_asp.policies.base import EnvFactory, Policy, Progress, logged_env
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.episode_log import EpisodeLogger, EpisodeRecord
 from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
-from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.policies.sb3_policy import (
+    ACTIVATIONS,
+    SB3Policy,
+    check_activation,
+    register_policy_class,
+)
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.seeding import trial_seeds
@@ -157,10 +162,7 @@ class MaskedActorCritic(SingleAgentLearner):
 
     @classmethod
     def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
-        if hyperparameters["activation_fn"] not in ACTIVATIONS:
-            raise ConfigurationError(f"{cls.name} activation_fn must be one of "
-                                     f"{', '.join(ACTIVATIONS)}, got "
-                                     f"{hyperparameters['activation_fn']!r}")
+        check_activation(cls.name, hyperparameters["activation_fn"])
 
 
 def learn_masked_actor_critic(name: str, model_kwargs: dict[str, Any], hp: dict[str, Any],

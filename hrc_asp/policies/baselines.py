@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
-from hrc_asp.policies.base import EnvFactory, Policy, Progress, TrainResult, logged_env
+from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.saved import file_in_folder
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
@@ -79,48 +80,52 @@ class GreedyPolicy(Policy):
         return cls(load_problem(file_in_folder(folder, meta, "problem")))
 
 
-def _play(policy: Policy, env_factory: EnvFactory, env_seed: int, episodes: int,
-          progress: Progress | None, telemetry: Telemetry | None = None) -> TrainResult:
-    env = logged_env(env_factory, episodes)
-    reset_seed: int | None = env_seed  # the first reset only; later ones continue the stream
-    while not env.exhausted:
-        observation, info = env.reset(seed=reset_seed)
-        reset_seed = None
-        while True:
-            observation, _, terminated, truncated, info = env.step(
-                policy.act(observation, info["action_mask"]))
-            if terminated or truncated:
-                break
-        if progress is not None:
-            progress.update(1)
-        if telemetry is not None:
-            telemetry.episodes(env.records)
-    return TrainResult(policy.algorithm, policy, env.records, {})
+class FixedPolicyBaseline(SingleAgentLearner):
+    """A learner with nothing to learn: it plays its fixed policy (:meth:`_policy`) for the
+    budget's episodes, the environment reset with the trial's seed once, so that its log is
+    that policy's under the same streams as every learner's."""
+
+    version: ClassVar[int] = 2
+
+    @abstractmethod
+    def _policy(self) -> Policy:
+        """The policy it plays."""
+
+    def _learn(self, budget: int, progress: Progress | None,
+               telemetry: Telemetry | None) -> TrainResult:
+        policy = self._policy()
+        env = logged_env(self.env_factory, budget)
+        reset_seed: int | None = self.seeds.env  # the first reset only; later ones continue
+        while not env.exhausted:
+            observation, info = env.reset(seed=reset_seed)
+            reset_seed = None
+            while True:
+                observation, _, terminated, truncated, info = env.step(
+                    policy.act(observation, info["action_mask"]))
+                if terminated or truncated:
+                    break
+            if progress is not None:
+                progress.update(1)
+            if telemetry is not None:
+                telemetry.episodes(env.records)
+        return TrainResult(policy.algorithm, policy, env.records, {})
 
 
-class RandomBaseline(SingleAgentLearner):
+class RandomBaseline(FixedPolicyBaseline):
     """Plays uniformly random valid actions (nothing to learn): the floor of every curve."""
 
     name: ClassVar[str] = "random"
     policy_class: ClassVar[type[Policy]] = RandomPolicy
-    version: ClassVar[int] = 2
 
-    def _learn(self, budget: int, progress: Progress | None,
-               telemetry: Telemetry | None) -> TrainResult:
-        # the policy's draws are not the environment's
-        return _play(RandomPolicy(self.seeds.learner), self.env_factory, self.seeds.env, budget,
-                     progress, telemetry)
+    def _policy(self) -> Policy:
+        return RandomPolicy(self.seeds.learner)  # the policy's draws are not the environment's
 
 
-class GreedyBaseline(SingleAgentLearner):
+class GreedyBaseline(FixedPolicyBaseline):
     """Plays the greedy heuristic, the quickest valid task next (nothing to learn)."""
 
     name: ClassVar[str] = "greedy"
     policy_class: ClassVar[type[Policy]] = GreedyPolicy
-    version: ClassVar[int] = 2
 
-    def _learn(self, budget: int, progress: Progress | None,
-               telemetry: Telemetry | None) -> TrainResult:
-        problem = self.env_factory().unwrapped.problem
-        return _play(GreedyPolicy(problem), self.env_factory, self.seeds.env, budget, progress,
-                     telemetry)
+    def _policy(self) -> Policy:
+        return GreedyPolicy(self.env_factory().unwrapped.problem)

@@ -37,7 +37,6 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.dqn.policies import DQNPolicy, QNetwork
 
-from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.callbacks import EpisodeBudgetCallback
 from hrc_asp.policies.fast_path import NumpyMirror, OneHotMultiDiscrete, run_chain
@@ -48,7 +47,12 @@ from hrc_asp.policies.masking import (
     sample_valid_actions,
     valid_action_mask,
 )
-from hrc_asp.policies.sb3_policy import ACTIVATIONS, SB3Policy, register_policy_class
+from hrc_asp.policies.sb3_policy import (
+    ACTIVATIONS,
+    SB3Policy,
+    check_activation,
+    register_policy_class,
+)
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 
@@ -228,10 +232,7 @@ class DQN(SingleAgentLearner):
 
     @classmethod
     def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
-        if hyperparameters["activation_fn"] not in ACTIVATIONS:
-            raise ConfigurationError(f"{cls.name} activation_fn must be one of "
-                                     f"{', '.join(ACTIVATIONS)}, got "
-                                     f"{hyperparameters['activation_fn']!r}")
+        check_activation(cls.name, hyperparameters["activation_fn"])
 
     def _learn(self, budget: int, progress: Progress | None,
                telemetry: Telemetry | None) -> TrainResult:

@@ -47,6 +47,14 @@ MAX_LAYERS = 64
 #: Activation functions a saved policy may name (the learners' ``activation_fn`` choices).
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
+
+def check_activation(learner: str, activation_fn: object) -> None:
+    """Refuse a learner's ``activation_fn`` hyperparameter that is not in :data:`ACTIVATIONS`."""
+    if activation_fn not in ACTIVATIONS:
+        raise ConfigurationError(f"{learner} activation_fn must be one of "
+                                 f"{', '.join(ACTIVATIONS)}, got {activation_fn!r}")
+
+
 #: Policy-network classes a saved policy may name. sb3's own are here; each learner module
 #: registers its classes when it is imported (loading a policy imports its algorithm's module).
 _POLICY_CLASSES: dict[str, type[BasePolicy]] = {
