@@ -43,8 +43,11 @@ def test_a_flag_is_a_bool():
     assert is_flag(True) and not is_flag(1) and not is_flag(np.bool_(True))
     assert is_flag(np.bool_(True), numpy=True)
     assert check_flag(False, "log") is False
+    assert check_flag(np.bool_(True), "log", numpy=True) is True  # a Python bool
     with pytest.raises(ConfigurationError, match=r"^log must be true or false, got 1$"):
         check_flag(1, "log")
+    with pytest.raises(ConfigurationError, match=r"^log must be true or false"):
+        check_flag(np.bool_(True), "log")
 
 
 @pytest.mark.parametrize(("low", "high", "bad", "message"), [
