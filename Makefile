@@ -44,8 +44,8 @@ $(RLLIB_STAMP): pyproject.toml constraints.txt
 
 rllib-check: $(RLLIB_STAMP)
 	$(RLLIB_VENV)/bin/python -c "import importlib.metadata as m; print(' '.join(f'{p} {m.version(p)}' for p in ('ray', 'gymnasium', 'pettingzoo', 'supersuit', 'torch', 'numpy')))"
-	$(RLLIB_VENV)/bin/pytest -q tests/rllib tests/test_env.py tests/test_hrc_env.py \
-		tests/test_env_conventions.py
+	$(RLLIB_VENV)/bin/pytest -q tests/rllib tests/test_env_checkers.py tests/test_env.py \
+		tests/test_hrc_env.py tests/test_env_conventions.py
 
 bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_env.py

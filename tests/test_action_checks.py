@@ -7,6 +7,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID, AssemblySequenceEnv, hrc_assembly_v0
@@ -18,7 +19,6 @@ from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 IDX = AIRPLANE.index_of
 WAIT = AIRPLANE.n_tasks
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
@@ -28,7 +29,6 @@ from hrc_asp.policies.team import GreedyRobotPolicy, play_team_episode
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import PositionRule, Task
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 T1, T7, T8 = (AIRPLANE.index_of[i] for i in (1, 7, 8))  # the airplane's open tasks at the start
 WAIT = AIRPLANE.n_tasks
 

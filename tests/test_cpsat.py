@@ -15,8 +15,6 @@ from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import AdjacentRule, BeforeRule, Correction, PositionRule, Task
 from hrc_asp.solver import choose_method, solve_cpsat, solve_reference
 
-AIRPLANE = hrc_asp.load_problem("airplane")
-
 
 def check_against_dp(problem: AssemblyProblem) -> None:
     exact = hrc_asp.solve(problem)
@@ -78,8 +76,8 @@ def test_a_search_stopped_early_still_brackets_the_optimum(n, seed, first_pickup
     (BeforeRule(1, 2), AdjacentRule(8, 4)),
     (PositionRule(1, 2), PositionRule(7, 2), BeforeRule(4, 5)),
 ])
-def test_every_rule_kind_on_the_airplane(rules):
-    check_against_dp(AIRPLANE.replace(preferences=rules))
+def test_every_rule_kind_on_the_airplane(rules, airplane):
+    check_against_dp(airplane.replace(preferences=rules))
 
 
 def test_the_first_pickup_option_and_corrections_across_precedence():
@@ -108,27 +106,27 @@ def test_the_same_call_gives_the_same_answer_with_one_worker():
     assert solve_cpsat(problem, num_workers=1, seed=4).sequence == first.sequence
 
 
-def test_bad_arguments_are_configuration_errors():
+def test_bad_arguments_are_configuration_errors(airplane):
     with pytest.raises(ConfigurationError, match="time_limit"):
-        solve_cpsat(AIRPLANE, time_limit=0)
+        solve_cpsat(airplane, time_limit=0)
     with pytest.raises(ConfigurationError, match="num_workers"):
-        solve_cpsat(AIRPLANE, num_workers=-1)
+        solve_cpsat(airplane, num_workers=-1)
     with pytest.raises(ConfigurationError, match="method"):
-        solve_reference(AIRPLANE, method="mip")
+        solve_reference(airplane, method="mip")
     with pytest.raises(ConfigurationError, match="memory_limit"):
-        solve_reference(AIRPLANE, memory_limit=0)
+        solve_reference(airplane, memory_limit=0)
 
 
-def test_auto_picks_the_dp_for_the_airplane_and_cpsat_when_memory_is_tiny():
-    assert choose_method(AIRPLANE) == "dp"
-    assert choose_method(AIRPLANE, memory_limit=1024) == "cp-sat"
+def test_auto_picks_the_dp_for_the_airplane_and_cpsat_when_memory_is_tiny(airplane):
+    assert choose_method(airplane) == "dp"
+    assert choose_method(airplane, memory_limit=1024) == "cp-sat"
     with pytest.raises(hrc_asp.SolverLimitError, match="memory"):
-        choose_method(AIRPLANE, "dp", memory_limit=1024)
-    dp = solve_reference(AIRPLANE)
+        choose_method(airplane, "dp", memory_limit=1024)
+    dp = solve_reference(airplane)
     assert (dp.method, dp.optimal, dp.lower_bound, dp.time) == ("dp", True, 67.0, 67.0)
-    assert dp.sequence == hrc_asp.solve(AIRPLANE, max_sequences=1).best_wanted_sequence
+    assert dp.sequence == hrc_asp.solve(airplane, max_sequences=1).best_wanted_sequence
     assert dp.wanted_sequences == 2580
-    cp = solve_reference(AIRPLANE, memory_limit=1024, num_workers=1)
+    cp = solve_reference(airplane, memory_limit=1024, num_workers=1)
     assert (cp.method, cp.optimal, cp.lower_bound, cp.time) == ("cp-sat", True, 67.0, 67.0)
     assert cp.wanted_sequences is None
     # Too many tasks in any order for the DP: auto goes to CP-SAT without trying it.

@@ -1,28 +1,16 @@
-"""The Gymnasium environment: API checkers, masks, invalid-action modes, info, seeding."""
+"""The Gymnasium environment: observations, masks, invalid-action modes, info, rendering.
+(The API checkers and the seeding contract are ``test_env_checkers.py``'s.)"""
 
 from __future__ import annotations
-
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv, make_assembly_sequence
 from hrc_asp.errors import InvalidActionError
-
-AIRPLANE = hrc_asp.load_problem("airplane")
-
-
-def without_make_wrappers(env: gym.Env) -> gym.Env:
-    """``env`` without the checker and order wrappers ``gymnasium.make`` adds (what remains:
-    the environment in the wrappers of its observation format)."""
-    while isinstance(env, gym.wrappers.PassiveEnvChecker | gym.wrappers.OrderEnforcing):
-        env = env.env
-    return env
 
 
 def play(env: gym.Env, ids: list[int], seed: int | None = None):
@@ -32,23 +20,6 @@ def play(env: gym.Env, ids: list[int], seed: int | None = None):
     for tid in ids:
         result = env.step(AIRPLANE.index_of[tid])
     return result
-
-
-@pytest.mark.parametrize("invalid_action", ["penalize", "terminate"])
-@pytest.mark.parametrize("observation_format", ["flat", "dict"])
-@pytest.mark.parametrize("stochastic", [False, True])
-@pytest.mark.parametrize("observe_history", [False, True])
-def test_gymnasium_and_sb3_checkers(invalid_action, observation_format, stochastic,
-                                    observe_history):
-    kwargs = dict(invalid_action=invalid_action, observation_format=observation_format,
-                  stochastic=stochastic, observe_history=observe_history)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # the checkers' warnings count as failures
-        # The environment inside the wrappers of its format: the checker says so, once.
-        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
-        gym_check_env(without_make_wrappers(gym.make(ASSEMBLY_SEQUENCE_ID, **kwargs)),
-                      skip_render_check=False)
-        sb3_check_env(make_assembly_sequence(**kwargs), warn=True)
 
 
 def test_make_with_problem_name_path_or_object(tmp_path):
@@ -184,25 +155,6 @@ def test_ansi_render_shows_sequence_tool_and_clock():
     text = env.render()
     assert "sequence: 7 -> 1 -> 8" in text
     assert "tool 1" in text and "clock 32.00 t.u." in text  # 11 + 12 + 9
-
-
-def test_same_seed_same_episodes_different_seed_different_times():
-    def times(seed):
-        env = AssemblySequenceEnv(stochastic=True)
-        env.reset(seed=seed)
-        out = []
-        for _ in range(5):
-            _, info = env.reset()
-            done = False
-            while not done:
-                action = int(np.flatnonzero(info["action_mask"])[-1])
-                _, reward, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
-            out.append((info["assembly_time"], reward))
-        return out
-
-    assert times(7) == times(7)
-    assert times(7) != times(8)
 
 
 def test_normalizer_persists_across_resets_and_can_be_shared():

@@ -1,5 +1,7 @@
-"""The environments meet the RL libraries' conventions: the checkers, vector envs, replay
-buffers, observation formats, the one mask convention, render modes and the small rules."""
+"""The environments meet the RL libraries' conventions: vector envs, replay buffers, the
+observation formats with each library, the one mask convention, render modes and the small
+rules. (The libraries' checkers on every environment and format are ``test_env_checkers.py``'s.)
+"""
 
 from __future__ import annotations
 
@@ -9,16 +11,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import (
-    api_test,
     max_cycles_test,
-    parallel_api_test,
-    parallel_seed_test,
     render_test,
-    seed_test,
 )
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID, hrc_assembly_v0
@@ -27,9 +24,7 @@ from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.mdp.team import HUMAN, ROBOT
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 N = AIRPLANE.n_tasks
-OBSERVATION_FORMATS = ("flat", "box", "dict", "tianshou", "rllib")
 GYM_IDS = (ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID)
 SINGLE_INFO = {"action_mask", "finished", "tasks_done", "assembly_time", "deterministic_time",
                "unwanted"}
@@ -45,55 +40,9 @@ def masked_choice(rng: np.random.Generator, mask: np.ndarray) -> int:
     return int(rng.choice(np.flatnonzero(mask)))
 
 
-def without_make_wrappers(env: gym.Env) -> gym.Env:
-    """``env`` without the checker and order wrappers ``gymnasium.make`` adds (what remains:
-    the environment in the wrappers of its observation format, if any)."""
-    while isinstance(env, gym.wrappers.PassiveEnvChecker | gym.wrappers.OrderEnforcing):
-        env = env.env
-    return env
-
-
 def shapes(info: dict) -> dict:
     """Key -> shape (nested dicts recursively): what a replay buffer needs to stay equal."""
     return {k: shapes(v) if isinstance(v, dict) else np.shape(v) for k, v in info.items()}
-
-
-def quiet():
-    context = warnings.catch_warnings()
-    context.__enter__()
-    warnings.filterwarnings("ignore", message=".*agents to be named.*")
-    warnings.filterwarnings("ignore", message=".*is deprecated.*")
-    return context
-
-
-# ---------------------------------------------------------------- checkers, every format
-@pytest.mark.parametrize("observation_format", OBSERVATION_FORMATS)
-def test_gymnasium_and_sb3_checkers_pass_for_every_format(observation_format):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        # AssemblySequence-v0 inside the wrappers of its format: the checker says so, once.
-        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
-        for env_id in GYM_IDS:
-            env = gym.make(env_id, observation_format=observation_format,
-                           render_mode="rgb_array")
-            gym_check_env(without_make_wrappers(env), skip_render_check=False)
-        sb3_check_env(make_assembly_sequence(observation_format=observation_format), warn=True)
-        sb3_check_env(RobotAssistEnv(observation_format=observation_format), warn=True)
-
-
-@pytest.mark.parametrize("observation_format", OBSERVATION_FORMATS)
-def test_pettingzoo_checkers_pass_for_every_format(observation_format):
-    context = quiet()
-    try:
-        parallel_api_test(hrc_assembly_v0.parallel_env(observation_format=observation_format),
-                          num_cycles=60)
-        api_test(hrc_assembly_v0.env(observation_format=observation_format), num_cycles=60)
-        parallel_seed_test(lambda: hrc_assembly_v0.parallel_env(
-            observation_format=observation_format), num_cycles=30)
-        seed_test(lambda: hrc_assembly_v0.env(observation_format=observation_format),
-                  num_cycles=30)
-    finally:
-        context.__exit__(None, None, None)
 
 
 def test_pettingzoo_render_and_max_cycles_tests():
@@ -131,44 +80,6 @@ def test_spaces_dicts_on_the_parallel_and_aec_envs():
 
 
 # ---------------------------------------------------------------- observation formats
-@pytest.mark.parametrize("make", [
-    lambda fmt: make_assembly_sequence(observation_format=fmt),
-    lambda fmt: RobotAssistEnv(observation_format=fmt),
-    lambda fmt: hrc_assembly_v0.parallel_env(observation_format=fmt),
-], ids=["sequence", "robot", "team"])
-def test_observation_formats_carry_the_mask_of_the_info(make):
-    for fmt in OBSERVATION_FORMATS:
-        env = make(fmt)
-        team = hasattr(env, "possible_agents")
-        observation, info = env.reset(seed=0)
-        if team:
-            space, observation, info = env.observation_space(ROBOT), observation[ROBOT], \
-                info[ROBOT]
-        else:
-            space = env.observation_space
-        assert observation in space
-        # bool in the Gymnasium envs, int8 (PettingZoo's convention) in the team env
-        assert info["action_mask"].dtype == (np.int8 if team else np.bool_)
-        assert info["action_mask"].any()
-        if fmt in ("flat", "box"):
-            assert isinstance(observation, np.ndarray) and not isinstance(space, gym.spaces.Dict)
-            if fmt == "box":
-                assert isinstance(space, gym.spaces.Box) and space.dtype == np.float32
-            continue
-        vector_key, mask_key, dtype = MASK_KEYS[fmt]
-        assert set(observation) == {vector_key, mask_key}
-        if fmt == "rllib":  # RLlib's encoders take a Box only
-            assert isinstance(space[vector_key], gym.spaces.Box)
-        assert observation[mask_key].dtype == dtype
-        assert observation[mask_key].astype(bool).tolist() == info["action_mask"].tolist()
-
-
-def test_an_unknown_observation_format_is_refused():
-    for make in (make_assembly_sequence, RobotAssistEnv):
-        with pytest.raises(ConfigurationError, match="observation_format must be one of"):
-            make(observation_format="onehot")
-
-
 @pytest.mark.parametrize("make", [
     lambda: RobotAssistEnv(dict_observation=True),
     lambda: RobotAssistEnv(stochastic=True),

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
-import hrc_asp
 from hrc_asp import AssemblyMDP, RewardNormalizer
 from hrc_asp.envs.gantt import sequence_schedule
 from hrc_asp.mdp.times import MIN_TIME_FRACTION
-
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 
 def actions(ids: list[int]) -> list[int]:

@@ -1,7 +1,5 @@
 """The sequence-time histogram stays small whatever the problem's time range."""
 
-import tracemalloc
-
 import numpy as np
 
 import hrc_asp
@@ -26,13 +24,9 @@ def test_histogram_bins_are_bounded_and_unchanged_for_ordinary_ranges():
     assert sequence_time_bins(np.array([3.0])).size >= 2
 
 
-def test_distribution_figure_of_a_wide_time_range_allocates_little(tmp_path):
+def test_distribution_figure_of_a_wide_time_range_allocates_little(tmp_path, peak_memory):
     problem = AssemblyProblem("wide", (Task(1, "a", 0.5, 1), Task(2, "b", 1e9, 1)), 0.0)
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         path = distribution_figure(tmp_path / "distribution.png", problem)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
     assert path is not None and path.stat().st_size > 1000
-    assert peak < 200 * 2**20  # the unbounded 0.5 t.u. bins needed 7.45 GiB here
+    assert peak.bytes < 200 * 2**20  # the unbounded 0.5 t.u. bins needed 7.45 GiB here

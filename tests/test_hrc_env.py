@@ -1,4 +1,5 @@
-"""The human-robot team: dynamics by hand, PettingZoo's API and seed tests, invariants."""
+"""The human-robot team: dynamics by hand, the team envs' rules, invariants. (PettingZoo's API and
+seed tests on them are ``test_env_checkers.py``'s.)"""
 
 from __future__ import annotations
 
@@ -6,19 +7,15 @@ import dataclasses
 import itertools
 import math
 import random
-import warnings
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from problems import AIRPLANE
 
 import hrc_asp
-from hrc_asp.envs import ROBOT_ASSIST_ID, hrc_assembly_v0
+from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.humans import make_human
@@ -26,7 +23,6 @@ from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
 from hrc_asp.problem.parts import RobotSpec
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 IDX = AIRPLANE.index_of
 WAIT = AIRPLANE.n_tasks
 
@@ -35,31 +31,6 @@ def team(model: str = "fatigued", **rules) -> TeamAssembly:
     t = TeamAssembly(AIRPLANE, make_human(model, AIRPLANE), TeamRules(**rules))
     t.reset(np.random.default_rng(0))
     return t
-
-
-# ---------------------------------------------------------------- PettingZoo's own tests
-@pytest.mark.parametrize("model", ["preference", "fatigued"])
-def test_pettingzoo_api_tests(model):
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*agents to be named.*")
-        parallel_api_test(hrc_assembly_v0.parallel_env(human_model=model), num_cycles=300)
-        api_test(hrc_assembly_v0.env(human_model=model), num_cycles=300)
-
-
-@pytest.mark.parametrize("stochastic", [False, True])
-def test_pettingzoo_seed_tests(stochastic):
-    rules = TeamRules(stochastic=stochastic)
-    parallel_seed_test(lambda: hrc_assembly_v0.parallel_env(rules=rules))
-    seed_test(lambda: hrc_assembly_v0.env(rules=rules))
-
-
-def test_robot_assist_passes_gymnasium_and_sb3_checkers():
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        gym_check_env(gym.make(ROBOT_ASSIST_ID).unwrapped, skip_render_check=True)
-        sb3_check_env(RobotAssistEnv(), warn=True)
-        sb3_check_env(RobotAssistEnv(observation_format="dict", rules=TeamRules(stochastic=True)),
-                      warn=True)
 
 
 # ---------------------------------------------------------------- dynamics by hand

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.cli.play import play
 from hrc_asp.envs import hrc_assembly_v0
@@ -19,19 +18,17 @@ from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 from hrc_asp.policies.team.vec_env import pair_vec_env
 from hrc_asp.seeding import trial_seeds
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 
-
-def test_supersuit_vector_env_hands_the_masks_to_the_learner():
+def test_supersuit_vector_env_hands_the_masks_to_the_learner(airplane):
     venv = pair_vec_env(PairPPO.make_env("airplane"), copies=2, env_seed=trial_seeds(3).env)
     observations = venv.reset()
     assert venv.num_envs == 4 and observations.shape == (4, venv.observation_space.shape[0])
     assert venv.has_attr("action_masks")
     for _ in range(30):
         masks = np.stack(venv.env_method("action_masks"))
-        assert masks.shape == (4, AIRPLANE.n_tasks + 1) and masks.any(axis=1).all()
+        assert masks.shape == (4, airplane.n_tasks + 1) and masks.any(axis=1).all()
         # Slot order is (robot, human) per copy; the identity digit says which.
-        identity = 2 * AIRPLANE.n_tasks + 2 * (AIRPLANE.n_tools + 1) + 1
+        identity = 2 * airplane.n_tasks + 2 * (airplane.n_tools + 1) + 1
         assert observations[:, identity].tolist() == [0.0, 1.0, 0.0, 1.0]
         actions = np.array([np.random.default_rng(0).choice(np.flatnonzero(m)) for m in masks])
         observations, _, _, _ = venv.step(actions)  # invalid_action="raise": masks are right
@@ -43,10 +40,10 @@ def _mean_makespan(robot, episodes=8):
                     for seed in range(episodes)])
 
 
-def test_trained_robot_beats_random_and_greedy_robots():
+def test_trained_robot_beats_random_and_greedy_robots(airplane):
     trained = _mean_makespan(RobotPPO("airplane", seed=0).learn(steps=4_000).policy)
     random_robot = _mean_makespan(RandomPolicy(0))
-    greedy = _mean_makespan(GreedyRobotPolicy(AIRPLANE))
+    greedy = _mean_makespan(GreedyRobotPolicy(airplane))
     assert trained < random_robot - 3.0
     assert trained < greedy
 
@@ -107,10 +104,10 @@ def test_cli_train_hrc_and_play_with_the_saved_robot(tmp_path, monkeypatch, caps
     assert "there is no task 42" in out and "finished in" in out and "human |" in out
 
 
-def test_play_quits_cleanly_and_runs_with_greedy_robot():
+def test_play_quits_cleanly_and_runs_with_greedy_robot(airplane):
     env = hrc_assembly_v0.parallel_env(render_mode="ansi", invalid_action="raise")
     lines: list[str] = []
-    assert play(env, GreedyRobotPolicy(AIRPLANE), read=lambda _: "q",
+    assert play(env, GreedyRobotPolicy(airplane), read=lambda _: "q",
                 write=lines.append) is None
     assert lines[-1].startswith("stopped")
     answers = iter(["w", "8", "7", "1", "2", "3", "4", "5", "6"] * 3)
@@ -118,7 +115,7 @@ def test_play_quits_cleanly_and_runs_with_greedy_robot():
     def read(prompt):
         return next(answers)
 
-    summary = play(env, GreedyRobotPolicy(AIRPLANE), read=read, write=lines.append)
+    summary = play(env, GreedyRobotPolicy(airplane), read=read, write=lines.append)
     assert summary is not None and summary["finished"]
     assert "you cannot wait now" in "\n".join(lines)
     assert {ROBOT, HUMAN} == set(summary["schedule"])

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
-import hrc_asp
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import (
@@ -26,8 +26,6 @@ from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import AdjacentRule, PositionRule, Task
-
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 # Three open tasks; task 3 may not be first (a position rule).
 TINY = AssemblyProblem("tiny", (Task(1, "a", 1.0, 1), Task(2, "b", 2.0, 1),

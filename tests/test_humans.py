@@ -9,6 +9,7 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
@@ -24,8 +25,6 @@ from hrc_asp.humans import (
     register_human_model,
 )
 from hrc_asp.humans.fatigue import fatigue_after_rest, fatigue_after_work, slowed_duration
-
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 
 # ---------------------------------------------------------------- equations by hand

@@ -20,7 +20,6 @@ from hrc_asp.policies.baselines import RandomBaseline
 from hrc_asp.policies.model_based import ModelBased, ModelBasedPolicy
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
-from hrc_asp.problem.io import load_problem
 
 BEST_AIRPLANE = 67.0
 
@@ -88,8 +87,8 @@ def test_it_learns_without_reading_the_problem():
     assert times[50:].mean() < np.mean([r.deterministic_time for r in floor.records[50:]]) - 2
 
 
-def test_the_planner_finds_the_best_wanted_sequence_of_a_known_model():
-    problem = load_problem("airplane")
+def test_the_planner_finds_the_best_wanted_sequence_of_a_known_model(airplane):
+    problem = airplane
     n = problem.n_tasks
     prereq = np.array([[m >> b & 1 for b in range(n)] for m in problem.prerequisite_masks],
                       dtype=bool)

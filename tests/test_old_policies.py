@@ -28,7 +28,6 @@ from hrc_asp.policies.team import load_team_policy, play_team_episode, robot_pol
 from hrc_asp.policies.team.ppo import RobotPPO
 
 OLD = Path(__file__).parent / "data" / "old_policies"
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 #: ``hrc-asp sequence <folder>``: exit code and output, as the earlier code printed them.
 SEQUENCES = {
@@ -77,22 +76,22 @@ def _play(robot) -> dict:
     return play_team_episode(hrc_assembly_v0.parallel_env(), robot, None, seed=0)
 
 
-def test_the_saved_hrc_robot_plays_as_it_did():
-    robot = robot_policy(str(OLD / "hrc_robot"), AIRPLANE)
+def test_the_saved_hrc_robot_plays_as_it_did(airplane):
+    robot = robot_policy(str(OLD / "hrc_robot"), airplane)
     summary = _play(robot)
     assert summary["makespan"] == ROBOT_MAKESPAN
     assert summary["sequence"] == ROBOT_SEQUENCE
     assert robot.trained_on == ROBOT_FACTS
 
 
-def test_the_saved_hrc_robot_is_read_by_the_one_reader():
+def test_the_saved_hrc_robot_is_read_by_the_one_reader(airplane):
     policy = load_policy(OLD / "hrc_robot")
     assert isinstance(policy, SB3Policy) and policy.algorithm == "ppo"
     assert policy.trained_on == ROBOT_FACTS
     env = hrc_assembly_v0.parallel_env()
     policy.check_spaces(env.observation_space("robot")["observation"], env.action_space("robot"))
     with pytest.raises(PolicyFileError, match="does not fit"):
-        policy.check_spaces(AssemblySequenceEnv(AIRPLANE).observation_space, None)
+        policy.check_spaces(AssemblySequenceEnv(airplane).observation_space, None)
 
 
 def test_the_saved_hrc_robot_saved_again_plays_the_same(tmp_path):

@@ -12,7 +12,6 @@ import functools
 import io
 import json
 import shutil
-import tracemalloc
 import zipfile
 from pathlib import Path
 
@@ -246,35 +245,27 @@ def _npz_declaring(path: Path, members: dict[str, dict]) -> None:
             archive.writestr(f"{name}.npy", buffer.getvalue())
 
 
-def test_the_header_bounds_what_is_read(tmp_path):
+def test_the_header_bounds_what_is_read(tmp_path, peak_memory):
     """A header claiming ten million rows is refused before anything is allocated."""
     folder = _saved(tmp_path)
     rows = 10_000_000
     _npz_declaring(folder / "qtable.npz", {
         "keys": {"descr": "<i8", "fortran_order": False, "shape": (rows, 2)},
         "values": {"descr": "<f8", "fortran_order": False, "shape": (rows, AIRPLANE_TASKS)}})
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         _refused(folder, "qtable.npz", "rows")
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert peak < 10 * 2**20, f"{peak / 2**20:.0f} MiB allocated"
+    assert peak.bytes < 10 * 2**20, f"{peak.bytes / 2**20:.0f} MiB allocated"
 
 
-def test_a_compressed_bomb_is_refused_without_inflating_it(tmp_path):
+def test_a_compressed_bomb_is_refused_without_inflating_it(tmp_path, peak_memory):
     folder = _saved(tmp_path)
     rows = 400_000  # 25 MiB of values; the airplane has 2**8 * 3 states
     np.savez_compressed(folder / "qtable.npz", keys=np.zeros((rows, 2), np.int64),
                         values=np.zeros((rows, AIRPLANE_TASKS)))
     assert (folder / "qtable.npz").stat().st_size < 200_000
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         _refused(folder, "qtable.npz", "rows")
-        _, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    assert peak < 4 * 2**20, f"{peak / 2**20:.0f} MiB allocated"
+    assert peak.bytes < 4 * 2**20, f"{peak.bytes / 2**20:.0f} MiB allocated"
 
 
 def test_an_unreadable_header_is_refused(tmp_path):

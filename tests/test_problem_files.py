@@ -417,11 +417,12 @@ def test_parse_problem_names_the_source() -> None:
 # ----------------------------------------------------------------------------- valid files
 
 
-def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     airplane: AssemblyProblem) -> None:
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + AIRPLANE_TEXT.encode("utf-8"))
-    assert hrc_asp.load_problem(path) == hrc_asp.load_problem("airplane")
-    assert parse_problem("\ufeff" + AIRPLANE_TEXT) == hrc_asp.load_problem("airplane")
+    assert hrc_asp.load_problem(path) == airplane
+    assert parse_problem("\ufeff" + AIRPLANE_TEXT) == airplane
     assert main(["validate", str(path)]) == 0
     assert capsys.readouterr().out.startswith(f"{path}: valid (8 tasks")
     with pytest.raises(ProblemError, match=r"^bom: file is empty$"):
@@ -602,8 +603,7 @@ def test_round_trip_generated(n_tasks: int, seed: int) -> None:
     assert problem_to_toml(again) == problem_to_toml(problem)
 
 
-def test_round_trip_airplane() -> None:
-    airplane = hrc_asp.load_problem("airplane")
+def test_round_trip_airplane(airplane: AssemblyProblem) -> None:
     assert parse_problem(problem_to_toml(airplane)) == airplane
     changed = airplane.replace(first_pickup_is_change=True, description="",
                                preferences=(*airplane.preferences, PositionRule(7, 1),

@@ -80,8 +80,8 @@ def replay(problem: hrc_asp.AssemblyProblem, result, hp, greedy_from: int | None
     {"learning_rate": 0.3, "epsilon_start": 1.0, "epsilon_end": 1.0},
     {"learning_rate": 0.7, "gamma": 0.9, "initial_q": 0.5, "epsilon_decay_fraction": 0.5},
 ])
-def test_table_is_eq5_replayed_by_hand(given):
-    problem = hrc_asp.load_problem("airplane")
+def test_table_is_eq5_replayed_by_hand(given, airplane):
+    problem = airplane
     result, hp = train(problem, 60, **given)
     expected = replay(problem, result, hp)
     table = result.policy.table
@@ -90,9 +90,9 @@ def test_table_is_eq5_replayed_by_hand(given):
         np.testing.assert_allclose(table[state], values, rtol=0, atol=1e-12)
 
 
-def test_greedy_after_the_decay_and_first_index_ties():
+def test_greedy_after_the_decay_and_first_index_ties(airplane):
     """epsilon_end 0: every episode after the decay (half of 40) is greedy on the table."""
-    problem = hrc_asp.load_problem("airplane").replace(preferences=())
+    problem = airplane.replace(preferences=())
     result, hp = train(problem, 40, epsilon_start=1.0, epsilon_end=0.0,
                        epsilon_decay_fraction=0.5)
     replay(problem, result, hp, greedy_from=20)
@@ -102,9 +102,9 @@ def test_greedy_after_the_decay_and_first_index_ties():
 
 
 @pytest.mark.parametrize(("episodes", "fraction"), [(40, 0.5), (37, 0.3), (25, 1.0)])
-def test_behaviour_is_the_documented_epsilon_schedule(episodes, fraction):
+def test_behaviour_is_the_documented_epsilon_schedule(episodes, fraction, airplane):
     """Each logged action is the one epsilon-greedy with the docstring's schedule draws."""
-    problem = hrc_asp.load_problem("airplane")
+    problem = airplane
     result, hp = train(problem, episodes, epsilon_start=0.9, epsilon_end=0.05,
                        epsilon_decay_fraction=fraction)
     replay(problem, result, hp, seed=SEED)

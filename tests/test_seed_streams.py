@@ -17,7 +17,6 @@ import pytest
 import torch as th
 from gymnasium.utils.seeding import np_random
 
-import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
@@ -173,8 +172,8 @@ def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):
     assert env_words(seeds[0]) != env_words(model.seed)
 
 
-def test_random_robot_of_play_does_not_draw_the_environments_stream():
-    robot = robot_policy("random", hrc_asp.load_problem("airplane"), seed=5)
+def test_random_robot_of_play_does_not_draw_the_environments_stream(airplane):
+    robot = robot_policy("random", airplane, seed=5)
     env_words = np.random.default_rng(5).integers(0, 2**63, 4)
     assert not np.array_equal(robot.rng.integers(0, 2**63, 4), env_words)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp import AssemblyMDP
@@ -24,8 +25,6 @@ from hrc_asp.mdp.times import MIN_TIME_FRACTION, draw_task_time
 from hrc_asp.problem import BeforeRule, RobotSpec, has_wanted_sequence
 from hrc_asp.problem.graph import dependant_lists, is_open, open_after, open_tasks
 from hrc_asp.solver.dp import _DynamicProgram
-
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 problems = st.builds(
     lambda n, seed, p: hrc_asp.generate(n, seed, edge_probability=p, n_preferences=0),

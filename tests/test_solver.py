@@ -14,11 +14,9 @@ from hrc_asp import AdjacentRule, BeforeRule, PositionRule
 from hrc_asp.problem.analysis import has_wanted_sequence
 from hrc_asp.solver.dp import enumerate_sequences
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 
-
-def test_airplane_statistics():
-    s = hrc_asp.solve(AIRPLANE)
+def test_airplane_statistics(airplane):
+    s = hrc_asp.solve(airplane)
     assert s.sequences == 3360  # as the paper's text says
     # From the paper's tables (the text's 64.0 / 82.0 / 73.2 cannot come from them).
     assert (s.min_time, s.max_time) == (67.0, 76.5)
@@ -27,25 +25,25 @@ def test_airplane_statistics():
     assert len(s.optimal_sequences) == 12
     assert s.best_wanted_time == 67.0
     assert s.best_wanted_sequence is not None
-    assert not AIRPLANE.is_unwanted(s.best_wanted_sequence)
+    assert not airplane.is_unwanted(s.best_wanted_sequence)
     assert s.unwanted_fraction == pytest.approx(780 / 3360)
 
 
-def test_airplane_agrees_with_brute_force_and_enumeration():
-    s = hrc_asp.solve(AIRPLANE)
-    ref = brute_force(AIRPLANE)
+def test_airplane_agrees_with_brute_force_and_enumeration(airplane):
+    s = hrc_asp.solve(airplane)
+    ref = brute_force(airplane)
     assert s.sequences == ref["count"]
     assert s.mean_time == pytest.approx(ref["mean"])
     assert [list(x) for x in s.optimal_sequences] == [list(x) for x in ref["optimal"]]
     assert s.wanted_sequences == ref["wanted"]
-    listed = list(enumerate_sequences(AIRPLANE))
+    listed = list(enumerate_sequences(airplane))
     assert len(listed) == 3360
     assert {ids: t for ids, t, _ in listed} == pytest.approx(ref["times"])
     assert sum(unwanted for *_, unwanted in listed) == 3360 - ref["wanted"]
 
 
-def test_optimal_sequence_listing_is_capped_but_count_is_exact():
-    s = hrc_asp.solve(AIRPLANE, max_sequences=3)
+def test_optimal_sequence_listing_is_capped_but_count_is_exact(airplane):
+    s = hrc_asp.solve(airplane, max_sequences=3)
     assert len(s.optimal_sequences) == 3 and s.optimal_count == 12
 
 
@@ -100,11 +98,11 @@ def test_optimum_bounds_every_sampled_sequence_and_is_attained(problem, seed):
             assert s.best_wanted_time <= mdp.deterministic_time + 1e-9
 
 
-def test_preference_kinds_in_the_wanted_optimum():
+def test_preference_kinds_in_the_wanted_optimum(airplane):
     # Rules that rule out the unconstrained optima: the best wanted time must get worse and
     # agree with brute force for each kind.
     for rule in (AdjacentRule(7, 1), BeforeRule(7, 8), PositionRule(7, 1)):
-        problem = AIRPLANE.replace(preferences=(rule,))
+        problem = airplane.replace(preferences=(rule,))
         s = hrc_asp.solve(problem)
         ref = brute_force(problem)
         assert s.best_wanted_time == pytest.approx(ref["best_wanted"])
@@ -112,10 +110,10 @@ def test_preference_kinds_in_the_wanted_optimum():
         assert not problem.is_unwanted(s.best_wanted_sequence)
 
 
-def test_unsatisfiable_preferences_leave_no_wanted_sequence():
+def test_unsatisfiable_preferences_leave_no_wanted_sequence(airplane):
     # Task 7 may be first or not; forbidding both positions 1..8 leaves nothing.
     rules = tuple(PositionRule(7, p) for p in range(1, 9))
-    problem = AIRPLANE.replace(preferences=rules)
+    problem = airplane.replace(preferences=rules)
     assert not has_wanted_sequence(problem)
     s = hrc_asp.solve(problem)
     assert s.wanted_sequences == 0 and s.unwanted_fraction == 1.0

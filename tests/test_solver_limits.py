@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tracemalloc
 from decimal import Decimal
 from fractions import Fraction
 
@@ -90,16 +89,12 @@ def test_55_task_problem_has_the_right_state_count(monkeypatch):
     assert s.max_time == pytest.approx(max(times.values()))
 
 
-def test_unconstrained_25_tasks_are_refused_at_once_with_little_memory(tmp_path, capsys):
+def test_unconstrained_25_tasks_are_refused_at_once_with_little_memory(tmp_path, capsys,
+                                                                      peak_memory):
     problem = hrc_asp.generate(25, 0, edge_probability=0.0)
-    tracemalloc.start()
-    try:
-        with pytest.raises(SolverLimitError) as caught:
-            hrc_asp.solve(problem)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    assert peak < 20 * 2**20  # refused before any layer is built
+    with peak_memory() as peak, pytest.raises(SolverLimitError) as caught:
+        hrc_asp.solve(problem)
+    assert peak.bytes < 20 * 2**20  # refused before any layer is built
     message = str(caught.value)
     assert "\n" not in message
     assert "25 tasks" in message and f"{limits.MAX_LAYER_STATES:,}" in message
@@ -149,12 +144,11 @@ def test_a_layer_too_large_is_refused_before_its_states_are_allocated(monkeypatc
             f"(limit {limit:,})") in message
 
 
-def test_sorting_on_two_columns_gives_the_same_solutions(monkeypatch):
+def test_sorting_on_two_columns_gives_the_same_solutions(monkeypatch, airplane):
     # Near 60 tasks the (done, memory) keys do not fit one int64 and the layers are sorted on
     # both columns; that path must agree with the packed one on problems of every kind.
     problems = [hrc_asp.generate(9, seed, n_preferences=3) for seed in range(6)]
-    problems.append(hrc_asp.load_problem("airplane").replace(
-        preferences=(AdjacentRule(7, 1), PositionRule(7, 1))))
+    problems.append(airplane.replace(preferences=(AdjacentRule(7, 1), PositionRule(7, 1))))
     packed = [hrc_asp.solve(p) for p in problems]
     init = solver._DynamicProgram.__init__
 
@@ -296,16 +290,12 @@ def test_solver_is_exact_on_decimal_times(problem):
         assert s.best_wanted_time is None and s.best_wanted_sequence is None
 
 
-def test_wide_time_range_solves_fast_and_small():
+def test_wide_time_range_solves_fast_and_small(peak_memory):
     problem = AssemblyProblem("wide", (Task(1, "a", 0.5, 1), Task(2, "b", 1e9, 1)), 0.0)
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         s = hrc_asp.solve(problem)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
     assert (s.sequences, s.optimal_time) == (2, 1e9 + 0.5)
-    assert peak < 2**20
+    assert peak.bytes < 2**20
 
 
 # ---------------------------------------------------------------------- the memory estimate
@@ -338,29 +328,21 @@ def test_estimate_counts_the_dp_states(n, seed, p, k):
         assert estimate.states <= 1.2 * sum(real) + 10
 
 
-def test_estimate_bytes_are_close_to_the_measured_peak():
+def test_estimate_bytes_are_close_to_the_measured_peak(peak_memory):
     problem = hrc_asp.generate(16, 5, edge_probability=0.05, n_preferences=3)
     estimate = limits.estimate_dp(problem)
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         hrc_asp.solve(problem)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    assert 0.9 * peak <= estimate.bytes <= 1.5 * peak
+    assert 0.9 * peak.bytes <= estimate.bytes <= 1.5 * peak.bytes
 
 
-def test_estimate_stops_early_and_small_when_over_the_budget():
+def test_estimate_stops_early_and_small_when_over_the_budget(peak_memory):
     problem = hrc_asp.generate(30, 1, edge_probability=0.05)
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         estimate = limits.estimate_dp(problem, 64 * 2**20)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
     assert not estimate.fits and not estimate.complete
     assert estimate.bytes > 64 * 2**20 and "64.0 MiB" in estimate.reason
-    assert peak < 16 * 2**20
+    assert peak.bytes < 16 * 2**20
     with pytest.raises(SolverLimitError, match="memory limit"):
         hrc_asp.solve(problem, memory_limit=64 * 2**20)
 

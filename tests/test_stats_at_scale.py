@@ -13,8 +13,6 @@ from hrc_asp.errors import ConfigurationError
 from hrc_asp.problem.io import problem_to_toml
 from hrc_asp.solver import sample_stats
 
-AIRPLANE = hrc_asp.load_problem("airplane")
-
 
 def run(capsys, *argv):
     code = cli_main(list(argv))
@@ -22,15 +20,15 @@ def run(capsys, *argv):
     return code, out, err
 
 
-def test_knuth_estimate_is_near_the_exact_statistics():
-    exact = hrc_asp.solve(AIRPLANE)
-    s = sample_stats(AIRPLANE, 3000, seed=1)
+def test_knuth_estimate_is_near_the_exact_statistics(airplane):
+    exact = hrc_asp.solve(airplane)
+    s = sample_stats(airplane, 3000, seed=1)
     assert abs(s.sequences - exact.sequences) < 4 * s.sequences_standard_error
     assert s.mean_time == pytest.approx(exact.mean_time, abs=0.3)
     assert s.unwanted_fraction == pytest.approx(exact.unwanted_fraction, abs=0.05)
     assert exact.min_time <= s.sampled_min_time <= s.sampled_max_time <= exact.max_time
-    assert sample_stats(AIRPLANE, 50, seed=1) == sample_stats(AIRPLANE, 50, seed=1)
-    assert sample_stats(AIRPLANE, 50, seed=1) != sample_stats(AIRPLANE, 50, seed=2)
+    assert sample_stats(airplane, 50, seed=1) == sample_stats(airplane, 50, seed=1)
+    assert sample_stats(airplane, 50, seed=1) != sample_stats(airplane, 50, seed=2)
 
 
 def test_a_chain_has_exactly_one_sequence_in_every_sample():
@@ -48,9 +46,9 @@ def test_counts_beyond_a_float_are_given_as_a_power_of_ten():
     assert math.isfinite(s.mean_time) and s.unwanted_fraction == 0.0
 
 
-def test_bad_sample_counts_are_refused():
+def test_bad_sample_counts_are_refused(airplane):
     with pytest.raises(ConfigurationError, match="samples"):
-        sample_stats(AIRPLANE, 0)
+        sample_stats(airplane, 0)
 
 
 @pytest.fixture

@@ -14,8 +14,6 @@ from hrc_asp.mdp.assembly import AssemblyMDP
 from hrc_asp.problem.times import SetupAttribute, TaskTimes
 from hrc_asp.solver.dp import solve
 
-AIRPLANE = hrc_asp.load_problem("airplane")
-
 
 def sequences(problem):
     """Every feasible sequence of action indices (small problems only)."""
@@ -34,25 +32,25 @@ def sequence_time(times: TaskTimes, order) -> float:
     return total
 
 
-def test_the_problem_task_time_is_the_rule():
+def test_the_problem_task_time_is_the_rule(airplane):
     rng = np.random.default_rng(0)
-    times = AIRPLANE.times
-    assert times.setup_of == tuple(sorted(set(AIRPLANE.tools)).index(t) + 1
-                                   for t in AIRPLANE.tools)
+    times = airplane.times
+    assert times.setup_of == tuple(sorted(set(airplane.tools)).index(t) + 1
+                                   for t in airplane.tools)
     for _ in range(200):
         a, done = int(rng.integers(8)), int(rng.integers(256))
-        tool = int(rng.integers(AIRPLANE.n_tools + 1))
-        assert AIRPLANE.task_time(a, done, tool) == times.time(a, done, (tool,))
-        expected = AIRPLANE.base_times[a] + sum(
-            AIRPLANE.correction_matrix[k, a] for k in range(8) if done >> k & 1)
-        if tool not in (0, AIRPLANE.tools[a]):
-            expected += AIRPLANE.tool_change_time
-        assert AIRPLANE.task_time(a, done, tool) == pytest.approx(expected)
+        tool = int(rng.integers(airplane.n_tools + 1))
+        assert airplane.task_time(a, done, tool) == times.time(a, done, (tool,))
+        expected = airplane.base_times[a] + sum(
+            airplane.correction_matrix[k, a] for k in range(8) if done >> k & 1)
+        if tool not in (0, airplane.tools[a]):
+            expected += airplane.tool_change_time
+        assert airplane.task_time(a, done, tool) == pytest.approx(expected)
     # The setup-time matrix: a change between tools, none from "nothing held".
     for s, held in enumerate(times.setups):
         for a in range(8):
-            changes = held[0] not in (0, AIRPLANE.tools[a])
-            assert times.setup_times[s, a] == (AIRPLANE.tool_change_time if changes else 0.0)
+            changes = held[0] not in (0, airplane.tools[a])
+            assert times.setup_times[s, a] == (airplane.tool_change_time if changes else 0.0)
 
 
 def with_direction(problem, change_time: float = 2.5):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
@@ -20,7 +21,6 @@ from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
 from hrc_asp.problem.parts import RobotSpec
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 IDX = AIRPLANE.index_of
 WAIT = AIRPLANE.n_tasks
 RATE, RECOVERY = 0.02, 0.05  # the fatigued human's defaults

@@ -29,7 +29,6 @@ from hrc_asp.policies.team.baselines import waiting_work
 from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
 torch.set_num_threads(1)
-AIRPLANE = hrc_asp.load_problem("airplane")
 #: A few gradient steps: the learning is not what is tested.
 TINY_PPO = {"n_steps": 32, "batch_size": 32, "n_epochs": 1, "net_arch": [8]}
 LEARNERS: dict[type[Learner], dict] = {
@@ -203,11 +202,11 @@ def test_team_ppo_telemetry_records_the_final_infos():
             assert makespans == [r.makespan for r in result.records]
 
 
-def test_the_greedy_robot_acts_from_its_observation_as_from_the_team():
+def test_the_greedy_robot_acts_from_its_observation_as_from_the_team(airplane):
     """The greedy robot's choice from the observation vector and mask is the rule on the
     team's own state: most waiting work, then the robot's quicker task, then the lower index."""
-    tail = waiting_work(AIRPLANE)
-    robot = GreedyRobotPolicy(AIRPLANE)
+    tail = waiting_work(airplane)
+    robot = GreedyRobotPolicy(airplane)
     for human_model, options in ((None, {}), ("fatigued-fast", OPTIONS)):
         env = hrc_assembly_v0.parallel_env(human_model=human_model, invalid_action="raise",
                                            **options)
@@ -232,8 +231,8 @@ def test_the_greedy_robot_acts_from_its_observation_as_from_the_team():
         assert decisions > 20
 
 
-def test_the_greedy_robot_reads_a_dict_observation_as_its_vector():
-    robot = GreedyRobotPolicy(AIRPLANE)
+def test_the_greedy_robot_reads_a_dict_observation_as_its_vector(airplane):
+    robot = GreedyRobotPolicy(airplane)
     env = RobotAssistEnv("airplane", invalid_action="raise", observation_format="dict")
     observation, info = env.reset(seed=0)
     done = False

@@ -370,7 +370,7 @@ def test_a_declared_capability_gets_the_pruning(dynamics):
     assert declared.actions == builtin.actions
 
 
-def test_the_command_line_json(capsys):
+def test_the_command_line_json(capsys, airplane):
     code = main(["solve", "airplane", "--team", "--human-model", "preference", "--json"])
     out, err = capsys.readouterr()
     assert code == 0 and err == ""
@@ -381,7 +381,7 @@ def test_the_command_line_json(capsys):
     assert doc["lower_bound"] == doc["makespan"] and doc["peak_fatigue"] == 0.0
     assert set(doc["schedule"]) == {"robot", "human"}
     ids = sorted(w[0] for works in doc["schedule"].values() for w in works)
-    assert ids == sorted(hrc_asp.load_problem("airplane").task_ids)
+    assert ids == sorted(airplane.task_ids)
     assert doc["makespan"] == max(w[2] for works in doc["schedule"].values() for w in works)
 
 

@@ -15,8 +15,6 @@ from hrc_asp.humans import make_human
 from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
 from hrc_asp.mdp.team import TeamAssembly
 
-AIRPLANE = hrc_asp.load_problem("airplane")
-
 
 def test_the_defaults_are_the_documented_dynamics():
     rules = TeamRules()
@@ -88,13 +86,13 @@ def test_a_spread_needs_stochastic_times(capsys):
     assert "--std-fraction applies with --stochastic only" in capsys.readouterr().err
 
 
-def test_the_team_takes_only_a_rules_value():
-    human = make_human("preference", AIRPLANE)
-    assert TeamAssembly(AIRPLANE, human).rules == TeamRules()
+def test_the_team_takes_only_a_rules_value(airplane):
+    human = make_human("preference", airplane)
+    assert TeamAssembly(airplane, human).rules == TeamRules()
     with pytest.raises(ConfigurationError, match="rules must be a TeamRules, got 'wait'"):
-        TeamAssembly(AIRPLANE, human, "wait")  # type: ignore[arg-type]
+        TeamAssembly(airplane, human, "wait")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="unexpected keyword argument 'stochastic'"):
-        TeamAssembly(AIRPLANE, human, stochastic=True)  # type: ignore[call-arg]
+        TeamAssembly(airplane, human, stochastic=True)  # type: ignore[call-arg]
 
 
 def test_the_reports_describe_the_rules():

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
@@ -28,7 +29,6 @@ from hrc_asp.policies.baselines import RandomPolicy
 from hrc_asp.policies.team import play_team_episode
 from hrc_asp.problem.parts import RobotSpec
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 _GENERATED = hrc_asp.generate(9, 3, n_tools=3)
 GENERATED = _GENERATED.replace(robot=RobotSpec(cannot_do=[_GENERATED.task_ids[2]]))
 PROBLEMS = {"airplane": AIRPLANE, "generated": GENERATED}

@@ -22,6 +22,7 @@ import torch
 from gymnasium import spaces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from problems import AIRPLANE
 
 import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
@@ -31,8 +32,6 @@ from hrc_asp.policies.saved import POLICY_FILE, WEIGHTS_FILE
 from hrc_asp.policies.team import load_team_policy, robot_policy
 from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 from hrc_asp.problem.io import problem_to_toml
-
-AIRPLANE = hrc_asp.load_problem("airplane")
 
 #: Tiny budgets: a few gradient steps each, so that the weights are not the initial ones.
 TINY: dict[str, dict] = {

@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from problems import AIRPLANE
 
-import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, AssemblySequenceEnv, hrc_assembly_v0
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.mdp.team import AGENTS
@@ -20,7 +20,6 @@ from hrc_asp.wrappers import (
     with_observation_format,
 )
 
-AIRPLANE = hrc_asp.load_problem("airplane")
 N = AIRPLANE.n_tasks
 
 
