@@ -701,3 +701,61 @@ def test_human_options_given_as_pairs_are_kept_sorted() -> None:
     with pytest.raises(ProblemError, match=r"^<memory>: human\.rate: is given twice$"):
         AssemblyProblem(name="p", tasks=(T1,), tool_change_time=1.0,
                         human=(("rate", 0.5), ("rate", "x")))
+
+
+# ----------------------------------------------------------------------------- team data
+
+def test_team_data_round_trips_and_defaults(airplane: AssemblyProblem) -> None:
+    text = hrc_asp.problem_to_toml(airplane)
+    again = hrc_asp.parse_problem(text)
+    assert again == airplane
+    assert airplane.robot_times[airplane.index_of[1]] == 15.0
+    assert airplane.ergonomic_loads[airplane.index_of[7]] == 0.7
+    assert airplane.robot_tool_change_time == 1.0
+    # A file without team data: the robot can do everything at the human's speed.
+    plain = airplane.without_team_data()
+    assert plain.robot_times == plain.base_times and all(plain.robot_can_do)
+    assert "[robot]" not in hrc_asp.problem_to_toml(plain)
+
+
+TEAM_MINIMAL = """
+[problem]
+name = "p"
+tool_change_time = 1.0
+[[tasks]]
+id = 1
+base_time = 2.0
+tool = 1
+{task}
+[[tasks]]
+id = 2
+base_time = 3.0
+tool = 1
+{extra}
+"""
+
+
+@pytest.mark.parametrize(("task", "extra", "message"), [
+    ("robot_time = -1.0", "", r"tasks\[0\] \(id 1\).robot_time: must be > 0"),
+    ("ergonomic_load = 1.5", "", r"ergonomic_load: must be between 0 and 1"),
+    ("ergonomic_load = -0.1", "", r"ergonomic_load: must be >= 0"),
+    ("ergonomic_load = 'high'", "", r"ergonomic_load: must be a number"),
+    ("", "[robot]\nspeed_factor = 0", r"robot.speed_factor: must be > 0"),
+    ("", "[robot]\ncannot_do = [3]", r"robot.cannot_do: refers to unknown task id 3"),
+    ("", "[robot]\ncannot_do = [1, 1]", r"robot.cannot_do: lists task 1 twice"),
+    ("", "[robot]\ncannot_do = 1", r"robot.cannot_do: must be a list"),
+    ("", "[robot]\ntool_change_time = -2", r"robot.tool_change_time: must be >= 0"),
+    ("", "[robot]\nspeed = 2", r"robot: unknown key 'speed'"),
+    ("", "[human]\nmodel = 'fatigued'\n[human.extra]\nx = 1", r"human.extra: must be a string"),
+])
+def test_malformed_team_data_is_rejected_with_its_place(task: str, extra: str,
+                                                        message: str) -> None:
+    with pytest.raises(ProblemError, match=message):
+        hrc_asp.parse_problem(TEAM_MINIMAL.format(task=task, extra=extra), "p.toml")
+
+
+def test_team_tables_must_be_tables() -> None:
+    for key in ("robot", "human"):
+        text = f"{key} = 3\n" + TEAM_MINIMAL.format(task="", extra="")
+        with pytest.raises(ProblemError, match=f"{key}: must be a table"):
+            hrc_asp.parse_problem(text, "p.toml")
