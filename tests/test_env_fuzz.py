@@ -12,6 +12,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -109,14 +110,13 @@ def test_assembly_sequence_env_under_fuzzed_actions(problem, mode, stochastic, h
         allowed = open_tasks(problem, done_ids(problem, before[0]))
         expect_error = (not is_index(action) or not 0 <= action < n
                         or (mode == "raise" and int(action) not in allowed))
-        try:
-            obs, reward, terminated, truncated, info = env.step(action)
-        except InvalidActionError:
+        if expect_error:
+            with pytest.raises(InvalidActionError):
+                env.step(action)
             event("refused")
-            assert expect_error, f"{action!r} was refused"
             assert (core.mdp.done_mask, core.mdp.sequence, core._steps) == before
             continue
-        assert not expect_error, f"{action!r} was taken"
+        obs, reward, terminated, truncated, info = env.step(action)
         steps += 1
         assert obs in env.observation_space and math.isfinite(reward)
         done = done_ids(problem, core.mdp.done_mask)
@@ -134,12 +134,8 @@ def test_assembly_sequence_env_under_fuzzed_actions(problem, mode, stochastic, h
         expected = set(range(n)) if ended else open_tasks(problem, done)
         assert set(np.flatnonzero(mask).tolist()) == expected, "mask = precedence rules"
     event("finished" if len(done) == n else "cut off")
-    value = draw_action(data, np.zeros(n, dtype=bool))
-    try:
-        env.step(value)
-        raise AssertionError("a step after the end worked")
-    except InvalidActionError:
-        pass
+    with pytest.raises(InvalidActionError):  # a step after the end
+        env.step(draw_action(data, np.zeros(n, dtype=bool)))
 
 
 # ---------------------------------------------------------------- the team, Parallel
@@ -184,14 +180,13 @@ def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic
         malformed = any(not is_index(a) or not 0 <= a <= n for a in sent.values())
         invalid = not malformed and any(
             not observations[agent]["action_mask"][int(a)] for agent, a in sent.items())
-        try:
-            observations, rewards, terms, truncs, _ = env.step(actions)
-        except InvalidActionError:
+        if malformed or (invalid and mode == "raise"):
+            with pytest.raises(InvalidActionError):
+                env.step(actions)
             event("refused")
-            assert malformed or (invalid and mode == "raise"), f"{actions!r} was refused"
             assert (team.clock, len(team.works), team.invalid_actions, env._steps) == before
             continue
-        assert not malformed and not (invalid and mode == "raise"), f"{actions!r} was taken"
+        observations, rewards, terms, truncs, _ = env.step(actions)
         steps += 1
         assert team.clock >= before[0]
         assert all(math.isfinite(r) for r in rewards.values())
@@ -209,12 +204,8 @@ def test_team_parallel_env_under_fuzzed_actions(problem, mode, model, stochastic
     if not any(env.team.invalid_actions.values()):
         assert steps <= n + env.team.conflicts, \
             "every step with valid actions ends with a completion, but for a lost pick"
-    after_end = {ROBOT: draw_action(data, np.ones(n + 1, dtype=bool))}
-    try:
-        env.step(after_end)
-        raise AssertionError("a step after the end worked")
-    except InvalidActionError:
-        pass
+    with pytest.raises(InvalidActionError):  # a step after the end
+        env.step({ROBOT: draw_action(data, np.ones(n + 1, dtype=bool))})
 
 
 # ---------------------------------------------------------------- RobotAssist-v0
@@ -244,15 +235,14 @@ def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic,
         action = draw_action(data, mask)
         malformed = not is_index(action) or not 0 <= action <= n
         invalid = not malformed and not mask[int(action)]
-        try:
-            obs, reward, terminated, truncated, info = env.step(action)
-        except InvalidActionError:
+        if malformed or (invalid and mode == "raise"):
+            with pytest.raises(InvalidActionError):
+                env.step(action)
             event("refused")
-            assert malformed or (invalid and mode == "raise"), f"{action!r} was refused"
             assert (team.clock, len(team.works), team.invalid_actions,
                     env._steps) == before
             continue
-        assert not malformed and not (invalid and mode == "raise"), f"{action!r} was taken"
+        obs, reward, terminated, truncated, info = env.step(action)
         assert obs in env.observation_space and math.isfinite(reward)
         assert env._steps <= max_steps
         finished = team.done_mask == problem.full_mask
@@ -263,8 +253,5 @@ def test_robot_assist_env_under_fuzzed_actions(problem, mode, model, stochastic,
     if not any(team.invalid_actions.values()):
         assert env._steps <= n + team.conflicts, \
             "every step with valid actions ends with a completion, but for a lost pick"
-    try:
+    with pytest.raises(InvalidActionError):  # a step after the end
         env.step(draw_action(data, np.ones(n + 1, dtype=bool)))
-        raise AssertionError("a step after the end worked")
-    except InvalidActionError:
-        pass

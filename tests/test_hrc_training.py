@@ -130,16 +130,18 @@ def test_play_quits_cleanly_and_runs_with_greedy_robot(airplane):
     (["play", "--human-model", "hrc_asp.humans:HumanModel"], "cannot be built"),
     (["hrc-study", "--human-option", "fatigue_rate=inf", "--human-model", "fatigued"],
      "must be a finite number"),
-    (["train-hrc", "robot", "--out", "x", "--human-option", "noequals"], None),
 ])
 def test_hrc_commands_reject_bad_input(argv, message, capsys):
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors
-        code = exc.code
-    assert code == 2
-    if message is not None:
-        assert message in capsys.readouterr().err
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_human_option_without_a_value_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as caught:  # argparse's own error
+        main(["train-hrc", "robot", "--out", "x", "--human-option", "noequals"])
+    assert caught.value.code == 2
+    assert "argument --human-option: expected KEY=VALUE, got 'noequals'" in \
+        capsys.readouterr().err
 
 
 def test_broken_saved_policies_are_clear_errors(tmp_path, capsys):

@@ -25,13 +25,30 @@ COMMANDS = ("validate", "stats", "solve", "generate", "reproduce", "train", "seq
 # ----------------------------------------------------------------------------- the package
 
 
-def test_every_name_in_all_is_importable() -> None:
+#: Public names of the package that are not its API: run when it is imported (their home,
+#: ``hrc_asp.envs``, exports them).
+NOT_EXPORTED = {"register_envs"}
+
+
+def test_all_is_the_packages_public_names() -> None:
     assert len(hrc_asp.__all__) == len(set(hrc_asp.__all__))
-    for name in hrc_asp.__all__:
-        assert getattr(hrc_asp, name) is not None, name
+    public = {name for name, value in vars(hrc_asp).items()
+              if not name.startswith("_") and not inspect.ismodule(value)}
+    assert set(hrc_asp.__all__) == public - NOT_EXPORTED
     namespace: dict[str, object] = {}
     exec("from hrc_asp import *", namespace)  # the star import users may write
-    assert set(hrc_asp.__all__) <= set(namespace)
+    assert set(namespace) - {"__builtins__"} == set(hrc_asp.__all__)
+
+
+@pytest.mark.parametrize("name", hrc_asp.__all__)
+def test_each_name_is_its_home_modules_documented_object(name: str) -> None:
+    value = getattr(hrc_asp, name)
+    home = sys.modules[value.__module__]
+    assert value.__module__.startswith("hrc_asp.") and home is not hrc_asp
+    assert getattr(home, value.__qualname__) is value
+    # its own docstring (a dataclass without one gets its signature, "Name(field, ...)")
+    doc = value.__dict__.get("__doc__") if isinstance(value, type) else value.__doc__
+    assert doc and doc.strip() and not doc.startswith(f"{name}("), name
 
 
 def test_load_problem_solve_and_generate() -> None:

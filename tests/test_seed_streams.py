@@ -4,7 +4,7 @@ Gymnasium's ``np_random`` for ``reset(seed=s)`` is the generator ``numpy.random.
 gives, so a learner seeded with the trial seed itself would draw the environment's numbers.
 These tests record the seed of every seeded reset and the initial state of every generator a
 learner creates, and check that no two of them coincide (that the same seed still repeats is
-``test_learners.py``'s).
+``test_learners.py``'s and ``test_team_learners.py``'s).
 """
 
 from __future__ import annotations
@@ -148,13 +148,6 @@ def test_joint_training_seeds_use_disjoint_env_copies(team_reset_seeds):
     assert not set(seeds3) & set(seeds4), (seeds3, seeds4)
     # and SB3's own seed (torch, NumPy, action space) is none of the copies' seeds
     assert model3.seed not in seeds3 and model4.seed not in seeds4
-
-
-def test_joint_training_same_seed_same_policy():
-    first = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
-    second = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
-    for a, b in zip(first.parameters(), second.parameters(), strict=True):
-        assert th.equal(a, b)
 
 
 def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):

@@ -82,7 +82,12 @@ def test_same_seed_same_records(learner, results):
     first = results[learner]
     assert first.algorithm == learner.name
     assert first.records and all(isinstance(r, TeamEpisodeRecord) for r in first.records)
-    assert learn(learner).records == first.records
+    again = learn(learner)
+    assert again.records == first.records
+    if learner in (RobotPPO, PairPPO):  # the same network too, not only the same log
+        for a, b in zip(first.policy.network.parameters(), again.policy.network.parameters(),
+                        strict=True):
+            assert torch.equal(a, b)
     assert learn(learner, seed=1).records != first.records
 
 
