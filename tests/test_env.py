@@ -22,10 +22,10 @@ def play(env: gym.Env, ids: list[int], seed: int | None = None):
     return result
 
 
-def test_make_with_problem_name_path_or_object(tmp_path):
+def test_make_with_problem_name_path_or_object(tmp_path, tiny_problem):
     path = tmp_path / "p.toml"
     path.write_text(hrc_asp.problem_to_toml(hrc_asp.generate(5, seed=2)))
-    for problem in ("airplane", str(path), hrc_asp.generate(4, seed=1)):
+    for problem in ("airplane", str(path), tiny_problem):
         env = gym.make(ASSEMBLY_SEQUENCE_ID, problem=problem)
         n = env.unwrapped.problem.n_tasks
         assert env.action_space == gym.spaces.Discrete(n)

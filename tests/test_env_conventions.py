@@ -17,7 +17,6 @@ from pettingzoo.test import (
 )
 from problems import AIRPLANE
 
-import hrc_asp
 from hrc_asp.envs import ASSEMBLY_SEQUENCE_ID, ROBOT_ASSIST_ID, hrc_assembly_v0
 from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv, make_assembly_sequence
 from hrc_asp.envs.robot_assist import RobotAssistEnv
@@ -332,7 +331,7 @@ def test_ansi_and_human_render_on_every_env(capsys):
 
 
 # ---------------------------------------------------------------- the small items
-def test_spec_max_episode_steps_without_a_time_limit_wrapper():
+def test_spec_max_episode_steps_without_a_time_limit_wrapper(tiny_problem):
     for env_id in GYM_IDS:
         env = gym.make(env_id)
         assert env.spec.max_episode_steps == 10 * N
@@ -340,8 +339,8 @@ def test_spec_max_episode_steps_without_a_time_limit_wrapper():
         while isinstance(wrapper, gym.Wrapper):
             assert not isinstance(wrapper, gym.wrappers.TimeLimit)
             wrapper = wrapper.env
-    small = hrc_asp.generate(5, seed=1)
-    assert gym.make(ASSEMBLY_SEQUENCE_ID, problem=small).spec.max_episode_steps == 50
+    assert tiny_problem.n_tasks == 3
+    assert gym.make(ASSEMBLY_SEQUENCE_ID, problem=tiny_problem).spec.max_episode_steps == 30
     assert gym.make(ASSEMBLY_SEQUENCE_ID, max_steps=12).spec.max_episode_steps == 12
     assert gym.make(ROBOT_ASSIST_ID, max_steps=12).spec.max_episode_steps == 12
 

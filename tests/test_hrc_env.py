@@ -17,7 +17,7 @@ from problems import AIRPLANE
 import hrc_asp
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.errors import InvalidActionError
+from hrc_asp.errors import ConfigurationError, InvalidActionError
 from hrc_asp.humans import make_human
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly, human_alone
@@ -134,7 +134,7 @@ def test_observation_identity_and_mask_agree_with_the_team():
     assert observations[ROBOT]["observation"][identity] == 0.0
 
 
-def test_human_model_instances_are_copied_and_checked():
+def test_human_model_instances_are_copied_and_checked(tiny_problem):
     human = make_human("fatigued", AIRPLANE)
     a = hrc_assembly_v0.parallel_env(human_model=human, invalid_action="raise")
     b = hrc_assembly_v0.parallel_env(human_model=human, invalid_action="raise")
@@ -142,11 +142,8 @@ def test_human_model_instances_are_copied_and_checked():
     b.reset(seed=0)
     a.step({ROBOT: IDX[1], HUMAN: IDX[7]})
     assert a.human.fatigue > 0 and b.human.fatigue == 0 and human.fatigue == 0
-    other = hrc_asp.generate(5, seed=1)
-    with pytest.raises(ValueError, match="another problem"):
-        hrc_assembly_v0.parallel_env(problem=other, human_model=human)
-    with pytest.raises(ValueError, match="robot can do none"):
-        RobotAssistEnv(AIRPLANE.replace(robot=RobotSpec(cannot_do=AIRPLANE.task_ids)))
+    with pytest.raises(ConfigurationError, match="another problem"):
+        hrc_assembly_v0.parallel_env(problem=tiny_problem, human_model=human)
 
 
 def test_state_matches_its_space():

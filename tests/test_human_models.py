@@ -17,7 +17,7 @@ from episodes import robot_assist_episode
 from problems import AIRPLANE
 
 from hrc_asp.envs import hrc_assembly_v0
-from hrc_asp.errors import ConfigurationError
+from hrc_asp.errors import ConfigurationError, PluginError
 from hrc_asp.humans import (
     ENTRY_POINT_GROUP,
     FATIGUE_PRESETS,
@@ -268,8 +268,9 @@ def test_registering_a_model_in_code():
 
     register_human_model("tireless-test", Tireless)
     assert get_human_model("tireless-test") is Tireless
-    with pytest.raises(TypeError, match="must subclass"):
-        register_human_model("bad", object)
+    for not_a_model in (object, dict):
+        with pytest.raises(PluginError, match="must subclass"):
+            register_human_model("not-a-model", not_a_model)
 
 
 @pytest.mark.parametrize(("spec", "message"), [

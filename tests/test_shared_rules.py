@@ -16,8 +16,8 @@ from hrc_asp import AssemblyMDP
 from hrc_asp.envs import AssemblySequenceEnv, hrc_assembly_v0
 from hrc_asp.envs.options import check_invalid_action, check_max_steps, check_render_mode
 from hrc_asp.envs.robot_assist import RobotAssistEnv
-from hrc_asp.errors import ConfigurationError, InvalidActionError, PluginError
-from hrc_asp.humans import make_human, register_human_model
+from hrc_asp.errors import ConfigurationError, InvalidActionError
+from hrc_asp.humans import make_human
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
@@ -197,22 +197,16 @@ def test_option_messages_name_the_choices():
     assert check_max_steps(None, 8) == 80 and type(check_max_steps(np.int64(9), 8)) is int
 
 
-def test_human_and_robot_options_are_configuration_errors():
+def test_human_and_robot_options_are_configuration_errors(tiny_problem):
     human = make_human("fatigued", AIRPLANE)
     with pytest.raises(ConfigurationError, match="human_options cannot be given"):
         hrc_assembly_v0.parallel_env(human_model=human, human_options={"slowdown": 0.1})
     with pytest.raises(ConfigurationError, match="another problem"):
-        RobotAssistEnv(hrc_asp.generate(5, seed=1), human_model=human)
+        RobotAssistEnv(tiny_problem, human_model=human)
     with pytest.raises(ConfigurationError, match="robot can do none"):
         RobotAssistEnv(AIRPLANE.replace(robot=RobotSpec(cannot_do=AIRPLANE.task_ids)))
-    with pytest.raises(ConfigurationError, match="unknown option 'speed'"):
-        make_human("fatigued", AIRPLANE, speed=2)
-    with pytest.raises(ConfigurationError, match="must be a finite number >= 0"):
-        make_human("fatigued", AIRPLANE, slowdown=-1)
     with pytest.raises(ConfigurationError, match="unknown human model 'nobody'"):
         hrc_assembly_v0.parallel_env(human_model="nobody")
-    with pytest.raises(PluginError, match="must subclass"):
-        register_human_model("not-a-model", dict)
 
 
 def test_unknown_agents_are_invalid_actions():
