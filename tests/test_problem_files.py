@@ -417,11 +417,12 @@ def test_parse_problem_names_the_source() -> None:
 # ----------------------------------------------------------------------------- valid files
 
 
-def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     airplane: AssemblyProblem) -> None:
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + AIRPLANE_TEXT.encode("utf-8"))
-    assert hrc_asp.load_problem(path) == hrc_asp.load_problem("airplane")
-    assert parse_problem("\ufeff" + AIRPLANE_TEXT) == hrc_asp.load_problem("airplane")
+    assert hrc_asp.load_problem(path) == airplane
+    assert parse_problem("\ufeff" + AIRPLANE_TEXT) == airplane
     assert main(["validate", str(path)]) == 0
     assert capsys.readouterr().out.startswith(f"{path}: valid (8 tasks")
     with pytest.raises(ProblemError, match=r"^bom: file is empty$"):
@@ -602,8 +603,7 @@ def test_round_trip_generated(n_tasks: int, seed: int) -> None:
     assert problem_to_toml(again) == problem_to_toml(problem)
 
 
-def test_round_trip_airplane() -> None:
-    airplane = hrc_asp.load_problem("airplane")
+def test_round_trip_airplane(airplane: AssemblyProblem) -> None:
     assert parse_problem(problem_to_toml(airplane)) == airplane
     changed = airplane.replace(first_pickup_is_change=True, description="",
                                preferences=(*airplane.preferences, PositionRule(7, 1),
@@ -701,3 +701,61 @@ def test_human_options_given_as_pairs_are_kept_sorted() -> None:
     with pytest.raises(ProblemError, match=r"^<memory>: human\.rate: is given twice$"):
         AssemblyProblem(name="p", tasks=(T1,), tool_change_time=1.0,
                         human=(("rate", 0.5), ("rate", "x")))
+
+
+# ----------------------------------------------------------------------------- team data
+
+def test_team_data_round_trips_and_defaults(airplane: AssemblyProblem) -> None:
+    text = hrc_asp.problem_to_toml(airplane)
+    again = hrc_asp.parse_problem(text)
+    assert again == airplane
+    assert airplane.robot_times[airplane.index_of[1]] == 15.0
+    assert airplane.ergonomic_loads[airplane.index_of[7]] == 0.7
+    assert airplane.robot_tool_change_time == 1.0
+    # A file without team data: the robot can do everything at the human's speed.
+    plain = airplane.without_team_data()
+    assert plain.robot_times == plain.base_times and all(plain.robot_can_do)
+    assert "[robot]" not in hrc_asp.problem_to_toml(plain)
+
+
+TEAM_MINIMAL = """
+[problem]
+name = "p"
+tool_change_time = 1.0
+[[tasks]]
+id = 1
+base_time = 2.0
+tool = 1
+{task}
+[[tasks]]
+id = 2
+base_time = 3.0
+tool = 1
+{extra}
+"""
+
+
+@pytest.mark.parametrize(("task", "extra", "message"), [
+    ("robot_time = -1.0", "", r"tasks\[0\] \(id 1\).robot_time: must be > 0"),
+    ("ergonomic_load = 1.5", "", r"ergonomic_load: must be between 0 and 1"),
+    ("ergonomic_load = -0.1", "", r"ergonomic_load: must be >= 0"),
+    ("ergonomic_load = 'high'", "", r"ergonomic_load: must be a number"),
+    ("", "[robot]\nspeed_factor = 0", r"robot.speed_factor: must be > 0"),
+    ("", "[robot]\ncannot_do = [3]", r"robot.cannot_do: refers to unknown task id 3"),
+    ("", "[robot]\ncannot_do = [1, 1]", r"robot.cannot_do: lists task 1 twice"),
+    ("", "[robot]\ncannot_do = 1", r"robot.cannot_do: must be a list"),
+    ("", "[robot]\ntool_change_time = -2", r"robot.tool_change_time: must be >= 0"),
+    ("", "[robot]\nspeed = 2", r"robot: unknown key 'speed'"),
+    ("", "[human]\nmodel = 'fatigued'\n[human.extra]\nx = 1", r"human.extra: must be a string"),
+])
+def test_malformed_team_data_is_rejected_with_its_place(task: str, extra: str,
+                                                        message: str) -> None:
+    with pytest.raises(ProblemError, match=message):
+        hrc_asp.parse_problem(TEAM_MINIMAL.format(task=task, extra=extra), "p.toml")
+
+
+def test_team_tables_must_be_tables() -> None:
+    for key in ("robot", "human"):
+        text = f"{key} = 3\n" + TEAM_MINIMAL.format(task="", extra="")
+        with pytest.raises(ProblemError, match=f"{key}: must be a table"):
+            hrc_asp.parse_problem(text, "p.toml")

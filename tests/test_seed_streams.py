@@ -4,7 +4,7 @@ Gymnasium's ``np_random`` for ``reset(seed=s)`` is the generator ``numpy.random.
 gives, so a learner seeded with the trial seed itself would draw the environment's numbers.
 These tests record the seed of every seeded reset and the initial state of every generator a
 learner creates, and check that no two of them coincide (that the same seed still repeats is
-``test_learners.py``'s).
+``test_learners.py``'s and ``test_team_learners.py``'s).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import pytest
 import torch as th
 from gymnasium.utils.seeding import np_random
 
-import hrc_asp
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
 from hrc_asp.envs.robot_assist import RobotAssistEnv
@@ -151,13 +150,6 @@ def test_joint_training_seeds_use_disjoint_env_copies(team_reset_seeds):
     assert model3.seed not in seeds3 and model4.seed not in seeds4
 
 
-def test_joint_training_same_seed_same_policy():
-    first = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
-    second = PairPPO("airplane", seed=3, **TINY_PPO).learn(steps=64).policy.network
-    for a, b in zip(first.parameters(), second.parameters(), strict=True):
-        assert th.equal(a, b)
-
-
 def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):
     seeds: list[int] = []
     original = RobotAssistEnv.reset
@@ -173,8 +165,8 @@ def test_robot_training_env_seed_is_not_sb3_seed(monkeypatch):
     assert env_words(seeds[0]) != env_words(model.seed)
 
 
-def test_random_robot_of_play_does_not_draw_the_environments_stream():
-    robot = robot_policy("random", hrc_asp.load_problem("airplane"), seed=5)
+def test_random_robot_of_play_does_not_draw_the_environments_stream(airplane):
+    robot = robot_policy("random", airplane, seed=5)
     env_words = np.random.default_rng(5).integers(0, 2**63, 4)
     assert not np.array_equal(robot.rng.integers(0, 2**63, 4), env_words)
 
