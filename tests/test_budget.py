@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from hrc_asp.cli import main
-from hrc_asp.experiments.metrics import (
+from hrc_asp.experiments.paper import read_trial
+from hrc_asp.experiments.paper.metrics import (
     BUDGET_WINDOW,
     BUDGETS,
     TrialLog,
@@ -17,8 +18,7 @@ from hrc_asp.experiments.metrics import (
     summarize_budgets,
     trial_budgets,
 )
-from hrc_asp.experiments.report import budget_csv, budget_table
-from hrc_asp.experiments.study import read_trial
+from hrc_asp.experiments.paper.report import budget_csv, budget_table
 
 
 def make_log(times, unwanted=(), unfinished=(), algorithm="qlearning", seed=0,
@@ -209,7 +209,7 @@ def test_a_budget_below_one_episode_is_refused():
 
 
 def test_budget_figure_of_uneven_synthetic_logs(tmp_path):
-    from hrc_asp.experiments.figures import budget_figure
+    from hrc_asp.experiments.paper.figures import budget_figure
 
     logs = [first_log(), make_log([11.0] * 10, algorithm="greedy", setting="stochastic"),
             make_log([11.0] * 50, unwanted=range(1, 51), algorithm="random")]

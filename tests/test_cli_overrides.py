@@ -11,8 +11,8 @@ import pytest
 from hrc_asp.cli import main
 from hrc_asp.cli.common import _hyperparameter
 from hrc_asp.errors import ConfigurationError
+from hrc_asp.experiments.paper import StudyConfig, run_study
 from hrc_asp.experiments.runner import trial_paths
-from hrc_asp.experiments.study import StudyConfig, run_study
 
 
 def policy_meta(folder):

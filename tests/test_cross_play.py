@@ -149,7 +149,7 @@ def test_the_report_has_the_three_matrices_and_the_command(study):
     assert report.count("| greedy robot (untrained) |") == 3
     assert "| H3 | `fatigued-slow` | held out |" in report
     # "--seeds 0-0": a lone number would be a count of seeds
-    assert ("hrc-asp hrc-study --cross-play --problem airplane --seeds 0-0 --robot-steps 64 "
+    assert ("hrc-asp cross-play --problem airplane --seeds 0-0 --robot-steps 64 "
             "--episodes 2 --train-human fatigued --train-human boltzmann-fatigued "
             "--heldout-human fatigued-slow") in report
 
@@ -187,7 +187,7 @@ def test_the_same_configuration_gives_the_same_matrix(study, tmp_path):
 
 def test_the_command_runs_a_cross_play_study(tmp_path, capsys):
     out = tmp_path / "cli"
-    assert main(["hrc-study", "--cross-play", "--seeds", "1", "--robot-steps", "64",
+    assert main(["cross-play", "--seeds", "1", "--robot-steps", "64",
                  "--episodes", "1", "--train-human", "fatigued-fast",
                  "--heldout-human", "boltzmann-fatigued:beta=0.3", "--out", str(out),
                  "--jobs", "1"]) == 0
@@ -201,28 +201,43 @@ def test_the_command_runs_a_cross_play_study(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["--cross-play", "--joint-steps", "10"], "--joint-steps does not apply to --cross-play"),
-    (["--cross-play", "--human-model", "fatigued"], "--human-model and --human-option do not"),
-    (["--train-human", "fatigued"], "are options of --cross-play"),
-    (["--cross-play", "--train-human", "fatigued:speed=2"],
+    (["--train-human", "fatigued:speed=2"],
      "human spec 'fatigued:speed=2': human model 'fatigued': unknown option 'speed'"),
-    (["--cross-play", "--heldout-human", "nobody"], "human spec 'nobody': unknown human model"),
+    (["--heldout-human", "nobody"], "human spec 'nobody': unknown human model"),
 ])
 def test_the_command_refuses_bad_input_in_one_line(argv, message, tmp_path, capsys):
-    assert main(["hrc-study", *argv, "--out", str(tmp_path / "x")]) == 2
+    assert main(["cross-play", *argv, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("hrc-asp: error: ") and message in err
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.parametrize("argv", [
+    ["cross-play", "--joint-steps", "10"],  # it trains robots only, no pair
+    ["cross-play", "--human-model", "fatigued"],  # the humans are --train/--heldout-human
+    ["cross-play", "--human-option", "beta=1"],
+    ["cross-play", "--cross-play"],
+    ["hrc-study", "--cross-play"],
+    ["hrc-study", "--train-human", "fatigued"],
+    ["hrc-study", "--heldout-human", "fatigued"],
+])
+def test_each_command_refuses_the_others_options(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as caught:
+        main([*argv, "--out", str(tmp_path / "x")])
+    assert caught.value.code == 2
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith(f"hrc-asp: error: unrecognized arguments: {argv[1]}")
+    assert not (tmp_path / "x").exists()
+
+
 def test_a_malformed_spec_on_the_command_line_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as caught:
-        main(["hrc-study", "--cross-play", "--train-human", "fatigued:beta=1,oops"])
+        main(["cross-play", "--train-human", "fatigued:beta=1,oops"])
     assert caught.value.code == 2
     assert "human spec 'fatigued:beta=1,oops'" in capsys.readouterr().err.splitlines()[-1]
 
 
-def test_the_study_without_cross_play_keeps_its_defaults(monkeypatch, tmp_path):
+def test_the_hrc_study_keeps_its_defaults(monkeypatch, tmp_path):
     seen = {}
 
     def fake_run(config, out, **kwargs):
@@ -245,7 +260,7 @@ def test_the_command_passes_the_team_rules_and_writes_them_into_the_report_comma
 
     monkeypatch.setattr("hrc_asp.cli.hrc_commands.run_cross_play", fake_run)
     monkeypatch.chdir(tmp_path)
-    assert main(["hrc-study", "--cross-play", "--conflict-rule", "wait",
+    assert main(["cross-play", "--conflict-rule", "wait",
                  "--fatigue-constraint", "--stochastic", "--train-human", "fatigued",
                  "--heldout-human", "fatigued-slow"]) == 2
     config = seen["config"]

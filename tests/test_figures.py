@@ -5,7 +5,7 @@ import tracemalloc
 import numpy as np
 
 import hrc_asp
-from hrc_asp.experiments.figures import distribution_figure, sequence_time_bins
+from hrc_asp.experiments.paper.figures import distribution_figure, sequence_time_bins
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.parts import Task
 from hrc_asp.solver import dp as solver

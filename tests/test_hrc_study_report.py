@@ -11,11 +11,11 @@ import pytest
 
 from hrc_asp.cli import main
 from hrc_asp.errors import ConfigurationError, StudyError
-from hrc_asp.experiments import hrc_study
-from hrc_asp.experiments.hrc_compare import compare_hrc_studies
-from hrc_asp.experiments.hrc_study import (
+from hrc_asp.experiments.teams import (
     METHODS,
     HRCStudyConfig,
+    compare_hrc_studies,
+    is_complete,
     run_hrc_study,
     study_optimum,
     write_hrc_report,
@@ -101,7 +101,7 @@ def test_the_constraint_reruns_and_compares(penalty, tmp_path, capsys):
     out = tmp_path / "constraint"
     shutil.copytree(clean, out)
     constrained = HRCStudyConfig(**TINY, rules=TeamRules(fatigue_constraint=True))
-    assert not hrc_study.is_complete(out, constrained, 0)
+    assert not is_complete(out, constrained, 0)
     facts = run_hrc_study(constrained, out, jobs=1)
     assert facts["ran"] == 1 and facts["config"]["fatigue_constraint"] is True
     write_hrc_report(out)

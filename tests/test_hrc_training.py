@@ -11,7 +11,7 @@ import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.cli.play import play
 from hrc_asp.envs import hrc_assembly_v0
-from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study, write_hrc_report
+from hrc_asp.experiments.teams import HRCStudyConfig, run_hrc_study, write_hrc_report
 from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.policies.baselines import RandomPolicy
 from hrc_asp.policies.team import GreedyRobotPolicy, load_team_policy, play_team_episode

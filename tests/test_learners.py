@@ -18,7 +18,7 @@ from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.envs.assembly_sequence import INVALID_ACTION_MODES
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.experiments.study import StudyConfig, Trial
+from hrc_asp.experiments.paper import StudyConfig, Trial
 from hrc_asp.policies import (
     LEARNERS,
     LOG_COLUMNS,

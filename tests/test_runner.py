@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 
 from hrc_asp.errors import ConfigurationError, HrcAspError, StudyError
-from hrc_asp.experiments import runner, study
-from hrc_asp.experiments.figures import sequence_time_bins
-from hrc_asp.experiments.hrc_study import HRCStudyConfig, write_hrc_report
-from hrc_asp.experiments.report import write_report
+from hrc_asp.experiments import paper, runner
+from hrc_asp.experiments.paper.figures import sequence_time_bins
+from hrc_asp.experiments.paper.report import write_report
 from hrc_asp.experiments.runner import (
     TrialOutput,
     is_complete,
@@ -24,6 +23,7 @@ from hrc_asp.experiments.runner import (
     signature_of,
     trial_paths,
 )
+from hrc_asp.experiments.teams import HRCStudyConfig, write_hrc_report
 
 PRODUCED: list[str] = []
 
@@ -131,9 +131,9 @@ def test_a_record_without_a_checksum_vouches_only_where_the_study_allows_it(tmp_
 
 
 @pytest.mark.parametrize("make", [
-    lambda: study.StudyConfig(settings=("windy",)),
-    lambda: study.StudyConfig(seeds=()),
-    lambda: study.StudyConfig(episodes=10),
+    lambda: paper.StudyConfig(settings=("windy",)),
+    lambda: paper.StudyConfig(seeds=()),
+    lambda: paper.StudyConfig(episodes=10),
     lambda: HRCStudyConfig(seeds=()),
     lambda: HRCStudyConfig(episodes=0),
     lambda: sequence_time_bins(np.array([])),

@@ -13,20 +13,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hrc_asp.cli import main, scale_commands
+from hrc_asp.cli import main
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments import scaling
-from hrc_asp.experiments.metrics import trial_metrics
+from hrc_asp.experiments.paper import read_trial
+from hrc_asp.experiments.paper.metrics import trial_metrics
 from hrc_asp.experiments.scaling import (
     ScalingConfig,
     problem_path,
-    reference_matches,
     reference_value,
+    references,
     run_scaling,
     size_folder,
 )
-from hrc_asp.experiments.scaling_report import write_scaling_report
-from hrc_asp.experiments.study import read_trial
+from hrc_asp.experiments.scaling.references import reference_matches
+from hrc_asp.experiments.scaling.report import write_scaling_report
 from hrc_asp.problem.io import load_problem
 from hrc_asp.solver import solve
 
@@ -169,8 +170,8 @@ def test_cpsat_reference_is_a_bound_and_the_report_says_so(tmp_path, monkeypatch
     # A 1 MB DP budget keeps the 6-task problem on the DP (about 3 kB) and sends the 24-task
     # one (about 9 MB) to CP-SAT. CP-SAT stops on a deterministic work limit, not the clock, so
     # any machine sees the same answer: a sequence (189.5) and a bound several percent below it.
-    monkeypatch.setattr(scaling, "solve_reference",
-                        functools.partial(scaling.solve_reference, deterministic_limit=0.2))
+    monkeypatch.setattr(references, "solve_reference",
+                        functools.partial(references.solve_reference, deterministic_limit=0.2))
     config = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6, 24), seeds=(0,),
                            episodes=100, time_limit=60, memory_limit=1_000_000, workers=1)
     out = tmp_path / "run"
@@ -265,7 +266,8 @@ def test_bad_arguments_are_usage_errors(argv, capsys, tmp_path):
 
 @pytest.mark.parametrize(("argv", "message"), [
     (["--learners", "greedy,nope"], "unknown algorithm 'nope'"),
-    (["--episodes", "50"], "episodes must be at least 100"),
+    (["--episodes", "50"], "episodes must be an integer of at least 100 (the report averages "
+                           "the last 100), got 50"),
     (["--address", "127.0.0.1:6379"], "an address is for the Ray backend only"),
     (["--set", "model-based.nope=1"], "unknown model-based hyperparameter 'nope'"),
     (["--set", "model-based.max_states=1.5"], "must be of the type of its default"),
@@ -284,7 +286,7 @@ def test_episode_caps_and_hyperparameters_reach_each_trial_and_its_signature(tmp
     config = ScalingConfig(learners=("greedy", "qlearning"), sizes=(6,), seeds=(0,),
                            episodes=150, max_episodes={"qlearning": 120, "dqn": 100},
                            hyperparameters={"qlearning": {"learning_rate": 0.05}})
-    scaling.write_problem(config, tmp_path, 6)  # a signature holds the problem
+    references.write_problem(config, tmp_path, 6)  # a signature holds the problem
     trials = {t.algorithm: t for t in config.trials(6, tmp_path)}
     assert trials["greedy"].episodes == 150 and trials["qlearning"].episodes == 120
     assert config.episodes_of("qlearning") == 120 and config.episodes_of("greedy") == 150
@@ -337,7 +339,7 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
 ])
 def test_max_episodes_changes_the_study_caps(argv, caps, monkeypatch, tmp_path):
     seen = {}
-    monkeypatch.setattr(scale_commands, "run_scaling",
+    monkeypatch.setattr(scaling, "run_scaling",
                         lambda config, *a, **k: seen.setdefault("config", config) and 1 / 0)
     with pytest.raises(ZeroDivisionError):
         main(["scale", *argv, "--out", str(tmp_path / "run")])
@@ -379,22 +381,22 @@ def test_unwanted_share_is_counted_or_estimated_and_reported(tiny_run, monkeypat
     for size in (6, 8):
         path = problem_path(tiny_run, size)
         counts = solve(load_problem(path))
-        share = scaling.unwanted_share(path)
+        share = references.unwanted_share(path)
         assert share == {"fraction": 1 - counts.wanted_sequences / counts.sequences,
                          "exact": True}
         assert f"| {size} | product\\-{size}\\-0 | {100 * share['fraction']:.2f} | dp |" in report
-    monkeypatch.setattr(scaling, "SHARE_EXACT_MEMORY", 1)  # the DP does not fit: sampled
+    monkeypatch.setattr(references, "SHARE_EXACT_MEMORY", 1)  # the DP does not fit: sampled
     path = problem_path(tiny_run, 8)
-    sampled = scaling.unwanted_share(path)
+    sampled = references.unwanted_share(path)
     assert sampled == {"fraction": sample_stats(load_problem(path), 2000, 0).unwanted_fraction,
                        "exact": False, "samples": 2000}
-    assert scaling.unwanted_share(path) == sampled  # seeded: the same every time
+    assert references.unwanted_share(path) == sampled  # seeded: the same every time
 
 
 def test_gap_figure_marks_rows_without_a_gap(tiny_run, tmp_path, monkeypatch):
     import dataclasses
 
-    from hrc_asp.experiments import scaling_report
+    from hrc_asp.experiments.scaling import report as scaling_report
 
     _, rows, _ = scaling_report.collect(tiny_run)
     blank = dataclasses.replace(rows[0], summary=dataclasses.replace(

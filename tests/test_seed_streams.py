@@ -181,8 +181,8 @@ def test_random_robot_of_play_does_not_draw_the_environments_stream():
 
 @pytest.mark.parametrize("seeds", [(-1,), (2**32,), (1.5,), (True,)])
 def test_studies_built_in_python_refuse_seeds_out_of_range(seeds):
-    from hrc_asp.experiments.hrc_study import HRCStudyConfig
-    from hrc_asp.experiments.study import StudyConfig
+    from hrc_asp.experiments.paper import StudyConfig
+    from hrc_asp.experiments.teams import HRCStudyConfig
 
     for config in (StudyConfig, HRCStudyConfig):
         with pytest.raises(ValueError, match="seed must be an integer from 0 to 4294967295"):

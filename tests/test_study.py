@@ -11,10 +11,10 @@ import pytest
 
 from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.experiments.metrics import moving_average, summarize, trial_metrics
-from hrc_asp.experiments.report import write_report
+from hrc_asp.experiments.paper import StudyConfig, run_study
+from hrc_asp.experiments.paper.metrics import moving_average, summarize, trial_metrics
+from hrc_asp.experiments.paper.report import write_report
 from hrc_asp.experiments.runner import signature_of, trial_paths
-from hrc_asp.experiments.study import StudyConfig, run_study
 from hrc_asp.policies import get_learner, load_policy, rollout
 from hrc_asp.policies.baselines import GreedyBaseline, RandomBaseline
 from hrc_asp.policies.qlearning import QLearning
@@ -76,7 +76,7 @@ def test_report_and_figures_from_a_tiny_study(tmp_path):
 
 
 def test_metrics_by_hand():
-    from hrc_asp.experiments.metrics import TrialLog
+    from hrc_asp.experiments.paper.metrics import TrialLog
 
     times = np.array([70.0] * 100 + [67.5] * 100 + [67.0] * 50)
     finished = np.ones(times.size, dtype=bool)

@@ -14,10 +14,10 @@ import pytest
 import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.errors import SolverLimitError
-from hrc_asp.experiments.metrics import TrialLog, summarize, trial_metrics
-from hrc_asp.experiments.report import markdown_table, summary_csv, write_report
+from hrc_asp.experiments.paper import StudyConfig, Trial, read_trials, run_study
+from hrc_asp.experiments.paper.metrics import TrialLog, summarize, trial_metrics
+from hrc_asp.experiments.paper.report import markdown_table, summary_csv, write_report
 from hrc_asp.experiments.runner import trial_paths
-from hrc_asp.experiments.study import StudyConfig, Trial, read_trials, run_study
 from hrc_asp.policies import get_learner
 from hrc_asp.problem.io import load_problem, problem_from_dict, problem_to_dict, problem_to_toml
 
@@ -188,7 +188,7 @@ def test_a_problem_too_large_for_the_solver_fails_before_any_trial(tmp_path, mon
         raise AssertionError("a trial started before the reference optimum was checked")
 
     monkeypatch.setattr("hrc_asp.solver.dp.solve", refuse)
-    monkeypatch.setattr("hrc_asp.experiments.study.run_trial", no_training)
+    monkeypatch.setattr("hrc_asp.experiments.paper.run.run_trial", no_training)
     config = StudyConfig(algorithms=("random",), settings=("deterministic",), seeds=(0,),
                          episodes=100, problem=str(path))
     with pytest.raises(SolverLimitError):
@@ -272,7 +272,7 @@ def test_a_hostile_problem_name_is_escaped_in_the_study_report(tmp_path):
 
 
 def test_hrc_report_escapes_a_hostile_problem_name(hrc_run):
-    from hrc_asp.experiments.hrc_study import write_hrc_report
+    from hrc_asp.experiments.teams import write_hrc_report
 
     _, out, _ = hrc_run
     text = write_hrc_report(out).read_text()
@@ -285,7 +285,7 @@ def test_hrc_report_escapes_a_hostile_problem_name(hrc_run):
 
 @pytest.fixture(scope="module")
 def hrc_run(tmp_path_factory):
-    from hrc_asp.experiments.hrc_study import HRCStudyConfig, run_hrc_study
+    from hrc_asp.experiments.teams import HRCStudyConfig, run_hrc_study
 
     folder = tmp_path_factory.mktemp("hrc")
     config = HRCStudyConfig(problem=str(hostile_problem(folder)), seeds=(0,), robot_steps=64,
@@ -306,7 +306,7 @@ def test_hrc_log_records_conflicts_and_its_checksum(hrc_run):
     import hashlib
     import json
 
-    from hrc_asp.experiments.hrc_study import METHODS, summarize_hrc
+    from hrc_asp.experiments.teams import METHODS, summarize_hrc
 
     _, out, _ = hrc_run
     with (out / "trials" / "seed00.csv").open(newline="") as handle:
@@ -321,49 +321,49 @@ def test_hrc_log_records_conflicts_and_its_checksum(hrc_run):
 
 
 def test_hrc_truncated_log_is_rerun(hrc_run, tmp_path, monkeypatch):
-    from hrc_asp.experiments import hrc_study
+    from hrc_asp.experiments import teams
 
     config, clean, _ = hrc_run
     out = hrc_copy(hrc_run, tmp_path)
-    assert hrc_study.is_complete(out, config, 0)
+    assert teams.is_complete(out, config, 0)
     log = out / "trials" / "seed00.csv"
     log.write_text("".join(log.read_text().splitlines(keepends=True)[:4]))
-    assert not hrc_study.is_complete(out, config, 0)
+    assert not teams.is_complete(out, config, 0)
     with pytest.warns(UserWarning, match="seed00.csv"):
-        assert hrc_study.read_results(out, (0,)) == []
+        assert teams.read_results(out, (0,)) == []
     rerun = []  # the rerun itself: a seed's trial is deterministic (test_hrc_training)
 
-    def run_seed(config, seed, out):
-        rerun.append(seed)
+    def run_seed(trial, out):
+        rerun.append(trial.seed)
         shutil.copytree(clean / "trials", out / "trials", dirs_exist_ok=True)
         return {}
 
-    monkeypatch.setattr(hrc_study, "run_seed", run_seed)
-    assert hrc_study.run_hrc_study(config, out, jobs=1)["ran"] == 1 and rerun == [0]
-    assert hrc_study.read_results(out, (0,)) == hrc_study.read_results(clean, (0,))
+    monkeypatch.setattr("hrc_asp.experiments.teams.run.run_seed", run_seed)
+    assert teams.run_hrc_study(config, out, jobs=1)["ran"] == 1 and rerun == [0]
+    assert teams.read_results(out, (0,)) == teams.read_results(clean, (0,))
 
 
 @pytest.mark.parametrize("damage", ["garbage", "foreign"])
 def test_hrc_garbage_or_foreign_files_are_not_trusted(hrc_run, tmp_path, damage):
-    from hrc_asp.experiments import hrc_study
+    from hrc_asp.experiments import teams
 
     config, clean, _ = hrc_run
     out = hrc_copy(hrc_run, tmp_path)
     if damage == "garbage":
         (out / "trials" / "seed00.csv").write_bytes(b"\x00\xff garbage,\"x\n")
-        assert not hrc_study.is_complete(out, config, 0)
+        assert not teams.is_complete(out, config, 0)
         with pytest.warns(UserWarning, match="seed00.csv"):
-            assert hrc_study.read_results(out, (0,)) == []
+            assert teams.read_results(out, (0,)) == []
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # one line: the error names what it left out
             with pytest.raises(ValueError, match=r"no HRC trial results.*ignored 1 .*seed00\.csv"):
-                hrc_study.write_hrc_report(out)
+                teams.write_hrc_report(out)
     else:
         (out / "trials" / "seed01.csv").write_text("a,b\n1,2\n")  # no record of its own
         (out / "trials" / "seed02.json").write_text("[1]")
         (out / "trials" / "notes.csv").write_text("x\n")
-        assert hrc_study.is_complete(out, config, 0)
+        assert teams.is_complete(out, config, 0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            rows = hrc_study.read_results(out, (0, 1, 2))
-        assert rows == hrc_study.read_results(clean, (0,))
+            rows = teams.read_results(out, (0, 1, 2))
+        assert rows == teams.read_results(clean, (0,))

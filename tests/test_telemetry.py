@@ -12,7 +12,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from hrc_asp.cli import main
 from hrc_asp.envs import AssemblySequenceEnv
-from hrc_asp.experiments.study import StudyConfig, Trial, run_study
+from hrc_asp.experiments.paper import StudyConfig, Trial, run_study
 from hrc_asp.policies import get_learner
 from hrc_asp.policies import telemetry as telemetry_module
 from hrc_asp.policies.base import logged_env

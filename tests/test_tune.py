@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -21,18 +22,17 @@ from hrc_asp.experiments.tuning import (
     TuneConfig,
     evaluate,
     run_tune,
-    seeds_text,
 )
 from hrc_asp.policies import get_learner, learner_names
 from hrc_asp.policies.search_space import search_file, search_space, tunable_names
+from hrc_asp.seeding import seeds_text
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 TINY = TuneConfig("qlearning", episodes=50, seeds=(0, 1), trials=3, seed=7)
 
 
 def _with_trials(config: TuneConfig, trials: int) -> TuneConfig:
-    return TuneConfig(config.algorithm, config.problem, config.stochastic, config.episodes,
-                      config.seeds, trials, config.seed)
+    return dataclasses.replace(config, trials=trials)
 
 
 def _search_file(tmp_path: Path, body: str) -> Path:
@@ -137,13 +137,13 @@ def test_a_rerun_resumes_and_an_interrupted_trial_is_run_again(tmp_path: Path,
     storage = JournalStorage(JournalFileBackend(str(resumed / STUDY_FILE)))
     optuna.load_study(study_name=TINY.study_name, storage=storage).ask()
     # A trial interrupted with Ctrl-C is marked failed by Optuna.
-    import hrc_asp.experiments.tuning as tuning
+    from hrc_asp.experiments.tuning import run as tuning_run
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     with monkeypatch.context() as patch:
-        patch.setattr(tuning, "evaluate", interrupted)
+        patch.setattr(tuning_run, "evaluate", interrupted)
         with pytest.raises(KeyboardInterrupt):
             run_tune(TINY, resumed)
     result = run_tune(TINY, resumed)
@@ -176,12 +176,12 @@ def test_another_study_in_the_same_folder_is_refused(tmp_path: Path) -> None:
 
 def test_the_command_reports_a_broken_trial_and_goes_on(tmp_path: Path, monkeypatch,
                                                         capsys) -> None:
-    import hrc_asp.experiments.tuning as tuning
+    from hrc_asp.experiments.tuning import run as tuning_run
 
     def broken(config, hyperparameters, optimum):
         raise ValueError("loss is NaN")
 
-    monkeypatch.setattr(tuning, "evaluate", broken)
+    monkeypatch.setattr(tuning_run, "evaluate", broken)
     out = tmp_path / "run"
     assert main(["tune", "qlearning", "--episodes", "10", "--seeds", "0-0", "--trials", "2",
                  "--out", str(out)]) == 0
@@ -194,10 +194,10 @@ def test_the_command_reports_a_broken_trial_and_goes_on(tmp_path: Path, monkeypa
 
 def test_a_trial_whose_training_breaks_is_scored_worst_and_the_study_goes_on(
         tmp_path: Path, monkeypatch) -> None:
-    import hrc_asp.experiments.tuning as tuning
+    from hrc_asp.experiments.tuning import run as tuning_run
 
     calls = []
-    real = tuning.evaluate
+    real = tuning_run.evaluate
 
     def diverging_first(config, hyperparameters, optimum):
         calls.append(hyperparameters["learning_rate"])
@@ -205,7 +205,7 @@ def test_a_trial_whose_training_breaks_is_scored_worst_and_the_study_goes_on(
             raise ValueError("loss is NaN")
         return real(config, hyperparameters, optimum)
 
-    monkeypatch.setattr(tuning, "evaluate", diverging_first)
+    monkeypatch.setattr(tuning_run, "evaluate", diverging_first)
     result = run_tune(_with_trials(TINY, 2), tmp_path)
     assert (result.complete, result.ran) == (2, 2) and len(set(calls)) == 2
     storage = JournalStorage(JournalFileBackend(str(tmp_path / STUDY_FILE)))

@@ -2,9 +2,9 @@
 
 :mod:`~hrc_asp.cli.problem_commands` (``validate``, ``stats``, ``solve``, ``generate``),
 :mod:`~hrc_asp.cli.study_commands` (``reproduce``, ``train``, ``sequence``, ``plot``),
-:mod:`~hrc_asp.cli.scale_commands` (``scale``) and
-:mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``play``) and
-:mod:`~hrc_asp.cli.tune_commands` (``tune``); what they share is in
+:mod:`~hrc_asp.cli.scale_commands` (``scale``),
+:mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``cross-play``, ``hrc-compare``,
+``play``) and :mod:`~hrc_asp.cli.tune_commands` (``tune``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
 written, or standard output closed by its reader), 2 bad input, 130 interrupted.
 """

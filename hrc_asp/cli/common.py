@@ -25,7 +25,7 @@ from hrc_asp.humans.registry import option_value
 from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
-from hrc_asp.seeding import MAX_SEED
+from hrc_asp.seeding import MAX_SEED, seeds_text
 
 EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argparse uses 2 too)
 MAX_SEEDS = 10_000  # seeds in one --seeds list
@@ -42,9 +42,20 @@ def limit_threads(threads: int) -> None:
     threadpool_limits(limits=threads)
 
 
-def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--backend local|ray`` and ``--address ADDR`` to a study command's parser (check
-    them with :func:`check_backend_arguments`)."""
+def add_command(commands: Any, name: str, run: Callable[[argparse.Namespace], int],
+                **kwargs: Any) -> argparse.ArgumentParser:
+    """Add the sub-command ``name`` (``kwargs``: ``help``, ``description``, as for
+    ``add_parser``) that ``run(args)`` carries out; return its parser."""
+    parser = commands.add_parser(name, **kwargs)
+    parser.set_defaults(run=run)
+    return parser
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add where a study command's trials run: ``--jobs N``, ``--backend local|ray`` and
+    ``--address ADDR`` (check the last two with :func:`check_backend_arguments`)."""
+    parser.add_argument("--jobs", type=_positive_int, default=None,
+                        help="parallel workers (default: one per core)")
     parser.add_argument("--backend", choices=BACKENDS, default="local",
                         help="where the trials run: a local process pool (default) or Ray "
                              "(pip install 'hrc-asp[ray]'); --jobs bounds the trials in "
@@ -99,6 +110,46 @@ def team_rule_options_given(args: argparse.Namespace) -> list[str]:
     return [option for option, given in (("--conflict-rule", args.conflict_rule is not None),
                                          ("--fatigue-constraint", args.fatigue_constraint))
             if given]
+
+
+def add_human_arguments(parser: argparse.ArgumentParser, scope: str = "") -> None:
+    """Add ``--human-model MODEL`` and ``--human-option KEY=VALUE`` (repeatable) to a team
+    command's parser; ``scope`` begins each help text (``"with --team: "``)."""
+    parser.add_argument("--human-model", default=None, metavar="MODEL",
+                        help=f"{scope}a registered human model (preference, fatigued, "
+                             "fatigued-fast, fatigued-slow, fatigued-slow-recovery, "
+                             "fatigued-fast-recovery, boltzmann, boltzmann-fatigued, adaptive, "
+                             "randomized, or an installed plug-in) or module:Class (default: "
+                             "the problem's [human] model)")
+    parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
+                        help=f"{scope}a parameter of the human model (repeatable)")
+
+
+def add_seeds_argument(parser: argparse.ArgumentParser, default: tuple[int, ...] | None,
+                       what: str = "", shown: str | None = None) -> None:
+    """Add ``--seeds`` (see :func:`_seeds`): ``what`` begins the help (what the seeds are for),
+    ``shown`` is the default as the help gives it (default: the count of seeds ``0..n-1``, or
+    the seeds as ``--seeds`` takes them)."""
+    if shown is None and default is not None:
+        shown = str(len(default)) if default == tuple(range(len(default))) else \
+            seeds_text(default)
+    parser.add_argument("--seeds", type=_seeds, default=default,
+                        help=(f"{what}: " if what else "") + "a count (5), a list (1,3,7) or a "
+                             f"range (2-6) of seeds; at most {MAX_SEEDS} seeds, each 0 to "
+                             f"{MAX_SEED}" + ("" if shown is None else f" (default: {shown})"))
+
+
+def add_training_arguments(parser: argparse.ArgumentParser, layout: str) -> None:
+    """Add what every command that trains and saves one policy takes: ``--seed``,
+    ``--threads``, ``--out`` (required), the hyperparameters
+    (:func:`add_hyperparameter_arguments`) and ``--tensorboard`` (events under
+    ``DIR/layout``)."""
+    parser.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
+    parser.add_argument("--threads", type=_positive_int, default=1,
+                        help="torch and BLAS threads (default: 1)")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
+    add_hyperparameter_arguments(parser)
+    add_tensorboard_argument(parser, layout)
 
 
 def problem_help() -> str:

@@ -12,11 +12,12 @@ from hrc_asp.cli.common import (
     SEED_HELP,
     _bounded_int,
     _memory_size,
-    _option,
     _positive_int,
     _probability,
     _seconds,
     _seed,
+    add_command,
+    add_human_arguments,
     add_team_rule_arguments,
     team_rule_options_given,
     team_rules,
@@ -187,42 +188,40 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
     :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
     :param problem_help: the help text of a problem argument
     """
-    validate = commands.add_parser("validate", help="check a problem file",
-                                   description="Check a problem file; exit 2 if it is invalid.")
-    validate.add_argument("file", help="the TOML problem file")
-    validate.set_defaults(run=_cmd_validate)
+    def problem_arguments(parser: argparse.ArgumentParser, memory_help: str) -> None:
+        parser.add_argument("problem", help=problem_help)
+        parser.add_argument("--json", action="store_true", help="print one JSON document")
+        parser.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
+                            help=memory_help)
 
-    stats = commands.add_parser(
-        "stats", help="exact statistics of all sequences",
+    validate = add_command(commands, "validate", _cmd_validate, help="check a problem file",
+                           description="Check a problem file; exit 2 if it is invalid.")
+    validate.add_argument("file", help="the TOML problem file")
+
+    stats = add_command(
+        commands, "stats", _cmd_stats, help="exact statistics of all sequences",
         description="Count all feasible sequences and give their min/mean/max time, the optimal "
                     "sequences, the unwanted fraction and the best wanted sequence "
                     "(deterministic times, exact dynamic programming).")
-    stats.add_argument("problem", help=problem_help)
-    stats.add_argument("--json", action="store_true", help="print one JSON document")
+    problem_arguments(stats, "memory budget of the exact DP, e.g. 512MiB or 4GiB, estimated "
+                             "before it runs; over it, stats refuses (default: 2GiB)")
     stats.add_argument("--max-sequences", type=_positive_int, default=100,
                        help="list at most this many optimal sequences (default: 100)")
-    stats.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
-                       help="memory budget of the exact DP, e.g. 512MiB or 4GiB, estimated "
-                            "before it runs; over it, stats refuses (default: 2GiB)")
     stats.add_argument("--samples", type=_positive_int, default=None,
                        help="when the exact DP does not fit: estimates from this many random "
                             "sequences (Knuth's estimator of the count), labelled as such")
     stats.add_argument("--seed", type=_seed, default=0, help="seed of --samples (default: 0)")
-    stats.set_defaults(run=_cmd_stats)
 
-    solve_cmd = commands.add_parser(
-        "solve", help="the best wanted sequence",
+    solve_cmd = add_command(
+        commands, "solve", _cmd_solve, help="the best wanted sequence",
         description="The fastest sequence that breaks no preference rule: by the exact DP when "
                     "its memory estimate fits --memory-limit, otherwise by CP-SAT within "
                     "--time-limit, which proves a lower bound (optimal when it meets the time). "
                     "The JSON answer holds time, sequence, optimal, lower_bound, method, "
                     "status, gap and wanted_sequences (null from CP-SAT).")
-    solve_cmd.add_argument("problem", help=problem_help)
-    solve_cmd.add_argument("--json", action="store_true", help="print one JSON document")
+    problem_arguments(solve_cmd, "memory budget of the DP, e.g. 512MiB or 4GiB (default: 2GiB)")
     solve_cmd.add_argument("--method", choices=METHODS, default="auto",
                            help="auto (default): DP if it fits the memory limit, else CP-SAT")
-    solve_cmd.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
-                           help="memory budget of the DP, e.g. 512MiB or 4GiB (default: 2GiB)")
     solve_cmd.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT,
                            help=f"CP-SAT's time limit in seconds (default: "
                                 f"{DEFAULT_TIME_LIMIT:g})")
@@ -237,16 +236,11 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                                 "The JSON answer holds makespan, schedule, optimal, lower_bound, "
                                 "unwanted, peak_fatigue, nodes, wall_time_s, human_model and "
                                 "actions")
-    solve_cmd.add_argument("--human-model", default=None, metavar="MODEL",
-                           help="with --team: a registered human model or module:Class "
-                                "(default: the problem's [human] model)")
-    solve_cmd.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
-                           help="with --team: a parameter of the human model (repeatable)")
+    add_human_arguments(solve_cmd, scope="with --team: ")
     add_team_rule_arguments(solve_cmd, stochastic=False, scope="with --team: ")
-    solve_cmd.set_defaults(run=_cmd_solve)
 
-    gen = commands.add_parser(
-        "generate", help="a random problem as TOML",
+    gen = add_command(
+        commands, "generate", _cmd_generate, help="a random problem as TOML",
         description="Print a random, valid problem file; the same seed gives the same file. "
                     "--structure random: a random precedence DAG; --structure product: "
                     "sub-assemblies as in-trees joined into one final assembly task, as a "
@@ -274,4 +268,3 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                      help=f"number of preference rules to try, 0 to {MAX_PREFERENCES} "
                           "(default: 2)")
     gen.add_argument("--out", type=Path, default=None, help="write here instead of stdout")
-    gen.set_defaults(run=_cmd_generate)

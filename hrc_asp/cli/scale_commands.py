@@ -9,32 +9,21 @@ from typing import Any
 from tqdm import tqdm
 
 from hrc_asp.cli.common import (
-    MAX_SEED,
-    MAX_SEEDS,
     _bounded_int,
     _memory_size,
     _names,
     _positive_int,
     _seconds,
     _seed,
-    _seeds,
-    add_backend_arguments,
+    add_command,
+    add_run_arguments,
+    add_seeds_argument,
     check_backend_arguments,
     limit_threads,
     toml_value,
 )
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.experiments.scaling import (
-    DEFAULT_TIME_LIMIT,
-    HYPERPARAMETERS,
-    LEARNERS,
-    MAX_EPISODES,
-    MAX_SIZE,
-    MIN_SIZE,
-    SIZES,
-    ScalingConfig,
-    run_scaling,
-)
+from hrc_asp.experiments import scaling
 from hrc_asp.output import terminal_safe
 from hrc_asp.policies.registry import learner_names
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT
@@ -43,9 +32,9 @@ from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT
 SINGLE_AGENT = learner_names("single")
 
 def _sizes(text: str) -> tuple[int, ...]:
-    """A comma-separated list of problem sizes (tasks), each from MIN_SIZE to MAX_SIZE;
-    repeats are dropped and the list is sorted."""
-    parse = _bounded_int(MIN_SIZE, MAX_SIZE)
+    """A comma-separated list of problem sizes (tasks), each from the scaling study's MIN_SIZE
+    to MAX_SIZE; repeats are dropped and the list is sorted."""
+    parse = _bounded_int(scaling.MIN_SIZE, scaling.MAX_SIZE)
     parts = [part.strip() for part in text.split(",")]
     if not any(parts):
         raise argparse.ArgumentTypeError("expected a comma-separated list of task counts")
@@ -78,7 +67,7 @@ def _max_episodes(text: str) -> dict[str, int | None]:
 
 def _caps(given: list[dict[str, int | None]] | None) -> dict[str, int]:
     """The study's episode caps with the command line's ``--max-episodes`` over them."""
-    caps = dict(MAX_EPISODES)
+    caps = dict(scaling.MAX_EPISODES)
     for changes in given or ():
         for name, cap in changes.items():
             if name == _NO_CAPS:
@@ -103,7 +92,7 @@ def _setting(text: str) -> tuple[str, str, object]:
 
 def _hyperparameters(settings: list[tuple[str, str, object]] | None) -> dict[str, dict]:
     """The study's per-learner hyperparameters with the command line's ``--set`` over them."""
-    merged = {name: dict(given) for name, given in HYPERPARAMETERS.items()}
+    merged = {name: dict(given) for name, given in scaling.HYPERPARAMETERS.items()}
     seen: set[tuple[str, str]] = set()
     for learner, key, value in settings or ():
         if (learner, key) in seen:
@@ -114,15 +103,15 @@ def _hyperparameters(settings: list[tuple[str, str, object]] | None) -> dict[str
 
 
 def _cmd_scale(args: argparse.Namespace) -> int:
-    from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
+    from hrc_asp.experiments.scaling.report import write_scaling_report  # matplotlib, here only
 
     check_backend_arguments(args)
     limit_threads(1)  # the references' DP and the report in this process; trials set their own
-    config = ScalingConfig(learners=args.learners, sizes=args.sizes, seeds=args.seeds,
-                           episodes=args.episodes, problem_seed=args.problem_seed,
-                           time_limit=args.time_limit, memory_limit=args.memory_limit,
-                           workers=args.workers, max_episodes=_caps(args.max_episodes),
-                           hyperparameters=_hyperparameters(args.set))
+    config = scaling.ScalingConfig(
+        learners=args.learners, sizes=args.sizes, seeds=args.seeds, episodes=args.episodes,
+        problem_seed=args.problem_seed, time_limit=args.time_limit,
+        memory_limit=args.memory_limit, workers=args.workers,
+        max_episodes=_caps(args.max_episodes), hyperparameters=_hyperparameters(args.set))
     out = args.out
     total = len(config.learners) * len(config.sizes) * len(config.seeds)
     print(f"{total} trials ({len(config.learners)} learners x {len(config.sizes)} sizes x "
@@ -141,8 +130,9 @@ def _cmd_scale(args: argparse.Namespace) -> int:
                                 + ("" if record else " (done before)"))
             bar.update(1)
 
-        facts = run_scaling(config, out, jobs=args.jobs, on_done=done, on_reference=reference,
-                            backend=args.backend, address=args.address)
+        facts = scaling.run_scaling(config, out, jobs=args.jobs, on_done=done,
+                                    on_reference=reference, backend=args.backend,
+                                    address=args.address)
     report = write_scaling_report(out)
     print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
@@ -156,31 +146,31 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
     :param problem_help: the help text of a problem argument (unused: the problems are
         generated)
     """
-    scale = commands.add_parser(
-        "scale", help="run the scaling study over product-like problem sizes",
+    scale = add_command(
+        commands, "scale", _cmd_scale,
+        help="run the scaling study over product-like problem sizes",
         description="Learners x product-like problem sizes x seeds x episodes: each size's "
                     "problem is generated into the run folder, its reference (exact DP, or "
                     "CP-SAT's best sequence and proven bound) computed once, and its trials "
                     "run as 'reproduce' runs them; an interrupted run resumes. Default: "
-                    f"{', '.join(LEARNERS)} x {', '.join(map(str, SIZES))} tasks x 5 seeds x "
-                    "10000 episodes.")
-    scale.add_argument("--learners", type=_names, default=LEARNERS,
+                    f"{', '.join(scaling.LEARNERS)} x {', '.join(map(str, scaling.SIZES))} "
+                    "tasks x 5 seeds x 10000 episodes.")
+    scale.add_argument("--learners", type=_names, default=scaling.LEARNERS,
                        help=f"comma-separated, from: {', '.join(SINGLE_AGENT)}")
-    scale.add_argument("--sizes", type=_sizes, default=SIZES,
-                       help=f"comma-separated task counts, {MIN_SIZE} to {MAX_SIZE} "
-                            f"(default: {','.join(map(str, SIZES))})")
-    scale.add_argument("--seeds", type=_seeds, default=tuple(range(5)),
-                       help=f"a count (5), a list (1,3,7) or a range (0-4); at most {MAX_SEEDS} "
-                            f"seeds, each 0 to {MAX_SEED} (default: 5)")
+    scale.add_argument("--sizes", type=_sizes, default=scaling.SIZES,
+                       help=f"comma-separated task counts, {scaling.MIN_SIZE} to "
+                            f"{scaling.MAX_SIZE} (default: {','.join(map(str, scaling.SIZES))})")
+    add_seeds_argument(scale, tuple(range(5)))
     scale.add_argument("--episodes", type=_positive_int, default=10_000,
                        help="episodes per trial, at least 100 (default: 10000)")
-    default_caps = ",".join(f"{name}={cap}" for name, cap in MAX_EPISODES.items())
+    default_caps = ",".join(f"{name}={cap}" for name, cap in scaling.MAX_EPISODES.items())
     scale.add_argument("--max-episodes", type=_max_episodes, action="append",
                        metavar="LEARNER=N[,...]",
                        help="at most N episodes for a learner's trials, over the study's "
                             "caps; LEARNER=none uncaps one, 'none' alone every learner; "
                             f"repeatable (the study caps: {default_caps})")
-    default_set = " ".join(f"{name}.{key}={value}" for name, given in HYPERPARAMETERS.items()
+    default_set = " ".join(f"{name}.{key}={value}"
+                           for name, given in scaling.HYPERPARAMETERS.items()
                            for key, value in given.items())
     scale.add_argument("--set", type=_setting, action="append", metavar="LEARNER.KEY=VALUE",
                        help="a hyperparameter over the learner's study ones, repeatable "
@@ -189,15 +179,12 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
                        help="the generator's seed for every size (default: 0)")
     scale.add_argument("--out", type=Path, default=Path("runs") / "scaling",
                        help="run folder (default: runs/scaling)")
-    scale.add_argument("--jobs", type=_positive_int, default=None,
-                       help="parallel workers (default: one per core)")
-    add_backend_arguments(scale)
-    scale.add_argument("--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT,
+    add_run_arguments(scale)
+    scale.add_argument("--time-limit", type=_seconds, default=scaling.DEFAULT_TIME_LIMIT,
                        help="CP-SAT's time limit per reference, in seconds (default: "
-                            f"{DEFAULT_TIME_LIMIT:g})")
+                            f"{scaling.DEFAULT_TIME_LIMIT:g})")
     scale.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
                        help="the DP's memory budget for a reference (default: 2GiB); over it, "
                             "CP-SAT")
     scale.add_argument("--workers", type=_bounded_int(0, 1024), default=0,
                        help="CP-SAT threads (default: 0, every core)")
-    scale.set_defaults(run=_cmd_scale)

@@ -11,16 +11,14 @@ from typing import Any
 from tqdm import tqdm
 
 from hrc_asp.cli.common import (
-    MAX_SEED,
-    MAX_SEEDS,
-    SEED_HELP,
     _names,
     _positive_int,
-    _seed,
-    _seeds,
-    add_backend_arguments,
+    add_command,
     add_hyperparameter_arguments,
+    add_run_arguments,
+    add_seeds_argument,
     add_tensorboard_argument,
+    add_training_arguments,
     check_backend_arguments,
     check_tensorboard,
     error,
@@ -30,8 +28,8 @@ from hrc_asp.cli.common import (
 )
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
+from hrc_asp.experiments.paper import QUICK, StudyConfig, Trial, check_telemetry_backend, run_study
 from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
-from hrc_asp.experiments.study import QUICK, StudyConfig, Trial, check_telemetry_backend, run_study
 from hrc_asp.output import terminal_safe, write_atomically, write_csv
 from hrc_asp.policies import (
     LOG_COLUMNS,
@@ -53,7 +51,7 @@ HISTORY_HELP = ("also observe the last task and whether a preference rule is alr
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
+    from hrc_asp.experiments.paper.report import write_report  # matplotlib, this command only
 
     check_tensorboard(args)
     if args.tensorboard is not None:
@@ -181,7 +179,7 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from hrc_asp.experiments.report import write_report  # matplotlib, for this command only
+    from hrc_asp.experiments.paper.report import write_report  # matplotlib, this command only
 
     run_dir = args.run_dir
     if (run_dir / SCALING_RECORD).is_file():
@@ -202,7 +200,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _plot_scaling(args: argparse.Namespace) -> int:
     """``plot`` on a folder written by ``hrc-asp scale``: its report over the trials done."""
-    from hrc_asp.experiments.scaling_report import write_scaling_report  # matplotlib, here only
+    from hrc_asp.experiments.scaling.report import write_scaling_report  # matplotlib, here only
 
     if args.problem is not None:
         return error(f"{args.run_dir}: a scaling run records its own problems; --problem is "
@@ -223,8 +221,9 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
     """
     single = learner_names("single")
     algorithms = ", ".join(single)
-    rep = commands.add_parser(
-        "reproduce", help="run the paper's study (or part of it) and write the report",
+    rep = add_command(
+        commands, "reproduce", _cmd_reproduce,
+        help="run the paper's study (or part of it) and write the report",
         description="Algorithms x settings x seeds x episodes, in parallel; finished trials "
                     "are kept, so an interrupted study resumes where it stopped. Default: "
                     f"{', '.join(PAPER_ALGORITHMS)} x deterministic, stochastic x 20 seeds x "
@@ -235,55 +234,43 @@ def add_study_commands(commands: Any, problem_help: str) -> None:
                      help=f"comma-separated, from: {algorithms}")
     rep.add_argument("--settings", type=_names, default=None,
                      help="comma-separated, from: deterministic, stochastic")
-    rep.add_argument("--seeds", type=_seeds, default=None,
-                     help=f"a count (20), a list (1,3,7) or a range (0-9); at most {MAX_SEEDS} "
-                          f"seeds, each 0 to {MAX_SEED}")
+    add_seeds_argument(rep, None, shown="20, or 3 with --quick")
     rep.add_argument("--episodes", type=_positive_int, default=None,
                      help="episodes per trial")
     rep.add_argument("--problem", default="airplane", help=problem_help)
     rep.add_argument("--out", type=Path, default=None,
                      help="run folder (default: runs/study, or runs/quick)")
     rep.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
-    rep.add_argument("--jobs", type=_positive_int, default=None,
-                     help="parallel workers (default: one per core)")
-    add_backend_arguments(rep)
+    add_run_arguments(rep)
     add_hyperparameter_arguments(rep, "; for every algorithm of the study, each must know it")
     add_tensorboard_argument(rep, "ALGORITHM/SETTING/seedK, one run per trial")
-    rep.set_defaults(run=_cmd_reproduce)
 
-    train = commands.add_parser("train", help="train one algorithm once and save the policy",
-                                description="Train one algorithm with the study's "
-                                            "hyperparameters and save the policy, with the "
-                                            f"run's episode log beside it ({EPISODES_FILE}).")
+    train = add_command(
+        commands, "train", _cmd_train, help="train one algorithm once and save the policy",
+        description="Train one algorithm with the study's hyperparameters and save the policy, "
+                    f"with the run's episode log beside it ({EPISODES_FILE}).")
     train.add_argument("algorithm", choices=single, metavar="ALGORITHM",
                        help=f"one of: {algorithms}")
     train.add_argument("--problem", default="airplane", help=problem_help)
     train.add_argument("--stochastic", action="store_true", help="stochastic task times")
-    train.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     train.add_argument("--episodes", type=_positive_int, default=10_000,
                        help="training episodes (default: 10000)")
     train.add_argument("--observe-history", action="store_true", help=HISTORY_HELP)
-    train.add_argument("--threads", type=_positive_int, default=1,
-                       help="torch and BLAS threads (default: 1)")
-    train.add_argument("--out", type=Path, required=True, help="folder for the saved policy")
-    add_hyperparameter_arguments(train)
-    add_tensorboard_argument(train, "ALGORITHM/SETTING/seedK")
-    train.set_defaults(run=_cmd_train)
+    add_training_arguments(train, "ALGORITHM/SETTING/seedK")
 
-    seq = commands.add_parser("sequence", help="the assembly sequence of a saved policy",
-                              description="Load a saved policy and print its (greedy) sequence.")
+    seq = add_command(
+        commands, "sequence", _cmd_sequence, help="the assembly sequence of a saved policy",
+        description="Load a saved policy and print its (greedy) sequence.")
     seq.add_argument("policy", type=Path, help="folder written by 'hrc-asp train'")
     seq.add_argument("--problem", default=None,
                      help="problem to run it on (default: the one saved with the policy)")
     seq.add_argument("--json", action="store_true", help="print one JSON document")
-    seq.set_defaults(run=_cmd_sequence)
 
-    plot = commands.add_parser("plot", help="redraw a study's report and figures",
-                               description="Rebuild report.md, summary.csv and figures/ from "
-                                           "a run folder's saved trial logs (a scaling run's: "
-                                           "report.md, scaling.csv, trials.csv and figures/, "
-                                           "over the trials done so far).")
+    plot = add_command(
+        commands, "plot", _cmd_plot, help="redraw a study's report and figures",
+        description="Rebuild report.md, summary.csv and figures/ from a run folder's saved trial "
+                    "logs (a scaling run's: report.md, scaling.csv, trials.csv and figures/, "
+                    "over the trials done so far).")
     plot.add_argument("run_dir", type=Path,
                       help="a folder written by 'hrc-asp reproduce' or 'hrc-asp scale'")
     plot.add_argument("--problem", default=None, help="default: the one the study used")
-    plot.set_defaults(run=_cmd_plot)

@@ -7,13 +7,12 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.cli.common import (
-    MAX_SEED,
-    MAX_SEEDS,
     SEED_HELP,
     _positive_int,
     _seconds,
     _seed,
-    _seeds,
+    add_command,
+    add_seeds_argument,
     limit_threads,
 )
 from hrc_asp.output import terminal_safe
@@ -43,8 +42,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     limit_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    config = TuneConfig(args.algorithm, args.problem, args.stochastic, args.episodes,
-                        args.seeds, args.trials, args.seed, args.timeout)
+    config = TuneConfig(args.algorithm, problem=args.problem, stochastic=args.stochastic,
+                        episodes=args.episodes, seeds=args.seeds, trials=args.trials,
+                        seed=args.seed, timeout=args.timeout)
     tunable_space(config.algorithm)  # a learner without a [search] table: one line, exit 2
     out = args.out or Path("runs") / "tune" / config.study_name
     print(f"study {config.study_name}: {config.trials} trials x {len(config.seeds)} seeds x "
@@ -72,8 +72,9 @@ def add_tune_commands(commands: Any, problem_help: str) -> None:
     :param commands: the parser's sub-parsers (what ``add_subparsers`` returned)
     :param problem_help: the help text of a problem argument
     """
-    tune = commands.add_parser(
-        "tune", help="search one learner's hyperparameters (Optuna, resumable)",
+    tune = add_command(
+        commands, "tune", _cmd_tune,
+        help="search one learner's hyperparameters (Optuna, resumable)",
         description="A TPE search over the [search] table of the learner's hyperparameter "
                     "file: each trial trains with its values over the learner's defaults, "
                     "once per seed, and scores the mean over seeds of the last 100 episodes' "
@@ -89,10 +90,7 @@ def add_tune_commands(commands: Any, problem_help: str) -> None:
     tune.add_argument("--stochastic", action="store_true", help="stochastic task times")
     tune.add_argument("--episodes", type=_positive_int, default=10_000,
                       help="training episodes per seed of a trial (default: 10000)")
-    tune.add_argument("--seeds", type=_seeds, default=(0, 1, 2),
-                      help=f"training seeds of every trial: a count (3), a list (1,3,7) or a "
-                           f"range (0-2; the default); at most {MAX_SEEDS}, each 0 to "
-                           f"{MAX_SEED}")
+    add_seeds_argument(tune, (0, 1, 2), what="training seeds of every trial")
     tune.add_argument("--trials", type=_positive_int, default=20,
                       help="complete trials in all, earlier runs' included (default: 20)")
     tune.add_argument("--seed", type=_seed, default=0, help="the sampler's " + SEED_HELP)
@@ -100,4 +98,3 @@ def add_tune_commands(commands: Any, problem_help: str) -> None:
                       help="run folder (default: runs/tune/ALGO-SETTING)")
     tune.add_argument("--timeout", type=_seconds, default=None, metavar="SECONDS",
                       help="start no trial after this many seconds of this run")
-    tune.set_defaults(run=_cmd_tune)

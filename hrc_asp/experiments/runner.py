@@ -29,6 +29,7 @@ import json
 import os
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
@@ -351,3 +352,24 @@ def ignored_note(ignored: list[str]) -> str:
     """One line naming files left out as not recorded trials (the first five)."""
     shown = ", ".join(ignored[:5]) + (f" and {len(ignored) - 5} more" if len(ignored) > 5 else "")
     return f"ignored {len(ignored)} file(s) that are not recorded trials of this study: {shown}"
+
+
+def warn_ignored(folder: Path, ignored: list[str], stacklevel: int = 2) -> None:
+    """One warning naming the files of ``folder/trials`` that :func:`recorded_logs` left out
+    (none left out: no warning); ``stacklevel`` counts from the caller, as for
+    :func:`warnings.warn`."""
+    if ignored:
+        warnings.warn(f"{terminal_safe(str(folder / 'trials'))}: {ignored_note(ignored)}",
+                      stacklevel=stacklevel + 1)
+
+
+def require_logs(folder: Path, logs: Sequence[Any], ignored: list[str],
+                 kind: str = "trial") -> None:
+    """Raise :class:`~hrc_asp.errors.StudyError` when ``folder/trials`` holds no recorded
+    ``kind`` log (naming the files left out), else :func:`warn_ignored` (for a report, which
+    needs at least one)."""
+    if not logs:
+        raise StudyError(f"{terminal_safe(str(folder))}: no {kind} results in "
+                         f"{terminal_safe(str(folder / 'trials'))}"
+                         + (f" ({ignored_note(ignored)})" if ignored else ""))
+    warn_ignored(folder, ignored, stacklevel=3)

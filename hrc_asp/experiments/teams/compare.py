@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.hrc_study import METHODS
+from hrc_asp.experiments.teams.trial import METHODS
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from hrc_asp.errors import ConfigurationError, SolverLimitError
-from hrc_asp.experiments.metrics import (
+from hrc_asp.experiments.paper.metrics import (
     BUDGET_WINDOW,
     BUDGETS,
     NEAR,

@@ -3,7 +3,7 @@
 Per learner and size, over the seeds: the gap of the final wanted time to the reference, the
 episodes to within 1 % of it, the cumulative unwanted assemblies and the wall time per trial
 (each trial's record holds it). The gap and the episodes to 1 % are :mod:`metrics`' own
-(:func:`~hrc_asp.experiments.metrics.trial_metrics`). The reference is the exact optimum (the
+(:func:`~hrc_asp.experiments.paper.metrics.trial_metrics`). The reference is the exact optimum (the
 best wanted time) where the DP or CP-SAT proved it, and else CP-SAT's proven lower bound on it:
 a gap to a bound is an upper bound on the true gap, and the gap to the best sequence CP-SAT
 found is a lower one.
@@ -29,7 +29,7 @@ import matplotlib.ticker
 
 from hrc_asp.checks import is_number
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.metrics import (
+from hrc_asp.experiments.paper.metrics import (
     NEAR,
     WINDOW,
     Summary,
@@ -38,20 +38,22 @@ from hrc_asp.experiments.metrics import (
     summarize,
     trial_metrics,
 )
+from hrc_asp.experiments.paper.trial import read_trial
 from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
-from hrc_asp.experiments.scaling import (
+from hrc_asp.experiments.scaling.config import (
     RECORD,
-    SHARE_SAMPLES,
     ScalingConfig,
     config_from_record,
     problem_path,
-    read_reference,
     read_scaling_record,
-    reference_value,
     size_folder,
+)
+from hrc_asp.experiments.scaling.references import (
+    SHARE_SAMPLES,
+    read_reference,
+    reference_value,
     unwanted_share,
 )
-from hrc_asp.experiments.study import read_trial
 from hrc_asp.output import markdown_text, terminal_safe, write_atomically, write_csv
 
 

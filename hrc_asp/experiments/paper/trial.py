@@ -1,48 +1,36 @@
-"""The paper's study: algorithms x settings x seeds x episodes, in parallel, resumable.
+"""One trial of the paper's study: one learner trained once in one setting with one seed.
 
-Each trial (one algorithm, one setting, one seed) is one training run whose episode log and
-record :mod:`hrc_asp.experiments.runner` writes, skips when complete and reads back.
+A :class:`Trial` is a :class:`~hrc_asp.experiments.runner.Trial`: the runner writes its episode
+log and record, skips it when complete, and :func:`read_trial` / :func:`recorded_trials` read
+the logs back. The scaling and tuning studies train through the same trial.
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
-import warnings
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from hrc_asp.errors import ConfigurationError, StudyError
-from hrc_asp.experiments.metrics import TrialLog, reference_solution
+from hrc_asp.errors import StudyError
+from hrc_asp.experiments.paper.metrics import TrialLog
 from hrc_asp.experiments.runner import (
-    Backend,
     TrialOutput,
-    ignored_note,
     read_rows,
     recorded_logs,
-    run_trials,
     signature_of,
-    write_json,
+    warn_ignored,
     write_trial,
 )
-from hrc_asp.output import terminal_safe
 from hrc_asp.policies.episode_log import LOG_COLUMNS, log_rows
-from hrc_asp.policies.registry import (
-    PAPER_ALGORITHMS,
-    get_learner,
-    learner_entry,
-    learner_names,
-    slowest_first,
-)
-from hrc_asp.policies.telemetry import Telemetry, require_tensorboard, run_folder
-from hrc_asp.policies.training import SETTINGS, setting_env_kwargs
+from hrc_asp.policies.registry import get_learner
+from hrc_asp.policies.telemetry import Telemetry, run_folder
+from hrc_asp.policies.training import setting_env_kwargs
 from hrc_asp.problem.io import load_problem, problem_to_dict
-from hrc_asp.seeding import check_seeds
 
 
 def _versions() -> dict[str, str]:
@@ -148,94 +136,9 @@ class Trial:
                            after={"versions": _versions()})
 
 
-@dataclass(frozen=True)
-class StudyConfig:
-    """Which part of the study to run."""
-
-    algorithms: tuple[str, ...] = PAPER_ALGORITHMS
-    settings: tuple[str, ...] = SETTINGS
-    seeds: tuple[int, ...] = tuple(range(20))
-    episodes: int = 10_000
-    problem: str = "airplane"
-    observe_history: bool = False
-    #: Hyperparameters over each algorithm's defaults, the same for every algorithm of the
-    #: study; part of each trial's signature.
-    hyperparameters: dict[str, Any] = field(default_factory=dict, hash=False)
-
-    def __post_init__(self) -> None:
-        for name in self.algorithms:
-            if learner_entry(name).agents != "single":  # an unknown name raises too
-                raise ConfigurationError(f"{name} is not a single-agent learner; the study "
-                                         f"runs {', '.join(learner_names('single'))}")
-            # Unknown keys and values of the wrong type raise here, before any trial. (Without
-            # overrides there is nothing to check, and the check imports the learner, torch
-            # included.)
-            if self.hyperparameters:
-                get_learner(name).merged_hyperparameters(self.hyperparameters)
-        for setting in self.settings:
-            if setting not in SETTINGS:
-                raise ConfigurationError(f"unknown setting {setting!r} (known: "
-                                         f"{', '.join(SETTINGS)})")
-        if not self.seeds:
-            raise ConfigurationError("at least one seed is needed")
-        check_seeds(self.seeds)
-        if self.episodes < 100:
-            raise ConfigurationError(f"episodes must be at least 100 (the report averages the "
-                                     f"last 100), got {self.episodes}")
-
-    def trials(self) -> list[Trial]:
-        """Every trial, the slowest learners' first (so the pool's last trials are short)."""
-        return [Trial(a, s, seed, self.episodes, self.problem, dict(self.hyperparameters),
-                      self.observe_history)
-                for a in slowest_first(self.algorithms) for s in self.settings
-                for seed in self.seeds]
-
-
-#: ``hrc-asp reproduce --quick``: every algorithm of the paper, 3 seeds, 1000 episodes.
-QUICK = StudyConfig(seeds=(0, 1, 2), episodes=1000)
-
-
 def run_trial(trial: Trial, out: Path, progress: Any = None) -> dict[str, Any]:
     """Train one trial and write its log and completion record; return the record."""
     return write_trial(out, trial, trial.produce(out, progress))
-
-
-def check_telemetry_backend(backend: Backend, address: str | None) -> None:
-    """Refuse telemetry on a Ray cluster: events are written where a trial runs and are not
-    sent back with its files."""
-    if backend == "ray" and address is not None:
-        raise ConfigurationError("--tensorboard writes each trial's events on the machine "
-                                 "that runs it: not with --address (a Ray cluster); use a "
-                                 "local Ray (no --address) or the local pool")
-
-
-def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
-              on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
-              backend: Backend = "local", address: str | None = None,
-              tensorboard: str | Path | None = None) -> dict[str, Any]:
-    """Run every trial of ``config`` not already complete in ``out``; return timing facts.
-
-    ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
-    that was already complete), e.g. to advance a progress bar. ``backend`` and ``address``:
-    as for :func:`~hrc_asp.experiments.runner.run_trials`. ``tensorboard``: a folder for each
-    trial run's TensorBoard events (:meth:`Trial.telemetry_folder`; the logs are the same
-    without).
-    """
-    # The report measures against the exact optimum: a problem the solver refuses fails here,
-    # in one line, before any training.
-    reference_solution(config.problem)
-    trials = config.trials()
-    if tensorboard is not None:
-        require_tensorboard()
-        check_telemetry_backend(backend, address)
-        root = str(Path(tensorboard).resolve())  # an absolute path for the worker processes
-        trials = [replace(trial, tensorboard=root) for trial in trials]
-    ran = run_trials(trials, out, jobs, on_done, run=run_trial, backend=backend,
-                     address=address)
-    facts = {"config": asdict(config), "trials": len(trials), "ran": ran.ran, "jobs": ran.jobs,
-             "wall_time_s": ran.wall_time_s}
-    write_json(out / "study.json", facts)
-    return facts
 
 
 def _trial_log(path: Path, rows: list[dict[str, str]]) -> TrialLog:
@@ -272,7 +175,5 @@ def recorded_trials(folder: Path) -> tuple[list[TrialLog], list[str]]:
 def read_trials(folder: Path) -> list[TrialLog]:
     """:func:`recorded_trials`' logs; one warning names the files left out, if any."""
     logs, ignored = recorded_trials(folder)
-    if ignored:
-        warnings.warn(f"{terminal_safe(str(folder / 'trials'))}: {ignored_note(ignored)}",
-                      stacklevel=2)
+    warn_ignored(folder, ignored)
     return logs

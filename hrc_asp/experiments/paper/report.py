@@ -7,13 +7,12 @@ import csv
 import io
 import json
 import math
-import warnings
 from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.figures import draw_figures
-from hrc_asp.experiments.metrics import (
+from hrc_asp.experiments.paper.figures import draw_figures
+from hrc_asp.experiments.paper.metrics import (
     BUDGET_WINDOW,
     NEAR,
     WINDOW,
@@ -24,9 +23,9 @@ from hrc_asp.experiments.metrics import (
     summarize,
     summarize_budgets,
 )
-from hrc_asp.experiments.runner import ignored_note
-from hrc_asp.experiments.study import recorded_trials
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.experiments.paper.trial import recorded_trials
+from hrc_asp.experiments.runner import require_logs
+from hrc_asp.output import markdown_text, write_atomically
 from hrc_asp.problem.io import load_problem
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
@@ -159,12 +158,7 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     solution = reference_solution(problem)
     optimum = reference_optimum(solution)
     logs, ignored = recorded_trials(run_dir)
-    trials = terminal_safe(str(run_dir / "trials"))
-    if not logs:
-        raise StudyError(f"{terminal_safe(str(run_dir))}: no trial results in {trials}"
-                         + (f" ({ignored_note(ignored)})" if ignored else ""))
-    if ignored:
-        warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
+    require_logs(run_dir, logs, ignored)
     summaries = summarize(logs, optimum)
     budgets = summarize_budgets(logs, optimum)
     figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
