@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io
 import json
 import os
 import tempfile
@@ -38,7 +37,7 @@ from typing import Any, ClassVar, Literal, Protocol, TypeVar
 
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.parallel import run_parallel
-from hrc_asp.output import terminal_safe, write_atomically
+from hrc_asp.output import csv_text, terminal_safe, write_atomically
 
 Parsed = TypeVar("Parsed")
 
@@ -147,11 +146,7 @@ def is_complete(out: Path, trial: Trial) -> bool:
 
 def write_trial(out: Path, trial: Trial, output: TrialOutput) -> dict[str, Any]:
     """Write the trial's log, then its record (each atomically); return the record."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=trial.columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(output.rows)
-    data = buffer.getvalue().encode("utf-8")
+    data = csv_text(trial.columns, output.rows).encode("utf-8")
     log, meta = trial_paths(out, trial)
     write_atomically(log, data)
     record = {**trial.identity(), "signature": trial.signature(), **output.before,

@@ -3,8 +3,6 @@ and the budget table (gap and unwanted after 50, 100, ... episodes) with its CSV
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from pathlib import Path
@@ -25,7 +23,7 @@ from hrc_asp.experiments.paper.metrics import (
 )
 from hrc_asp.experiments.paper.trial import recorded_trials
 from hrc_asp.experiments.runner import require_logs
-from hrc_asp.output import markdown_text, write_atomically
+from hrc_asp.output import csv_text, markdown_text, write_atomically
 from hrc_asp.problem.io import load_problem
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
@@ -107,30 +105,24 @@ def budget_table(summaries: list[BudgetSummary], paper: bool = True) -> str:
 
 def budget_csv(summaries: list[BudgetSummary]) -> str:
     """``budget.csv``: one row per (algorithm, setting, budget), mean and std over seeds."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["algorithm", "setting", "budget", "seeds", "gap_percent_mean",
-                     "gap_percent_std", "unwanted_mean", "unwanted_std"])
-    for s in summaries:
-        writer.writerow([s.algorithm, s.setting, s.budget, s.seeds, *s.gap_percent,
-                         *s.unwanted])
-    return buffer.getvalue()
+    return csv_text(["algorithm", "setting", "budget", "seeds", "gap_percent_mean",
+                     "gap_percent_std", "unwanted_mean", "unwanted_std"],
+                    ([s.algorithm, s.setting, s.budget, s.seeds, *s.gap_percent, *s.unwanted]
+                     for s in summaries))
 
 
 def summary_csv(summaries: list[Summary]) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
+    """``summary.csv``: one row per (algorithm, setting), mean and std over seeds."""
+    nan = (float("nan"), float("nan"))
+    return csv_text(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
                      "gap_percent_mean", "gap_percent_std", "unwanted_mean", "unwanted_std",
                      "unfinished_mean", "episodes_to_near_mean", "episodes_to_near_std",
                      "reached_near", "invalid_actions", "final_unwanted_mean",
-                     "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"])
-    for s in summaries:
-        near = s.episodes_to_near or (float("nan"), float("nan"))
-        writer.writerow([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
-                         *s.unwanted, s.unfinished[0], *near, s.reached_near, s.invalid_actions,
-                         *s.final_unwanted, *s.final_wanted_time])
-    return buffer.getvalue()
+                     "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"],
+                    ([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
+                      *s.unwanted, s.unfinished[0], *(s.episodes_to_near or nan),
+                      s.reached_near, s.invalid_actions, *s.final_unwanted,
+                      *s.final_wanted_time] for s in summaries))
 
 
 def _study_facts(run_dir: Path) -> dict[str, Any]:
