@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io
 import json
 import os
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
@@ -37,7 +37,7 @@ from typing import Any, ClassVar, Literal, Protocol, TypeVar
 
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.parallel import run_parallel
-from hrc_asp.output import terminal_safe, write_atomically
+from hrc_asp.output import csv_text, terminal_safe, write_atomically
 
 Parsed = TypeVar("Parsed")
 
@@ -146,11 +146,7 @@ def is_complete(out: Path, trial: Trial) -> bool:
 
 def write_trial(out: Path, trial: Trial, output: TrialOutput) -> dict[str, Any]:
     """Write the trial's log, then its record (each atomically); return the record."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=trial.columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(output.rows)
-    data = buffer.getvalue().encode("utf-8")
+    data = csv_text(trial.columns, output.rows).encode("utf-8")
     log, meta = trial_paths(out, trial)
     write_atomically(log, data)
     record = {**trial.identity(), "signature": trial.signature(), **output.before,
@@ -351,3 +347,24 @@ def ignored_note(ignored: list[str]) -> str:
     """One line naming files left out as not recorded trials (the first five)."""
     shown = ", ".join(ignored[:5]) + (f" and {len(ignored) - 5} more" if len(ignored) > 5 else "")
     return f"ignored {len(ignored)} file(s) that are not recorded trials of this study: {shown}"
+
+
+def warn_ignored(folder: Path, ignored: list[str], stacklevel: int = 2) -> None:
+    """One warning naming the files of ``folder/trials`` that :func:`recorded_logs` left out
+    (none left out: no warning); ``stacklevel`` counts from the caller, as for
+    :func:`warnings.warn`."""
+    if ignored:
+        warnings.warn(f"{terminal_safe(str(folder / 'trials'))}: {ignored_note(ignored)}",
+                      stacklevel=stacklevel + 1)
+
+
+def require_logs(folder: Path, logs: Sequence[Any], ignored: list[str],
+                 kind: str = "trial") -> None:
+    """Raise :class:`~hrc_asp.errors.StudyError` when ``folder/trials`` holds no recorded
+    ``kind`` log (naming the files left out), else :func:`warn_ignored` (for a report, which
+    needs at least one)."""
+    if not logs:
+        raise StudyError(f"{terminal_safe(str(folder))}: no {kind} results in "
+                         f"{terminal_safe(str(folder / 'trials'))}"
+                         + (f" ({ignored_note(ignored)})" if ignored else ""))
+    warn_ignored(folder, ignored, stacklevel=3)

@@ -3,17 +3,14 @@ and the budget table (gap and unwanted after 50, 100, ... episodes) with its CSV
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
-import warnings
 from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import StudyError
-from hrc_asp.experiments.figures import draw_figures
-from hrc_asp.experiments.metrics import (
+from hrc_asp.experiments.paper.figures import draw_figures
+from hrc_asp.experiments.paper.metrics import (
     BUDGET_WINDOW,
     NEAR,
     WINDOW,
@@ -24,9 +21,9 @@ from hrc_asp.experiments.metrics import (
     summarize,
     summarize_budgets,
 )
-from hrc_asp.experiments.runner import ignored_note
-from hrc_asp.experiments.study import recorded_trials
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.experiments.paper.trial import recorded_trials
+from hrc_asp.experiments.runner import require_logs
+from hrc_asp.output import csv_text, markdown_text, write_atomically
 from hrc_asp.problem.io import load_problem
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
@@ -108,30 +105,24 @@ def budget_table(summaries: list[BudgetSummary], paper: bool = True) -> str:
 
 def budget_csv(summaries: list[BudgetSummary]) -> str:
     """``budget.csv``: one row per (algorithm, setting, budget), mean and std over seeds."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["algorithm", "setting", "budget", "seeds", "gap_percent_mean",
-                     "gap_percent_std", "unwanted_mean", "unwanted_std"])
-    for s in summaries:
-        writer.writerow([s.algorithm, s.setting, s.budget, s.seeds, *s.gap_percent,
-                         *s.unwanted])
-    return buffer.getvalue()
+    return csv_text(["algorithm", "setting", "budget", "seeds", "gap_percent_mean",
+                     "gap_percent_std", "unwanted_mean", "unwanted_std"],
+                    ([s.algorithm, s.setting, s.budget, s.seeds, *s.gap_percent, *s.unwanted]
+                     for s in summaries))
 
 
 def summary_csv(summaries: list[Summary]) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
+    """``summary.csv``: one row per (algorithm, setting), mean and std over seeds."""
+    nan = (float("nan"), float("nan"))
+    return csv_text(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
                      "gap_percent_mean", "gap_percent_std", "unwanted_mean", "unwanted_std",
                      "unfinished_mean", "episodes_to_near_mean", "episodes_to_near_std",
                      "reached_near", "invalid_actions", "final_unwanted_mean",
-                     "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"])
-    for s in summaries:
-        near = s.episodes_to_near or (float("nan"), float("nan"))
-        writer.writerow([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
-                         *s.unwanted, s.unfinished[0], *near, s.reached_near, s.invalid_actions,
-                         *s.final_unwanted, *s.final_wanted_time])
-    return buffer.getvalue()
+                     "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"],
+                    ([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
+                      *s.unwanted, s.unfinished[0], *(s.episodes_to_near or nan),
+                      s.reached_near, s.invalid_actions, *s.final_unwanted,
+                      *s.final_wanted_time] for s in summaries))
 
 
 def _study_facts(run_dir: Path) -> dict[str, Any]:
@@ -159,12 +150,7 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
     solution = reference_solution(problem)
     optimum = reference_optimum(solution)
     logs, ignored = recorded_trials(run_dir)
-    trials = terminal_safe(str(run_dir / "trials"))
-    if not logs:
-        raise StudyError(f"{terminal_safe(str(run_dir))}: no trial results in {trials}"
-                         + (f" ({ignored_note(ignored)})" if ignored else ""))
-    if ignored:
-        warnings.warn(f"{trials}: {ignored_note(ignored)}", stacklevel=2)
+    require_logs(run_dir, logs, ignored)
     summaries = summarize(logs, optimum)
     budgets = summarize_budgets(logs, optimum)
     figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
