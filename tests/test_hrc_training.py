@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
 import pytest
 
+import hrc_asp
 from hrc_asp.cli import main
 from hrc_asp.cli.play import play
 from hrc_asp.envs import hrc_assembly_v0
@@ -89,6 +91,11 @@ def test_cli_train_hrc_and_play_with_the_saved_robot(tmp_path, monkeypatch, caps
     assert main(["train-hrc", "robot", "--steps", "300", "--out", str(folder)]) == 0
     facts = load_team_policy(folder).trained_on
     assert facts["mode"] == "robot" and facts["problem"] == "airplane"
+    # The run's episode log beside it: the records hrc_asp.train gives for the same seed.
+    with open(folder / "episodes.csv", newline="") as handle:
+        logged = list(csv.DictReader(handle))
+    records = hrc_asp.train("robot-ppo", "airplane", steps=300, seed=0).records
+    assert logged and logged == [{k: str(v) for k, v in r.as_row().items()} for r in records]
     # The person types an impossible task, then always the first task offered.
     typed = iter(["42"] + ["first"] * 50)
 

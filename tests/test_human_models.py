@@ -102,11 +102,11 @@ def test_every_model_refuses_a_bad_number_naming_the_option(name, bad):
     assert keys or not human.options  # every model with options has a number among them
 
 
-@pytest.mark.xfail(strict=True, reason="the randomized human's message for an `inner` that is "
-                   "not a name is Python's TypeError text and does not name the option")
 def test_the_randomized_human_names_a_bad_inner_model_option():
-    with pytest.raises(ConfigurationError, match="'inner'"):
+    with pytest.raises(ConfigurationError, match="'inner' must be the name of a human model"):
         make_human("randomized", AIRPLANE, inner=-1.0)
+    with pytest.raises(ConfigurationError, match="a human model is a registered name"):
+        make_human(3, AIRPLANE)
 
 
 @pytest.mark.parametrize(("name", "options", "message"), [

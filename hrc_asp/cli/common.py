@@ -31,6 +31,9 @@ EXIT_USAGE = 2  # bad input: a malformed problem file or wrong arguments (argpar
 MAX_SEEDS = 10_000  # seeds in one --seeds list
 SEED_HELP = f"random seed, 0 to {MAX_SEED} (default: 0)"
 
+#: Beside a policy that `train` or `train-hrc` saved: the run's episode log.
+EPISODES_FILE = "episodes.csv"
+
 
 def limit_threads(threads: int) -> None:
     """Train on ``threads`` threads, torch's and NumPy's BLAS alike: the networks and matrices

@@ -13,6 +13,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hrc_asp.cli.common import (
+    EPISODES_FILE,
     SEED_HELP,
     _positive_int,
     _seed,
@@ -39,8 +40,9 @@ from hrc_asp.experiments.cross_play import (
 )
 from hrc_asp.experiments.teams import HRCStudyConfig, run_hrc_study, write_hrc_report
 from hrc_asp.humans import make_human
-from hrc_asp.output import terminal_safe
+from hrc_asp.output import terminal_safe, write_csv
 from hrc_asp.policies.team.evaluate import robot_policy
+from hrc_asp.policies.team.records import TEAM_LOG_COLUMNS
 from hrc_asp.problem.io import load_problem
 
 
@@ -75,7 +77,10 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
              "human_options": kwargs["human_options"], **kwargs["rules"].as_dict(),
              **(result.policy.trained_on or {})}
     folder = result.policy.save(args.out, trained_on=facts)
-    print(f"saved the {args.mode} policy to {terminal_safe(folder)}")
+    write_csv(folder / EPISODES_FILE, TEAM_LOG_COLUMNS,
+              [record.as_row() for record in result.records])
+    print(f"saved the {args.mode} policy to {terminal_safe(folder)} (its episode log: "
+          f"{EPISODES_FILE})")
     return 0
 
 
@@ -181,7 +186,8 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
         help="train the robot (beside a simulated human) or a robot-human pair",
         description="robot: MaskablePPO on RobotAssist-v0, the human played by its model. "
                     "pair: one MaskablePPO policy shared by robot and human on the PettingZoo "
-                    "environment, through SuperSuit.")
+                    "environment, through SuperSuit. Writes the policy to OUT with the run's "
+                    f"episode log beside it ({EPISODES_FILE}).")
     train.add_argument("mode", choices=["robot", "pair"], help="what to train")
     team_arguments(train)
     train.add_argument("--steps", type=_positive_int, default=50_000,

@@ -11,6 +11,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hrc_asp.cli.common import (
+    EPISODES_FILE,
     _names,
     _positive_int,
     add_command,
@@ -45,7 +46,6 @@ from hrc_asp.policies import train as train_learner
 from hrc_asp.problem.io import load_problem, problem_to_toml
 
 ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
-EPISODES_FILE = "episodes.csv"  # beside a saved policy: the run's episode log
 HISTORY_HELP = ("also observe the last task and whether a preference rule is already broken "
                 "(not in the paper; makes the state Markov)")
 

@@ -125,6 +125,9 @@ class RandomizedHuman(HumanModel):
         from_file = table.get("model") == self.name and "inner" not in options
         inner = options.get("inner", table.get("inner") if from_file else None)
         inner = self.defaults["inner"] if inner is None else inner
+        if not isinstance(inner, str | type):
+            raise ConfigurationError(f"human model 'randomized': 'inner' must be the name of a "
+                                     f"human model, got {inner!r}")
         if isinstance(inner, str):  # a file may name registered models only
             named_in = f"{problem.source}: [human] inner" if from_file else None
             self.inner_model = get_human_model(inner, named_in=named_in)

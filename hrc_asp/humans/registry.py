@@ -66,6 +66,9 @@ def get_human_model(spec: str | type[HumanModel], *,
     """
     if isinstance(spec, type):
         return _checked(spec, spec.__name__)
+    if not isinstance(spec, str):
+        raise ConfigurationError(f"a human model is a registered name, module:Class or a "
+                                 f"HumanModel class, got {spec!r}")
     if spec in _REGISTRY:
         return _REGISTRY[spec]
     found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == spec]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 
@@ -30,6 +30,10 @@ class TeamEpisodeRecord:
         return asdict(self)
 
 
+#: The columns of a team learner's episode log (``train-hrc``'s ``OUT/episodes.csv``).
+TEAM_LOG_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(TeamEpisodeRecord))
+
+
 def team_record(episode: int, info: Mapping[str, Any], steps: int,
                 reward: float) -> TeamEpisodeRecord:
     """The record of an episode from the robot's final info (of either team environment)."""
@@ -42,4 +46,4 @@ def team_record(episode: int, info: Mapping[str, Any], steps: int,
         steps=int(steps), reward=float(reward))
 
 
-__all__ = ["TeamEpisodeRecord", "team_record"]
+__all__ = ["TEAM_LOG_COLUMNS", "TeamEpisodeRecord", "team_record"]
