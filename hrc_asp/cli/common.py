@@ -21,7 +21,7 @@ from threadpoolctl import threadpool_limits
 from hrc_asp.checks import shorten
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
-from hrc_asp.humans.registry import option_value
+from hrc_asp.humans.registry import check_model_spec, option_value
 from hrc_asp.mdp.rules import CONFLICT_RULES, TeamRules
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.io import builtin_problems
@@ -118,12 +118,13 @@ def team_rule_options_given(args: argparse.Namespace) -> list[str]:
 def add_human_arguments(parser: argparse.ArgumentParser, scope: str = "") -> None:
     """Add ``--human-model MODEL`` and ``--human-option KEY=VALUE`` (repeatable) to a team
     command's parser; ``scope`` begins each help text (``"with --team: "``)."""
-    parser.add_argument("--human-model", default=None, metavar="MODEL",
+    parser.add_argument("--human-model", type=_human_model, default=None, metavar="MODEL",
                         help=f"{scope}a registered human model (preference, fatigued, "
                              "fatigued-fast, fatigued-slow, fatigued-slow-recovery, "
                              "fatigued-fast-recovery, boltzmann, boltzmann-fatigued, adaptive, "
-                             "randomized, or an installed plug-in) or module:Class (default: "
-                             "the problem's [human] model)")
+                             "randomized, or an installed plug-in) or module:Class (its module "
+                             "found in the working folder or on the Python path; default: the "
+                             "problem's [human] model)")
     parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                         help=f"{scope}a parameter of the human model (repeatable)")
 
@@ -294,6 +295,15 @@ def _names(text: str) -> tuple[str, ...]:
     if not names:
         raise argparse.ArgumentTypeError("expected a comma-separated list of names")
     return names
+
+
+def _human_model(text: str) -> str:
+    """A ``--human-model`` argument: a name, or a well-formed ``module:Class`` (imported when the
+    command runs)."""
+    try:
+        return check_model_spec(text)
+    except ConfigurationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _option(text: str) -> tuple[str, Any]:

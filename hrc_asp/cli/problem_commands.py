@@ -24,6 +24,7 @@ from hrc_asp.cli.common import (
     warn,
 )
 from hrc_asp.errors import ConfigurationError, SolverLimitError
+from hrc_asp.humans.registry import file_human
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
@@ -39,6 +40,7 @@ from hrc_asp.solver.team import solve_team
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     problem, messages = validate_file(args.file)
+    file_human(problem)  # its [human] table, checked as every team command checks it
     for message in messages:
         warn(message)
     print(f"{terminal_safe(problem.source)}: valid ({problem.n_tasks} tasks, "
@@ -195,7 +197,8 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                             help=memory_help)
 
     validate = add_command(commands, "validate", _cmd_validate, help="check a problem file",
-                           description="Check a problem file; exit 2 if it is invalid.")
+                           description="Check a problem file, its [human] table as the "
+                                       "team commands read it; exit 2 if it is invalid.")
     validate.add_argument("file", help="the TOML problem file")
 
     stats = add_command(

@@ -14,6 +14,7 @@ from hrc_asp.humans.presets import FATIGUE_PRESETS
 from hrc_asp.humans.randomized import RandomizedHuman
 from hrc_asp.humans.registry import (
     ENTRY_POINT_GROUP,
+    file_human,
     get_human_model,
     human_model_names,
     make_human,
@@ -33,6 +34,7 @@ __all__ = [
     "PreferenceHuman",
     "Pruning",
     "RandomizedHuman",
+    "file_human",
     "get_human_model",
     "human_model_names",
     "make_human",

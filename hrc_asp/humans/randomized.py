@@ -39,7 +39,7 @@ import numpy as np
 from hrc_asp.checks import is_number
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import Decision, FinishedAssembly, HumanModel
-from hrc_asp.humans.registry import get_human_model, register_human_model
+from hrc_asp.humans.registry import _register_builtin, get_human_model
 from hrc_asp.problem.model import AssemblyProblem
 
 _DISTRIBUTION = re.compile(r"^\s*(uniform|choice)\s*\((.*)\)\s*$", re.IGNORECASE | re.DOTALL)
@@ -194,4 +194,4 @@ class RandomizedHuman(HumanModel):
         return self.inner.choose(decision)
 
 
-register_human_model(RandomizedHuman.name, RandomizedHuman)
+_register_builtin(RandomizedHuman)
