@@ -376,7 +376,8 @@ def test_the_command_line_json(capsys, airplane):
     assert code == 0 and err == ""
     doc = json.loads(out)
     assert set(doc) == {"makespan", "schedule", "optimal", "lower_bound", "unwanted",
-                        "peak_fatigue", "nodes", "wall_time_s", "human_model", "actions"}
+                        "peak_fatigue", "nodes", "wall_time_s", "human_model", "actions",
+                        "status"}
     assert doc["optimal"] and doc["unwanted"] is False and doc["human_model"] == "preference"
     assert doc["lower_bound"] == doc["makespan"] and doc["peak_fatigue"] == 0.0
     assert set(doc["schedule"]) == {"robot", "human"}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import re
 import sys
 import tomllib
@@ -183,15 +184,28 @@ def _memory_size(text: str) -> int:
     return int(value * _UNITS[unit])
 
 
+MAX_SECONDS = 1e7  # about 116 days: a longer time limit or timeout is a slip
+
+
 def _seconds(text: str) -> float:
-    """A positive number of seconds."""
+    """A positive number of seconds, below :data:`MAX_SECONDS`."""
     try:
         value = float(text)
     except ValueError:
         value = -1.0
-    if not 0 < value < 1e7:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    if not 0 < value < MAX_SECONDS:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive number of seconds below {MAX_SECONDS:,.0f} (about "
+            f"{MAX_SECONDS / 86400:.0f} days), got {shorten(repr(text))}")
     return value
+
+
+def _is_float(text: str) -> bool:
+    """Whether ``text`` reads as a finite number (``1e6``, ``2.5``) though not as an integer."""
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def _int_in(text: str, low: int, high: int, what: str) -> int:
@@ -199,7 +213,9 @@ def _int_in(text: str, low: int, high: int, what: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(repr(text))}") from None
+        digits = ", written in digits," if _is_float(text) else ","  # 1e6 is not read
+        raise argparse.ArgumentTypeError(f"expected {what}{digits} got {shorten(repr(text))}"
+                                         ) from None
     if not low <= value <= high:
         raise argparse.ArgumentTypeError(f"expected {what}, got {shorten(text.strip())}")
     return value
@@ -207,8 +223,9 @@ def _int_in(text: str, low: int, high: int, what: str) -> int:
 
 def _bounded_int(low: int, high: int | None = None) -> Callable[[str], int]:
     """An argparse type: an integer from ``low`` to ``high`` (no upper bound if ``None``)."""
-    if high is None:
-        what = "a positive integer" if low == 1 else f"an integer >= {low}"
+    if high is None:  # the largest integer the libraries take as a count or size
+        what = f"{'a positive integer' if low == 1 else f'an integer >= {low}'} (at most " \
+               f"{sys.maxsize})"
     else:
         what = f"an integer between {low} and {high}"
 

@@ -27,6 +27,7 @@ from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, generate
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
+from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.product import generate_product
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
 from hrc_asp.solver.cpsat import DEFAULT_TIME_LIMIT, solve_cpsat
@@ -34,7 +35,7 @@ from hrc_asp.solver.dp import solve
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_SOLVER_TASKS, estimate_dp
 from hrc_asp.solver.sampling import sample_stats
 from hrc_asp.solver.select import METHODS, choose_method, reference_from_dp
-from hrc_asp.solver.team import solve_team
+from hrc_asp.solver.team import TeamSolution, solve_team
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -107,15 +108,32 @@ def _cmd_stats_exact(args: argparse.Namespace, problem: Any) -> int:
     return 0
 
 
+def _team_json(result: TeamSolution, problem: AssemblyProblem) -> dict[str, object]:
+    """The JSON answer of ``solve --team``: the search's, with a ``status`` as ``solve``'s
+    (optimal, feasible, infeasible or unknown) and the joint ``actions`` as task ids, as the
+    schedule and every other answer give tasks (``null``: the agent waits)."""
+    doc = result.to_dict()
+    if result.makespan is not None:
+        doc["status"] = "optimal" if result.optimal else "feasible"
+    else:  # proven that no wanted assembly exists, or stopped before finding one
+        doc["status"] = "infeasible" if result.optimal else "unknown"
+    ids = problem.task_ids
+    doc["actions"] = None if result.actions is None else [
+        {agent: ids[action] if action < len(ids) else None for agent, action in joint.items()}
+        for joint in result.actions]
+    return doc
+
+
 def _cmd_solve_team(args: argparse.Namespace) -> int:
     if args.method != "auto" or args.workers != 0:
         raise ConfigurationError("--method and --workers do not apply to --team (its search is "
                                  "an exact branch-and-bound on one core)")
-    result = solve_team(args.problem, args.human_model, dict(args.human_option or []),
+    problem = load_problem(args.problem)
+    result = solve_team(problem, args.human_model, dict(args.human_option or []),
                         rules=team_rules(args), time_limit=args.time_limit, seed=args.seed)
     if args.json:
-        print(json.dumps(result.to_dict()))
-        return 0
+        print(json.dumps(_team_json(result, problem)))
+        return 0 if result.makespan is not None else 1
     if result.makespan is None:
         print("no wanted team assembly found" + ("" if result.optimal else
               f" within {args.time_limit:g} s"))
@@ -143,19 +161,19 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     else:
         result = solve_cpsat(problem, time_limit=args.time_limit, num_workers=args.workers,
                              seed=args.seed)
-    if result.status == "unknown":
-        raise SolverLimitError(f"{problem.source}: CP-SAT found no sequence within "
-                               f"{args.time_limit:g} s; raise --time-limit")
-    if args.json:
+    if args.json:  # exit 1 as below when nothing was found; the status says why
         print(json.dumps(result.solve_dict()))
-    elif result.sequence is None:
+        return 0 if result.sequence is not None else 1
+    if result.status == "unknown":
+        print(f"no sequence found within {args.time_limit:g} s (CP-SAT); raise --time-limit")
+        return 1
+    if result.sequence is None:
         print("no wanted sequence: every feasible sequence breaks a preference rule")
         return 1
-    else:
-        print(f"{result.time:g} t.u.: {' '.join(map(str, result.sequence))}")
-        if not result.optimal:
-            print(f"not proven optimal ({result.method}, {args.time_limit:g} s): the best wanted "
-                  f"time is at least {result.lower_bound:g} t.u. (gap {100 * result.gap:.2f} %)")
+    print(f"{result.time:g} t.u.: {' '.join(map(str, result.sequence))}")
+    if not result.optimal:
+        print(f"not proven optimal ({result.method}, {args.time_limit:g} s): the best wanted "
+              f"time is at least {result.lower_bound:g} t.u. (gap {100 * result.gap:.2f} %)")
     return 0
 
 
@@ -218,7 +236,9 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                     "its memory estimate fits --memory-limit, otherwise by CP-SAT within "
                     "--time-limit, which proves a lower bound (optimal when it meets the time). "
                     "The JSON answer holds time, sequence, optimal, lower_bound, method, "
-                    "status, gap and wanted_sequences (null from CP-SAT).")
+                    "status, gap and wanted_sequences (null from CP-SAT). Tasks are given by "
+                    "their ids, as in the problem file. Exit status 1 (the JSON still "
+                    "printed) when no wanted sequence or schedule was found.")
     problem_arguments(solve_cmd, "memory budget of the DP, e.g. 512MiB or 4GiB (default: 2GiB)")
     solve_cmd.add_argument("--method", choices=METHODS, default="auto",
                            help="auto (default): DP if it fits the memory limit, else CP-SAT")
@@ -233,9 +253,11 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
     solve_cmd.add_argument("--team", action="store_true",
                            help="the best robot-and-human schedule under the team dynamics "
                                 "(deterministic times; branch-and-bound within --time-limit). "
-                                "The JSON answer holds makespan, schedule, optimal, lower_bound, "
-                                "unwanted, peak_fatigue, nodes, wall_time_s, human_model and "
-                                "actions")
+                                "The JSON answer holds makespan, schedule (each agent's [task "
+                                "id, start, end]), optimal, lower_bound, unwanted, "
+                                "peak_fatigue, nodes, wall_time_s, human_model, actions (the "
+                                "joint decisions that replay it, as task ids; null: the agent "
+                                "waits) and status (optimal, feasible, infeasible or unknown)")
     add_human_arguments(solve_cmd, scope="with --team: ")
     add_team_rule_arguments(solve_cmd, stochastic=False, scope="with --team: ")
 

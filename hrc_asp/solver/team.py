@@ -94,7 +94,8 @@ class TeamSolution:
     actions: list[dict[str, int]] | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, object]:
-        """The JSON document of ``hrc-asp solve --team --json``."""
+        """The answer as a JSON-ready dict, ``actions`` as :meth:`TeamAssembly.step` takes them
+        (``hrc-asp solve --team --json`` gives them as task ids, with a ``status``)."""
         return {"makespan": self.makespan, "schedule": self.schedule, "optimal": self.optimal,
                 "lower_bound": None if math.isinf(self.lower_bound) else self.lower_bound,
                 "unwanted": self.unwanted, "peak_fatigue": self.peak_fatigue,
