@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -107,6 +108,45 @@ def test_a_reader_that_closes_the_pipe_gets_the_line_and_no_error():
             first.stdout.close()
             assert first.stderr.read() == b"" and first.wait(timeout=120) in (0, 1)
         assert shown.stdout == "67 t.u.: 7 1 8 4 5 2 6 3\n"
+
+
+AIRPLANE_FILE = str(Path(hrc_asp.__file__).parent / "data" / "airplane.toml")
+WRITING_COMMANDS = [["stats", "airplane"], ["stats", "airplane", "--json"],
+                    ["solve", "airplane", "--team"], ["generate", "--tasks", "3"],
+                    ["validate", AIRPLANE_FILE]]
+
+
+@pytest.mark.parametrize("argv", WRITING_COMMANDS, ids=" ".join)
+def test_every_command_is_quiet_when_its_reader_has_gone(argv):
+    """`hrc-asp stats airplane | head -1` and the like: exit 1, nothing on stderr."""
+    process = subprocess.Popen([sys.executable, "-m", "hrc_asp.cli", *argv],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process.stdout.close()
+    err = process.stderr.read()
+    assert process.wait(timeout=120) == 1 and err == ""
+
+
+@pytest.mark.skipif(os.name != "posix", reason="starts the command with its stdout closed")
+@pytest.mark.parametrize("argv", WRITING_COMMANDS, ids=" ".join)
+def test_a_closed_standard_output_is_one_line_and_exit_1(argv):
+    """`hrc-asp generate --tasks 3 >&-`: a write error, said in one line, as any Unix tool."""
+    result = subprocess.run([sys.executable, "-m", "hrc_asp.cli", *argv],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: os.close(1), check=False, timeout=120)
+    assert result.returncode == 1
+    assert result.stderr == "hrc-asp: error: cannot write the output: standard output is " \
+                            "closed\n"
+
+
+@pytest.mark.skipif(os.name != "posix", reason="starts the command with its stdout closed")
+def test_a_command_that_writes_a_file_runs_with_standard_output_closed(tmp_path):
+    out = tmp_path / "p.toml"
+    result = subprocess.run([sys.executable, "-m", "hrc_asp.cli", "generate", "--tasks", "3",
+                             "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(1),
+                            check=False, timeout=120)
+    assert (result.returncode, result.stderr) == (0, "")
+    assert hrc_asp.load_problem(str(out)).n_tasks == 3
 
 
 def test_console_script_is_installed():

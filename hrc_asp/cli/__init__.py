@@ -12,6 +12,8 @@ written, or standard output closed by its reader), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import errno
+import io
 import os
 import sys
 import warnings
@@ -44,8 +46,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _OutputClosed(OSError):
+    """A write to a standard output that was closed when the command started."""
+
+    def __str__(self) -> str:
+        return "cannot write the output: standard output is closed"
+
+
+class _ClosedOutput(io.TextIOBase):
+    """Standard output of a command started with it closed (``hrc-asp ... >&-``): Python has
+    none then, and a write would fail as an AttributeError; this one fails as an OSError that
+    says why (one line, exit 1, as a write error of any Unix tool)."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        raise _OutputClosed(errno.EBADF, "standard output is closed")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hrc-asp``; return the exit status (0 ok, 1 no result, 2 bad input)."""
+    if sys.stdout is None:  # a command that writes nothing there (generate --out) still runs
+        sys.stdout = _ClosedOutput()
     args = build_parser().parse_args(argv)
     with warnings.catch_warnings():
         warnings.showwarning = show_warning
