@@ -6,7 +6,8 @@
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``cross-play``, ``hrc-compare``,
 ``play``) and :mod:`~hrc_asp.cli.tune_commands` (``tune``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
-written, or standard output closed by its reader), 2 bad input, 130 interrupted.
+written, or standard output closed: by its reader, or from the start), 2 bad input, 130
+interrupted.
 """
 
 from __future__ import annotations
