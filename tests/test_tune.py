@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+import warnings
 from pathlib import Path
 
 import optuna
@@ -155,6 +156,55 @@ def test_a_rerun_resumes_and_an_interrupted_trial_is_run_again(tmp_path: Path,
                                                  storage=storage).trials]
     assert states.count(TrialState.FAIL) == 2 and states.count(TrialState.COMPLETE) == 3
     assert run_tune(TINY, resumed).ran == 0  # --trials is a total
+
+
+def test_a_journal_cut_by_a_kill_is_mended_and_the_study_resumes(tmp_path: Path) -> None:
+    """A process killed while it appends a record leaves the journal's last line cut: the
+    record is dropped (its trial runs again) and the study ends as an uninterrupted one."""
+    whole, cut, unended = tmp_path / "whole", tmp_path / "cut", tmp_path / "unended"
+    run_tune(TINY, whole)
+    for folder in (cut, unended):
+        run_tune(_with_trials(TINY, 2), folder)
+    journal = (cut / STUDY_FILE).read_bytes()
+    assert journal.endswith(b"}\n")
+    (cut / STUDY_FILE).write_bytes(journal[:-30])
+    last_line = journal.count(b"\n")
+    with pytest.warns(UserWarning, match=r"study\.log: dropped the cut record at its end \(line "
+                                         rf"{last_line}, "):
+        result = run_tune(TINY, cut)
+    assert result.complete == 3
+    assert (cut / TRIALS_FILE).read_text() == (whole / TRIALS_FILE).read_text()
+    # A last record whole but for its line end is kept, without a word.
+    (unended / STUDY_FILE).write_bytes((unended / STUDY_FILE).read_bytes()[:-1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = run_tune(TINY, unended)
+    assert (result.complete, result.ran) == (3, 1)
+    assert (unended / TRIALS_FILE).read_text() == (whole / TRIALS_FILE).read_text()
+
+
+@pytest.mark.parametrize(("damage", "said"), [
+    (lambda lines: [*lines[:4], b"garbage{", *lines[5:]], "line 5 is not a journal record"),
+    (lambda lines: [*lines[:4], lines[4][:20], *lines[5:]], "line 5 is not a journal record"),
+    (lambda lines: [*lines[:-1], b"[1, 2]", lines[-1]], "line 13 is not a journal record"),
+    (lambda lines: [*lines[:4], b'{"op_code": 99}', *lines[5:]], "its records do not replay"),
+], ids=["garbage", "a-line-cut-inside", "not-a-record", "an-unknown-operation"])
+def test_a_damaged_journal_is_refused_in_one_line_naming_the_file(tmp_path: Path, capsys,
+                                                                   damage, said) -> None:
+    argv = ["tune", "qlearning", "--episodes", "10", "--seeds", "0-0", "--trials", "1",
+            "--out", str(tmp_path)]
+    assert main(argv) == 0
+    journal = tmp_path / STUDY_FILE
+    lines = journal.read_bytes().split(b"\n")[:-1]
+    assert len(lines) == 13  # the table above counts on it
+    damaged = b"\n".join(damage(lines)) + b"\n"
+    journal.write_bytes(damaged)
+    capsys.readouterr()
+    assert main([*argv[:-3], "2", *argv[-2:]]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith(f"hrc-asp: error: {journal}: {said}")
+    assert journal.read_bytes() == damaged  # refused, not rewritten
 
 
 def test_a_study_made_otherwise_is_not_resumed(tmp_path: Path) -> None:

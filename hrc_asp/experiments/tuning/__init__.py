@@ -20,7 +20,9 @@ trial's hyperparameters as a ``[params]`` table), both rewritten atomically afte
 
 :mod:`~.config` says what to search (:class:`TuneConfig`), :mod:`~.trial` is one Optuna trial
 (:func:`evaluate`, :class:`SeededTPESampler`), :mod:`~.run` runs or resumes the study
-(:func:`run_tune`) and :mod:`~.report` writes ``trials.csv`` and ``best.toml``. Every module
+(:func:`run_tune`), :mod:`~.journal` checks ``study.log`` before Optuna reads it (a record cut
+by a kill is dropped, other damage refused) and :mod:`~.report` writes ``trials.csv`` and
+``best.toml``. Every module
 imports Optuna.
 """
 

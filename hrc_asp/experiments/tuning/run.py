@@ -12,14 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.storages import JournalStorage
-from optuna.storages.journal import JournalFileBackend
 from optuna.trial import FrozenTrial, TrialState
 
 from hrc_asp.errors import ConfigurationError, HrcAspError
 from hrc_asp.experiments.paper.metrics import reference_optimum, reference_solution
 from hrc_asp.experiments.runner import signature_of
 from hrc_asp.experiments.tuning.config import FACTS_ATTR, STUDY_FILE, TuneConfig
+from hrc_asp.experiments.tuning.journal import open_journal
 from hrc_asp.experiments.tuning.report import complete_trials, trial_rows, write_results
 from hrc_asp.experiments.tuning.trial import SeededTPESampler, evaluate, suggest
 from hrc_asp.policies.registry import get_learner
@@ -63,7 +62,7 @@ def study_facts(config: TuneConfig, space: Sequence[Dimension], base: dict[str, 
 def _open_study(config: TuneConfig, out: Path, facts: dict[str, Any]) -> optuna.Study:
     """The study in ``out/study.log`` (created, or resumed if it was made the same way)."""
     out.mkdir(parents=True, exist_ok=True)
-    storage = JournalStorage(JournalFileBackend(str(out / STUDY_FILE)))
+    storage = open_journal(out / STUDY_FILE)
     others = sorted(set(optuna.get_all_study_names(storage)) - {config.study_name})
     if others:  # trials.csv and best.toml are one study's: two would overwrite each other
         raise ConfigurationError(f"{out / STUDY_FILE} holds another study ({', '.join(others)});"
