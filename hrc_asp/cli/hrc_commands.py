@@ -38,12 +38,13 @@ from hrc_asp.experiments.cross_play import (
     run_cross_play,
     write_cross_play_report,
 )
+from hrc_asp.experiments.evaluation import PROBLEM_FILE, evaluate_team_policy
 from hrc_asp.experiments.teams import HRCStudyConfig, run_hrc_study, write_hrc_report
 from hrc_asp.humans import make_human
-from hrc_asp.output import terminal_safe, write_csv
+from hrc_asp.output import terminal_safe, write_atomically, write_csv
 from hrc_asp.policies.team.evaluate import robot_policy
 from hrc_asp.policies.team.records import TEAM_LOG_COLUMNS
-from hrc_asp.problem.io import load_problem
+from hrc_asp.problem.io import load_problem, problem_to_toml
 
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -79,8 +80,10 @@ def _cmd_train_hrc(args: argparse.Namespace) -> int:
     folder = result.policy.save(args.out, trained_on=facts)
     write_csv(folder / EPISODES_FILE, TEAM_LOG_COLUMNS,
               [record.as_row() for record in result.records])
+    write_atomically(folder / PROBLEM_FILE, problem_to_toml(load_problem(args.problem)))
     print(f"saved the {args.mode} policy to {terminal_safe(folder)} (its episode log: "
           f"{EPISODES_FILE})")
+    print(evaluate_team_policy(folder, seed=args.seed).line())
     return 0
 
 

@@ -25,10 +25,14 @@ from hrc_asp.cli.common import (
     error,
     hyperparameter_overrides,
     limit_threads,
-    shown_line,
 )
-from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
+from hrc_asp.experiments.evaluation import (
+    ENVIRONMENT_FILE,
+    PROBLEM_FILE,
+    evaluate_single_agent,
+    load_single_agent,
+)
 from hrc_asp.experiments.paper import QUICK, StudyConfig, Trial, check_telemetry_backend, run_study
 from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
 from hrc_asp.output import terminal_safe, write_atomically, write_csv
@@ -38,14 +42,11 @@ from hrc_asp.policies import (
     get_learner,
     learner_entry,
     learner_names,
-    load_policy,
     log_rows,
-    rollout,
 )
 from hrc_asp.policies import train as train_learner
 from hrc_asp.problem.io import load_problem, problem_to_toml
 
-ENVIRONMENT_FILE = "environment.json"  # beside a saved policy: the options of its environment
 HISTORY_HELP = ("also observe the last task and whether a preference rule is already broken "
                 "(not in the paper; makes the state Markov)")
 
@@ -118,7 +119,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         "algorithm": args.algorithm, "problem": problem.name, "setting": setting,
         "seed": args.seed, "episodes": args.episodes, "observe_history": args.observe_history,
         "hyperparameters": result.hyperparameters, "overrides": overrides})
-    write_atomically(folder / "problem.toml", problem_to_toml(problem))
+    write_atomically(folder / PROBLEM_FILE, problem_to_toml(problem))
     write_atomically(folder / ENVIRONMENT_FILE,
                      json.dumps({"observe_history": args.observe_history}) + "\n")
     write_csv(folder / EPISODES_FILE, LOG_COLUMNS,
@@ -129,42 +130,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     print(f"saved {args.algorithm} policy to {terminal_safe(folder)}; last {len(last)} "
           f"episodes: mean deterministic time {mean:.2f} t.u., "
           f"{sum(r.unwanted for r in last)} unwanted")
+    print(evaluate_single_agent(load_single_agent(folder), seed=args.seed).line())
     return 0
 
 
 def _cmd_sequence(args: argparse.Namespace) -> int:
     folder = args.policy
     try:
-        policy = load_policy(folder)
+        info = load_single_agent(folder, args.problem).rollout()
+    except ProblemError:  # the problem file's fault, named by its own message
+        raise
     except (HrcAspError, OSError) as exc:  # a broken or foreign folder is bad input
         return error(exc, folder)
-    if (policy.trained_on or {}).get("mode") is not None:
-        return error(f"{folder}: a human-robot policy, not a single-agent one; play beside it "
-                     "with 'hrc-asp play --robot'")
-    problem = load_problem(args.problem or folder / "problem.toml")
-    environment = folder / ENVIRONMENT_FILE
-    try:
-        options = json.loads(environment.read_text()) if environment.is_file() else {}
-        history = bool(options.get("observe_history", False))
-    except (ValueError, AttributeError):  # not JSON, or JSON but not an object
-        return error(f"{environment}: not a JSON object of environment options")
-    env = AssemblySequenceEnv(problem, invalid_action="penalize", observe_history=history)
-    unfit = f"{folder}: the policy does not fit {problem.source}"
-    saved = folder / "problem.toml"  # what 'train' saved: the problem the policy learned on
-    if args.problem is not None and saved.is_file():
-        trained = AssemblySequenceEnv(load_problem(saved), observe_history=history)
-        for kind in ("observation", "action"):
-            want, got = getattr(trained, f"{kind}_space"), getattr(env, f"{kind}_space")
-            if want != got:
-                return error(f"{unfit}: it was trained with the {kind} space {want}, the "
-                             f"problem has {got}")
-    try:
-        check = getattr(policy, "check_spaces", None)
-        if check is not None:
-            check(env.observation_space, env.action_space)
-        info = rollout(policy, env, seed=0)
-    except HrcAspError as exc:
-        return error(f"{unfit}: {shown_line(exc).removeprefix(f'{terminal_safe(folder)}: ')}")
     if not info["finished"]:
         print(f"the policy did not finish the assembly (did {info['sequence']})")
         return 1

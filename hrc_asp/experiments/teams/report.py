@@ -22,19 +22,21 @@ _MEANS = ("makespan", "unwanted", "peak_fatigue", "conflicts", "fatigue_violatio
 
 
 def summarize_hrc(rows: list[dict[str, Any]], optimum: float | None = None,
-                  ) -> list[dict[str, Any]]:
+                  by: str = "seed") -> list[dict[str, Any]]:
     """Per method: mean ± std over seeds of the per-seed means.
 
     ``violations`` is the share of episodes whose peak fatigue passed the human's limit,
     ``rests`` the constraint's rests per episode; with the team ``optimum``'s makespan given,
-    ``gap``/``gap_std`` are over seeds of the per-seed mean makespan minus it.
+    ``gap``/``gap_std`` are over seeds of the per-seed mean makespan minus it. ``by="episode"``
+    groups by episode instead (mean ± std over the episodes of one seed; ``seeds`` then counts
+    the episodes).
     """
     table = []
     for method in METHODS:
         per_seed: dict[str, list[list[float]]] = {}
         for row in rows:
             if row["method"] == method:
-                values = per_seed.setdefault(row["seed"], [[] for _ in _MEANS])
+                values = per_seed.setdefault(row[by], [[] for _ in _MEANS])
                 for column, value in zip(values, _MEANS, strict=True):
                     column.append(float(row[value]))
         if not per_seed:
@@ -54,6 +56,28 @@ def summarize_hrc(rows: list[dict[str, Any]], optimum: float | None = None,
             entry.update(gap=gaps.mean(), gap_std=gaps.std())
         table.append(entry)
     return table
+
+
+def summary_table(table: list[dict[str, Any]], *, gap: bool, heading: str = "team",
+                  label: str = "method") -> list[str]:
+    """The markdown lines of :func:`summarize_hrc`'s ``table``: one row per entry, named by its
+    ``label`` key under ``heading``; with ``gap``, the gap column (``n/a`` for an entry
+    without one)."""
+    lines = [f"| {heading} | makespan [t.u.] |" + (" gap to optimum [t.u.] |" if gap else "")
+             + " unwanted rate | fatigue violations | peak fatigue | rests | conflicts "
+               "| invalid actions |",
+             "|---|---|" + ("---|" if gap else "") + "---|---|---|---|---|---|"]
+    for r in table:
+        shown_gap = f"{r['gap']:.2f} ± {r['gap_std']:.2f} | " if "gap" in r else "n/a | "
+        lines.append(f"| {r[label]} | {r['makespan']:.2f} ± {r['makespan_std']:.2f} | "
+                     + (shown_gap if gap else "")
+                     + f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
+                     f"{r['violations']:.2f} ± {r['violations_std']:.2f} | "
+                     f"{r['peak_fatigue']:.3f} ± {r['peak_fatigue_std']:.3f} | "
+                     f"{r['rests']:.2f} ± {r['rests_std']:.2f} | "
+                     f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
+                     f"{r['invalid_actions']} |")
+    return lines
 
 
 def start_order(schedule: dict[str, list[list[float]]]) -> str:
@@ -144,20 +168,8 @@ def write_hrc_report(out: Path) -> Path:
         "",
         *_optimum_lines(optimum, facts.get("optimum_note"), rules.stochastic),
         "",
-        "| team | makespan [t.u.] |" + (" gap to optimum [t.u.] |" if gap else "")
-        + " unwanted rate | fatigue violations | peak fatigue | rests | conflicts "
-          "| invalid actions |",
-        "|---|---|" + ("---|" if gap else "") + "---|---|---|---|---|---|",
+        *summary_table(table, gap=gap),
     ]
-    for r in table:
-        lines.append(f"| {r['method']} | {r['makespan']:.2f} ± {r['makespan_std']:.2f} | "
-                     + (f"{r['gap']:.2f} ± {r['gap_std']:.2f} | " if gap else "")
-                     + f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
-                     f"{r['violations']:.2f} ± {r['violations_std']:.2f} | "
-                     f"{r['peak_fatigue']:.3f} ± {r['peak_fatigue_std']:.3f} | "
-                     f"{r['rests']:.2f} ± {r['rests_std']:.2f} | "
-                     f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
-                     f"{r['invalid_actions']} |")
     # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
     shown, record = next((s, r) for s in seeds
                          if (r := runner.vouched_record(trial_log(out, s))) is not None)

@@ -14,7 +14,9 @@ from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import signature_of
 from hrc_asp.experiments.teams.config import OPTIMUM_TIME_LIMIT, HRCStudyConfig
 from hrc_asp.experiments.teams.trial import VERSION, HRCTrial
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.io import load_problem, problem_to_dict
+from hrc_asp.problem.model import AssemblyProblem
 
 
 def is_complete(out: Path, config: HRCStudyConfig, seed: int) -> bool:
@@ -71,27 +73,37 @@ def study_optimum(config: HRCStudyConfig, previous: Path | None = None,
     model and dynamics. A human model that draws its parameters anew for each episode has no
     single optimum; one the search cannot take is left out with the search's message.
     """
-    from hrc_asp.humans import make_human
-    from hrc_asp.humans.randomized import RandomizedHuman
-    from hrc_asp.solver.team import solve_team
-
     key = _optimum_key(config)
     if previous is not None and previous.is_file():
         with contextlib.suppress(ValueError, OSError):
             facts = json.loads(previous.read_text())
             if isinstance(facts, dict) and facts.get("optimum_key") == key:
                 return facts.get("optimum"), facts.get("optimum_note")
-    problem = load_problem(config.problem)
-    human = make_human(config.human_model, problem, **config.human_options)
+    return team_optimum(load_problem(config.problem), config.human_model, config.human_options,
+                        config.rules)
+
+
+def team_optimum(problem: AssemblyProblem, human_model: str | None,
+                 human_options: dict[str, Any], rules: TeamRules,
+                 time_limit: float = OPTIMUM_TIME_LIMIT) -> tuple[dict[str, Any] | None,
+                                                                   str | None]:
+    """The exact team optimum beside one human model under ``rules`` (the JSON of ``hrc-asp
+    solve --team --json``), or None and why not (a randomized human, a search that fails or
+    finds no wanted assembly within ``time_limit`` seconds)."""
+    from hrc_asp.humans import make_human
+    from hrc_asp.humans.randomized import RandomizedHuman
+    from hrc_asp.solver.team import solve_team
+
+    human = make_human(human_model, problem, **human_options)
     if isinstance(human, RandomizedHuman):
         return None, (f"none: the {human.name} human draws its parameters anew for each "
                       "episode, so no single schedule is optimal")
     try:
-        solution = solve_team(problem, config.human_model, config.human_options,
-                              rules=config.rules, time_limit=OPTIMUM_TIME_LIMIT)
+        solution = solve_team(problem, human_model, human_options, rules=rules,
+                              time_limit=time_limit)
     except HrcAspError as error:
         return None, f"none: {error}"
     if solution.makespan is None:
         return None, ("none: no wanted team assembly exists" if solution.optimal else
-                      f"none: no wanted team assembly found within {OPTIMUM_TIME_LIMIT:g} s")
+                      f"none: no wanted team assembly found within {time_limit:g} s")
     return solution.to_dict(), None

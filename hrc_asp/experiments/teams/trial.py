@@ -132,20 +132,26 @@ class HRCTrial:
                     gantt[method] = summary["schedule"]
                     fatigue[method] = summary["fatigue_trace"]
                     limits[method] = None if limit is None else float(limit)
-                rows.append({"method": method, "seed": seed, "episode": episode,
-                             "makespan": repr(float(summary["makespan"])),
-                             "unwanted": int(summary["unwanted"]),
-                             "peak_fatigue": repr(float(summary["peak_fatigue"])),
-                             "fatigue_violation": int(over_limit(summary["peak_fatigue"],
-                                                                       limit)),
-                             "rests": int(summary["rests"]),
-                             "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
-                             "conflicts": int(summary["conflicts"]),
-                             "sequence": " ".join(map(str, summary["sequence"]))})
+                rows.append(episode_row(method, seed, episode, summary))
         return TrialOutput(rows, before={"train_time_s": train_time,
                                          "wall_time_s": time.perf_counter() - start},
                            after={"gantt_episode_0": gantt, "fatigue_episode_0": fatigue,
                                   "fatigue_limit_episode_0": limits})
+
+
+def episode_row(method: str, seed: int, episode: int, summary: dict[str, Any]) -> dict[str, Any]:
+    """One row of a seed's episode log (:data:`COLUMNS`) from a team episode's summary (with
+    the human's ``fatigue_limit``)."""
+    return {"method": method, "seed": seed, "episode": episode,
+            "makespan": repr(float(summary["makespan"])),
+            "unwanted": int(summary["unwanted"]),
+            "peak_fatigue": repr(float(summary["peak_fatigue"])),
+            "fatigue_violation": int(over_limit(summary["peak_fatigue"],
+                                                summary["fatigue_limit"])),
+            "rests": int(summary["rests"]),
+            "invalid_actions": sum(summary.get("invalid_actions", {}).values()),
+            "conflicts": int(summary["conflicts"]),
+            "sequence": " ".join(map(str, summary["sequence"]))}
 
 
 def recorded_results(out: Path, seeds: tuple[int, ...]) -> tuple[list[dict[str, Any]], list[str]]:
