@@ -106,7 +106,7 @@ def test_cli_train_hrc_and_play_with_the_saved_robot(tmp_path, monkeypatch, caps
         return text
 
     monkeypatch.setattr("builtins.input", read)
-    assert main(["play", "--robot", str(folder)]) == 0
+    assert main(["play", "--robot", str(folder), "--record", str(tmp_path / "play.jsonl")]) == 0
     out = capsys.readouterr().out
     assert "there is no task 42" in out and "finished in" in out and "human |" in out
 

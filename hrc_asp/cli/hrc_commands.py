@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 from collections.abc import Callable
+from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -40,11 +41,15 @@ from hrc_asp.experiments.cross_play import (
 )
 from hrc_asp.experiments.evaluation import PROBLEM_FILE, evaluate_team_policy
 from hrc_asp.experiments.teams import HRCStudyConfig, run_hrc_study, write_hrc_report
+from hrc_asp.experiments.teams.run import team_optimum
 from hrc_asp.humans import make_human
 from hrc_asp.output import terminal_safe, write_atomically, write_csv
 from hrc_asp.policies.team.evaluate import robot_policy
 from hrc_asp.policies.team.records import TEAM_LOG_COLUMNS
 from hrc_asp.problem.io import load_problem, problem_to_toml
+
+#: Where ``play`` records its sessions unless ``--record`` says otherwise.
+PLAY_RECORDS = Path("runs") / "play"
 
 
 def _human_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -143,15 +148,30 @@ def _cmd_hrc_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record_path(seed: int) -> Path:
+    """Where ``play`` records a session by default: a new file under :data:`PLAY_RECORDS`."""
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    path = PLAY_RECORDS / f"play-{stamp}-seed{seed}.jsonl"
+    count = 1
+    while path.exists():  # two sessions within a second
+        count += 1
+        path = PLAY_RECORDS / f"play-{stamp}-seed{seed}-{count}.jsonl"
+    return path
+
+
 def _cmd_play(args: argparse.Namespace) -> int:
     kwargs = _human_args(args)
-    env = parallel_env(problem=args.problem, render_mode="ansi", invalid_action="raise",
-                       **kwargs)
+    env = parallel_env(problem=args.problem, invalid_action="raise", **kwargs)
     robot = robot_policy(
         args.robot, env.problem, args.seed,
         observation_space=env.observation_space("robot")["observation"],
         action_space=env.action_space("robot"))
-    summary = play(env, robot, seed=args.seed)
+    optimum, note = team_optimum(env.problem, kwargs["human_model"], kwargs["human_options"],
+                                 kwargs["rules"])
+    setting = {"human_model": args.human_model, "human_options": kwargs["human_options"],
+               "robot": args.robot}
+    summary = play(env, robot, seed=args.seed, record=args.record or _record_path(args.seed),
+                   optimum=optimum, optimum_note=note, setting=setting)
     return 0 if summary is not None else 1
 
 
@@ -235,9 +255,15 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
     play_cmd = add_command(
         commands, "play", _cmd_play, help="play the human beside a robot at the terminal",
         description="Choose the human's tasks by typing their ids; the Gantt chart shows the "
-                    "schedule as it grows.")
+                    "schedule as it grows. The end compares the assembly with the exact team "
+                    "optimum and says why it is unwanted; every session is recorded as JSON "
+                    "lines (each decision with its time, the human's and the robot's moves, "
+                    "the verdict).")
     team_arguments(play_cmd)
     play_cmd.add_argument("--robot", default="greedy", metavar="ROBOT",
                           help="random, greedy, or a folder written by 'hrc-asp train-hrc' "
                                "(default: greedy)")
     play_cmd.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
+    play_cmd.add_argument("--record", type=Path, default=None, metavar="PATH",
+                          help=f"the session's record (JSON lines; default: a new "
+                               f"{PLAY_RECORDS}/play-DATE-TIME-seedK.jsonl)")

@@ -28,8 +28,9 @@ def sequence_schedule(problem: Any, actions: Sequence[int],
 
 
 def gantt_text(schedule: Schedule, clock: float, width: int = 72,
-               running: Mapping[str, int] | None = None) -> str:
-    """One row per agent; each task is a bar labelled with its id, to scale with the clock."""
+               running: Mapping[str, int] | None = None, now: bool = False) -> str:
+    """One row per agent; each task is a bar labelled with its id, to scale with the clock;
+    with ``now``, a row under them marks the clock (``^ now``)."""
     horizon = max([clock, *(end for rows in schedule.values() for _, _, end in rows)]) or 1.0
     scale = width / horizon
     label_width = max(len(a) for a in schedule)
@@ -49,6 +50,12 @@ def gantt_text(schedule: Schedule, clock: float, width: int = 72,
         if running is not None:
             state = f"  doing {running[agent]}" if agent in running else "  idle"
         lines.append(f"{agent:>{label_width}} |{''.join(cells)}|{state}")
+    if now:
+        at = min(width - 1, round(clock * scale))
+        mark = f"^ now {clock:.1f}"
+        text = " " * at + mark if at + len(mark) <= width else \
+            " " * max(0, at - len(mark) + 1) + f"now {clock:.1f} ^"
+        lines.append(f"{'':>{label_width}}  {text}")
     ticks = f"{'':>{label_width}}  0{'':>{width - 12}}{horizon:>10.1f} t.u."
     return "\n".join([*lines, ticks]) + "\n"
 

@@ -14,6 +14,11 @@ Optuna trial::
     cross_play/  hrc-asp cross-play: robots trained beside one human, evaluated beside every other
     tuning/      hrc-asp tune: a resumable Optuna search of one learner's hyperparameters
 
+Beside the studies, two modules use their code on one policy or one person:
+:mod:`~hrc_asp.experiments.evaluation` (``hrc-asp evaluate``: a saved policy with the studies'
+numbers) and :mod:`~hrc_asp.experiments.play` (a person playing the human: the session any
+front end shows).
+
 The machinery they share sits here: :mod:`~hrc_asp.experiments.config` (the configuration
 bases), :mod:`~hrc_asp.experiments.runner` (signatures, atomic trial files, resuming),
 :mod:`~hrc_asp.experiments.parallel` and :mod:`~hrc_asp.experiments.ray_backend` (where the
