@@ -35,7 +35,7 @@ from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.output import terminal_safe
 from hrc_asp.policies import Policy, load_policy, rollout
 from hrc_asp.policies.saved import TRAINED_ON, read_policy_json
-from hrc_asp.policies.team.evaluate import HRC_MODES, load_team_policy, play_team_episode
+from hrc_asp.policies.team.evaluate import load_team_policy, play_team_episode
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver.select import solve_reference
@@ -314,7 +314,7 @@ def evaluate_team_policy(folder: str | Path, humans: Sequence[HumanSpec | str] =
     folder = Path(folder)
     policy = load_team_policy(folder)
     facts = policy.trained_on or {}
-    mode = facts["mode"] if facts.get("mode") in HRC_MODES else "robot"
+    mode = facts["mode"]  # robot or pair: load_team_policy checked it
     saved = folder / PROBLEM_FILE  # what 'train-hrc' saved beside it
     where = problem if problem is not None else saved if saved.is_file() else facts.get("problem")
     if not isinstance(where, str | Path):
