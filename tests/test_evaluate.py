@@ -56,10 +56,13 @@ def test_single_agent_policy_sequence_time_gap_and_stochastic_mean(single, capsy
     assert doc["best_wanted_time"] == 67.0 and doc["gap"] == doc["time"] - 67.0
     assert doc["episodes"] == 4 and doc["stochastic_finished_rate"] == 1.0
     assert doc["stochastic_mean_time"] != doc["time"]  # the times were drawn
+    default = json.loads(run(capsys, "evaluate", str(folder), "--json")[1])  # 20 episodes
     assert printed.splitlines()[-1] == (
         f"evaluation: {doc['time']:g} t.u. ({'unwanted' if doc['unwanted'] else 'wanted'}), "
         f"gap {doc['gap']:.2f} t.u. ({100 * doc['gap'] / 67:.2f} %) to the best wanted 67 t.u.; "
-        + printed.splitlines()[-1].split("; ", 1)[1])
+        f"mean {default['stochastic_mean_time']:.2f} ± {default['stochastic_std_time']:.2f} "
+        "t.u. over 20 stochastic episodes (seed 0), unwanted "
+        f"{default['stochastic_unwanted_rate']:.2f}, finished 1.00")
     # the same seed gives the same numbers, another seed other draws
     assert run(capsys, "evaluate", str(folder), "--json", "--episodes", "4")[1] == out
     other = json.loads(run(capsys, "evaluate", str(folder), "--json", "--episodes", "4",

@@ -85,10 +85,17 @@ def verdict_lines(verdict: Verdict) -> list[str]:
         return lines
     proof = "" if optimum["optimal"] else " (not proven optimal)"
     gap = verdict.gap
-    share = f" ({100 * gap / optimum['makespan']:.1f} %)" if optimum["makespan"] > 0 else ""
+    if gap is None:
+        compared = ""
+    else:
+        share = f" ({100 * abs(gap) / optimum['makespan']:.1f} %)" \
+            if optimum["makespan"] > 0 else ""
+        compared = f"; yours took {gap:.2f} t.u.{share} more" if gap >= 0 else (
+            f"; yours was {-gap:.2f} t.u.{share} quicker"
+            + (", but unwanted (the optimum is the best wanted assembly)"
+               if verdict.unwanted else ""))
     lines.append(f"exact team optimum: {optimum['makespan']:.2f} t.u.{proof}, start order "
-                 f"{start_order(optimum['schedule'])} (h: human, r: robot); yours took "
-                 f"{gap:+.2f} t.u.{share}")
+                 f"{start_order(optimum['schedule'])} (h: human, r: robot){compared}")
     return lines
 
 
