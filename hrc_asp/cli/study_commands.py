@@ -29,7 +29,14 @@ from hrc_asp.cli.common import (
 )
 from hrc_asp.envs import AssemblySequenceEnv
 from hrc_asp.errors import HrcAspError, ProblemError, SolverLimitError
-from hrc_asp.experiments.paper import QUICK, StudyConfig, Trial, check_telemetry_backend, run_study
+from hrc_asp.experiments.paper import (
+    QUICK,
+    StudyConfig,
+    Trial,
+    check_telemetry_backend,
+    reference_solution,
+    run_study,
+)
 from hrc_asp.experiments.scaling import RECORD as SCALING_RECORD
 from hrc_asp.output import terminal_safe, write_atomically, write_csv
 from hrc_asp.policies import (
@@ -75,7 +82,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         observe_history=args.observe_history,
         hyperparameters=hyperparameter_overrides(args, check),
     )
-    load_problem(config.problem)
+    problem = load_problem(config.problem)
     out = args.out or Path("runs") / ("quick" if args.quick else "study")
     trials = config.trials()
     print(f"{len(trials)} trials ({len(config.algorithms)} algorithms x {len(config.settings)} "
@@ -86,9 +93,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             bar.set_postfix_str(trial.name + ("" if summary else " (done before)"))
             bar.update(1)
 
+        # The exact solution, once: the study refuses a problem too large for it before any
+        # training, and the report measures against it.
+        reference = reference_solution(problem)
         facts = run_study(config, out, jobs=args.jobs, on_done=done, backend=args.backend,
-                          address=args.address, tensorboard=args.tensorboard)
-    report = write_report(out, config.problem)
+                          address=args.address, tensorboard=args.tensorboard,
+                          reference=reference)
+    report = write_report(out, config.problem, reference)
     print(f"ran {facts['ran']} trials in {facts['wall_time_s'] / 60:.1f} min; report: "
           f"{terminal_safe(report)}")
     return 0

@@ -25,6 +25,7 @@ from hrc_asp.experiments.paper.trial import recorded_trials
 from hrc_asp.experiments.runner import require_logs
 from hrc_asp.output import csv_text, markdown_text, write_atomically
 from hrc_asp.problem.io import load_problem
+from hrc_asp.solver.dp import Solution
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
 #: (mean ± std over 20 seeds). The paper's own optimum is 64.0 t.u.
@@ -142,18 +143,24 @@ def _study_facts(run_dir: Path) -> dict[str, Any]:
     return facts
 
 
-def write_report(run_dir: Path, problem: str | None = None) -> Path:
+def write_report(run_dir: Path, problem: str | None = None,
+                 reference: Solution | None = None) -> Path:
     """Summarize the trials in ``run_dir``: ``report.md``, ``summary.csv``, ``budget.csv`` and
-    ``figures/``."""
+    ``figures/``.
+
+    ``reference``: the problem's :func:`reference_solution` if the caller has it already (it
+    is the study's longest computation besides the trials); None computes it.
+    """
     facts = _study_facts(run_dir)
     problem = problem or facts.get("config", {}).get("problem", "airplane")
-    solution = reference_solution(problem)
+    solution = reference_solution(problem) if reference is None else reference
     optimum = reference_optimum(solution)
     logs, ignored = recorded_trials(run_dir)
     require_logs(run_dir, logs, ignored)
     summaries = summarize(logs, optimum)
     budgets = summarize_budgets(logs, optimum)
-    figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum)
+    figures = draw_figures(run_dir / "figures", logs, load_problem(problem), optimum,
+                           solution.sequences)
     # The paper's numbers are of its airplane: beside another problem's they would mislead.
     paper = problem == "airplane"
 

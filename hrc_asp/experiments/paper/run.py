@@ -13,6 +13,7 @@ from hrc_asp.experiments.paper.metrics import reference_solution
 from hrc_asp.experiments.paper.trial import Trial, run_trial
 from hrc_asp.experiments.runner import Backend, run_trials, write_json
 from hrc_asp.policies.telemetry import require_tensorboard
+from hrc_asp.solver.dp import Solution
 
 
 def check_telemetry_backend(backend: Backend, address: str | None) -> None:
@@ -27,18 +28,21 @@ def check_telemetry_backend(backend: Backend, address: str | None) -> None:
 def run_study(config: StudyConfig, out: Path, jobs: int | None = None,
               on_done: Callable[[Trial, dict[str, Any] | None], None] | None = None,
               backend: Backend = "local", address: str | None = None,
-              tensorboard: str | Path | None = None) -> dict[str, Any]:
+              tensorboard: str | Path | None = None,
+              reference: Solution | None = None) -> dict[str, Any]:
     """Run every trial of ``config`` not already complete in ``out``; return timing facts.
 
     ``on_done(trial, summary)`` is called after each trial (``summary`` is None for a trial
     that was already complete), e.g. to advance a progress bar. ``backend`` and ``address``:
     as for :func:`~hrc_asp.experiments.runner.run_trials`. ``tensorboard``: a folder for each
     trial run's TensorBoard events (:meth:`Trial.telemetry_folder`; the logs are the same
-    without).
+    without). ``reference``: the problem's :func:`reference_solution` if the caller has it
+    already (to pass on to the report); None computes it here.
     """
     # The report measures against the exact optimum: a problem the solver refuses fails here,
     # in one line, before any training.
-    reference_solution(config.problem)
+    if reference is None:
+        reference_solution(config.problem)
     trials = config.trials()
     if tensorboard is not None:
         require_tensorboard()
