@@ -85,8 +85,16 @@ def sequence_time_bins(times: np.ndarray, max_bins: int = MAX_HISTOGRAM_BINS) ->
     return low + width * np.arange(math.ceil((top - low) / width) + 1)
 
 
-def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
-    """Histogram of every feasible sequence's deterministic time (Fig. 3), wanted vs unwanted."""
+def distribution_figure(path: Path, problem: AssemblyProblem,
+                        sequences: int | None = None) -> Path | None:
+    """Histogram of every feasible sequence's deterministic time (Fig. 3), wanted vs unwanted;
+    None for more than :data:`MAX_PLOTTED_SEQUENCES` sequences.
+
+    ``sequences``: the problem's number of feasible sequences if known (the exact solver's
+    count), so that a problem with too many is not enumerated up to the limit first.
+    """
+    if sequences is not None and sequences > MAX_PLOTTED_SEQUENCES:
+        return None
     try:
         listed = list(enumerate_sequences(problem, limit=MAX_PLOTTED_SEQUENCES))
     except SolverLimitError:
@@ -167,11 +175,12 @@ def budget_figure(path: Path, logs: list[TrialLog], optimum: float) -> Path:
 
 
 def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
-                 optimum: float) -> dict[str, Path]:
-    """All figures of a study into ``folder``; returns name -> file."""
+                 optimum: float, sequences: int | None = None) -> dict[str, Path]:
+    """All figures of a study into ``folder``; returns name -> file (``sequences``: as for
+    :func:`distribution_figure`)."""
     folder.mkdir(parents=True, exist_ok=True)
     figures: dict[str, Path] = {}
-    dist = distribution_figure(folder / "sequence_times.png", problem)
+    dist = distribution_figure(folder / "sequence_times.png", problem, sequences)
     if dist is not None:
         figures["distribution of all sequences' times"] = dist
     settings = sorted({log.setting for log in logs})
