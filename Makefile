@@ -54,6 +54,7 @@ bench: $(STAMP)
 	$(BIN)/python scripts/benchmarks/bench_team.py
 	$(BIN)/python scripts/benchmarks/bench_planning.py
 	$(BIN)/python scripts/benchmarks/bench_env_scale.py
+	$(BIN)/python scripts/benchmarks/bench_study.py
 
 clean:
 	rm -rf $(VENV) $(RLLIB_VENV) .pytest_cache .ruff_cache .hypothesis
