@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import pytest
 
+from hrc_asp import generate, load_problem
 from hrc_asp.cli import main
 from hrc_asp.experiments.paper import StudyConfig, figures, run_study
 from hrc_asp.experiments.paper.metrics import reference_solution
@@ -29,17 +32,31 @@ def solve_calls(monkeypatch):
 
 
 @pytest.fixture
-def enumerated(monkeypatch):
-    """The sequences the distribution figure has enumerated so far (a list)."""
-    listed: list[tuple[int, ...]] = []
-    enumerate_sequences = figures.enumerate_sequences
+def counted(monkeypatch):
+    """The problems the distribution figure has counted the sequences of so far (a list)."""
+    problems: list[str] = []
+    count = figures.sequence_time_counts
 
-    def counted(problem, **kwargs):
-        for item in enumerate_sequences(problem, **kwargs):
+    def spy(problem, *args):
+        problems.append(problem.name)
+        return count(problem, *args)
+
+    monkeypatch.setattr(figures, "sequence_time_counts", spy)
+    return problems
+
+
+@pytest.fixture
+def enumerated(monkeypatch):
+    """The sequences the distribution figure has enumerated one by one so far (a list)."""
+    listed: list[tuple[int, ...]] = []
+
+    def spy(problem, **kwargs):
+        for item in dp.enumerate_sequences(problem, **kwargs):
             listed.append(item[0])
             yield item
 
-    monkeypatch.setattr(figures, "enumerate_sequences", counted)
+    if hasattr(figures, "enumerate_sequences"):
+        monkeypatch.setattr(figures, "enumerate_sequences", spy)
     return listed
 
 
@@ -50,12 +67,39 @@ def test_reproduce_runs_the_exact_solver_once(tmp_path, solve_calls, capsys):
 
 
 def test_a_problem_with_too_many_sequences_is_not_enumerated_for_its_figure(
-        tmp_path, monkeypatch, enumerated, capsys):
+        tmp_path, monkeypatch, counted, enumerated, capsys):
     monkeypatch.setattr(figures, "MAX_PLOTTED_SEQUENCES", 100)  # the airplane has more
     assert main([*STUDY, "--out", str(tmp_path / "run")]) == 0
-    assert enumerated == []  # the solver's count says there are too many: none listed
+    assert counted == [] and enumerated == []  # the solver's count says too many: none listed
     assert not (tmp_path / "run" / "figures" / "sequence_times.png").exists()
     assert "sequence_times" not in (tmp_path / "run" / "report.md").read_text()
+
+
+def test_the_figure_counts_sequences_by_state_not_one_by_one(tmp_path, counted, enumerated):
+    path = figures.distribution_figure(tmp_path / "times.png", load_problem("airplane"))
+    assert path is not None and path.stat().st_size > 1000
+    assert counted == ["airplane"] and enumerated == []
+
+
+PROBLEMS = [load_problem("airplane"),  # an adjacency rule
+            *(generate(n, seed, n_preferences=rules)
+              for n, seed, rules in [(7, 0, 0), (8, 1, 6), (9, 2, 8), (6, 3, 10), (10, 4, 4)])]
+
+
+def test_sequence_time_counts_are_the_enumerations():
+    kinds = {rule.kind for problem in PROBLEMS for rule in problem.preferences}
+    assert kinds == {"adjacent", "before", "position"}  # every kind of rule judged
+    assert any(problem.constraints.track_last for problem in PROBLEMS)
+    for problem in PROBLEMS:
+        listed = list(dp.enumerate_sequences(problem))
+        times, wanted, unwanted = figures.sequence_time_counts(problem)
+        expect_wanted = Counter(t for _, t, u in listed if not u)
+        expect_unwanted = Counter(t for _, t, u in listed if u)
+        assert list(times) == sorted(expect_wanted.keys() | expect_unwanted.keys())  # same floats
+        assert list(wanted) == [expect_wanted[t] for t in times]
+        assert list(unwanted) == [expect_unwanted[t] for t in times]
+        assert figures.sequence_time_counts(problem, limit=len(listed)) is not None
+        assert figures.sequence_time_counts(problem, limit=len(listed) - 1) is None
 
 
 def test_a_given_reference_is_used_and_equals_the_computed_one(tmp_path, solve_calls):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import matplotlib
@@ -13,7 +14,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hrc_asp.errors import ConfigurationError, SolverLimitError
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.paper.metrics import (
     BUDGET_WINDOW,
     BUDGETS,
@@ -25,8 +26,8 @@ from hrc_asp.experiments.paper.metrics import (
     report_order,
 )
 from hrc_asp.output import terminal_safe
+from hrc_asp.problem.graph import is_open
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.solver.dp import enumerate_sequences
 
 MAX_PLOTTED_SEQUENCES = 2_000_000
 
@@ -85,29 +86,67 @@ def sequence_time_bins(times: np.ndarray, max_bins: int = MAX_HISTOGRAM_BINS) ->
     return low + width * np.arange(math.ceil((top - low) / width) + 1)
 
 
+def sequence_time_counts(problem: AssemblyProblem, limit: int = MAX_PLOTTED_SEQUENCES,
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Every feasible sequence's deterministic time, counted: the distinct times (ascending)
+    and how many wanted and unwanted sequences take each; None for more than ``limit``
+    sequences.
+
+    Layer by layer over (tasks done, tool, last task, a rule broken), each state holding how
+    many prefixes reach it with each time, so the work grows with the states, not with the
+    sequences. Each time is summed in sequence order, as
+    :func:`~hrc_asp.solver.dp.enumerate_sequences` sums it, so the times are the same floats.
+    """
+    rules, prerequisites, n = problem.constraints, problem.prerequisite_masks, problem.n_tasks
+    layer: dict[tuple[int, int, int, bool], Counter[float]] = {(0, 0, -1, False): Counter({0.0: 1})}
+    for _ in range(n):
+        following: dict[tuple[int, int, int, bool], Counter[float]] = defaultdict(Counter)
+        for (done, tool, last, broken), times in layer.items():
+            for i in range(n):
+                if not is_open(i, done, prerequisites[i]):
+                    continue
+                step = problem.task_time(i, done, tool)
+                key = (done | 1 << i, problem.tools[i], i if rules.track_last else -1,
+                       broken or rules.breaks(i, done, last))
+                target = following[key]
+                for time, count in times.items():
+                    target[time + step] += count
+        # Every prefix of a precedence-feasible order finishes, so more prefixes than
+        # ``limit`` means more sequences than that.
+        if sum(sum(times.values()) for times in following.values()) > limit:
+            return None
+        layer = following
+    wanted: Counter[float] = Counter()
+    unwanted: Counter[float] = Counter()
+    for (*_, broken), times in layer.items():
+        (unwanted if broken else wanted).update(times)
+    values = np.array(sorted(wanted.keys() | unwanted.keys()), dtype=np.float64)
+    return (values, np.array([wanted[t] for t in values], dtype=np.int64),
+            np.array([unwanted[t] for t in values], dtype=np.int64))
+
+
 def distribution_figure(path: Path, problem: AssemblyProblem,
                         sequences: int | None = None) -> Path | None:
     """Histogram of every feasible sequence's deterministic time (Fig. 3), wanted vs unwanted;
     None for more than :data:`MAX_PLOTTED_SEQUENCES` sequences.
 
     ``sequences``: the problem's number of feasible sequences if known (the exact solver's
-    count), so that a problem with too many is not enumerated up to the limit first.
+    count), so that a problem with too many is not counted up to the limit first.
     """
     if sequences is not None and sequences > MAX_PLOTTED_SEQUENCES:
         return None
-    try:
-        listed = list(enumerate_sequences(problem, limit=MAX_PLOTTED_SEQUENCES))
-    except SolverLimitError:
+    counted = sequence_time_counts(problem, MAX_PLOTTED_SEQUENCES)
+    if counted is None:
         return None
-    times = np.array([t for _, t, _ in listed])
-    unwanted = np.array([u for *_, u in listed])
+    times, wanted, unwanted = counted
     bins = sequence_time_bins(times)
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.hist([times[~unwanted], times[unwanted]], bins=bins, stacked=True,
+    ax.hist([times, times], bins=bins, weights=[wanted, unwanted], stacked=True,
             label=["wanted", "unwanted"], color=["tab:blue", "tab:red"])
     ax.set_xlabel("assembly time [t.u.]")
     ax.set_ylabel("number of sequences")
-    ax.set_title(f"{plain_title(problem.name)}: {times.size} feasible sequences")
+    ax.set_title(f"{plain_title(problem.name)}: {int(wanted.sum() + unwanted.sum())} feasible "
+                 "sequences")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
