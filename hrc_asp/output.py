@@ -89,3 +89,9 @@ def markdown_text(text: str) -> str:
     """``text`` as literal Markdown: :func:`terminal_safe`, then every ASCII punctuation character
     backslash-escaped (no link, image, HTML tag, heading or table cell can start in it)."""
     return _MARKDOWN_PUNCTUATION.sub(r"\\\1", terminal_safe(text))
+
+
+def counted(number: object, noun: str, plural: str | None = None) -> str:
+    """``number`` and ``noun`` as a report says them: "1 seed", "2 seeds", "0 seeds"
+    (``plural``: where adding an "s" is wrong)."""
+    return f"{number} {noun if number == 1 else plural or noun + 's'}"

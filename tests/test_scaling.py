@@ -81,11 +81,14 @@ def test_run_folder_holds_problems_references_and_trials(tiny_run, tmp_path, cap
         assert (tiny_run / name).stat().st_size > 0
 
 
-def episodes_to_near(times: list[float], optimum: float) -> int | None:
-    """First episode (1-based) whose trailing 100-episode mean is within 1 % (written out)."""
-    for end in range(100, len(times) + 1):
-        if sum(times[end - 100:end]) / 100 <= optimum * 1.01:
-            return end
+def settled_episode(times: list[float], unwanted: list[bool], optimum: float) -> int | None:
+    """First episode (1-based) from which on every episode is wanted and every 20 consecutive
+    ones average within 1 % (written out; every episode here is finished)."""
+    for start in range(len(times) - 20 + 1):
+        if not any(unwanted[start:]) and all(
+                sum(times[s:s + 20]) / 20 <= optimum * 1.01
+                for s in range(start, len(times) - 20 + 1)):
+            return start + 1
     return None
 
 
@@ -112,14 +115,15 @@ def test_report_numbers_agree_with_the_trial_logs(tiny_run):
                 gaps.append(100 * (sum(wanted) / len(wanted) - optimum) / optimum)
                 unwanted.append(sum(r["unwanted"] == "True" for r in rows))
                 walls.append(json.loads(log.with_suffix(".json").read_text())["wall_time_s"])
-                reach.append(episodes_to_near(times, optimum))
+                reach.append(settled_episode(times, [r["unwanted"] == "True" for r in rows],
+                                             optimum))
                 one = per_trial[(learner, size, seed)]
                 assert (int(one["episodes"]), one["against"], float(one["reference_time"])) == (
                     150, "optimum", optimum)
                 assert float(one["gap_percent"]) == pytest.approx(gaps[-1], rel=1e-5)
                 assert int(one["unwanted"]) == unwanted[-1]
                 assert float(one["wall_time_s"]) == pytest.approx(walls[-1], abs=1e-3)
-                assert one["episodes_to_near"] == ("" if reach[-1] is None else str(reach[-1]))
+                assert one["settled_episode"] == ("" if reach[-1] is None else str(reach[-1]))
             row = table[(learner, size)]
             assert row["against"] == "optimum" and float(row["reference_time"]) == optimum
             assert float(row["gap_percent_mean"]) == pytest.approx(np.mean(gaps), abs=1e-9)
@@ -127,13 +131,13 @@ def test_report_numbers_agree_with_the_trial_logs(tiny_run):
             assert float(row["unwanted_mean"]) == pytest.approx(np.mean(unwanted))
             assert float(row["wall_time_s_mean"]) == pytest.approx(np.mean(walls))
             reached = [e for e in reach if e is not None]
-            assert int(row["reached_near"]) == len(reached)
+            assert int(row["settled_seeds"]) == len(reached)
             if reached:
                 reached_somewhere = True
-                assert float(row["episodes_to_near_mean"]) == pytest.approx(np.mean(reached))
+                assert float(row["settled_episode_mean"]) == pytest.approx(np.mean(reached))
             else:
                 never_somewhere = True
-                assert math.isnan(float(row["episodes_to_near_mean"]))
+                assert math.isnan(float(row["settled_episode_mean"]))
             gap = f"{np.mean(gaps):.2f} ± {np.std(gaps):.2f}"
             assert f"| {learner} | {size} | 2 | 150 | optimum | {gap} | = |" in report
     assert reached_somewhere and never_somewhere  # both kinds of cell are checked

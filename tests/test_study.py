@@ -65,7 +65,9 @@ def test_report_and_figures_from_a_tiny_study(tmp_path):
     report = write_report(tmp_path)
     text = report.read_text()
     assert "| qlearning | deterministic | 2 |" in text and "64.3 ± 0.5" in text
-    assert "Wall time:" in text
+    assert "Wall time:" in text and "on 1 worker." in text
+    assert "Settled within 1 %: the first episode from which on every episode" in text
+    assert "settled within 1 % [episode]" in text and "episodes to 1 %" not in text
     for name in ("sequence_times", "time_deterministic", "time_stochastic",
                  "unwanted_deterministic", "unwanted_stochastic"):
         png = tmp_path / "figures" / f"{name}.png"
@@ -90,13 +92,12 @@ def test_metrics_by_hand():
     assert m.final_time == pytest.approx(67.25)
     assert m.gap_percent == pytest.approx(100 * 0.25 / 67)
     assert (m.unwanted, m.unfinished) == (3, 3)
-    # Moving average <= 67.67 first when the window holds at most 6 of the 97 finished
-    # 70.0s... (70 k + 67.5 (100 - k)) / 100 <= 67.67 -> k <= 6.8: the window ending at the
-    # 191st finished episode (episode index 193, 1-based 194).
-    assert m.episodes_to_near == 194
+    # Settled: the last unwanted episode is index 120, and from 121 on every window of 20 is
+    # at 67.5 or 67.0, within 67.67: from the 1-based episode 122.
+    assert m.settled_episode == 122
     assert moving_average(np.array([1.0, 2.0, 3.0]), window=2).tolist() == [1.0, 1.5, 2.5]
     summary = summarize([log, log], 67.0)[0]
-    assert summary.final_time == (pytest.approx(67.25), 0.0) and summary.reached_near == 2
+    assert summary.final_time == (pytest.approx(67.25), 0.0) and summary.settled_seeds == 2
 
 
 def test_qlearning_learns_beyond_random():

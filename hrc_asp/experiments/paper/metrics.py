@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.policies.registry import PAPER_ALGORITHMS, learner_names
@@ -14,10 +15,15 @@ from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver import dp
 
-#: Episodes averaged for the "final" assembly time and for the moving average.
+#: Episodes averaged for the "final" assembly time and for the time figures' mean.
 WINDOW = 100
-#: "Near optimal": the moving average within this fraction of the optimum.
+#: "Near optimal": within this fraction of the optimum.
 NEAR = 0.01
+#: Finished episodes averaged for the gap at a budget (the last ones before it).
+BUDGET_WINDOW = 20
+#: Consecutive episodes whose mean must be near the optimum for a trial to count as settled
+#: there: the budget curves' window, small enough for a budget of a hundred episodes.
+SETTLE_WINDOW = BUDGET_WINDOW
 
 
 @dataclass
@@ -60,6 +66,41 @@ def moving_average(values: np.ndarray, window: int = WINDOW) -> np.ndarray:
     return (cumulative[ends] - cumulative[starts]) / (ends - starts)
 
 
+def settled_episode(log: TrialLog, optimum: float, window: int = SETTLE_WINDOW,
+                    near: float = NEAR) -> int | None:
+    """The first episode (1-based) from which on every episode is finished and wanted and
+    every ``window`` consecutive episodes have a mean deterministic time within ``near`` of
+    ``optimum``; None if there is none with ``window`` episodes after it (see
+    :func:`settled_definition`).
+
+    A cut-off or unwanted episode later on means the trial had not settled before it; the
+    window lets a single exploring episode a few percent off pass, but not a lasting gap.
+    """
+    good = log.finished & ~log.unwanted
+    episodes = good.size
+    if episodes < window:
+        return None
+    bad = np.flatnonzero(~good)
+    clean = int(bad[-1]) + 1 if bad.size else 0  # every episode from here on is good
+    if clean > episodes - window:
+        return None
+    means = sliding_window_view(log.deterministic_time[clean:], window).mean(axis=1)
+    far = np.flatnonzero(means > optimum * (1 + near))
+    start = clean + (int(far[-1]) + 1 if far.size else 0)
+    return start + 1 if start <= episodes - window else None
+
+
+def settled_definition(reference: str = "the optimum") -> str:
+    """The sentence that says in a report what :func:`settled_episode` is."""
+    return (f"Settled within {100 * NEAR:g} %: the first episode from which on every episode "
+            f"is finished and wanted and every {SETTLE_WINDOW} consecutive episodes have a "
+            f"mean deterministic time within {100 * NEAR:g} % of {reference}, so that one "
+            f"exploring episode a few percent off passes but a lasting gap, an unwanted or a "
+            f"cut-off assembly does not (mean over the "
+            f"seeds that settled, how many in brackets; never: none did, or not "
+            f"{SETTLE_WINDOW} episodes before the run ended).")
+
+
 @dataclass(frozen=True)
 class TrialMetrics:
     """One trial's numbers (see :func:`trial_metrics`)."""
@@ -68,7 +109,7 @@ class TrialMetrics:
     gap_percent: float  # of final_wanted_time to the optimum (the best wanted time)
     unwanted: int  # cumulative unwanted (finished) assemblies
     unfinished: int  # episodes cut off before the assembly was finished
-    episodes_to_near: int | None  # first episode whose moving average is within NEAR
+    settled_episode: int | None  # see settled_episode(); None: it never settled
     invalid_actions: int
     final_unwanted: int  # unwanted among the last WINDOW finished episodes
     final_wanted_time: float  # mean time of the wanted ones among them (NaN: none)
@@ -85,16 +126,12 @@ def trial_metrics(log: TrialLog, optimum: float) -> TrialMetrics:
     final = float(last.mean()) if last.size else math.nan
     wanted = last[~last_unwanted]
     final_wanted = float(wanted.mean()) if wanted.size else math.nan
-    average = moving_average(times) if times.size else times
-    full = np.arange(average.size) >= WINDOW - 1  # a full window only
-    near = np.flatnonzero(full & (average <= optimum * (1 + NEAR)))
-    episode_of_finished = np.flatnonzero(log.finished)
     return TrialMetrics(
         final_time=final,
         gap_percent=100.0 * (final_wanted - optimum) / optimum,
         unwanted=int((log.unwanted & log.finished).sum()),
         unfinished=int((~log.finished).sum()),
-        episodes_to_near=int(episode_of_finished[near[0]]) + 1 if near.size else None,
+        settled_episode=settled_episode(log, optimum),
         invalid_actions=int(log.invalid_actions.sum()),
         final_unwanted=int(last_unwanted.sum()),
         final_wanted_time=final_wanted,
@@ -112,8 +149,8 @@ class Summary:
     gap_percent: tuple[float, float]
     unwanted: tuple[float, float]
     unfinished: tuple[float, float]
-    episodes_to_near: tuple[float, float] | None  # over the seeds that got there
-    reached_near: int
+    settled_episode: tuple[float, float] | None  # over the seeds that settled
+    settled_seeds: int
     invalid_actions: int
     final_unwanted: tuple[float, float]
     final_wanted_time: tuple[float, float]  # NaN if a seed had no wanted final episode
@@ -141,15 +178,15 @@ def summarize(logs: list[TrialLog], optimum: float) -> list[Summary]:
     summaries = []
     for (algorithm, setting), metrics in sorted(groups.items(),
                                                 key=lambda item: report_order(item[0])):
-        reached = [m.episodes_to_near for m in metrics if m.episodes_to_near is not None]
+        settled = [m.settled_episode for m in metrics if m.settled_episode is not None]
         summaries.append(Summary(
             algorithm, setting, len(metrics),
             _mean_std([m.final_time for m in metrics]),
             _mean_std([m.gap_percent for m in metrics]),
             _mean_std([m.unwanted for m in metrics]),
             _mean_std([m.unfinished for m in metrics]),
-            _mean_std(reached) if reached else None,
-            len(reached),
+            _mean_std(settled) if settled else None,
+            len(settled),
             sum(m.invalid_actions for m in metrics),
             _mean_std([m.final_unwanted for m in metrics]),
             _mean_std([m.final_wanted_time for m in metrics]),
@@ -162,8 +199,6 @@ def summarize(logs: list[TrialLog], optimum: float) -> list[Summary]:
 #: Episode budgets of the budget table: how near the optimum, and at how many unwanted
 #: assemblies, each algorithm is after this many episodes (those a study reaches).
 BUDGETS = (50, 100, 200, 500, 1000, 10_000)
-#: Finished episodes averaged for the gap at a budget (the last ones before it).
-BUDGET_WINDOW = 20
 
 
 @dataclass(frozen=True)

@@ -18,12 +18,13 @@ from hrc_asp.experiments.paper.metrics import (
     Summary,
     reference_optimum,
     reference_solution,
+    settled_definition,
     summarize,
     summarize_budgets,
 )
 from hrc_asp.experiments.paper.trial import recorded_trials
 from hrc_asp.experiments.runner import require_logs
-from hrc_asp.output import csv_text, markdown_text, write_atomically
+from hrc_asp.output import counted, csv_text, markdown_text, write_atomically
 from hrc_asp.problem.io import load_problem
 
 #: Neves & Neto (2022), section 5: final mean assembly time and cumulative unwanted
@@ -59,18 +60,27 @@ def _paper_cells(summary: Summary) -> list[str]:
     return [_pm(time, 1), f"{_paper_gap(time):.2f}", _pm(paper["unwanted"], 0)]
 
 
+def settled_cell(summary: Summary) -> str:
+    """The "settled within 1 %" cell: mean ± std episode over the seeds that settled (k/n)."""
+    if summary.settled_episode is None:
+        return f"never (0/{summary.seeds})"
+    return f"{_pm(summary.settled_episode, 0)} ({summary.settled_seeds}/{summary.seeds})"
+
+
+#: The heading of the column of :func:`~hrc_asp.experiments.paper.metrics.settled_episode`.
+SETTLED_HEADING = f"settled within {100 * NEAR:g} % [episode]"
+
+
 def markdown_table(summaries: list[Summary], paper: bool = True) -> str:
     """The results table, ours beside the paper's (``paper``: for the paper's airplane)."""
     header = ["algorithm", "setting", "seeds", "final time [t.u.]", f"unwanted in last {WINDOW}",
-              "final time, wanted [t.u.]", "gap [%]", "unwanted", f"episodes to {100 * NEAR:g} %",
+              "final time, wanted [t.u.]", "gap [%]", "unwanted", SETTLED_HEADING,
               "cut off", *(["paper: time", "paper: gap [%]", "paper: unwanted"] if paper else [])]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for s in summaries:
-        reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
-                 if s.episodes_to_near else f"never (0/{s.seeds})")
         cells = [s.algorithm, s.setting, str(s.seeds), _pm(s.final_time),
                  _pm(s.final_unwanted, 1), _pm(s.final_wanted_time), _pm(s.gap_percent),
-                 _pm(s.unwanted, 1), reach, _pm(s.unfinished, 1),
+                 _pm(s.unwanted, 1), settled_cell(s), _pm(s.unfinished, 1),
                  *(_paper_cells(s) if paper else [])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -116,12 +126,12 @@ def summary_csv(summaries: list[Summary]) -> str:
     nan = (float("nan"), float("nan"))
     return csv_text(["algorithm", "setting", "seeds", "final_time_mean", "final_time_std",
                      "gap_percent_mean", "gap_percent_std", "unwanted_mean", "unwanted_std",
-                     "unfinished_mean", "episodes_to_near_mean", "episodes_to_near_std",
-                     "reached_near", "invalid_actions", "final_unwanted_mean",
+                     "unfinished_mean", "settled_episode_mean", "settled_episode_std",
+                     "settled_seeds", "invalid_actions", "final_unwanted_mean",
                      "final_unwanted_std", "final_wanted_time_mean", "final_wanted_time_std"],
                     ([s.algorithm, s.setting, s.seeds, *s.final_time, *s.gap_percent,
-                      *s.unwanted, s.unfinished[0], *(s.episodes_to_near or nan),
-                      s.reached_near, s.invalid_actions, *s.final_unwanted,
+                      *s.unwanted, s.unfinished[0], *(s.settled_episode or nan),
+                      s.settled_seeds, s.invalid_actions, *s.final_unwanted,
                       *s.final_wanted_time] for s in summaries))
 
 
@@ -175,10 +185,8 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
         "wanted time, since an unwanted sequence may be quicker than it (-: a seed had no "
         "wanted episode among its last ones)"
         + ("; the paper's gap is of its own final time. " if paper else ". ") +
-        f"Unwanted: cumulative unwanted assemblies over the run. Episodes to "
-        f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average is "
-        f"within {100 * NEAR:g} % of the optimum (mean over the seeds that got there). Cut off: "
-        "episodes truncated before the assembly was finished (unmasked agents only).",
+        "Unwanted: cumulative unwanted assemblies over the run. " + settled_definition() +
+        " Cut off: episodes truncated before the assembly was finished (unmasked agents only).",
         "",
         markdown_table(summaries, paper),
     ]
@@ -187,7 +195,8 @@ def write_report(run_dir: Path, problem: str | None = None) -> Path:
                         "whether a preference rule is already broken (`--observe-history`).", ""]
     if wall is not None:
         lines += [f"Wall time: {wall / 60:.1f} min for {facts.get('ran')} of "
-                  f"{facts.get('trials')} trials on {facts.get('jobs')} worker(s).", ""]
+                  f"{counted(facts.get('trials'), 'trial')} on "
+                  f"{counted(facts.get('jobs'), 'worker')}.", ""]
     lines += [
         "## Budget curves",
         "",

@@ -1,8 +1,9 @@
 """The scaling study's report: one table over learners and problem sizes, its CSV and figures.
 
 Per learner and size, over the seeds: the gap of the final wanted time to the reference, the
-episodes to within 1 % of it, the cumulative unwanted assemblies and the wall time per trial
-(each trial's record holds it). The gap and the episodes to 1 % are :mod:`metrics`' own
+episode from which on it settled within 1 % of it, the cumulative unwanted assemblies and the
+wall time per trial (each trial's record holds it). The gap and the settled episode are
+:mod:`metrics`' own
 (:func:`~hrc_asp.experiments.paper.metrics.trial_metrics`). The reference is the exact optimum (the
 best wanted time) where the DP or CP-SAT proved it, and else CP-SAT's proven lower bound on it:
 a gap to a bound is an upper bound on the true gap, and the gap to the best sequence CP-SAT
@@ -30,14 +31,15 @@ import matplotlib.ticker
 from hrc_asp.checks import is_number
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments.paper.metrics import (
-    NEAR,
     WINDOW,
     Summary,
     TrialMetrics,
     report_order,
+    settled_definition,
     summarize,
     trial_metrics,
 )
+from hrc_asp.experiments.paper.report import SETTLED_HEADING, settled_cell
 from hrc_asp.experiments.paper.trial import read_trial
 from hrc_asp.experiments.runner import is_complete, read_record, trial_paths
 from hrc_asp.experiments.scaling.config import (
@@ -54,7 +56,7 @@ from hrc_asp.experiments.scaling.references import (
     reference_value,
     unwanted_share,
 )
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically, write_csv
+from hrc_asp.output import counted, markdown_text, terminal_safe, write_atomically, write_csv
 
 
 @dataclass(frozen=True)
@@ -209,19 +211,18 @@ def scaling_table(rows: list[ScalingRow]) -> str:
     """One row per learner and size (mean ± std over seeds)."""
     header = ["learner", "tasks", "seeds", "episodes", "against", "gap [%]",
               "gap to best found [%]",
-              f"unwanted in last {WINDOW}", f"episodes to {100 * NEAR:g} %", "unwanted",
+              f"unwanted in last {WINDOW}", SETTLED_HEADING, "unwanted",
               "wall time per trial [s]"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
         s = row.summary
-        reach = (f"{_pm(s.episodes_to_near, 0)} ({s.reached_near}/{s.seeds})"
-                 if s.episodes_to_near else f"never (0/{s.seeds})")
         gap = _pm(s.gap_percent)
         if row.against == "bound" and gap != "-":
             gap = f"≤ {gap}"
         cells = [row.learner, str(row.tasks), str(s.seeds), str(row.episodes), row.against, gap,
                  _pm(row.gap_to_best_found) if row.against == "bound" else "=",
-                 _pm(s.final_unwanted, 1), reach, _pm(s.unwanted, 1), _pm(row.wall_time_s, 1)]
+                 _pm(s.final_unwanted, 1), settled_cell(s), _pm(s.unwanted, 1),
+                 _pm(row.wall_time_s, 1)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -229,12 +230,12 @@ def scaling_table(rows: list[ScalingRow]) -> str:
 #: The columns of ``scaling.csv``: one row per learner and size, means and deviations.
 SCALING_COLUMNS = ("learner", "tasks", "seeds", "episodes", "against", "reference_time",
                    "gap_percent_mean", "gap_percent_std", "gap_to_best_found_mean",
-                   "gap_to_best_found_std", "final_unwanted_mean", "episodes_to_near_mean",
-                   "episodes_to_near_std", "reached_near", "unwanted_mean", "unwanted_std",
+                   "gap_to_best_found_std", "final_unwanted_mean", "settled_episode_mean",
+                   "settled_episode_std", "settled_seeds", "unwanted_mean", "unwanted_std",
                    "wall_time_s_mean", "wall_time_s_std")
 #: The columns of ``trials.csv``: one row per complete trial.
 TRIAL_COLUMNS = ("learner", "tasks", "seed", "episodes", "against", "reference_time",
-                 "gap_percent", "final_unwanted", "episodes_to_near", "unwanted", "unfinished",
+                 "gap_percent", "final_unwanted", "settled_episode", "unwanted", "unfinished",
                  "wall_time_s")
 
 
@@ -248,7 +249,7 @@ def scaling_csv_rows(rows: list[ScalingRow],
         to_best = row.gap_to_best_found if row.against == "bound" else s.gap_percent
         yield [row.learner, row.tasks, s.seeds, row.episodes, row.against, values[row.tasks],
                *s.gap_percent, *(to_best or nan), s.final_unwanted[0],
-               *(s.episodes_to_near or nan), s.reached_near, *s.unwanted, *row.wall_time_s]
+               *(s.settled_episode or nan), s.settled_seeds, *s.unwanted, *row.wall_time_s]
 
 
 def trial_csv_rows(trials: list[TrialRow]) -> Iterator[list[Any]]:
@@ -258,7 +259,7 @@ def trial_csv_rows(trials: list[TrialRow]) -> Iterator[list[Any]]:
         m = t.metrics
         yield [t.learner, t.tasks, t.seed, t.episodes, t.against, t.reference,
                f"{m.gap_percent:.6g}", m.final_unwanted,
-               "" if m.episodes_to_near is None else m.episodes_to_near, m.unwanted,
+               "" if m.settled_episode is None else m.settled_episode, m.unwanted,
                m.unfinished, "" if t.wall_time_s is None else f"{t.wall_time_s:.3f}"]
 
 
@@ -374,7 +375,7 @@ def write_scaling_report(out: Path) -> Path:
         "# Scaling study",
         "",
         f"Learners {', '.join(config.learners)} on product-like problems of "
-        f"{', '.join(map(str, sorted(config.sizes)))} tasks, {len(config.seeds)} seed(s) "
+        f"{', '.join(map(str, sorted(config.sizes)))} tasks, {counted(len(config.seeds), 'seed')} "
         f"({', '.join(map(str, config.seeds))}), {config.episodes_text(' per trial')}, "
         f"deterministic setting, each learner with its study "
         f"hyperparameters{_overrides_text(config)}. Problem k is "
@@ -400,10 +401,10 @@ def write_scaling_report(out: Path) -> Path:
         + ("Against a bound (≤, rows marked `bound`) the gap is an **upper bound on the true "
            "gap**, and the gap to the best sequence CP-SAT found is a lower bound on it: the "
            "true gap lies between the two. " if bounded else "")
-        + f"Unwanted in last {WINDOW}: unwanted episodes among those. Episodes to "
-        f"{100 * NEAR:g} %: first episode at which the {WINDOW}-episode moving average of "
-        f"the deterministic time is within {100 * NEAR:g} % of the reference (mean over the "
-        "seeds that got there; against a bound it may never get there). Unwanted: cumulative "
+        + f"Unwanted in last {WINDOW}: unwanted episodes among those. "
+        + settled_definition("the reference")
+        + (" Against a bound a learner may never settle within it." if bounded else "")
+        + " Unwanted: cumulative "
         "unwanted assemblies over the run (of the learner's own episodes: see `episodes`). "
         "Wall time: training time of one trial (its record's "
         "`wall_time_s`), on one worker each. The same numbers are in `scaling.csv`; each trial's "
@@ -413,8 +414,8 @@ def write_scaling_report(out: Path) -> Path:
     ]
     if is_number(wall):
         lines += [f"Wall time of the last `hrc-asp scale` pass: {wall / 60:.1f} min for "
-                  f"{record.get('ran')} of {record.get('trials')} trials on "
-                  f"{record.get('jobs')} worker(s).", ""]
+                  f"{record.get('ran')} of {counted(record.get('trials'), 'trial')} on "
+                  f"{counted(record.get('jobs'), 'worker')}.", ""]
     lines += ["## Figures", ""]
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
     write_atomically(out / "report.md", "\n".join(lines) + "\n")
