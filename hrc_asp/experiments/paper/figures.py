@@ -51,14 +51,40 @@ def plain_title(text: str, limit: int = 60) -> str:
     return line.replace("$", r"\$")
 
 
-def _band(ax: plt.Axes, curves: list[np.ndarray], label: str) -> None:
+def _band(ax: plt.Axes, curves: list[np.ndarray], label: str, start: int = 1) -> None:
+    """Mean ± std over ``curves`` (one per seed) from episode ``start`` on."""
     length = min(c.size for c in curves)
-    stack = np.vstack([c[:length] for c in curves])
+    stack = np.vstack([c[start - 1:length] for c in curves])
     mean = np.nanmean(stack, axis=0)
     std = np.nanstd(stack, axis=0)
-    x = np.arange(1, length + 1)
+    x = np.arange(start, length + 1)
     (line,) = ax.plot(x, mean, label=label, linewidth=1.2)
     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+
+
+#: Counts up to this are drawn on a linear axis; beyond it, on a symmetric log axis.
+LINEAR_COUNTS = 100
+
+
+def _episodes_text(value: float, _position: object = None) -> str:
+    return f"{value:,.0f}".replace(",", " ")
+
+
+def count_axis(ax: plt.Axes) -> None:
+    """Scale the y axis of cumulative counts already drawn on ``ax`` from 0: linear with whole
+    ticks up to :data:`LINEAR_COUNTS`, else symmetric-log (random's thousands beside a
+    handful) with ticks at 1, 2 and 5 times each power of ten; plain numbers either way."""
+    top = float(ax.dataLim.y1) if np.isfinite(ax.dataLim.y1) else 0.0
+    if top > LINEAR_COUNTS:
+        ax.set_yscale("symlog", linthresh=10)
+        ax.yaxis.set_major_locator(matplotlib.ticker.SymmetricalLogLocator(
+            linthresh=10, base=10, subs=(1.0, 2.0, 5.0)))
+    else:
+        ax.set_yscale("linear")
+        ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True, min_n_ticks=3))
+    ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_episodes_text))
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_ylim(bottom=0, top=max(top * 1.05, 1.0) if top <= LINEAR_COUNTS else None)
 
 
 #: Most bins :func:`sequence_time_bins` gives (a wide time range gets wider bins).
@@ -108,6 +134,17 @@ def distribution_figure(path: Path, problem: AssemblyProblem) -> Path | None:
 
 
 def budget_figure(path: Path, logs: list[TrialLog], optimum: float) -> Path:
+    """:func:`budget_plot` saved to ``path`` (PNG)."""
+    return _save(budget_plot(logs, optimum), path)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def budget_plot(logs: list[TrialLog], optimum: float) -> plt.Figure:
     """The budget curves: one panel per setting; above, the gap of :func:`budget_gap_curve`
     (the wanted mean of the last :data:`BUDGET_WINDOW` finished episodes) against episodes,
     below, the cumulative unwanted; one line per algorithm (mean over seeds), on a log-scaled
@@ -145,14 +182,13 @@ def budget_figure(path: Path, logs: list[TrialLog], optimum: float) -> Path:
         gap_ax.set_ylabel(f"gap to the optimum [%], last {BUDGET_WINDOW} wanted")
         gap_ax.set_title(f"{setting}: gap (mean over seeds)")
         unw_ax.set_xscale("log")
-        unw_ax.set_yscale("symlog", linthresh=10)  # random's thousands beside a handful
-        unw_ax.set_ylim(bottom=0)
+        count_axis(unw_ax)
         unw_ax.set_xlabel("episode")
         unw_ax.set_ylabel("cumulative unwanted assemblies")
         unw_ax.set_title(f"{setting}: cumulative unwanted (mean over seeds)")
         ticks = [min(BUDGET_WINDOW, longest), *(b for b in BUDGETS if b <= longest)]
         for ax in (gap_ax, unw_ax):
-            ax.set_xticks(ticks, [f"{t:,}".replace(",", " ") for t in ticks])
+            ax.set_xticks(ticks, [_episodes_text(t) for t in ticks])
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.grid(True, which="major", linewidth=0.4, alpha=0.5)
     legend: dict[str, object] = {}
@@ -161,9 +197,47 @@ def budget_figure(path: Path, logs: list[TrialLog], optimum: float) -> Path:
             legend.setdefault(label, handle)
     fig.legend(list(legend.values()), list(legend), loc="center right", fontsize=9)
     fig.tight_layout(rect=(0, 0, 1 - 2.0 / (5.5 * len(settings) + 2.5), 1))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def time_plot(logs: list[TrialLog], setting: str, optimum: float) -> plt.Figure:
+    """Assembly time against episodes in ``setting`` (Figs. 5-6): per algorithm the mean ±
+    std over seeds of each seed's trailing mean of the finished episodes' deterministic time
+    over :data:`WINDOW` episodes (fewer where the trials are shorter), drawn only where the
+    window is full."""
+    group = [g for g in logs if g.setting == setting]
+    window = min(WINDOW, *(g.deterministic_time.size for g in group))
+    fig, ax = plt.subplots(figsize=(9.5, 4.5))
+    for algorithm in dict.fromkeys(g.algorithm for g in group):
+        _band(ax, [_masked_moving_average(g.deterministic_time, g.finished, window)
+                   for g in group if g.algorithm == algorithm], algorithm, start=window)
+    ax.axhline(optimum, color="black", linestyle=":", linewidth=1, label=f"optimum {optimum:g}")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"assembly time [t.u.], {window}-episode mean")
+    # Stochastic durations: each sequence's time at the mean task times, as the optimum's.
+    kind = "" if setting == "deterministic" else ", deterministic-equivalent"
+    ax.set_title(f"Assembly time ({plain_title(setting)}{kind}; mean ± std over seeds)")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def unwanted_plot(logs: list[TrialLog], setting: str) -> plt.Figure:
+    """Cumulative unwanted assemblies against episodes in ``setting`` (Figs. 7-8): per
+    algorithm the mean ± std over seeds."""
+    group = [g for g in logs if g.setting == setting]
+    fig, ax = plt.subplots(figsize=(9.5, 4.5))
+    for algorithm in dict.fromkeys(g.algorithm for g in group):
+        _band(ax, [cumulative_unwanted(g) for g in group if g.algorithm == algorithm],
+              algorithm)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("cumulative unwanted assemblies")
+    ax.set_title(f"Cumulative unwanted sequences ({plain_title(setting)}; mean ± std over "
+                 "seeds)")
+    count_axis(ax)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
+    fig.tight_layout()
+    return fig
 
 
 def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
@@ -174,36 +248,10 @@ def draw_figures(folder: Path, logs: list[TrialLog], problem: AssemblyProblem,
     dist = distribution_figure(folder / "sequence_times.png", problem)
     if dist is not None:
         figures["distribution of all sequences' times"] = dist
-    settings = sorted({log.setting for log in logs})
-    algorithms = list(dict.fromkeys(log.algorithm for log in logs))
-    for setting in settings:
-        time_fig, time_ax = plt.subplots(figsize=(9.5, 4.5))
-        unw_fig, unw_ax = plt.subplots(figsize=(9.5, 4.5))
-        for algorithm in algorithms:
-            group = [g for g in logs if g.algorithm == algorithm and g.setting == setting]
-            if not group:
-                continue
-            _band(time_ax, [_masked_moving_average(g.deterministic_time, g.finished, WINDOW)
-                            for g in group], algorithm)
-            _band(unw_ax, [np.cumsum(g.unwanted & g.finished) for g in group], algorithm)
-        time_ax.axhline(optimum, color="black", linestyle=":", linewidth=1,
-                        label=f"optimum {optimum:g}")
-        time_ax.set_xlabel("episode")
-        time_ax.set_ylabel(f"assembly time [t.u.], {WINDOW}-episode mean")
-        time_ax.set_title(f"Assembly time ({setting}; deterministic-equivalent; "
-                          "mean ± std over seeds)")
-        time_ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
-        unw_ax.set_xlabel("episode")
-        unw_ax.set_ylabel("cumulative unwanted assemblies")
-        unw_ax.set_title(f"Cumulative unwanted sequences ({setting}; mean ± std over seeds)")
-        unw_ax.set_yscale("symlog", linthresh=10)  # random's thousands beside tens
-        unw_ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=9)
-        for fig, kind, name in ((time_fig, "time", "assembly time"),
-                                (unw_fig, "unwanted", "cumulative unwanted")):
-            path = folder / f"{kind}_{setting}.png"
-            fig.tight_layout()
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-            figures[f"{name}, {setting}"] = path
+    for setting in sorted({log.setting for log in logs}):
+        figures[f"assembly time, {setting}"] = _save(
+            time_plot(logs, setting, optimum), folder / f"time_{setting}.png")
+        figures[f"cumulative unwanted, {setting}"] = _save(
+            unwanted_plot(logs, setting), folder / f"unwanted_{setting}.png")
     figures["budget curves"] = budget_figure(folder / "budget.png", logs, optimum)
     return figures
