@@ -138,3 +138,22 @@ def test_the_constraint_reruns_and_compares(penalty, tmp_path, capsys):
     with pytest.raises(StudyError, match="one --label per folder"):
         compare_hrc_studies([clean, out], ["only one"])
     assert not (tmp_path / "x.md").exists()
+
+
+def test_compare_says_where_the_budgets_differ_and_counts_in_words(penalty, tmp_path):
+    _, clean = penalty
+    assert "\n1 seed; per seed the robot trained for 64 steps" in (
+        clean / "report.md").read_text()
+    same = compare_hrc_studies([clean, clean], ["a", "b"])
+    assert "1 seed each;" in same and "1 seeds" not in same
+    assert ("Budgets, the same in every study: robot training steps 64; pair training steps "
+            "64; evaluation episodes per team and seed 2.") in same
+    longer = tmp_path / "longer"
+    shutil.copytree(clean, longer)
+    facts = json.loads((longer / "hrc_study.json").read_text())
+    facts["config"].update(robot_steps=5000, episodes=20)
+    (longer / "hrc_study.json").write_text(json.dumps(facts))
+    text = compare_hrc_studies([clean, longer], ["short", "long"])
+    assert ("**The studies differ in their budgets** (robot training steps 64 (short), 5000 "
+            "(long); evaluation episodes per team and seed 2 (short), 20 (long))") in text
+    assert "The same in every study: pair training steps 64." in text

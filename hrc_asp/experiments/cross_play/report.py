@@ -16,7 +16,7 @@ from hrc_asp.errors import StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.cross_play.config import RECORD, CrossPlayConfig, read_config
 from hrc_asp.experiments.cross_play.trial import COLUMNS, GREEDY
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically, write_csv
+from hrc_asp.output import counted, markdown_text, terminal_safe, write_atomically, write_csv
 from hrc_asp.problem.io import load_problem
 
 MATRIX_COLUMNS = ("trained_with", "evaluated_with", "heldout", "seeds", "makespan",
@@ -147,9 +147,10 @@ def write_cross_play_report(out: Path) -> Path:
     lines = [
         f"# Cross-play: {markdown_text(problem.name)}",
         "",
-        f"{len(config.seeds)} seed(s); per seed and training human a robot trained for "
-        f"{config.robot_steps} steps on `RobotAssist-v0` beside that human (MaskablePPO), then "
-        f"played {config.episodes} evaluation episodes beside every human below "
+        f"{counted(len(config.seeds), 'seed')}; per seed and training human a robot trained "
+        f"for {counted(config.robot_steps, 'step')} on `RobotAssist-v0` beside that human "
+        f"(MaskablePPO), then played {counted(config.episodes, 'evaluation episode')} beside "
+        "every human below "
         f"({'stochastic' if config.rules.stochastic else 'deterministic'} task times; {rules}). "
         "Every robot played the same episodes (episode seed 10000 · seed + episode). "
         "Cells: mean ± std over seeds of the per-seed means (the mean alone for one "
@@ -189,9 +190,10 @@ def write_cross_play_report(out: Path) -> Path:
     overall = {key: _mean([e[key] for e in summary if e[key] is not None])
                for key in ("own_vs_greedy", "other_vs_greedy", "heldout_vs_greedy")}
     lines += ["", _verdict(overall), *_best_lines(config, table, ids)]
-    lines += ["", f"Compute: {compute / 60:.1f} min over {len(complete)} trial(s) (last pass: "
-              f"{facts.get('ran', 0)} trial(s) in {float(facts.get('wall_time_s', 0)) / 60:.1f} "
-              f"min on {facts.get('jobs', 1)} worker(s)).", "",
+    lines += ["", f"Compute: {compute / 60:.1f} min over {counted(len(complete), 'trial')} "
+              f"(last pass: {counted(facts.get('ran', 0), 'trial')} in "
+              f"{float(facts.get('wall_time_s', 0)) / 60:.1f} min on "
+              f"{counted(facts.get('jobs', 1), 'worker')}).", "",
               "Command:", "", "```sh", config.command(), "```"]
     write_atomically(out / "report.md", "\n".join(lines) + "\n")
     return out / "report.md"

@@ -4,7 +4,8 @@ Each study folder is one written by ``hrc-asp hrc-study`` (its ``hrc_study.json`
 ``summary.csv`` of its report). The studies must be comparable: the same problem, human model
 (and options), task-time setting (and spread) and number of seeds; what may differ is the
 rest of the team's rules (:class:`~hrc_asp.mdp.rules.TeamRules`: the conflict rule, the
-fatigue limit as verdict or constraint) and the budgets. For every team the table gives each
+fatigue limit as verdict or constraint) and the budgets (the report names each budget that
+differs, with its value in every study). For every team the table gives each
 study's makespan, unwanted rate, fatigue-violation rate, peak fatigue, constraint rests
 and gap to the exact team optimum, mean ± std over seeds, side by side.
 """
@@ -21,11 +22,14 @@ from typing import Any
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments.teams.trial import METHODS
 from hrc_asp.mdp.rules import TeamRules
-from hrc_asp.output import markdown_text, terminal_safe, write_atomically
+from hrc_asp.output import counted, markdown_text, terminal_safe, write_atomically
 from hrc_asp.problem.io import load_problem
 
 #: What must agree between compared studies (a key of their config).
 SAME = ("problem", "human_model", "human_options", "stochastic")
+#: The budgets that may differ (a key of their config), as the report names them.
+BUDGETS = {"robot_steps": "robot training steps", "joint_steps": "pair training steps",
+           "episodes": "evaluation episodes per team and seed"}
 #: The compared quantities: (summary.csv column, table heading, digits).
 QUANTITIES = (("makespan", "makespan [t.u.]", 2), ("unwanted", "unwanted rate", 2),
               ("violations", "fatigue violations", 2), ("peak_fatigue", "peak fatigue", 3),
@@ -50,7 +54,7 @@ def read_study(folder: Path) -> tuple[dict[str, Any], dict[str, dict[str, str]]]
         raise StudyError(f"{name}: unreadable HRC study ({error})") from None
     config = facts.get("config") if isinstance(facts, dict) else None
     if not isinstance(config, dict) or not isinstance(config.get("seeds"), list) \
-            or any(key not in config for key in SAME):
+            or any(key not in config for key in (*SAME, *BUDGETS)):
         raise StudyError(f"{name}: hrc_study.json is not an HRC study record")
     table = {row.get("method"): row for row in rows}
     missing = [c for c, _, _ in QUANTITIES if c != "gap" and rows and c not in rows[0]]
@@ -76,6 +80,20 @@ def _cell(row: dict[str, str] | None, column: str, digits: int) -> str:
 def _code(text: str) -> str:
     """``text`` as a markdown code span (backticks and line breaks taken out)."""
     return "`" + terminal_safe(text).replace("`", "'").replace("\n", " ") + "`"
+
+
+def budget_lines(names: Sequence[str], configs: Sequence[dict[str, Any]]) -> list[str]:
+    """The report's line on the studies' budgets: what every study shares, and a warning that
+    names each budget that differs with its value in every study."""
+    differ = [key for key in BUDGETS if len({str(c[key]) for c in configs}) > 1]
+    same = "; ".join(f"{BUDGETS[key]} {configs[0][key]}" for key in BUDGETS if key not in differ)
+    if not differ:
+        return [f"Budgets, the same in every study: {same}."]
+    values = "; ".join(f"{BUDGETS[key]} " + ", ".join(
+        f"{c[key]} ({name})" for name, c in zip(names, configs, strict=True)) for key in differ)
+    return [f"**The studies differ in their budgets** ({values}), so a difference below may "
+            "come from the budget as much as from the rules."
+            + (f" The same in every study: {same}." if same else "")]
 
 
 def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = None,
@@ -110,16 +128,17 @@ def compare_hrc_studies(folders: Sequence[Path], labels: Sequence[str] | None = 
     options = ", ".join(f"{key}={value}" for key, value in sorted(first["human_options"].items()))
     human = _code(str(model)) + " human" + (f" ({_code(options)})" if options else "")
     lines = [f"# HRC studies compared: {markdown_text(str(first['problem']))}, {human}", "",
-             f"{len(first['seeds'])} seeds each; mean ± std over seeds of the per-seed means "
-             "(violations: share of episodes whose peak fatigue passed the human's limit; "
-             "rests: constraint rests per episode; gap: makespan minus the exact team "
-             "optimum of that study's dynamics).", ""]
+             f"{counted(len(first['seeds']), 'seed')} each; mean ± std over seeds of the "
+             "per-seed means (violations: share of episodes whose peak fatigue passed the "
+             "human's limit; rests: constraint rests per episode; gap: makespan minus the exact "
+             "team optimum of that study's dynamics).", ""]
     for name, (facts, _) in zip(names, studies, strict=True):
         optimum = facts.get("optimum")
         best = "no optimum" if not optimum else (
             f"optimum {optimum['makespan']:.2f} t.u."
             + ("" if optimum.get("optimal") else " (not proven)"))
         lines.append(f"- **{name}**: {TeamRules.from_dict(facts['config']).label()}; {best}")
+    lines += ["", *budget_lines(names, [facts["config"] for facts, _ in studies])]
     for method in METHODS:
         if not any(method in table for _, table in studies):
             continue

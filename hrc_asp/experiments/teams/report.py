@@ -15,7 +15,7 @@ from hrc_asp.experiments import runner
 from hrc_asp.experiments.teams.config import OPTIMUM_TIME_LIMIT
 from hrc_asp.experiments.teams.trial import METHODS, recorded_results, trial_log
 from hrc_asp.mdp.rules import TeamRules
-from hrc_asp.output import markdown_text, write_atomically, write_csv
+from hrc_asp.output import counted, markdown_text, write_atomically, write_csv
 from hrc_asp.problem.io import load_problem
 
 _MEANS = ("makespan", "unwanted", "peak_fatigue", "conflicts", "fatigue_violation", "rests")
@@ -128,10 +128,11 @@ def write_hrc_report(out: Path) -> Path:
     lines = [
         f"# Human-robot study: {markdown_text(problem.name)}, {markdown_text(str(human))} human",
         "",
-        f"{len(seeds)} seeds; per seed the robot trained for {config['robot_steps']} steps on "
-        f"`RobotAssist-v0` and the shared pair policy for {config['joint_steps']} steps "
+        f"{counted(len(seeds), 'seed')}; per seed the robot trained for "
+        f"{counted(config['robot_steps'], 'step')} on "
+        f"`RobotAssist-v0` and the shared pair policy for {counted(config['joint_steps'], 'step')} "
         "(SuperSuit + MaskablePPO; steps of all agent slots together); "
-        f"{config['episodes']} evaluation episodes per team and "
+        f"{counted(config['episodes'], 'evaluation episode')} per team and "
         f"seed ({'stochastic' if rules.stochastic else 'deterministic'} task times). "
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
         "the human judged unwanted; violations the share whose peak fatigue passed the "
@@ -161,8 +162,8 @@ def write_hrc_report(out: Path) -> Path:
     # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
     shown, record = next((s, r) for s in seeds
                          if (r := runner.vouched_record(trial_log(out, s))) is not None)
-    lines += ["", f"Wall time: {facts['wall_time_s'] / 60:.1f} min for {facts['ran']} seed(s) "
-              f"on {facts['jobs']} worker(s).", ""]
+    lines += ["", f"Wall time: {facts['wall_time_s'] / 60:.1f} min for "
+              f"{counted(facts['ran'], 'seed')} on {counted(facts['jobs'], 'worker')}.", ""]
     if optimum is not None:
         trace, limit = optimum_fatigue(config, problem, optimum)
         _figure(save_gantt, out / "figures" / "gantt_optimum.png", optimum["schedule"],
