@@ -73,12 +73,14 @@ def _episodes_text(value: float, _position: object = None) -> str:
 def count_axis(ax: plt.Axes) -> None:
     """Scale the y axis of cumulative counts already drawn on ``ax`` from 0: linear with whole
     ticks up to :data:`LINEAR_COUNTS`, else symmetric-log (random's thousands beside a
-    handful) with ticks at 1, 2 and 5 times each power of ten; plain numbers either way."""
+    handful) with ticks at 0, 2, 5 and 1, 2 and 5 times each power of ten; plain numbers
+    either way."""
     top = float(ax.dataLim.y1) if np.isfinite(ax.dataLim.y1) else 0.0
     if top > LINEAR_COUNTS:
-        ax.set_yscale("symlog", linthresh=10)
-        ax.yaxis.set_major_locator(matplotlib.ticker.SymmetricalLogLocator(
-            linthresh=10, base=10, subs=(1.0, 2.0, 5.0)))
+        ax.set_yscale("symlog", linthresh=10)  # linear up to 10, one decade's height
+        decades = range(1, math.ceil(math.log10(top)) + 1)
+        ax.yaxis.set_major_locator(matplotlib.ticker.FixedLocator(
+            [0, 2, 5, *(m * 10**k for k in decades for m in (1, 2, 5))]))
     else:
         ax.set_yscale("linear")
         ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True, min_n_ticks=3))
