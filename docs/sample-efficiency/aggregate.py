@@ -1,4 +1,5 @@
-"""One budget table over several study runs: the mean over runs of each run's mean.
+"""One budget table over several study runs, the mean over runs of each run's mean, and the
+episode each algorithm settled within 1 % of the optimum.
 
     python docs/sample-efficiency/aggregate.py RUN [RUN ...]
 """
@@ -12,11 +13,16 @@ folders = sys.argv[1:]
 algs = ["model-based", "a2c", "ppo", "rainbow-masked", "qlearning"]
 budgets = [50, 100, 200, 500, 1000]
 per = {}
+settled = {}
 for folder in folders:
     text = pathlib.Path(folder, "budget.csv").read_text(encoding="utf-8")
     for r in csv.DictReader(text.splitlines()):
         per.setdefault((r["algorithm"], int(r["budget"])), []).append(
             (float(r["gap_percent_mean"]), float(r["unwanted_mean"])))
+    text = pathlib.Path(folder, "summary.csv").read_text(encoding="utf-8")
+    for r in csv.DictReader(text.splitlines()):
+        settled.setdefault(r["algorithm"], []).append(
+            (float(r["settled_episode_mean"]), int(r["settled_seeds"]), int(r["seeds"])))
 print("| algorithm | " + " | ".join(f"{b} episodes" for b in budgets) + " |")
 print("|---|" + "---|" * len(budgets))
 for a in algs:
@@ -30,3 +36,13 @@ for a in algs:
         note = f" ({missing} of {g.size} without a wanted window)" if missing else ""
         cells.append(f"{gap}{note} / {u.mean():.1f} ± {u.std():.1f}")
     print(f"| {a} | " + " | ".join(cells) + " |")
+print()
+print("| algorithm | settled within 1 % [episode] | seeds that settled |")
+print("|---|---|---|")
+for a in algs:
+    means = np.array([m for m, k, _ in settled[a] if k])
+    episode = "never" if not means.size else f"{means.mean():.0f} ± {means.std():.0f}"
+    if means.size and means.size < len(settled[a]):
+        episode += f" (on {means.size} of {len(settled[a])} problems)"
+    seeds = f"{sum(k for _, k, _ in settled[a])}/{sum(n for *_, n in settled[a])}"
+    print(f"| {a} | {episode} | {seeds} |")
