@@ -137,6 +137,37 @@ def test_aec_env_takes_numpy_integers():
     assert sorted(started(env.unwrapped)) == [(HUMAN, IDX[8]), (ROBOT, IDX[1])]
 
 
+@pytest.mark.parametrize("make", [hrc_assembly_v0.env, hrc_assembly_v0.raw_env])
+@pytest.mark.parametrize("bad", [99, -1, 7.5, None])
+def test_aec_env_refuses_a_bad_action_when_given_and_goes_on(make, bad):
+    """The robot acts first, its action is buffered until the human's: a refused one is not,
+    the robot acts again, and the episode goes on as if it had never been given."""
+    env = make(human_model="preference")
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError, match=r"^robot: action .*(Discrete\(9\)|0\.\.8)"):
+        env.step(bad)
+    assert env.agent_selection == ROBOT
+    assert started(env.unwrapped) == [] and env.unwrapped.team.clock == 0.0
+    env.step(IDX[1])
+    env.step(IDX[8])
+    assert sorted(started(env.unwrapped)) == [(HUMAN, IDX[8]), (ROBOT, IDX[1])]
+    while env.agents:  # and the episode plays to its end
+        _, _, terminated, truncated, info = env.last()
+        env.step(None if terminated or truncated
+                 else int(np.flatnonzero(info["action_mask"])[0]))
+    assert env.unwrapped.team.finished
+
+
+def test_aec_env_refuses_an_invalid_action_when_given_under_raise():
+    env = hrc_assembly_v0.env(human_model="preference", invalid_action="raise")
+    env.reset(seed=0)
+    with pytest.raises(InvalidActionError, match=r"^robot: WAIT is not allowed now"):
+        env.step(WAIT)
+    env.step(IDX[1])
+    env.step(IDX[8])
+    assert sorted(started(env.unwrapped)) == [(HUMAN, IDX[8]), (ROBOT, IDX[1])]
+
+
 @pytest.mark.parametrize("value", NOT_INDICES, ids=ids(NOT_INDICES))
 def test_team_dynamics_reject_malformed_actions_even_when_penalizing(value):
     team = TeamAssembly(AIRPLANE, make_human("preference", AIRPLANE))

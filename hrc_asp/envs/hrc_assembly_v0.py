@@ -1,8 +1,9 @@
 """PettingZoo environment: a robot and a human assemble together in continuous time.
 
 PettingZoo's naming for a Parallel-native environment: :class:`parallel_env` is the Parallel
-class, ``raw_env()`` the AEC version (PettingZoo's ``parallel_to_aec``) and ``env()`` the AEC
-version to use. The dynamics are :class:`hrc_asp.mdp.team.TeamAssembly` under the team's
+class, ``raw_env()`` the AEC version (PettingZoo's ``parallel_to_aec``, which checks each
+agent's action when it is given rather than when the cycle's last agent acts) and ``env()`` the
+AEC version to use. The dynamics are :class:`hrc_asp.mdp.team.TeamAssembly` under the team's
 :class:`~hrc_asp.mdp.rules.TeamRules`; what each agent sees is
 :class:`~hrc_asp.envs.team_observation.TeamObservation`, shared with ``RobotAssist-v0``.
 
@@ -108,7 +109,8 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from hrc_asp.envs.formats import not_started
 from hrc_asp.envs.options import RENDER_MODES, check_team_step_limit
@@ -122,16 +124,35 @@ from hrc_asp.problem.model import AssemblyProblem
 def env(problem: AssemblyProblem | str = "airplane", **kwargs: Any) -> AECEnv:
     """The AEC environment, ``raw_env(**kwargs)``.
 
-    PettingZoo's usual AEC wrappers add nothing here: ``parallel_to_aec`` already enforces the
-    call order, and an action out of bounds or not an integer is refused with the agent and
-    the reason (:class:`~hrc_asp.InvalidActionError`) in every ``invalid_action`` mode.
+    PettingZoo's usual AEC wrappers add nothing here: the call order is enforced, and an action
+    out of bounds or not an integer (and under ``invalid_action="raise"`` an invalid one) is
+    refused when the agent gives it, with the agent and the reason
+    (:class:`~hrc_asp.InvalidActionError`), before it is buffered: nothing changes, and the
+    same agent acts again.
     """
     return raw_env(problem, **kwargs)
 
 
 def raw_env(problem: AssemblyProblem | str = "airplane", **kwargs: Any) -> AECEnv:
-    """The AEC version of :class:`parallel_env` (PettingZoo's ``parallel_to_aec``)."""
-    return parallel_to_aec(parallel_env(problem, **kwargs))
+    """The AEC version of :class:`parallel_env` (PettingZoo's ``parallel_to_aec``, each action
+    checked before it is buffered)."""
+    return OrderEnforcingWrapper(_CheckedParallelToAEC(parallel_env(problem, **kwargs)))
+
+
+class _CheckedParallelToAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec_wrapper`` that refuses an action before buffering it.
+
+    The wrapper keeps each agent's action until the last agent of the cycle acts, then steps the
+    parallel environment; an action it refused then would stay buffered and fail every later
+    step. Here it is refused at once, with the agent and the reason, and nothing changes: the
+    same agent acts again.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.check_action(agent, action)
+        super().step(action)
 
 
 class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming convention
@@ -225,6 +246,20 @@ class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming
         terminations = {ROBOT: finished, HUMAN: finished}
         truncations = {ROBOT: truncated, HUMAN: truncated}
         return observations, rewards, terminations, truncations, infos
+
+    def check_action(self, agent: str, action: Any) -> int:
+        """``agent``'s ``action`` as a Python int, if the step would take it now (in range,
+        and under ``invalid_action="raise"`` valid); else the
+        :class:`~hrc_asp.InvalidActionError` the step would raise. Nothing changes."""
+        if not self.agents:
+            self._checked({})  # not started, or ended: its error
+        if agent not in self.possible_agents:
+            raise InvalidActionError(f"unknown agent {agent!r} (agents: "
+                                     f"{', '.join(self.possible_agents)})")
+        action = action_in_range(action, self.problem.n_tasks + 1, agent)
+        if self.invalid_action == "raise" and not self.team.is_valid(agent, action):
+            raise InvalidActionError(self.team.why_invalid(agent, action))
+        return action
 
     def _checked(self, actions: Any) -> dict[str, int]:
         """``actions`` as Python ints in ``0..N`` by agent, while the episode runs; else an
