@@ -101,3 +101,33 @@ def test_the_reports_describe_the_rules():
         "Conflict rule: `wait` (the robot waits for the next completion after losing a pick). "
         "Fatigue limit: a hard **constraint** (the human may not start a task that would end "
         "above it; it rests instead).")
+
+
+@pytest.mark.parametrize(("robot", "human", "unwanted"), [(1, 8, True), (8, 1, False)])
+def test_the_readme_says_how_a_team_is_judged_and_it_holds(robot, human, unwanted):
+    """Preference rules are read on the team's start order, a common start the human's first:
+    the README says so, and an adjacent rule (8, 1) is broken by the human's 8 and the robot's
+    1 started at the same instant, not by the robot's 8 and the human's 1."""
+    from pathlib import Path
+
+    from problems import AIRPLANE
+
+    from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+    from hrc_asp.problem.parts import AdjacentRule
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    assert "### Preference rules in a team" in readme
+    section = readme.split("### Preference rules in a team", 1)[1].split("\n#", 1)[0]
+    for claim in ("in the order it started", "human, then robot", "neither wanted nor unwanted"):
+        assert claim in section, claim
+    problem = AIRPLANE.replace(preferences=(AdjacentRule(first=8, then=1),))
+    env = parallel_env(problem, human_model="preference", invalid_action="raise")
+    observations, _ = env.reset(seed=0)
+    index = problem.index_of
+    observations, *_, infos = env.step({"robot": index[robot], "human": index[human]})
+    assert env.sequence() == [human, robot]  # both started at 0.0
+    assert env.schedule()["robot"][0][1] == env.schedule()["human"][0][1] == 0.0
+    while env.agents:
+        observations, *_, infos = env.step(
+            {a: int(np.flatnonzero(observations[a]["action_mask"])[0]) for a in env.agents})
+    assert infos["robot"]["finished"] and infos["robot"]["unwanted"] is unwanted
