@@ -62,8 +62,10 @@ should not take its maximum over that mask.
 
 ## Rewards
 One team reward for both agents, only at the end: eq. 16 on the makespan, -1 if the human
-model judges the assembly unwanted (its preference rules, and for the fatigued human also a
-fatigue limit). The normalizer's history persists across episodes.
+model judges the finished assembly unwanted (its preference rules, and for the fatigued human
+also a fatigue limit). The preference rules are read on the team's start order: the tasks of
+both agents in the order they started (:meth:`parallel_env.sequence`), those that started at
+the same instant the human's first. The normalizer's history persists across episodes.
 
 ## Episode end
 Terminated for both when every task is finished (with valid actions at most N steps that
@@ -77,12 +79,14 @@ N an episode is cut off before it can finish), a guard against invalid actions i
 ## Info
 Each agent's info has the same keys, of fixed shapes, at reset and after every step (replay
 buffers that store infos need that): ``action_mask``, ``finished``, ``tasks_done`` (int),
-``makespan`` (the clock so far), ``peak_fatigue``, ``unwanted`` (the human model's verdict:
-False until the end), ``conflicts`` (times both picked the same task) and ``invalid_actions``
-(``{"robot": int, "human": int}``). The ragged results are methods, valid until the next
-reset: :meth:`parallel_env.schedule` (each agent's ``(task id, start, end)`` list) and
-:meth:`parallel_env.sequence` (task ids in start order); with ``ragged_info=True`` the last
-infos also hold them as ``schedule`` and ``sequence``.
+``makespan`` (the clock so far), ``peak_fatigue``, ``unwanted`` (the human model's verdict,
+which only a finished assembly gets: False until then, and for an episode truncated
+unfinished, which is neither wanted nor unwanted; :func:`hrc_asp.mdp.verdict.info_verdict`
+reads ``finished`` and ``unwanted`` together), ``conflicts`` (times both picked the same task)
+and ``invalid_actions`` (``{"robot": int, "human": int}``). The ragged results are methods,
+valid until the next reset: :meth:`parallel_env.schedule` (each agent's ``(task id, start,
+end)`` list) and :meth:`parallel_env.sequence` (task ids in start order); with
+``ragged_info=True`` the last infos also hold them as ``schedule`` and ``sequence``.
 
 ## Rendering
 ``render_mode`` ``"ansi"`` (a text Gantt chart), ``"human"`` (that text printed at reset and

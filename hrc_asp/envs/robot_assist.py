@@ -54,8 +54,10 @@ class RobotAssistEnv(OwnStepLimit, TeamEnvBase, gym.Env):
     (the convention of every environment of :mod:`hrc_asp.envs`).
 
     ## Rewards
-    The team reward: eq. 16 on the makespan at the end, -1 if the human judges the assembly
-    unwanted; ``invalid_penalty`` (-1) for an invalid action in ``"penalize"`` mode.
+    The team reward: eq. 16 on the makespan at the end, -1 if the human judges the finished
+    assembly unwanted (its preference rules read on the team's start order, as in the
+    PettingZoo environment); ``invalid_penalty`` (-1) for an invalid action in ``"penalize"``
+    mode.
 
     ## Episode end
     Terminated when every task is finished; truncated after ``max_steps`` team steps (default
@@ -66,7 +68,8 @@ class RobotAssistEnv(OwnStepLimit, TeamEnvBase, gym.Env):
     ## Info
     The robot's info of the PettingZoo environment, the same keys of fixed shapes at reset and
     every step: ``action_mask``, ``finished``, ``tasks_done``, ``makespan``, ``peak_fatigue``,
-    ``unwanted``, ``conflicts``, ``invalid_actions``. The ragged results are
+    ``unwanted`` (judged only when finished: False for an episode truncated unfinished, which
+    is neither wanted nor unwanted), ``conflicts``, ``invalid_actions``. The ragged results are
     :meth:`schedule` and :meth:`sequence` (until the next reset), and with ``ragged_info=True``
     also the last info's ``schedule`` and ``sequence``.
 

@@ -87,7 +87,7 @@ class CrossPlayTrial:
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
         from hrc_asp.policies.base import Policy
         from hrc_asp.policies.team.baselines import GreedyRobotPolicy
-        from hrc_asp.policies.team.evaluate import play_team_episode
+        from hrc_asp.policies.team.evaluate import judged_unwanted, play_team_episode
 
         seed, spec = self.seed, self.trained_with
         problem = load_problem(self.problem)
@@ -118,7 +118,8 @@ class CrossPlayTrial:
                 rows.append({"robot": self.robot, "evaluated_with": human.label, "seed": seed,
                              "episode": episode,
                              "makespan": repr(float(summary["makespan"])),
-                             "unwanted": int(summary["unwanted"]),
+                             "unwanted": int(judged_unwanted(
+                                 summary, f"{human.label}, seed {seed}, episode {episode}")),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
                              "conflicts": int(summary["conflicts"]),
                              "rests": int(summary["rests"]),

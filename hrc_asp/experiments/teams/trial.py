@@ -85,7 +85,11 @@ class HRCTrial:
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
         from hrc_asp.policies.baselines import RandomPolicy
         from hrc_asp.policies.team.baselines import GreedyRobotPolicy
-        from hrc_asp.policies.team.evaluate import human_alone_episode, play_team_episode
+        from hrc_asp.policies.team.evaluate import (
+            human_alone_episode,
+            judged_unwanted,
+            play_team_episode,
+        )
         from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
         seed = self.seed
@@ -134,7 +138,8 @@ class HRCTrial:
                     limits[method] = None if limit is None else float(limit)
                 rows.append({"method": method, "seed": seed, "episode": episode,
                              "makespan": repr(float(summary["makespan"])),
-                             "unwanted": int(summary["unwanted"]),
+                             "unwanted": int(judged_unwanted(
+                                 summary, f"{method}, seed {seed}, episode {episode}")),
                              "peak_fatigue": repr(float(summary["peak_fatigue"])),
                              "fatigue_violation": int(over_limit(summary["peak_fatigue"],
                                                                        limit)),

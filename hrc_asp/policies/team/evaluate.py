@@ -20,6 +20,7 @@ from hrc_asp.errors import PolicyFileError
 from hrc_asp.humans import make_human
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, human_alone
+from hrc_asp.mdp.verdict import info_verdict
 from hrc_asp.policies import load_policy
 from hrc_asp.policies.base import Policy
 from hrc_asp.policies.baselines import RandomPolicy
@@ -95,6 +96,18 @@ def play_team_episode(env: Any, robot: Policy, human: Policy | None,
     return {**infos[ROBOT], **team.summary()}
 
 
+def judged_unwanted(summary: dict[str, Any], where: str) -> bool:
+    """Whether the evaluation episode ``summary`` (of :func:`play_team_episode` or
+    :func:`human_alone_episode`) was judged unwanted. A study counts finished assemblies
+    only: one cut off unfinished is neither wanted nor unwanted, and raises ``RuntimeError``
+    naming ``where`` (an evaluation under ``invalid_action="raise"`` always finishes)."""
+    verdict = info_verdict(summary)
+    if verdict == "cut off":
+        raise RuntimeError(f"{where}: the episode was cut off unfinished after "
+                           f"{len(summary['sequence'])} task starts, so it has no verdict")
+    return verdict == "unwanted"
+
+
 def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] | None,
                         sequence_ids: list[int], seed: int,
                         rules: TeamRules | None = None) -> dict[str, Any]:
@@ -106,5 +119,5 @@ def human_alone_episode(problem: Any, human_model: Any, options: dict[str, Any] 
     return {**summary, "fatigue_limit": human.fatigue_limit}
 
 
-__all__ = ["HRC_MODES", "ROBOT_POLICIES", "human_alone_episode", "load_team_policy",
-           "play_team_episode", "robot_policy"]
+__all__ = ["HRC_MODES", "ROBOT_POLICIES", "human_alone_episode", "judged_unwanted",
+           "load_team_policy", "play_team_episode", "robot_policy"]

@@ -6,13 +6,18 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from hrc_asp.mdp.verdict import verdict as episode_verdict
+
 
 @dataclass(frozen=True)
 class TeamEpisodeRecord:
-    """One finished training episode of a team (robot beside a simulated human, or a pair).
+    """One training episode of a team (robot beside a simulated human, or a pair), finished
+    or cut off by the step limit.
 
     ``invalid_actions`` counts both agents' (always 0 under ``invalid_action="raise"``);
     ``reward`` is the robot's return (the team reward); ``steps`` the team steps taken.
+    ``unwanted`` is the human's judgement, which only a ``finished`` assembly gets (False for
+    an episode cut off unfinished): :attr:`verdict` reads both.
     """
 
     episode: int
@@ -24,6 +29,11 @@ class TeamEpisodeRecord:
     invalid_actions: int
     steps: int
     reward: float
+
+    @property
+    def verdict(self) -> str:
+        """``"wanted"``, ``"unwanted"`` or ``"cut off"`` (unfinished: neither)."""
+        return episode_verdict(self.finished, self.unwanted)
 
     def as_row(self) -> dict[str, Any]:
         """The record as one row of a CSV file."""
