@@ -1,7 +1,9 @@
-"""The runnable examples in scripts/examples run, with tiny budgets, and say what they found."""
+"""The runnable examples in scripts/examples run, with tiny budgets, say what they found, and
+print what docs/ecosystem.md says they print."""
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -9,25 +11,33 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "scripts" / "examples"
-FULL = r"sequence \[(\d+, ){7}\d+\]"  # all 8 tasks of the airplane, as a masked agent does them
-ANY = r"sequence \[[\d, ]*\] \((wanted|unwanted|cut off)\)"  # an unmasked one may be cut off
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "scripts" / "examples"
+_spec = importlib.util.spec_from_file_location("example_results",
+                                               ROOT / "scripts" / "example_results.py")
+assert _spec is not None and _spec.loader is not None
+results = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(results)
+
+VERDICT = r" \((wanted|unwanted|cut off)\)"  # the played episode's verdict (cut off: unfinished)
+FULL = r"sequence \[(\d+, ){7}\d+\] \((wanted|unwanted)\)"  # all 8 tasks, as a masked agent
+ANY = r"sequence \[[\d, ]*\]" + VERDICT  # an unmasked one may be cut off
 TEAM = r"makespan [\d.]+ t\.u\., robot \[[\d, ]*\], human \[[\d, ]*\]"
-RUNS = {
-    "learn_vs_optimum.py": (["--episodes", "200"],
-                            r"exact: 67 t\.u\..*\nlearned after 200 episodes: [\d.]+ t\.u\."),
-    "maskable_ppo.py": (["--steps", "256"], r"after 256 steps: [\d.]+ t\.u\., " + FULL),
-    "custom_human.py": (["--episodes", "2"], r"episode 1: makespan [\d.]+ t\.u\., robot \["),
-    "sb3_ppo.py": (["--steps", "256"], r"PPO after 256 steps: \d/8 tasks, [\d.]+ t\.u\., " + ANY),
-    "sb3_dqn.py": (["--steps", "400"], r"DQN after 400 steps: \d/8 tasks, [\d.]+ t\.u\., " + ANY),
-    "maskable_ppo_vec.py": (["--steps", "256"],
-                            r"MaskablePPO on 4 envs after 256 steps: [\d.]+ t\.u\., " + FULL),
-    "tianshou_dqn.py": (["--steps", "256"],
-                        r"Tianshou DQN after 256 steps: [\d.]+ t\.u\., " + FULL),
-    "tianshou_rainbow.py": (["--steps", "256"],
-                            r"Tianshou Rainbow after 256 steps: [\d.]+ t\.u\., " + FULL),
-    "tianshou_marl_dqn.py": (["--steps", "256"], r"Tianshou MARL DQN after 256 steps: " + TEAM),
-    "supersuit_sb3_shared.py": (["--steps", "256"], r"shared PPO after 256 steps: " + TEAM),
+#: What each example's tiny run (scripts/example_results.py's TINY) must print.
+EXPECTED = {
+    "learn_vs_optimum.py": r"exact: 67 t\.u\..*\nlearned after 200 episodes: [\d.]+ t\.u\. "
+                           r"\([+-][\d.]+ %\), " + FULL,
+    "maskable_ppo.py": r"after 256 steps: [\d.]+ t\.u\., " + FULL,
+    "custom_human.py": r"episode 1: makespan [\d.]+ t\.u\., robot \[[\d, ]*\], human \[[\d, ]*\]"
+                       + VERDICT,
+    "sb3_ppo.py": r"PPO after 256 steps: \d/8 tasks, [\d.]+ t\.u\., " + ANY,
+    "sb3_dqn.py": r"DQN after 400 steps: \d/8 tasks, [\d.]+ t\.u\., " + ANY,
+    "maskable_ppo_vec.py": r"MaskablePPO on 4 envs after 256 steps: [\d.]+ t\.u\., " + FULL,
+    "tianshou_dqn.py": r"Tianshou DQN after 256 steps: [\d.]+ t\.u\., " + FULL,
+    "tianshou_rainbow.py": r"Tianshou Rainbow after 256 steps: [\d.]+ t\.u\., " + FULL,
+    "tianshou_marl_dqn.py": r"Tianshou MARL DQN after 256 steps: " + TEAM + VERDICT,
+    "supersuit_sb3_shared.py": r"shared PPO after 256 steps: " + TEAM
+                               + r" \((wanted|unwanted|cut off), \d+ invalid actions\)",
 }
 # Examples that need another venv, and the test that runs them there.
 RUN_ELSEWHERE = {
@@ -38,16 +48,29 @@ RUN_ELSEWHERE = {
 
 def test_every_example_is_run_here():
     """Each example runs in CI: here, or (RLlib's) in .venv-rllib by `make rllib-check`."""
-    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted([*RUNS, *RUN_ELSEWHERE])
-    root = EXAMPLES.parent.parent
+    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted([*EXPECTED, *RUN_ELSEWHERE])
+    assert sorted(results.TINY) == sorted(results.DEFAULT) == sorted(EXPECTED)
     for name, test in RUN_ELSEWHERE.items():
-        assert name in (root / test).read_text(), (name, test)
+        assert name in (ROOT / test).read_text(), (name, test)
 
 
-@pytest.mark.parametrize("name", sorted(RUNS))
-def test_example_runs(name):
-    arguments, expected = RUNS[name]
+def test_the_docs_table_has_a_row_for_every_run():
+    rows = results.table_rows(results.DOC.read_text(encoding="utf-8"))
+    assert list(rows) == ([results.command(n, results.TINY[n]) for n in results.TINY]
+                          + [results.command(n, results.DEFAULT[n]) for n in results.DEFAULT])
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_runs_and_prints_its_row_of_the_docs(name):
+    """The tiny run prints what it should, and exactly the line(s) docs/ecosystem.md quotes
+    for it (regenerate them with `python scripts/example_results.py --tiny`)."""
+    arguments = results.TINY[name]
     result = subprocess.run([sys.executable, str(EXAMPLES / name), *arguments],
                             capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr
-    assert re.search(expected, result.stdout), result.stdout
+    assert re.search(EXPECTED[name], result.stdout), result.stdout
+    rows = results.table_rows(results.DOC.read_text(encoding="utf-8"))
+    command = results.command(name, arguments)
+    assert rows.get(command) == results.cell(result.stdout.splitlines()), (
+        f"docs/ecosystem.md: the row of {command!r} is not what it prints; run "
+        "python scripts/example_results.py --tiny")

@@ -16,6 +16,7 @@ import numpy as np
 from hrc_asp import TeamRules
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.humans import Decision, HumanModel, register_human_model
+from hrc_asp.mdp.verdict import info_verdict
 
 
 class HurriedHuman(HumanModel):
@@ -51,7 +52,7 @@ def main() -> None:
         schedule = {agent: [task for task, _, _ in work]
                     for agent, work in env.schedule().items()}
         print(f"episode {episode}: makespan {final['makespan']:.2f} t.u., "
-              f"robot {schedule['robot']}, human {schedule['human']}")
+              f"robot {schedule['robot']}, human {schedule['human']} ({info_verdict(final)})")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ import argparse
 import gymnasium as gym
 
 import hrc_asp
+from hrc_asp.mdp.verdict import info_verdict
 from hrc_asp.policies import rollout
 
 
@@ -32,7 +33,7 @@ def main() -> None:
     gap = 100 * (time - best.best_wanted_time) / best.best_wanted_time
     unwanted = sum(record.unwanted for record in result.records)
     print(f"learned after {args.episodes} episodes: {time:g} t.u. ({gap:+.1f} %), sequence "
-          f"{final['sequence']}{' (unwanted)' if final['unwanted'] else ''}; "
+          f"{final['sequence']} ({info_verdict(final)}); "
           f"{unwanted} unwanted assemblies while learning")
 
 

@@ -13,6 +13,7 @@ import gymnasium as gym
 from sb3_contrib import MaskablePPO
 
 import hrc_asp  # noqa: F401  (registers the environments)
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def main() -> None:
@@ -33,7 +34,7 @@ def main() -> None:
         observation, _, terminated, truncated, info = env.step(int(action))
         done = terminated or truncated
     print(f"after {args.steps} steps: {info['deterministic_time']:g} t.u., sequence "
-          f"{env.unwrapped.sequence()}{' (unwanted)' if info['unwanted'] else ''}")
+          f"{env.unwrapped.sequence()} ({info_verdict(info)})")
 
 
 if __name__ == "__main__":

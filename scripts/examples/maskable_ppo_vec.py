@@ -18,6 +18,7 @@ from sb3_contrib import MaskablePPO
 from stable_baselines3.common.env_util import make_vec_env
 
 import hrc_asp  # noqa: F401  (registers the environments)
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def main() -> None:
@@ -44,7 +45,7 @@ def main() -> None:
         done = terminated or truncated
     print(f"MaskablePPO on {args.envs} envs after {args.steps} steps: "
           f"{info['deterministic_time']:g} t.u., sequence {env.unwrapped.sequence()}"
-          f"{' (unwanted)' if info['unwanted'] else ''}")
+          f" ({info_verdict(info)})")
 
 
 if __name__ == "__main__":

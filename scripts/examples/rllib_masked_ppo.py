@@ -26,6 +26,7 @@ from ray.rllib.examples.rl_modules.classes.action_masking_rlm import ActionMaski
 from ray.tune.registry import register_env
 
 from hrc_asp.envs import hrc_assembly_v0
+from hrc_asp.mdp.verdict import info_verdict
 
 AGENTS = ("robot", "human")
 
@@ -85,7 +86,7 @@ def main() -> None:
                 for agent, work in env.par_env.schedule().items()}
     print(f"RLlib PPO ({args.policies}) after {args.iterations} iterations: makespan "
           f"{final['makespan']:.2f} t.u., robot {schedule['robot']}, human {schedule['human']}"
-          f"{' (unwanted)' if final['unwanted'] else ''}")
+          f" ({info_verdict(final)})")
 
 
 if __name__ == "__main__":

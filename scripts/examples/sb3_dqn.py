@@ -16,6 +16,7 @@ import gymnasium as gym
 from stable_baselines3 import DQN
 
 import hrc_asp  # noqa: F401  (registers the environments)
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def main() -> None:
@@ -38,9 +39,9 @@ def main() -> None:
         observation, _, terminated, truncated, info = env.step(int(action))
         done = terminated or truncated
     n = env.unwrapped.problem.n_tasks
-    verdict = ("unwanted" if info["unwanted"] else "wanted") if info["finished"] else "cut off"
     print(f"DQN after {args.steps} steps: {info['tasks_done']}/{n} tasks, "
-          f"{info['deterministic_time']:g} t.u., sequence {env.unwrapped.sequence()} ({verdict})")
+          f"{info['deterministic_time']:g} t.u., sequence {env.unwrapped.sequence()} "
+          f"({info_verdict(info)})")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.utils import set_random_seed
 
 from hrc_asp.envs import hrc_assembly_v0
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def main() -> None:
@@ -47,9 +48,8 @@ def main() -> None:
         observations, _, _, _, infos = env.step(actions)
     final = infos["robot"]
     schedule = {agent: [task for task, _, _ in work] for agent, work in env.schedule().items()}
-    verdict = ("unwanted" if final["unwanted"] else "wanted") if final["finished"] else "cut off"
     print(f"shared PPO after {args.steps} steps: makespan {final['makespan']:.2f} t.u., "
-          f"robot {schedule['robot']}, human {schedule['human']} ({verdict}, "
+          f"robot {schedule['robot']}, human {schedule['human']} ({info_verdict(final)}, "
           f"{sum(final['invalid_actions'].values())} invalid actions)")
 
 

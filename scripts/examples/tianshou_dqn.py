@@ -24,6 +24,7 @@ from tianshou.trainer import OffPolicyTrainerParams
 from tianshou.utils.net.common import Net
 
 import hrc_asp  # noqa: F401  (registers the environments)
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def make_env() -> gym.Env:
@@ -69,7 +70,7 @@ def main() -> None:
             observation, _, terminated, truncated, info = env.step(int(policy(batch).act[0]))
             done = terminated or truncated
     print(f"Tianshou DQN after {args.steps} steps: {info['deterministic_time']:g} t.u., "
-          f"sequence {env.unwrapped.sequence()}{' (unwanted)' if info['unwanted'] else ''}")
+          f"sequence {env.unwrapped.sequence()} ({info_verdict(info)})")
 
 
 if __name__ == "__main__":

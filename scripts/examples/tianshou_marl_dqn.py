@@ -27,6 +27,7 @@ from tianshou.trainer import OffPolicyTrainerParams
 from tianshou.utils.net.common import Net
 
 from hrc_asp.envs import hrc_assembly_v0
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def make_env() -> PettingZooEnv:
@@ -85,7 +86,7 @@ def main() -> None:
                 for agent, work in env.env.unwrapped.schedule().items()}
     print(f"Tianshou MARL DQN after {args.steps} steps: makespan {info['makespan']:.2f} t.u., "
           f"robot {schedule['robot']}, human {schedule['human']}"
-          f"{' (unwanted)' if info['unwanted'] else ''}")
+          f" ({info_verdict(info)})")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from tianshou.utils.net.common import Net
 from tianshou.utils.net.discrete import NoisyLinear
 
 import hrc_asp  # noqa: F401  (registers the environments)
+from hrc_asp.mdp.verdict import info_verdict
 
 
 def make_env() -> gym.Env:
@@ -79,7 +80,7 @@ def main() -> None:
             observation, _, terminated, truncated, info = env.step(int(policy(batch).act[0]))
             done = terminated or truncated
     print(f"Tianshou Rainbow after {args.steps} steps: {info['deterministic_time']:g} t.u., "
-          f"sequence {env.unwrapped.sequence()}{' (unwanted)' if info['unwanted'] else ''}")
+          f"sequence {env.unwrapped.sequence()} ({info_verdict(info)})")
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ def test_rllib_example_runs(policies):
                             capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stderr[-4000:]
     expected = (rf"RLlib PPO \({policies}\) after 1 iterations: makespan [\d.]+ t\.u\., "
-                r"robot \[[\d, ]*\], human \[[\d, ]*\]")
+                r"robot \[[\d, ]*\], human \[[\d, ]*\] \((wanted|unwanted|cut off)\)")
     assert re.search(expected, result.stdout), result.stdout
 
 
