@@ -16,6 +16,7 @@ from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans.fatigue import over_limit
 from hrc_asp.mdp.rules import TeamRules
+from hrc_asp.policies.team.evaluate import judged_unwanted
 from hrc_asp.problem.io import load_problem, problem_to_dict
 from hrc_asp.seeding import trial_seeds
 from hrc_asp.solver.dp import solve
@@ -85,7 +86,10 @@ class HRCTrial:
         from hrc_asp.envs.hrc_assembly_v0 import parallel_env
         from hrc_asp.policies.baselines import RandomPolicy
         from hrc_asp.policies.team.baselines import GreedyRobotPolicy
-        from hrc_asp.policies.team.evaluate import human_alone_episode, play_team_episode
+        from hrc_asp.policies.team.evaluate import (
+            human_alone_episode,
+            play_team_episode,
+        )
         from hrc_asp.policies.team.ppo import PairPPO, RobotPPO
 
         seed = self.seed
@@ -144,7 +148,7 @@ def episode_row(method: str, seed: int, episode: int, summary: dict[str, Any]) -
     the human's ``fatigue_limit``)."""
     return {"method": method, "seed": seed, "episode": episode,
             "makespan": repr(float(summary["makespan"])),
-            "unwanted": int(summary["unwanted"]),
+            "unwanted": int(judged_unwanted(summary, f"{method}, seed {seed}, episode {episode}")),
             "peak_fatigue": repr(float(summary["peak_fatigue"])),
             "fatigue_violation": int(over_limit(summary["peak_fatigue"],
                                                 summary["fatigue_limit"])),
