@@ -89,6 +89,23 @@ def check_number(value: object, name: str, low: float | None = None,
     raise ConfigurationError(f"{name} must be {what}, got {value!r}")
 
 
+#: The longest time limit or timeout accepted, in seconds (about 116 days): a longer one is a slip.
+MAX_SECONDS = 1e7
+
+
+def seconds_text() -> str:
+    """What a time limit must be, as messages say it."""
+    return (f"a positive number of seconds below {MAX_SECONDS:,.0f} "
+            f"(about {MAX_SECONDS / 86400:.0f} days)")
+
+
+def check_seconds(value: object, name: str) -> float:
+    """``value`` as a float, if it is a positive number of seconds below :data:`MAX_SECONDS`."""
+    if is_number(value) and 0 < value < MAX_SECONDS:
+        return float(value)
+    raise ConfigurationError(f"{name} must be {seconds_text()}, got {value!r}")
+
+
 def check_flag(value: object, name: str, *, numpy: bool = False) -> bool:
     """``value`` as a bool, if it is a bool (with ``numpy``: or a NumPy bool)."""
     if is_flag(value, numpy=numpy):

@@ -14,6 +14,7 @@ from hrc_asp.checks import (
     check_flag,
     check_integer,
     check_number,
+    check_seconds,
     choices_text,
     is_flag,
     is_integer,
@@ -81,6 +82,18 @@ def test_check_number_refuses_what_is_not_a_finite_number_in_range():
         check_number(2, "x", 0, 1)
     with pytest.raises(ConfigurationError, match=r"^x must be small, got -1$"):
         check_number(-1, "x", 0, what="small")
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, 1e7, 1e20, True, "60", math.inf, math.nan])
+def test_check_seconds_says_the_range_it_must_be_in(bad):
+    with pytest.raises(ConfigurationError, match=r"^time_limit must be a positive number of "
+                       r"seconds below 10,000,000 \(about 116 days\), got "):
+        check_seconds(bad, "time_limit")
+
+
+def test_check_seconds_returns_a_float():
+    assert check_seconds(60, "t") == 60.0 and type(check_seconds(60, "t")) is float
+    assert check_seconds(9_999_999.5, "t") == 9_999_999.5
 
 
 def test_message_text():

@@ -247,6 +247,11 @@ def test_bad_configurations_are_refused(config):
         ScalingConfig(**config)
 
 
+def test_a_time_limit_too_large_is_told_the_maximum():
+    with pytest.raises(ConfigurationError, match="below 10,000,000"):
+        ScalingConfig(time_limit=1e7)
+
+
 @pytest.mark.parametrize("argv", [
     ["--sizes", "1"], ["--sizes", "61"], ["--sizes", "8,x"], ["--sizes", ","],
     ["--seeds", "0"], ["--episodes", "0"], ["--problem-seed", "-1"], ["--time-limit", "0"],

@@ -19,7 +19,7 @@ from typing import Any, TextIO
 
 from threadpoolctl import threadpool_limits
 
-from hrc_asp.checks import shorten
+from hrc_asp.checks import MAX_SECONDS, seconds_text, shorten
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.runner import BACKENDS, check_backend
 from hrc_asp.humans.registry import check_model_spec, option_value
@@ -185,19 +185,15 @@ def _memory_size(text: str) -> int:
     return int(value * _UNITS[unit])
 
 
-MAX_SECONDS = 1e7  # about 116 days: a longer time limit or timeout is a slip
-
-
 def _seconds(text: str) -> float:
-    """A positive number of seconds, below :data:`MAX_SECONDS`."""
+    """A positive number of seconds, below :data:`~hrc_asp.checks.MAX_SECONDS`."""
     try:
         value = float(text)
     except ValueError:
         value = -1.0
     if not 0 < value < MAX_SECONDS:
         raise argparse.ArgumentTypeError(
-            f"expected a positive number of seconds below {MAX_SECONDS:,.0f} (about "
-            f"{MAX_SECONDS / 86400:.0f} days), got {shorten(repr(text))}")
+            f"expected {seconds_text()}, got {shorten(repr(text))}")
     return value
 
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from hrc_asp.checks import check_integer
+from hrc_asp.checks import check_integer, check_seconds
 from hrc_asp.errors import ConfigurationError, StudyError
 from hrc_asp.experiments.config import StudyConfigBase
 from hrc_asp.experiments.paper.config import StudyConfig, check_trial_episodes
@@ -73,9 +73,7 @@ class ScalingConfig(StudyConfigBase):
         if len(set(self.sizes)) != len(self.sizes):
             raise ConfigurationError(f"problem sizes repeat: {list(self.sizes)}")
         check_seed(self.problem_seed)
-        if not (isinstance(self.time_limit, int | float) and 0 < self.time_limit < 1e7):
-            raise ConfigurationError(f"time_limit must be a positive number of seconds, got "
-                                     f"{self.time_limit!r}")
+        check_seconds(self.time_limit, "time_limit")
         check_integer(self.memory_limit, "memory_limit", 1, what="a positive number of bytes")
         check_integer(self.workers, "workers", 0)
         self.study(self.sizes[0], Path("."))  # the learners and episodes, as a study's
