@@ -18,6 +18,7 @@ from hrc_asp.errors import PolicyFileError, ProblemWarning
 from hrc_asp.policies import load_policy, rollout
 from hrc_asp.policies.baselines import RandomBaseline
 from hrc_asp.policies.model_based import ModelBased, ModelBasedPolicy
+from hrc_asp.policies.model_based.costs import StepCosts, transition_matrix
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
 
@@ -102,14 +103,19 @@ def test_the_planner_finds_the_best_wanted_sequence_of_a_known_model(airplane):
         for t in range(n):
             forbidden[2, a, t] = bool(rules.must_be_done[a] >> t & 1)
     zero = np.zeros((n, n))
-    model = Model(problem.correction_matrix, problem.tool_change_time,
-                  np.array(problem.tools), prereq, (zero, zero, zero),
-                  (forbidden[0], forbidden[1], forbidden[2]))
+    tools = np.array(problem.tools)[:, None]
+    costs = StepCosts(np.array([t.base_time for t in problem.tasks]),
+                      np.asarray(problem.correction_matrix, dtype=float),
+                      transition_matrix(tools, np.array([problem.tool_change_time])))
+    model = Model(costs, prereq, (zero, zero, zero), (forbidden[0], forbidden[1], forbidden[2]))
     found = plan(model)
     assert found is not None and found.exact
     ids = problem.ids_of(found.sequence)
     assert not problem.is_unwanted(ids)
-    assert problem.sequence_time(found.sequence) == pytest.approx(solve(problem).best_wanted_time)
+    best = solve(problem).best_wanted_time
+    assert problem.sequence_time(found.sequence) == pytest.approx(best)
+    # the step costs give eq. 18's time (the airplane's first pickup is free)
+    assert costs.sequence_time(found.sequence) == pytest.approx(best)
 
 
 def test_broken_rules_and_the_belief():
@@ -155,7 +161,7 @@ def _saved(tmp_path) -> tuple[Any, dict[str, Any]]:
     return folder, json.loads((folder / "policy.json").read_text())
 
 
-@pytest.mark.parametrize(("key", "value"), [("n_tasks", 0), ("n_tasks", "8"), ("change", None),
+@pytest.mark.parametrize(("key", "value"), [("n_tasks", 0), ("n_tasks", "8"), ("format", 1),
                                             ("found_wanted", 1), ("model", "../x.npz"),
                                             ("max_states", -1)])
 def test_a_malformed_policy_json_is_refused(tmp_path, key, value):
@@ -167,25 +173,25 @@ def test_a_malformed_policy_json_is_refused(tmp_path, key, value):
 
 
 @pytest.mark.parametrize("change", ["shape", "dtype", "pickle", "nan", "negative", "missing",
-                                    "garbage", "tool"])
+                                    "garbage", "inf"])
 def test_a_malformed_model_file_is_refused(tmp_path, change):
     folder, _ = _saved(tmp_path)
     path = folder / "model.npz"
     arrays = dict(np.load(path, allow_pickle=False))
     if change == "shape":
-        arrays["pair"] = np.zeros((3, 3))
+        arrays["corrections"] = np.zeros((3, 3))
     elif change == "dtype":
         arrays["risk"] = arrays["risk"].astype(np.int64)
     elif change == "pickle":
-        arrays["tools"] = np.array([object()] * 8, dtype=object)
+        arrays["base"] = np.array([object()] * 8, dtype=object)
     elif change == "nan":
-        arrays["pair"][0, 1] = np.nan
+        arrays["transition"][0, 1] = np.nan
     elif change == "negative":
         arrays["risk"][0, 0, 0] = -1.0
     elif change == "missing":
         del arrays["prereq"]
-    elif change == "tool":
-        arrays["tools"][0] = 0
+    elif change == "inf":
+        arrays["corrections"][0, 1] = np.inf
     if change == "garbage":
         path.write_bytes(b"not an npz file")
     else:
@@ -221,7 +227,7 @@ def test_a_problem_too_large_for_the_dp_is_planned_by_beam_search_with_a_warning
     # the plans follow the learned model: a few episodes in, sequences repeat or improve
     times = [r.deterministic_time for r in result.records]
     assert min(times[10:]) <= min(times[:2])
-    found = plan(Model(np.zeros((3, 3)), 0.0, np.ones(3, dtype=np.int64),
-                       np.zeros((3, 3), dtype=bool), (np.zeros((3, 3)),) * 3),
+    flat = StepCosts(np.ones(3), np.zeros((3, 3)), np.zeros((4, 3)))
+    found = plan(Model(flat, np.zeros((3, 3), dtype=bool), (np.zeros((3, 3)),) * 3),
                  max_states=1, beam_width=1)
     assert found is not None and not found.exact and sorted(found.sequence) == [0, 1, 2]

@@ -144,11 +144,11 @@ def test_model_based_learns_what_a_direction_change_costs(tmp_path):
     problem = generate(8, 2, setups=(SetupSpec("direction", 6, 3.0),), n_preferences=0)
     assert hrc_asp.solve(problem).optimal_time == 90.5
     policy = hrc_asp.train("model-based", problem, episodes=60, seed=0).policy
-    assert policy.setups.shape == (8, 1)
-    assert policy.setup_change.tolist() == pytest.approx([3.0], abs=0.5)
+    tool, direction = (np.array(a.values) for a in problem.times.attributes)
+    only_direction = (tool[:, None] == tool[None, :]) & (direction[:, None] != direction[None, :])
+    assert policy.costs.transition[:8][only_direction] == pytest.approx(3.0, abs=0.5)
     loaded = load_policy(policy.save(tmp_path / "mb"))
-    assert np.array_equal(loaded.setups, policy.setups)
-    assert loaded.setup_change.tolist() == policy.setup_change.tolist()
+    assert np.array_equal(loaded.costs.transition, policy.costs.transition)
     for played in (policy, loaded):
         env = AssemblySequenceEnv(problem, invalid_action="raise")
         assert rollout(played, env, seed=0)["deterministic_time"] == 90.5
@@ -332,8 +332,8 @@ def test_the_play_introduction_gives_each_tasks_setup(problem):
     ("qlearning", "setup_sizes", [0], "'setup_sizes' must be a list of integers from 1"),
     ("qlearning", "setup_sizes", "3", "'setup_sizes' must be a list of integers from 1"),
     ("qlearning", "setup_sizes", [3, 2, 4], "keys: shape must be"),
-    ("model-based", "setup_change", [None], "'setup_change' must be a list of finite numbers"),
-    ("model-based", "setup_change", [1.0, 2.0, 3.0], "setups: expected shape (3, 3)"),
+    ("model-based", "format", 1, "'format' must be 2"),
+    ("model-based", "n_tasks", 4, "base: expected shape (4,)"),
 ])
 def test_a_saved_policy_with_wrong_setup_fields_is_refused(problem, tmp_path, algorithm, key,
                                                            value, message):

@@ -1,8 +1,9 @@
 """The model-based learner: Thompson sampling over a time model and a preference belief.
 
 It learns only from what every learner gets from the environment: the observations (done
-bits, held tool and any other setup attribute's value held), the action masks, and each
-episode's measured ``assembly_time`` and ``unwanted`` verdict from the final info. It never
+bits, held tool and any other setup attribute's value held), the action masks, the clock
+(``info["assembly_time"]``, read after every step, as a cell's controller logs it) and each
+episode's ``unwanted`` verdict from the final info. It never
 reads the problem (its times, corrections, preference rules or prerequisites); a test trains
 it on an environment whose problem object raises on any attribute access from code outside the
 environment and its dynamics.
@@ -10,10 +11,12 @@ environment and its dynamics.
 * Structure: a task's tool (and setup) is the one shown after doing it; a task's prerequisites
   are taken as the intersection of the done sets at which the mask offered it, a superset of
   the true ones, so planned sequences are always feasible.
-* Time: :class:`~hrc_asp.policies.model_based.time_model.TimeModel`, linear in order
-  features (eq. 17-18).
+* Time: a :class:`~hrc_asp.policies.model_based.costs.TimeBelief` chosen by ``time_signal``
+  (:func:`time_belief`): ``"episode"`` is the paper-faithful one, which reads each episode's
+  total only (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
+  reports its belief as eq. 18's step costs, which is all the planners read.
 * Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
-* Each episode: draw time weights and a rule set from the posterior, and plan (exact DP over
+* Each episode: draw step costs and a rule set from the posterior, and plan (exact DP over
   done set and last task, :mod:`~hrc_asp.policies.model_based.planner`) the fastest sequence
   that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
   its ``-log(1 - p)``. If the plan's chance of being unwanted, ``1 - prod(1 - p)`` over the
@@ -26,45 +29,44 @@ The saved policy plays the least risky sequence, fastest by the posterior mean a
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
-from hrc_asp.checks import is_number, show_value
-from hrc_asp.errors import PolicyFileError, ProblemWarning
+from hrc_asp.errors import ConfigurationError, PolicyFileError, ProblemWarning
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
+from hrc_asp.policies.model_based.costs import StepCosts, TimeBelief
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
-from hrc_asp.policies.model_based.time_model import (
-    TimeModel,
-    features,
-    setup_costs,
-    step_costs,
-)
+from hrc_asp.policies.model_based.time_model import EpisodeTimeBelief
 from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
 from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS
 
 MODEL_FILE = "model.npz"
+#: The layout of ``model.npz`` (step costs, prerequisites, risk); 1 was the pair-weight form.
+MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
-#: The largest magnitude of a saved ``change`` (finite, and a float without overflow).
-MAX_FINITE = 1e300
+#: The time signals a learner can learn from (see :func:`time_belief`).
+TIME_SIGNALS = ("episode",)
 
 
-def _digits(observation: Any, n: int) -> tuple[np.ndarray, int]:
-    """Done bits and held tool of an observation (a ``Dict`` one too)."""
+def _done(observation: Any, n: int) -> np.ndarray:
+    """The done bits of an observation (a ``Dict`` one too)."""
     digits = observation["observation"] if isinstance(observation, dict) else observation
-    return np.asarray(digits[:n], dtype=bool), int(digits[n])
+    return np.asarray(digits[:n], dtype=bool)
 
 
-def _setup_digits(observation: Any, n: int, k: int) -> np.ndarray:
-    """The values held of the ``k`` setup attributes beside the tool (the digits after it)."""
+def _held(observation: Any, n: int, k: int) -> np.ndarray:
+    """The values held of the tool and the ``k`` setup attributes beside it (the digits after
+    the done bits)."""
     digits = observation["observation"] if isinstance(observation, dict) else observation
-    return np.asarray(digits[n + 1:n + 1 + k], dtype=np.int64)
+    return np.asarray(digits[n:n + 1 + k], dtype=np.int64)
 
 
 def _setup_count(env: gym.Env, n: int) -> int:
@@ -86,26 +88,19 @@ def _risk_weights(p: np.ndarray) -> np.ndarray:
 class ModelBasedPolicy(Policy):
     """Plays the planned sequence of a learned model; replans from any other state.
 
-    :param pair: ``pair[b, a]``, time added when ``a`` follows ``b`` (see the planner).
+    :param costs: the learned step costs (eq. 18's form).
+    :param prereq: ``prereq[a, b]``: ``a`` waits for ``b`` (as the masks showed).
     :param risk: ``-log(1 - p)`` of each candidate rule, as (position, adjacent, before).
-    :param setups: ``setups[a, j]``, task ``a``'s value of the ``j``-th setup attribute beside
-        the tool, and ``setup_change[j]`` the time of one change of it (none by default).
     """
 
     algorithm: ClassVar[str] = "model-based"
 
-    def __init__(self, tools: np.ndarray, prereq: np.ndarray, pair: np.ndarray, change: float,
-                 risk: np.ndarray, *, found_wanted: bool = True, max_states: int = 20_000,
-                 beam_width: int = 2_000, setups: np.ndarray | None = None,
-                 setup_change: Any = ()) -> None:
-        self.tools = np.asarray(tools, dtype=np.int64)
-        self.setups = None if setups is None or not np.size(setups) else np.asarray(
-            setups, dtype=np.int64)
-        self.setup_change = np.asarray(setup_change, dtype=float)
-        self.n_tasks = len(self.tools)
+    def __init__(self, costs: StepCosts, prereq: np.ndarray, risk: np.ndarray, *,
+                 found_wanted: bool = True, max_states: int = 20_000,
+                 beam_width: int = 2_000) -> None:
+        self.costs = costs
+        self.n_tasks = costs.n_tasks
         self.prereq = np.asarray(prereq, dtype=bool)
-        self.pair = np.asarray(pair, dtype=float)
-        self.change = float(change)
         self.risk = np.asarray(risk, dtype=float)
         #: Whether training met a wanted sequence at all.
         self.found_wanted = bool(found_wanted)
@@ -115,12 +110,10 @@ class ModelBasedPolicy(Policy):
 
     def _model(self) -> Model:
         blocks = self.risk * SAFE_PRICE
-        return Model(self.pair, self.change, self.tools, self.prereq,
-                     (blocks[0], blocks[1], blocks[2]), setups=self.setups,
-                     setup_change=self.setup_change)
+        return Model(self.costs, self.prereq, (blocks[0], blocks[1], blocks[2]))
 
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
-        done, _ = _digits(observation, self.n_tasks)
+        done = _done(observation, self.n_tasks)
         k = int(done.sum())
         valid = np.flatnonzero(action_mask)
         on_plan = len(self._plan) > k and np.array_equal(
@@ -142,54 +135,39 @@ class ModelBasedPolicy(Policy):
         return None, gym.spaces.Discrete(self.n_tasks)
 
     def _save_model(self, folder: Path) -> dict[str, Any]:
-        arrays = {"tools": self.tools, "prereq": self.prereq, "pair": self.pair,
+        arrays = {"base": self.costs.base, "corrections": self.costs.corrections,
+                  "transition": self.costs.transition, "prereq": self.prereq,
                   "risk": self.risk}
-        meta = {"n_tasks": self.n_tasks, "change": self.change, "model": MODEL_FILE,
+        meta = {"n_tasks": self.n_tasks, "model": MODEL_FILE, "format": MODEL_FORMAT,
                 "found_wanted": self.found_wanted, "max_states": self.max_states,
                 "beam_width": self.beam_width}
-        if self.setups is not None:
-            arrays["setups"] = self.setups
-            meta["setup_change"] = [float(c) for c in self.setup_change]
         write_npz(folder / MODEL_FILE, **arrays)
         return meta
 
     @classmethod
     def _load_model(cls, folder: Path, meta: dict[str, Any]) -> Policy:
         fields = PolicyFields(folder, meta)
+        if meta.get("format") != MODEL_FORMAT:
+            raise PolicyFileError(f"{folder / 'policy.json'}: 'format' must be {MODEL_FORMAT} "
+                                  "(a model-based policy saved by an earlier version holds "
+                                  "other arrays; train it again)")
         n = fields.integer("n_tasks", 1, MAX_TASKS)
-        change = fields.number("change", MAX_FINITE, "a finite number")
         found = fields.flag("found_wanted", True)
         max_states = fields.integer("max_states", 1, 10**7)
         beam_width = fields.integer("beam_width", 1, 10**7)
-        shapes = {"tools": ((n,), "iu"), "prereq": ((n, n), "b"), "pair": ((n, n), "f"),
+        shapes = {"base": ((n,), "f"), "corrections": ((n, n), "f"),
+                  "transition": ((n + 1, n), "f"), "prereq": ((n, n), "b"),
                   "risk": ((3, n, n), "f")}
-        setup_change = _setup_change(folder, meta)
-        if setup_change:
-            shapes["setups"] = ((n, len(setup_change)), "iu")
         path = fields.file("model")
         arrays = read_npz(path, list(shapes), lambda headers: _check_headers(path, shapes, headers))
-        for name in ("tools", "setups"):
-            if name in arrays and (arrays[name] < 1).any():
-                raise PolicyFileError(f"{path}: {name}: every task's value must be at least 1")
-        for name in ("pair", "risk"):
+        for name in ("base", "corrections", "transition", "risk"):
             if not np.isfinite(arrays[name]).all():
                 raise PolicyFileError(f"{path}: {name}: holds a value that is not finite")
         if (arrays["risk"] < 0).any():
             raise PolicyFileError(f"{path}: risk: holds a negative value")
-        return cls(arrays["tools"], arrays["prereq"], arrays["pair"], change,
-                   arrays["risk"], found_wanted=found, max_states=max_states,
-                   beam_width=beam_width, setups=arrays.get("setups"), setup_change=setup_change)
-
-
-def _setup_change(folder: Path, meta: dict[str, Any]) -> list[float]:
-    """``policy.json``'s ``setup_change``: the change time of each setup attribute beside the
-    tool (none if absent)."""
-    given = meta.get("setup_change", [])
-    if not isinstance(given, list) or len(given) > MAX_TASKS or not all(
-            is_number(c) and abs(float(c)) <= MAX_FINITE for c in given):
-        raise PolicyFileError(f"{folder / 'policy.json'}: 'setup_change' must be a list of "
-                              f"finite numbers, got {show_value(given)}")
-    return [float(c) for c in given]
+        costs = StepCosts(arrays["base"], arrays["corrections"], arrays["transition"])
+        return cls(costs, arrays["prereq"], arrays["risk"], found_wanted=found,
+                   max_states=max_states, beam_width=beam_width)
 
 
 def _check_headers(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]],
@@ -202,18 +180,31 @@ def _check_headers(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]],
                                   f"{kinds!r}, got {tuple(given)} {dtype}")
 
 
+def time_belief(values: np.ndarray, step_times: list[float], hp: dict[str, Any]) -> TimeBelief:
+    """The time model ``hp["time_signal"]`` names, started from the first finished episode
+    (each task's setup codes ``values``, its step times)."""
+    signal = hp["time_signal"]
+    if signal == "episode":
+        return EpisodeTimeBelief(values, float(np.sum(step_times)),
+                                 pair_std=float(hp["pair_prior_std"]),
+                                 change_std=float(hp["change_prior_std"]),
+                                 noise_std=float(hp["noise_prior_std"]),
+                                 spread=float(hp["posterior_spread"]))
+    raise ConfigurationError(f"model-based: time_signal must be one of {list(TIME_SIGNALS)}, "
+                             f"got {signal!r}")
+
+
 class _Belief:
     """The learner's state between episodes: structure, time model, rule belief."""
 
     def __init__(self, n: int, hp: dict[str, Any], rng: np.random.Generator,
                  n_setups: int = 0) -> None:
         self.n, self.hp, self.rng = n, hp, rng
-        self.tools = np.zeros(n, dtype=np.int64)  # 0: not seen yet
-        #: Each task's values of the attributes beside the tool (None: the observation shows
-        #: none), seen as the tool is.
-        self.setups = np.zeros((n, n_setups), dtype=np.int64) if n_setups else None
+        #: Each task's values of the tool and the attributes beside it, as the observation
+        #: shows them once the task is done (0: not seen yet).
+        self.values = np.zeros((n, 1 + n_setups), dtype=np.int64)
         self.prereq = ~np.eye(n, dtype=bool)  # shrinks to what the masks allow
-        self.time: TimeModel | None = None
+        self.time: TimeBelief | None = None
         self.rules = RuleBelief(n, float(hp["expected_rules"]))
         self.warned = False
 
@@ -235,56 +226,41 @@ class _Belief:
 
     def next_plan(self) -> list[int] | None:
         """The sequence to try next (None: act at random, nothing is known yet)."""
-        if self.time is None or (self.tools == 0).any():
+        if self.time is None or (self.values == 0).any():
             return None
-        weights = self.time.sample(self.rng, float(self.hp["posterior_spread"]))
-        pair, change = step_costs(weights, self.n)
-        setups = {"setups": self.setups, "setup_change": setup_costs(weights, self.n)}
+        costs = self.time.sample(self.rng)
         p = self.rules.probabilities()
         risk = _risk_weights(p)
         present = self.rules.sample(self.rng)
         blocks = self.rules.as_blocks
         price = float(self.hp["risk_price"]) * self.time.scale
         forbidden = tuple(b.astype(bool) for b in blocks(present))
-        model = Model(pair, change, self.tools, self.prereq, blocks(risk * price), forbidden,
-                      **setups)
-        found = self._plan(model)
+        found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden))
         if found is not None:
             chance = -np.expm1(-risk[broken_rules(found.sequence, self.n)].sum())
             if chance <= float(self.hp["risk_bound"]):
                 return found.sequence
-        safe = Model(pair, change, self.tools, self.prereq, blocks(risk * SAFE_PRICE),
-                     **setups)
-        found = self._plan(safe)
+        found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)))
         return None if found is None else found.sequence
 
-    def learn(self, sequence: list[int], time: float, unwanted: bool) -> None:
+    def learn(self, sequence: list[int], step_times: list[float], unwanted: bool) -> None:
+        """One finished episode: its actions, each step's measured time, its verdict."""
         if self.time is None:
-            hp = self.hp
-            self.time = TimeModel(self.n, time, pair_std=float(hp["pair_prior_std"]),
-                                  change_std=float(hp["change_prior_std"]),
-                                  noise_std=float(hp["noise_prior_std"]),
-                                  n_setups=0 if self.setups is None else self.setups.shape[1])
-        self.time.update(features(sequence, self.tools, self.setups), time)
+            self.time = time_belief(self.values, step_times, self.hp)
+        self.time.learn(sequence, step_times)
         self.rules.update(sequence, unwanted)
 
     def policy(self) -> ModelBasedPolicy:
-        tools = np.where(self.tools > 0, self.tools, 1)
-        setup_change = np.zeros(0 if self.setups is None else self.setups.shape[1])
+        n = self.n
         if self.time is None:
-            pair, change = np.zeros((self.n, self.n)), 0.0
+            costs = StepCosts(np.zeros(n), np.zeros((n, n)), np.zeros((n + 1, n)))
         else:
-            weights = self.time.mean()
-            pair, change = step_costs(weights, self.n)
-            setup_change = setup_costs(weights, self.n)
-        risk = _risk_weights(self.rules.probabilities()).reshape(3, self.n, self.n)
-        return ModelBasedPolicy(tools, self.prereq, pair, change, risk,
+            costs = self.time.mean()
+        risk = _risk_weights(self.rules.probabilities()).reshape(3, n, n)
+        return ModelBasedPolicy(costs, self.prereq, risk,
                                 found_wanted=self.rules.wanted_seen > 0,
                                 max_states=int(self.hp["max_states"]),
-                                beam_width=int(self.hp["beam_width"]),
-                                setups=None if self.setups is None else
-                                np.where(self.setups > 0, self.setups, 1),
-                                setup_change=setup_change)
+                                beam_width=int(self.hp["beam_width"]))
 
 
 class ModelBased(SingleAgentLearner):
@@ -298,7 +274,7 @@ class ModelBased(SingleAgentLearner):
 
     name: ClassVar[str] = "model-based"
     policy_class: ClassVar[type[Policy]] = ModelBasedPolicy
-    version: ClassVar[int] = 1
+    version: ClassVar[int] = 2
     # risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
     # settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20
     # deterministic airplane seeds settled 1.49 % above the best and never tried the sequences
@@ -311,9 +287,17 @@ class ModelBased(SingleAgentLearner):
         "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
         "noise_prior_std": 0.01,  # prior guess of the time noise, relative
         "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
+        "time_signal": "episode",  # what the time model learns from (see time_belief)
         "max_states": 20_000,  # per DP layer; more: beam search
         "beam_width": 2_000,
     }
+
+    @classmethod
+    def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
+        signal = hyperparameters["time_signal"]
+        if signal not in TIME_SIGNALS:
+            raise ConfigurationError(f"model-based: time_signal must be one of "
+                                     f"{list(TIME_SIGNALS)}, got {signal!r}")
 
     def _learn(self, budget: int, progress: Progress | None,
                telemetry: Telemetry | None) -> TrainResult:
@@ -328,8 +312,10 @@ class ModelBased(SingleAgentLearner):
             observation, info = env.reset(seed=reset_seed)
             reset_seed = None
             sequence: list[int] = []
+            step_times: list[float] = []  # the per-step clock, as a cell's controller logs it
+            clock = float(info.get("assembly_time", 0.0))
             while True:
-                done, _ = _digits(observation, n)
+                done = _done(observation, n)
                 mask = np.asarray(info["action_mask"], dtype=bool)
                 belief.observe(done, mask)
                 k = len(sequence)
@@ -340,9 +326,9 @@ class ModelBased(SingleAgentLearner):
                     action = int(valid[belief.rng.integers(valid.size)])
                 observation, _, terminated, truncated, info = env.step(action)
                 sequence.append(action)
-                belief.tools[action] = _digits(observation, n)[1]
-                if belief.setups is not None:
-                    belief.setups[action] = _setup_digits(observation, n, n_setups)
+                step_times.append(float(info["assembly_time"]) - clock)
+                clock = float(info["assembly_time"])
+                belief.values[action] = _held(observation, n, n_setups)
                 if terminated or truncated:
                     break
             scalars: dict[str, float] = {}
@@ -350,11 +336,10 @@ class ModelBased(SingleAgentLearner):
                 scalars = {"train/planned": planned is not None,
                            "train/live_rules": int(belief.rules.live.sum())}
                 if terminated and belief.time is not None:  # the model's guess, before learning
-                    guess = float(belief.time.mean() @ features(sequence, belief.tools,
-                                                                belief.setups))
+                    guess = belief.time.predict(sequence)
                     scalars["train/time_error"] = abs(guess - float(info["assembly_time"]))
             if terminated:
-                belief.learn(sequence, float(info["assembly_time"]), bool(info["unwanted"]))
+                belief.learn(sequence, step_times, bool(info["unwanted"]))
             if progress is not None:
                 progress.update(1)
             if telemetry is not None:

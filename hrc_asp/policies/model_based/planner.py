@@ -1,8 +1,8 @@
 """The cheapest sequence under a learned model: exact DP, or beam search where it is too large.
 
-A step's cost depends on the done set (pair costs of the tasks already done, ``before``
-rules), the number of done tasks (``position`` rules) and the last task (its tool and setup,
-hence their changes; ``adjacent`` rules); so the DP runs layer by layer over (done set, last task)
+A step's cost depends on the done set (corrections of the tasks already done, ``before``
+rules), the number of done tasks (``position`` rules) and the last task (the setup held,
+hence the transition; ``adjacent`` rules); so the DP runs layer by layer over (done set, last task)
 states, keeping the cheapest way into each. A layer that would hold more than ``max_states``
 states keeps only the ``beam_width`` cheapest (a beam search from there on): the bound is
 checked before the next layer is built, so memory stays within ``max_states x n_tasks``
@@ -15,29 +15,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrc_asp.policies.model_based.costs import StepCosts
 from hrc_asp.problem.graph import open_matrix
 
 
 @dataclass(frozen=True)
 class Model:
-    """What the planner minimizes: times and rule penalties of each step, and forbidden steps.
+    """What the planner minimizes: step costs and rule penalties, and forbidden steps.
 
-    ``pair[b, a]`` is added when ``a`` is done after ``b``; ``change`` per tool change;
-    ``tools[a]`` is task ``a``'s tool; ``prereq[a, b]``: ``a`` waits for ``b``. Rules come as
-    ``position[a, k]``, ``adjacent[f, t]`` and ``before[f, t]`` matrices of penalties
-    (``penalty``) and of forbidden steps (``forbidden``, booleans, or None). Setup attributes
-    beside the tool, if any: ``setups[a, j]`` is task ``a``'s value of the ``j``-th and
-    ``setup_change[j]`` the cost of one change of it.
+    ``costs`` are the learned model's step costs (eq. 18's form, see
+    :class:`~hrc_asp.policies.model_based.costs.StepCosts`); ``prereq[a, b]``: ``a`` waits for
+    ``b``. Rules come as ``position[a, k]``, ``adjacent[f, t]`` and ``before[f, t]`` matrices of
+    penalties (``penalty``) and of forbidden steps (``forbidden``, booleans, or None).
     """
 
-    pair: np.ndarray
-    change: float
-    tools: np.ndarray
+    costs: StepCosts
     prereq: np.ndarray
     penalty: tuple[np.ndarray, np.ndarray, np.ndarray]
     forbidden: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    setups: np.ndarray | None = None
-    setup_change: np.ndarray | None = None
+
+    @property
+    def n_tasks(self) -> int:
+        return self.costs.n_tasks
 
 
 @dataclass(frozen=True)
@@ -61,7 +60,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
          max_states: int = 20_000, beam_width: int = 2_000) -> Plan | None:
     """The cheapest completion from ``done`` (none done by default) after ``last`` (-1: none),
     or None when forbidden steps leave no completion."""
-    n = len(model.tools)
+    n = model.n_tasks
     start = np.zeros(n, dtype=bool) if done is None else np.asarray(done, dtype=bool).copy()
     position, adjacent, before = model.penalty
     adjacent = np.vstack([adjacent, np.zeros(n)])  # row n: no last task yet
@@ -69,7 +68,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         f_position, f_adjacent, f_before = model.forbidden
         f_adjacent = np.vstack([f_adjacent, np.zeros(n, dtype=bool)])
         f_before_t = f_before.T.astype(np.int64)
-    tools = np.asarray(model.tools)
+    costs = model.costs
     before_t = before.T
     states = start[None, :]
     lasts = np.array([last if last >= 0 else n])
@@ -88,15 +87,10 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         parent, action = np.nonzero(open_)
         if parent.size == 0:
             return None
-        prev_tool = np.where(lasts[parent] < n, tools[np.minimum(lasts[parent], n - 1)], -1)
-        change = (prev_tool >= 0) & (prev_tool != tools[action])
-        step_time = (states.astype(float) @ model.pair)[parent, action]
+        step_time = (states.astype(float) @ costs.corrections)[parent, action] + \
+            costs.base[action] + costs.transition[lasts[parent], action]
         pen = penalty[parent] + step_pen[parent, action]
-        new_cost = cost[parent] + step_time + model.change * change + pen
-        if model.setups is not None and model.setups.shape[1]:
-            held = model.setups[np.minimum(lasts[parent], n - 1)]
-            changed = (lasts[parent] < n)[:, None] & (held != model.setups[action])
-            new_cost = new_cost + changed @ np.asarray(model.setup_change, dtype=float)
+        new_cost = cost[parent] + step_time + pen
         new_states = states[parent]
         new_states[np.arange(parent.size), action] = True
         keys = _keys(new_states)

@@ -1,4 +1,8 @@
-"""Bayesian linear regression of an assembly's total time on order features (eq. 17-18).
+"""The paper-faithful time model: Bayesian linear regression of each episode's total time.
+
+It reads only what the paper's reward reads, the total time at the end of an episode
+(``time_signal = "episode"``); :class:`EpisodeTimeBelief` reports it as step costs.
+
 
 Under eq. 17-18 a finished sequence takes the sum of its base times (a constant), plus, for
 every pair of tasks, the correction of whichever of the two came first, plus one tool-change
@@ -28,6 +32,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hrc_asp.policies.model_based.costs import StepCosts, transition_matrix
+
 #: The most tasks whose posterior is solved as a ``d x d`` system; larger problems are solved
 #: in the episodes' space (see the module docstring).
 MAX_PRIMAL_TASKS = 64
@@ -54,21 +60,6 @@ def features(sequence: Sequence[int], tools: np.ndarray,
         held = setups[np.asarray(sequence, dtype=np.int64)]
         parts.append((held[1:] != held[:-1]).sum(axis=0).astype(float))
     return np.concatenate(parts)
-
-
-def step_costs(weights: np.ndarray, n_tasks: int) -> tuple[np.ndarray, float]:
-    """The weights as planner costs: ``pair[b, a]``, added when ``a`` is done after ``b``
-    (nonzero for ``b < a`` only), and the cost of one tool change. The constant is left out."""
-    pair = np.zeros((n_tasks, n_tasks))
-    upper_a, upper_b = np.triu_indices(n_tasks, 1)
-    pairs = n_tasks * (n_tasks - 1) // 2
-    pair[upper_a, upper_b] = weights[1:1 + pairs]
-    return pair, float(weights[1 + pairs])
-
-
-def setup_costs(weights: np.ndarray, n_tasks: int) -> np.ndarray:
-    """The weights' cost of one change of each attribute beside the tool (empty if none)."""
-    return np.array(weights[2 + n_tasks * (n_tasks - 1) // 2:], dtype=float)
 
 
 class TimeModel:
@@ -190,3 +181,52 @@ class TimeModel:
         errors = np.sqrt(noise) * rng.standard_normal(len(self._rows))
         deviation = prior - self._correction(self._times(prior) + errors, noise)
         return self._dual_mean(noise) + spread * deviation
+
+
+class EpisodeTimeBelief:
+    """:class:`TimeModel` behind the :class:`~hrc_asp.policies.model_based.costs.TimeBelief`
+    interface: it learns from each episode's total only, whatever step times it is given.
+
+    :param values: each task's setup codes ``values[a, j]`` (the tool first), as observed.
+    :param first_time: the first episode's total time, the unit of the priors.
+    :param spread: scale of a draw's deviation from the mean (1: Thompson sampling).
+    """
+
+    def __init__(self, values: np.ndarray, first_time: float, *, pair_std: float,
+                 change_std: float, noise_std: float, spread: float = 1.0) -> None:
+        self.spread = float(spread)
+        self.values = np.asarray(values, dtype=np.int64)
+        self.n_tasks = n = len(self.values)
+        setups = self.values[:, 1:] if self.values.shape[1] > 1 else None
+        self._setups = setups
+        self.model = TimeModel(n, first_time, pair_std=pair_std, change_std=change_std,
+                               noise_std=noise_std,
+                               n_setups=0 if setups is None else setups.shape[1])
+        self.scale = self.model.scale
+
+    def _features(self, sequence: Sequence[int]) -> np.ndarray:
+        return features(sequence, self.values[:, 0], self._setups)
+
+    def learn(self, sequence: Sequence[int], step_times: Sequence[float]) -> None:
+        self.model.update(self._features(sequence), float(np.sum(step_times)))
+
+    def costs(self, weights: np.ndarray) -> StepCosts:
+        """The weights as step costs: the constant shared out over the tasks, each pair's
+        weight as the later task's correction, the change weights as transitions."""
+        n = self.n_tasks
+        corrections = np.zeros((n, n))
+        upper_a, upper_b = np.triu_indices(n, 1)
+        pairs = n * (n - 1) // 2
+        corrections[upper_a, upper_b] = weights[1:1 + pairs]
+        change = np.asarray(weights[1 + pairs:], dtype=float)
+        return StepCosts(np.full(n, float(weights[0]) / n), corrections,
+                         transition_matrix(self.values, change))
+
+    def sample(self, rng: np.random.Generator) -> StepCosts:
+        return self.costs(self.model.sample(rng, self.spread))
+
+    def mean(self) -> StepCosts:
+        return self.costs(self.model.mean())
+
+    def predict(self, sequence: Sequence[int]) -> float:
+        return float(self.model.mean() @ self._features(sequence))
