@@ -12,8 +12,11 @@ environment and its dynamics.
   are taken as the intersection of the done sets at which the mask offered it, a superset of
   the true ones, so planned sequences are always feasible.
 * Time: a :class:`~hrc_asp.policies.model_based.costs.TimeBelief` chosen by ``time_signal``
-  (:func:`time_belief`): ``"episode"`` is the paper-faithful one, which reads each episode's
-  total only (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
+  (:func:`time_belief`): ``"step"`` (the default) learns from every step's measured time,
+  with sparse corrections and shared setup-change costs
+  (:class:`~hrc_asp.policies.model_based.step_belief.StepTimeBelief`); ``"episode"`` is the
+  paper-faithful one, which reads each episode's total only
+  (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
   reports its belief as eq. 18's step costs, which is all the planners read.
 * Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
 * Each episode: draw step costs and a rule set from the posterior, and plan (exact DP over
@@ -41,6 +44,7 @@ from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.costs import StepCosts, TimeBelief
 from hrc_asp.policies.model_based.planner import Model, plan
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
+from hrc_asp.policies.model_based.step_belief import StepTimeBelief
 from hrc_asp.policies.model_based.time_model import EpisodeTimeBelief
 from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
@@ -53,7 +57,7 @@ MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
 #: The time signals a learner can learn from (see :func:`time_belief`).
-TIME_SIGNALS = ("episode",)
+TIME_SIGNALS = ("step", "episode")
 
 
 def _done(observation: Any, n: int) -> np.ndarray:
@@ -184,6 +188,12 @@ def time_belief(values: np.ndarray, step_times: list[float], hp: dict[str, Any])
     """The time model ``hp["time_signal"]`` names, started from the first finished episode
     (each task's setup codes ``values``, its step times)."""
     signal = hp["time_signal"]
+    if signal == "step":
+        return StepTimeBelief(values, step_times,
+                              correction_scale=float(hp["correction_prior_scale"]),
+                              change_std=float(hp["setup_prior_std"]),
+                              noise_std=float(hp["noise_fraction_prior"]),
+                              spread=float(hp["posterior_spread"]))
     if signal == "episode":
         return EpisodeTimeBelief(values, float(np.sum(step_times)),
                                  pair_std=float(hp["pair_prior_std"]),
@@ -283,11 +293,16 @@ class ModelBased(SingleAgentLearner):
         "expected_rules": 3.0,  # prior number of preference rules among the candidates
         "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
         "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
-        "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
-        "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
-        "noise_prior_std": 0.01,  # prior guess of the time noise, relative
+        "time_signal": "step",  # what the time model learns from (see time_belief)
+        # "step": in units of the first episode's mean step time
+        "correction_prior_scale": 0.1,  # the horseshoe's global scale of a correction
+        "setup_prior_std": 1.0,  # prior std of an attribute's shared change weight
+        "noise_fraction_prior": 0.001,  # prior guess of the noise std relative to a step's time
+        # "episode": relative to the first episode's time
+        "pair_prior_std": 0.02,  # prior std of a pair's time weight
+        "change_prior_std": 0.05,  # prior std of the tool-change weight
+        "noise_prior_std": 0.01,  # prior guess of the time noise
         "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
-        "time_signal": "episode",  # what the time model learns from (see time_belief)
         "max_states": 20_000,  # per DP layer; more: beam search
         "beam_width": 2_000,
     }
