@@ -293,16 +293,18 @@ class ModelBased(SingleAgentLearner):
         "expected_rules": 3.0,  # prior number of preference rules among the candidates
         "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
         "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
+        "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
+        "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
+        "noise_prior_std": 0.01,  # prior guess of the time noise, relative
+        "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
         "time_signal": "step",  # what the time model learns from (see time_belief)
-        # "step": in units of the first episode's mean step time
+        # the "step" model's priors, in units of the first episode's mean step time (the three
+        # above are the "episode" model's); checked on the airplane, 20 seeds in both settings
         "correction_prior_scale": 0.1,  # the horseshoe's global scale of a correction
         "setup_prior_std": 1.0,  # prior std of an attribute's shared change weight
-        "noise_fraction_prior": 0.001,  # prior guess of the noise std relative to a step's time
-        # "episode": relative to the first episode's time
-        "pair_prior_std": 0.02,  # prior std of a pair's time weight
-        "change_prior_std": 0.05,  # prior std of the tool-change weight
-        "noise_prior_std": 0.01,  # prior guess of the time noise
-        "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
+        # prior guess of the noise std relative to a step's time; 0.01 and 0.001 let 1 and 2
+        # of 20 deterministic airplane seeds settle 1.49 % above the best (too sure too soon)
+        "noise_fraction_prior": 0.05,
         "max_states": 20_000,  # per DP layer; more: beam search
         "beam_width": 2_000,
     }

@@ -24,8 +24,14 @@ Priors, in units of the first episode's mean step time (the regression runs in t
   and the few the data demand stay (a derived product has about ``n / 4`` among ``n^2``
   pairs). A correction whose two orders are never both seen is confounded with the base time;
   the prior gives it to the base time;
-* ``f^2 ~ InvGamma(1, noise^2)``: deterministic runs drive it to its floor
-  (:data:`MIN_NOISE_FRACTION`), the paper's stochastic one to about 0.1.
+* ``f^2 ~ InvGamma(1, noise^2)``: deterministic runs drive it towards its floor
+  (:data:`MIN_NOISE_FRACTION`), the paper's stochastic one to about 0.1. A guess well above
+  zero keeps the first draws wide, which is the exploration a deterministic run needs too.
+
+Why this form: a step's time depends on ``n + 1`` weights of its own task and a few shared
+ones, so ``n`` measured steps per episode pin down in a few episodes what the episode total
+(one number per episode, ``n^2 / 2`` pair weights) needs hundreds for. An attribute with more
+than :data:`MAX_DEVIATIONS` from-to pairs (a node per task) keeps its shared weight only.
 
 Sampler: Gibbs, one sweep per draw, kept warm across episodes (Makalic and Schmidt's
 auxiliary form of the horseshoe). Given the local scales and ``f``, every weight is normal
