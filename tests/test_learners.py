@@ -44,6 +44,7 @@ TINY: dict[str, dict] = {
     "rainbow": {"learning_starts": 16, "batch_size": 8, "buffer_size": 200},
     "rainbow-masked": {"learning_starts": 16, "batch_size": 8, "buffer_size": 200},
     "model-based": {},
+    "model-based-episode": {},
     "random": {},
     "greedy": {},
 }

@@ -63,7 +63,11 @@ LEARNERS: dict[str, LearnerEntry] = {entry.name: entry for entry in (
                  "Rainbow with action masks"),
     LearnerEntry("model-based", _P + "model_based.learner:ModelBased", "single", 4,
                  "Thompson sampling on a learned time model and preference belief, planned "
-                 "by DP"),
+                 "by DP; the time model learns from the signal its time_signal names"),
+    LearnerEntry("model-based-episode", _P + "model_based.episode_learner:EpisodeModelBased",
+                 "single", 4,
+                 "the model-based learner with its time model learning from each episode's "
+                 "total time only, as the paper's learners see it (time_signal = episode)"),
     LearnerEntry("random", _P + "baselines:RandomBaseline", "single", 1,
                  "uniformly random valid action"),
     LearnerEntry("greedy", _P + "baselines:GreedyBaseline", "single", 2,
