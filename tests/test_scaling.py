@@ -330,7 +330,8 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
     assert logs == {"greedy-deterministic-seed00.csv": 100,
                     "qlearning-deterministic-seed00.csv": 150}
     config = json.loads((out / "scaling.json").read_text())["config"]
-    assert config["max_episodes"] == {"model-based": 1000, "greedy": 100}  # over the caps
+    assert config["max_episodes"] == {"model-based": 1000, "model-based-episode": 1000,
+                                      "greedy": 100}  # over the caps
     assert config["hyperparameters"]["qlearning"] == {"learning_rate": 0.05}
     assert config["hyperparameters"]["model-based"] == {"max_states": 2000, "beam_width": 500}
     report = (out / "report.md").read_text()
@@ -340,12 +341,14 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
 
 
 @pytest.mark.parametrize(("argv", "caps"), [
-    ([], {"model-based": 1000}),
-    (["--max-episodes", "greedy=200"], {"model-based": 1000, "greedy": 200}),
-    (["--max-episodes", "model-based=none"], {}),
+    ([], {"model-based": 1000, "model-based-episode": 1000}),
+    (["--max-episodes", "greedy=200"], {"model-based": 1000, "model-based-episode": 1000,
+                                        "greedy": 200}),
+    (["--max-episodes", "model-based=none"], {"model-based-episode": 1000}),
     (["--max-episodes", "none"], {}),
     (["--max-episodes", "none", "--max-episodes", "dqn=300"], {"dqn": 300}),
-    (["--max-episodes", "model-based=2000,dqn=300"], {"model-based": 2000, "dqn": 300}),
+    (["--max-episodes", "model-based=2000,dqn=300"], {"model-based": 2000,
+                                                       "model-based-episode": 1000, "dqn": 300}),
 ])
 def test_max_episodes_changes_the_study_caps(argv, caps, monkeypatch, tmp_path):
     seen = {}
@@ -438,3 +441,95 @@ def test_every_trainer_refuses_a_hyperparameter_of_the_wrong_type(given, ok):
     else:
         with pytest.raises(ConfigurationError, match="must be of the type of its default"):
             merge_hyperparameters("x", defaults, given)
+
+
+# ------------------------------------------------------- both model-based time signals
+
+
+def test_the_study_runs_both_model_based_signals_and_the_report_names_them(tmp_path):
+    import hrc_asp
+    from hrc_asp.policies import get_learner
+
+    config = ScalingConfig(learners=("model-based", "model-based-episode"), sizes=(6,),
+                           seeds=(0,), episodes=100, workers=1)
+    out = tmp_path / "run"
+    run_scaling(config, out, jobs=1)
+    report = write_scaling_report(out).read_text()
+    logs = {path.stem.split("-deterministic")[0]: csv_rows(path)
+        for path in sorted(out.glob("tasks-06/trials/*.csv"))}
+    assert set(logs) == {"model-based", "model-based-episode"}
+    # The episode-signal learner is the model-based one on episode totals, seed for seed.
+    expected = hrc_asp.train("model-based", problem_path(out, 6), episodes=100, seed=0,
+                             time_signal="episode", **scaling.HYPERPARAMETERS["model-based"])
+    assert [row["sequence"] for row in logs["model-based-episode"]] == \
+        [" ".join(map(str, r.sequence)) for r in expected.records]
+    for name in ("model-based", "model-based-episode"):
+        assert f"| {name} | 6 | 1 | 100 | optimum |" in report
+    signal = get_learner("model-based").defaults["time_signal"]
+    assert f"model-based ({signal} signal), model-based-episode (episode signal)" in report
+    assert "![6 tasks, against the optimum" in report
+    assert (out / "figures" / "curves-tasks-06.png").stat().st_size > 0
+
+
+def test_the_episode_learner_refuses_another_time_signal():
+    from hrc_asp.policies import get_learner
+
+    learner = get_learner("model-based-episode")
+    assert learner.merged_hyperparameters()["time_signal"] == "episode"
+    with pytest.raises(ConfigurationError, match="time_signal is 'episode' by definition"):
+        learner.merged_hyperparameters({"time_signal": "step"})
+
+
+def test_the_products_suite_runs_its_learners_at_equal_budgets(monkeypatch, tmp_path):
+    from hrc_asp.problem.suite import lookup
+
+    tasks = [lookup(name).tasks for name in scaling.SUITES["products"]]
+    assert tasks == sorted(tasks) and tasks[0] == 25 and tasks[-1] == 111
+    assert scaling.SUITES["real"] == scaling.REAL_SUITE  # the small suite stays as it was
+    seen = {}
+    monkeypatch.setattr(scaling, "run_scaling",
+                        lambda config, *a, **k: seen.update(config=config) or 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        main(["scale", "--suite", "products", "--out", str(tmp_path / "run")])
+    config = seen["config"]
+    assert config.sizes == () and config.entries == scaling.PRODUCTS_SUITE
+    assert config.learners == ("a2c", "ppo", "model-based", "model-based-episode", "greedy")
+    assert {config.episodes_of(name) for name in config.learners} == {1000}
+    with pytest.raises(ZeroDivisionError):
+        main(["scale", "--suite", "products", "--learners", "greedy", "--episodes", "300",
+              "--out", str(tmp_path / "run")])
+    assert (seen["config"].learners, seen["config"].episodes) == (("greedy",), 300)
+
+
+def test_a_suite_reference_is_read_from_the_table_only_for_the_same_problem(
+        tmp_path, monkeypatch, shared_data):
+    import hashlib
+
+    monkeypatch.setenv("HRC_ASP_DATA", str(shared_data))
+    table = tmp_path / "table"
+    config = ScalingConfig(learners=("greedy",), entries=("salbp/mertens",), seeds=(0,),
+                           episodes=100, reference_table=str(table))
+    out = tmp_path / "run"
+    path = references.write_problem(config, out, "salbp/mertens")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    record = {"entry": "salbp/mertens", "tasks": 7, "problem_sha256": digest,
+              "settings": {"method": "auto", "work": 60.0}, "wall_time_s": 0.5,
+              "result": {"time": 30.0, "lower_bound": 30.0, "optimal": True, "method": "dp",
+                         "status": "optimal", "wall_time": 0.4}}
+    (table / "salbp").mkdir(parents=True)
+    (table / "salbp" / "mertens.json").write_text(json.dumps(record))
+
+    def no_solver(*args, **kwargs):
+        raise AssertionError("solved, though the table holds the reference")
+
+    monkeypatch.setattr(references, "solve_reference", no_solver)
+    reference, solved = references.compute_reference(config, out, "salbp/mertens")
+    assert not solved and reference["time"] == 30.0 and reference["wall_time_s"] == 0.4
+    saved = json.loads((size_folder(out, "salbp/mertens") / "reference.json").read_text())
+    assert saved["table"] == str(table / "salbp" / "mertens.json")
+    # Another problem file: the table's record does not hold; the solver runs.
+    record["problem_sha256"] = "0" * 64
+    (table / "salbp" / "mertens.json").write_text(json.dumps(record))
+    (size_folder(out, "salbp/mertens") / "reference.json").unlink()
+    with pytest.raises(AssertionError, match="solved, though"):
+        references.compute_reference(config, out, "salbp/mertens")

@@ -110,11 +110,14 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     limit_threads(1)  # the references' DP and the report in this process; trials set their own
     entries = tuple(dict.fromkeys((*scaling.SUITES.get(args.suite, ()), *(args.entries or ()))))
     sizes = args.sizes if args.sizes is not None else () if entries else scaling.SIZES
+    suite = scaling.SUITE_DEFAULTS.get(args.suite, {})
     config = scaling.ScalingConfig(
-        learners=args.learners, sizes=sizes, entries=entries, seeds=args.seeds,
-        episodes=args.episodes,
+        learners=args.learners or suite.get("learners", scaling.LEARNERS), sizes=sizes,
+        entries=entries, seeds=args.seeds, episodes=args.episodes or suite.get("episodes",
+                                                                              10_000),
         problem_seed=args.problem_seed, time_limit=args.time_limit,
         memory_limit=args.memory_limit, workers=args.workers,
+        reference_table=str(args.references or ""),
         max_episodes=_caps(args.max_episodes), hyperparameters=_hyperparameters(args.set))
     out = args.out
     problems = config.problems()
@@ -163,23 +166,30 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
                     "run as 'reproduce' runs them; an interrupted run resumes. Default: "
                     f"{', '.join(scaling.LEARNERS)} x {', '.join(map(str, scaling.SIZES))} "
                     "tasks x 5 seeds x 10000 episodes. --suite real runs it on published "
-                    f"products instead: {', '.join(scaling.REAL_SUITE)}.")
-    scale.add_argument("--learners", type=_names, default=scaling.LEARNERS,
-                       help=f"comma-separated, from: {', '.join(SINGLE_AGENT)}")
+                    f"products instead: {', '.join(scaling.REAL_SUITE)}; --suite products "
+                    "on the SALBP products of 25 to 111 tasks, with "
+                    f"{', '.join(scaling.SUITE_DEFAULTS['products']['learners'])} x "
+                    f"{scaling.SUITE_DEFAULTS['products']['episodes']} episodes by default.")
+    scale.add_argument("--learners", type=_names, default=None,
+                       help=f"comma-separated, from: {', '.join(SINGLE_AGENT)} (default: "
+                            f"{','.join(scaling.LEARNERS)}; --suite products: "
+                            f"{','.join(scaling.SUITE_DEFAULTS['products']['learners'])})")
     scale.add_argument("--sizes", type=_sizes, default=None,
                        help=f"comma-separated task counts, {scaling.MIN_SIZE} to "
                             f"{scaling.MAX_SIZE} (default: {','.join(map(str, scaling.SIZES))}; "
                             "none with --suite or --entries)")
     scale.add_argument("--suite", choices=sorted(scaling.SUITES), default=None,
                        help="run on a named selection of the benchmark suite's entries (real: "
-                            "six SALBP graphs of 7 to 30 tasks and Mishra & Deb's products), "
-                            "read from the data folder")
+                            "six SALBP graphs of 7 to 30 tasks and Mishra & Deb's products; "
+                            "products: the SALBP products of 25 to 111 tasks), read from the "
+                            "data folder")
     scale.add_argument("--entries", type=_names, default=None, metavar="NAME[,NAME...]",
                        help="run on these suite entries ('hrc-asp problems' lists them), "
                             "besides --suite's")
     add_seeds_argument(scale, tuple(range(5)))
-    scale.add_argument("--episodes", type=_positive_int, default=10_000,
-                       help="episodes per trial, at least 100 (default: 10000)")
+    scale.add_argument("--episodes", type=_positive_int, default=None,
+                       help="episodes per trial, at least 100 (default: 10000; --suite "
+                            "products: 1000)")
     default_caps = ",".join(f"{name}={cap}" for name, cap in scaling.MAX_EPISODES.items())
     scale.add_argument("--max-episodes", type=_max_episodes, action="append",
                        metavar="LEARNER=N[,...]",
@@ -203,5 +213,9 @@ def add_scale_commands(commands: Any, problem_help: str) -> None:
     scale.add_argument("--memory-limit", type=_memory_size, default=DEFAULT_MEMORY_LIMIT,
                        help="the DP's memory budget for a reference (default: 2GiB); over it, "
                             "CP-SAT")
+    scale.add_argument("--references", type=Path, default=None, metavar="DIR",
+                       help="the suite's reference table (e.g. docs/benchmarks/results): a "
+                            "suite entry's reference is read from DIR/<entry>.json when it was "
+                            "made on the same problem file, instead of solved")
     scale.add_argument("--workers", type=_bounded_int(0, 1024), default=0,
                        help="CP-SAT threads (default: 0, every core)")

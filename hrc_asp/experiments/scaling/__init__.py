@@ -6,9 +6,11 @@ reference once (:func:`~hrc_asp.solver.solve_reference`: the exact DP where its 
 fits, else CP-SAT within a time limit, which may only bound the best wanted time), and runs
 the learners x seeds trials of the paper's study (:mod:`hrc_asp.experiments.paper`) on it, in
 the deterministic setting (the reference is the deterministic problem's). It runs the same
-way on benchmark suite entries (``entries``, e.g. :data:`REAL_SUITE`: published products read
-from the data folder of :mod:`hrc_asp.problem.suite`), each in ``suite/<entry>/``. A run
-folder holds::
+way on benchmark suite entries (``entries``, e.g. :data:`REAL_SUITE` or
+:data:`PRODUCTS_SUITE`: published products read from the data folder of
+:mod:`hrc_asp.problem.suite`), each in ``suite/<entry>/``; a suite entry's reference may come
+from the suite's precomputed table (``reference_table``) where it was made on the same problem
+file. A run folder holds::
 
     scaling.json                 the configuration, the generator's arguments, the problems
     tasks-08/problem.toml        the generated problem (one folder per size)
@@ -36,9 +38,12 @@ from hrc_asp.experiments.scaling.config import (
     MAX_EPISODES,
     MAX_SIZE,
     MIN_SIZE,
+    MODEL_BASED,
+    PRODUCTS_SUITE,
     REAL_SUITE,
     RECORD,
     SIZES,
+    SUITE_DEFAULTS,
     SUITES,
     ScalingConfig,
     config_from_record,
@@ -62,10 +67,13 @@ __all__ = [
     "MAX_EPISODES",
     "MAX_SIZE",
     "MIN_SIZE",
+    "MODEL_BASED",
+    "PRODUCTS_SUITE",
     "REAL_SUITE",
     "RECORD",
     "SIZES",
     "SUITES",
+    "SUITE_DEFAULTS",
     "ScalingConfig",
     "compute_reference",
     "config_from_record",

@@ -22,8 +22,12 @@ from hrc_asp.problem.validation import MAX_TASKS
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT
 
 #: The learners of the scaling study (the paper's three deep and tabular learners beside
-#: PPO, masked Rainbow, the model-based learner and the greedy floor).
-LEARNERS = ("qlearning", "dqn", "a2c", "ppo", "rainbow-masked", "model-based", "greedy")
+#: PPO, masked Rainbow, the model-based learner in both time signals, its default and the
+#: paper's episode totals, and the greedy floor).
+LEARNERS = ("qlearning", "dqn", "a2c", "ppo", "rainbow-masked", "model-based",
+            "model-based-episode", "greedy")
+#: The model-based learners (they share the study's caps and planner settings).
+MODEL_BASED = ("model-based", "model-based-episode")
 #: Problem sizes (tasks) of the scaling study.
 SIZES = (8, 12, 16, 24, 32, 48)
 #: Smallest problem of a scaling study (one task leaves nothing to learn).
@@ -40,18 +44,32 @@ DEFAULT_TIME_LIMIT = 300.0
 REAL_SUITE = ("salbp/mertens", "salbp/jaeschke", "salbp/jackson", "mishra-deb/motor-drive",
               "mishra-deb/punching-machine", "salbp/mitchell", "salbp/heskia",
               "salbp/sawyer30")
+#: The benchmark suite entries of ``hrc-asp scale --suite products``: the SALBP products of
+#: 25 to 111 tasks with derived tools, corrections and preferences, smallest first. Their
+#: references beyond 60 tasks are the bounded search's (a proven bound where it is not
+#: optimal); ``--references`` reads the suite's precomputed table instead of solving them.
+PRODUCTS_SUITE = ("salbp/roszieg", "salbp/heskia", "salbp/buxey", "salbp/sawyer30",
+                  "salbp/lutz1", "salbp/gunther", "salbp/kilbrid", "salbp/hahn",
+                  "salbp/warnecke", "salbp/tonge70", "salbp/wee-mag", "salbp/arc83",
+                  "salbp/lutz2", "salbp/lutz3", "salbp/mukherje", "salbp/arc111")
 #: The named suites of ``hrc-asp scale --suite``.
-SUITES: dict[str, tuple[str, ...]] = {"real": REAL_SUITE}
+SUITES: dict[str, tuple[str, ...]] = {"real": REAL_SUITE, "products": PRODUCTS_SUITE}
+#: What a named suite runs unless the command line says otherwise: ``products`` compares the
+#: model-based learners (both signals) with A2C and PPO at the same episodes (the caps), on
+#: a budget a cell could spend; the greedy floor beside them.
+SUITE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "products": {"learners": ("a2c", "ppo", *MODEL_BASED, "greedy"), "episodes": 1000}}
 #: Learners whose trials stop earlier than the study's episodes (at most this many): the
 #: model-based learner is on its plateau within a few hundred episodes (docs/sample-efficiency)
 #: while its planning grows with the problem (about 0.3 s an episode at 48 tasks), so 10 000
 #: of its episodes would cost more than every other trial of the study together.
-MAX_EPISODES: dict[str, int] = {"model-based": 1000}
+MAX_EPISODES: dict[str, int] = {name: 1000 for name in MODEL_BASED}
 #: Hyperparameters over a learner's defaults in this study: the model-based planner plans
 #: exactly up to 2 000 states per layer and keeps a beam of 500 beyond (its defaults, 20 000 and
-#: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly).
-HYPERPARAMETERS: dict[str, dict[str, Any]] = {"model-based": {"max_states": 2_000,
-                                                              "beam_width": 500}}
+#: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly). Both time
+#: signals plan alike, so that they differ in what they learn from only.
+HYPERPARAMETERS: dict[str, dict[str, Any]] = {name: {"max_states": 2_000, "beam_width": 500}
+                                              for name in MODEL_BASED}
 #: The only setting: the reference is the best wanted time of the deterministic problem.
 SETTING = "deterministic"
 #: The study record in the run folder.
@@ -74,6 +92,9 @@ class ScalingConfig(StudyConfigBase):
     time_limit: float = DEFAULT_TIME_LIMIT
     memory_limit: int = DEFAULT_MEMORY_LIMIT
     workers: int = 0
+    #: A folder of precomputed suite references (``<entry>.json`` as the suite's reference
+    #: table writes them, e.g. ``docs/benchmarks/results``), read before solving; "": none.
+    reference_table: str = ""
     max_episodes: dict[str, int] = field(default_factory=lambda: dict(MAX_EPISODES))
     hyperparameters: dict[str, dict[str, Any]] = field(
         default_factory=lambda: {name: dict(given) for name, given in HYPERPARAMETERS.items()})
@@ -101,6 +122,9 @@ class ScalingConfig(StudyConfigBase):
         check_seconds(self.time_limit, "time_limit")
         check_integer(self.memory_limit, "memory_limit", 1, what="a positive number of bytes")
         check_integer(self.workers, "workers", 0)
+        if not isinstance(self.reference_table, str):
+            raise ConfigurationError(f"reference_table must be a folder name, got "
+                                     f"{self.reference_table!r}")
         self.study(self.problems()[0], Path("."))  # the learners and episodes, as a study's
         self._check_learner_settings()
 

@@ -83,10 +83,32 @@ def reference_matches(record: dict[str, Any] | None, problem_sha256: str,
     return reference.get("optimal") is True or record.get("solver") == settings
 
 
+def table_reference(config: ScalingConfig, out: Path, size: int | str,
+                    digest: str) -> dict[str, Any] | None:
+    """The reference record of a suite entry from ``config.reference_table``, if the table
+    holds one made on this very problem file (its ``problem_sha256``); else None."""
+    if not config.reference_table or not isinstance(size, str):
+        return None
+    path = Path(config.reference_table) / f"{size}.json"
+    try:
+        table = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(table, dict) or table.get("problem_sha256") != digest or \
+            not isinstance(table.get("result"), dict):
+        return None
+    result = table["result"]
+    return {"problem_sha256": digest, "solver": table.get("settings"), "table": str(path),
+            "reference": {**result, "problem": load_problem(problem_path(out, size)).name,
+                          "tasks": table.get("tasks"),
+                          "wall_time_s": result.get("wall_time", table.get("wall_time_s"))}}
+
+
 def compute_reference(config: ScalingConfig, out: Path,
                       size: int | str) -> tuple[dict[str, Any], bool]:
-    """The reference of one size's problem: the recorded one if it matches, else solved and
-    written atomically; return it and whether it was solved now.
+    """The reference of one size's problem: the reference table's if it holds this problem,
+    else the recorded one if it matches, else solved; written atomically; return it and
+    whether it was solved now.
 
     Raises :class:`~hrc_asp.errors.StudyError` for a reference that measures nothing: every
     sequence unwanted, or CP-SAT found neither a sequence nor a positive bound in time.
@@ -95,7 +117,11 @@ def compute_reference(config: ScalingConfig, out: Path,
     digest = sha256_of(path.read_bytes())
     settings = config.solver_settings()
     record = read_reference(out, size)
-    solved = not reference_matches(record, digest, settings)
+    table = table_reference(config, out, size, digest)
+    if table is not None and table != record:
+        record = table
+        write_json(size_folder(out, size) / REFERENCE, record)
+    solved = table is None and not reference_matches(record, digest, settings)
     if solved:
         start = time.perf_counter()
         solution = solve_reference(str(path), time_limit=config.time_limit,

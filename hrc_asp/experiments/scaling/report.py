@@ -50,6 +50,13 @@ from hrc_asp.experiments.scaling.config import (
     read_scaling_record,
     size_folder,
 )
+from hrc_asp.experiments.scaling.curves import (
+    BLOCK,
+    curve_name,
+    curves_figure,
+    learner_label,
+    problem_logs,
+)
 from hrc_asp.experiments.scaling.references import (
     SHARE_SAMPLES,
     read_reference,
@@ -397,7 +404,8 @@ def _origin_text(config: ScalingConfig) -> str:
 
 def write_scaling_report(out: Path) -> Path:
     """Summarize the scaling run in ``out``: ``report.md``, ``scaling.csv``, ``trials.csv`` and
-    ``figures/gap.png``, ``figures/wall_time.png``; return the report's path."""
+    ``figures/gap.png``, ``figures/wall_time.png`` and each problem's learning curves
+    (``figures/curves-*.png``); return the report's path."""
     record = read_scaling_record(out)
     config = config_from_record(record)
     references, rows, trials = collect(out)
@@ -408,7 +416,17 @@ def write_scaling_report(out: Path) -> Path:
             stacklevel=2)
     figures = {"gap": gap_figure(out / "figures" / "gap.png", rows),
                "wall time": wall_time_figure(out / "figures" / "wall_time.png", rows)}
+    learning = {}
+    for size, reference in zip(config.problems(), references, strict=True):
+        logs = problem_logs(config, out, size)
+        if logs:
+            title = f"{_tasks_cell(reference.tasks, reference.name)} tasks, against the " \
+                    f"{reference.against} {reference.value:g}"
+            learning[title] = curves_figure(out / "figures" / curve_name(size), title, config,
+                                            logs, reference.value)
     bounded = [r for r in references if not r.optimal]
+    signals = [learner_label(config, name) for name in config.learners
+               if learner_label(config, name) != name]
     wall = record.get("wall_time_s")
     lines = [
         "# Scaling study",
@@ -455,6 +473,12 @@ def write_scaling_report(out: Path) -> Path:
                   f"{counted(record.get('jobs'), 'worker')}.", ""]
     lines += ["## Figures", ""]
     lines += [f"![{name}](figures/{path.name})" for name, path in figures.items()]
+    lines += ["", "## Learning curves", "",
+              f"Per problem, the gap of the mean time of each {BLOCK} episodes' wanted ones "
+              "(mean over the seeds that had one) and the cumulative unwanted assemblies, "
+              "against episodes; each learner is named with the time signal it learns from "
+              "where it has one" + (f" ({', '.join(signals)})" if signals else "") + ".", ""]
+    lines += [f"![{name}](figures/{path.name})" for name, path in learning.items()]
     write_atomically(out / "report.md", "\n".join(lines) + "\n")
     write_csv(out / "scaling.csv", SCALING_COLUMNS, scaling_csv_rows(rows, references))
     write_csv(out / "trials.csv", TRIAL_COLUMNS, trial_csv_rows(trials))
