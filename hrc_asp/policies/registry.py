@@ -33,7 +33,8 @@ class LearnerEntry:
     #: ``"module:Class"``, imported on first use.
     target: str
     agents: Agents
-    #: A rank: larger is slower (a study starts its slowest trials first).
+    #: A rank, unique among the entries: larger is slower (a study starts its slowest trials
+    #: first; only the order matters, no number of a trial depends on it).
     cost: int
     description: str
 
@@ -51,21 +52,21 @@ _P = "hrc_asp.policies."
 LEARNERS: dict[str, LearnerEntry] = {entry.name: entry for entry in (
     LearnerEntry("qlearning", _P + "qlearning:QLearning", "single", 3,
                  "tabular Q-Learning (eq. 5), masked"),
-    LearnerEntry("dqn", _P + "dqn:DQN", "single", 5,
+    LearnerEntry("dqn", _P + "dqn:DQN", "single", 6,
                  "Stable-Baselines3 DQN, masked selection, exploration and target max"),
-    LearnerEntry("a2c", _P + "a2c:A2C", "single", 7,
+    LearnerEntry("a2c", _P + "a2c:A2C", "single", 8,
                  "A2C with action masks (sb3-contrib MaskablePPO configured as A2C)"),
-    LearnerEntry("ppo", _P + "ppo:PPO", "single", 6, "sb3-contrib MaskablePPO"),
-    LearnerEntry("rainbow", _P + "rainbow.training:Rainbow", "single", 9,
+    LearnerEntry("ppo", _P + "ppo:PPO", "single", 7, "sb3-contrib MaskablePPO"),
+    LearnerEntry("rainbow", _P + "rainbow.training:Rainbow", "single", 10,
                  "Rainbow (all six parts), unmasked, invalid actions penalized, as in the "
                  "paper"),
-    LearnerEntry("rainbow-masked", _P + "rainbow.training:RainbowMasked", "single", 8,
+    LearnerEntry("rainbow-masked", _P + "rainbow.training:RainbowMasked", "single", 9,
                  "Rainbow with action masks"),
     LearnerEntry("model-based", _P + "model_based.learner:ModelBased", "single", 4,
                  "Thompson sampling on a learned time model and preference belief, planned "
                  "by DP; the time model learns from the signal its time_signal names"),
     LearnerEntry("model-based-episode", _P + "model_based.episode_learner:EpisodeModelBased",
-                 "single", 4,
+                 "single", 5,
                  "the model-based learner with its time model learning from each episode's "
                  "total time only, as the paper's learners see it (time_signal = episode)"),
     LearnerEntry("random", _P + "baselines:RandomBaseline", "single", 1,

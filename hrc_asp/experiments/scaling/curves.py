@@ -18,7 +18,7 @@ from hrc_asp.experiments.paper.metrics import TrialLog
 from hrc_asp.experiments.paper.trial import read_trial
 from hrc_asp.experiments.runner import is_complete, trial_paths
 from hrc_asp.experiments.scaling.config import ScalingConfig, size_folder
-from hrc_asp.output import write_atomically
+from hrc_asp.output import counted, write_atomically
 from hrc_asp.policies.registry import get_learner
 
 #: Episodes per point of a gap curve (the mean time of the block's wanted episodes).
@@ -72,13 +72,12 @@ def curves_figure(path: Path, title: str, config: ScalingConfig,
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     for learner, runs in logs.items():
         x, gap, episodes, unwanted = curves(runs, reference)
-        label = f"{learner_label(config, learner)}, {len(runs)} seeds"
+        label = f"{learner_label(config, learner)}, {counted(len(runs), 'seed')}"
         (line,) = left.plot(x, gap, linewidth=1.2, label=label)
         right.plot(episodes, unwanted, linewidth=1.2, color=line.get_color(), label=label)
-    left.set_yscale("symlog", linthresh=1.0)
-    left.set_ylim(bottom=-0.15)
-    left.set_ylabel(f"gap of the wanted episodes' mean time [%] (per {BLOCK} episodes)")
-    right.set_ylabel("cumulative unwanted assemblies (mean over seeds)")
+    left.set_ylim(bottom=min(0.0, left.get_ylim()[0]))  # no wanted time beats the optimum
+    left.set_ylabel(f"gap [%] (wanted episodes, per {BLOCK})")
+    right.set_ylabel("cumulative unwanted (mean over seeds)")
     for ax in (left, right):
         ax.set_xlabel("episode")
         ax.grid(True, alpha=0.3)

@@ -420,8 +420,9 @@ def write_scaling_report(out: Path) -> Path:
     for size, reference in zip(config.problems(), references, strict=True):
         logs = problem_logs(config, out, size)
         if logs:
-            title = f"{_tasks_cell(reference.tasks, reference.name)} tasks, against the " \
-                    f"{reference.against} {reference.value:g}"
+            what = f"{reference.name} ({reference.tasks} tasks)" if isinstance(size, str) \
+                else f"{reference.tasks} tasks"
+            title = f"{what}, against the {reference.against} {reference.value:g}"
             learning[title] = curves_figure(out / "figures" / curve_name(size), title, config,
                                             logs, reference.value)
     bounded = [r for r in references if not r.optimal]
