@@ -29,8 +29,9 @@ bench = _load()
 BEST = [6, 0, 7, 3, 4, 1, 5, 2]
 
 
-def _row(sequence, finished=True, logged_time="1.0"):
-    return {"sequence": " ".join(map(str, sequence)), "finished": str(finished),
+def _row(problem, sequence, finished=True, logged_time="1.0"):
+    """A log row of a sequence of action indices (the log holds task ids)."""
+    return {"sequence": " ".join(map(str, problem.ids_of(sequence))), "finished": str(finished),
             "deterministic_time": logged_time, "unwanted": "False"}
 
 
@@ -43,7 +44,8 @@ def _unwanted_sequence(problem):
 def test_times_and_verdicts_come_from_the_sequences_not_the_log():
     problem = load_problem("airplane")
     bad = _unwanted_sequence(problem)
-    rows = [_row(BEST, logged_time="999"), _row(bad), _row(BEST[:3], finished=False)]
+    rows = [_row(problem, BEST, logged_time="999"), _row(problem, bad),
+            _row(problem, BEST[:3], finished=False)]
     times, unwanted = bench.recomputed(problem, rows)
     assert times[0] == problem.sequence_time(BEST) == 67.0
     assert times[1] == problem.sequence_time(bad)

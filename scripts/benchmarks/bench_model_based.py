@@ -116,13 +116,15 @@ GROUPS: dict[str, Group] = {
 def recomputed(problem: AssemblyProblem, rows: Sequence[dict[str, str]],
                ) -> tuple[np.ndarray, np.ndarray]:
     """Each logged episode's deterministic time (NaN: unfinished) and unwanted verdict, from
-    its sequence (action indices) and the problem alone."""
+    its sequence (task ids, as the log holds them) and the problem alone."""
     times, unwanted = [], []
     for row in rows:
-        sequence = [int(a) for a in row["sequence"].split()]
-        finished = row["finished"] == "True" and problem.is_feasible(sequence)
-        times.append(problem.sequence_time(sequence) if finished else math.nan)
-        unwanted.append(finished and problem.is_unwanted(problem.ids_of(sequence)))
+        ids = [int(task) for task in row["sequence"].split()]
+        actions = [problem.index_of.get(task, -1) for task in ids]
+        finished = row["finished"] == "True" and min(actions, default=-1) >= 0 and \
+            problem.is_feasible(actions)
+        times.append(problem.sequence_time(actions) if finished else math.nan)
+        unwanted.append(finished and problem.is_unwanted(ids))
     return np.array(times, dtype=float), np.array(unwanted, dtype=bool)
 
 
