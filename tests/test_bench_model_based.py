@@ -137,3 +137,18 @@ def test_the_group_gives_the_defaults_the_command_line_can_override():
     args = bench.parse_arguments(["--group", "airplane-stochastic", "--seeds", "3"])
     assert (args.problems, args.seeds, args.episodes) == (("airplane",), 3, 300)
     assert bench.parse_arguments([]).learners == ("model-based", "model-based-episode")
+
+
+def test_the_table_names_each_learners_signal_and_its_verdict():
+    seeds = [bench.trial_metrics(np.full(200, 100.4), np.zeros(200, dtype=bool), 100.0, 20.0)]
+    summary = bench.aggregate(seeds)
+    group = bench.GROUPS["25-60"]
+    results = {"salbp/roszieg": {"tasks": 25, "reference": {"against": "optimum"}, "learners": {
+        "model-based": {"time_signal": "step", **summary,
+                        "pass": bench.verdicts(summary, group.targets)},
+        "model-based-episode": {"time_signal": "episode", **summary,
+                                "pass": bench.verdicts(summary, group.targets[:1])}}}}
+    lines = bench.table(results).splitlines()
+    assert lines[2].startswith("| salbp/roszieg | 25 | model-based (step) | optimum | 0.40 (0.40)")
+    assert lines[2].endswith("| 0.0/0.0/0.0 | 0.100 (0.100) | pass |")
+    assert "| model-based-episode (episode) |" in lines[3]

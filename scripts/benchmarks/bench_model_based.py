@@ -278,7 +278,7 @@ def table(results: dict[str, Any]) -> str:
     brackets)."""
     header = ["problem", "tasks", "learner (signal)", "against", "gap 41-50 [%]",
               "gap 91-100 [%]", "gap 81-100 [%]", "gap 151-200 [%]", "gap last 50 [%]",
-              "unwanted 50/100/200", "s/episode", "targets"]
+              "gap last 20 [%]", "unwanted 50/100/200", "s/episode", "targets"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, entry in results.items():
         for learner, r in entry["learners"].items():
@@ -293,7 +293,8 @@ def table(results: dict[str, Any]) -> str:
                 "pass" if all(passed) else "FAIL"
             cells = [name, str(entry["tasks"]), f"{learner} ({r['time_signal']})",
                      entry["reference"]["against"], both("gap_41_50"), both("gap_91_100"),
-                     both("gap_81_100"), both("gap_151_200"), both("gap_last50"), unwanted,
+                     both("gap_81_100"), both("gap_151_200"), both("gap_last50"),
+                     both("gap_last20"), unwanted,
                      both("s_per_episode", 3), verdict]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
