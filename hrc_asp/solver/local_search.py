@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import random
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -62,25 +63,51 @@ SLACK = 10
 STEP_WORK = 1024
 
 
+@dataclass(frozen=True)
+class SequenceCosts:
+    """Eq. 18's structure in integers, for a model not read from a problem file.
+
+    A sequence of the ``n`` tasks costs ``base`` + ``path[previous, next]`` for each step
+    (row ``n``: the first step) + ``end[last]`` + ``pairwise[k, i]`` for every ``k`` done
+    before ``i``. ``prereq[i]``: the bit mask of the tasks ``i`` waits for;
+    ``forbidden_after[i]``: the tasks ``i`` may not directly follow; ``forbidden_positions[i]``:
+    the positions (0-based) ``i`` may not take.
+    """
+
+    base: int
+    path: np.ndarray
+    pairwise: np.ndarray
+    prereq: Sequence[int]
+    forbidden_after: Sequence[frozenset[int]]
+    forbidden_positions: Sequence[frozenset[int]]
+    end: np.ndarray | None = None
+
+    @property
+    def n_tasks(self) -> int:
+        return len(self.prereq)
+
+
 class _Model:
     """Eq. 18 over a padded path: node ``n`` is the start (nothing held), ``n + 1`` the end."""
 
-    def __init__(self, problem: AssemblyProblem) -> None:
-        times = IntegerTimes(problem)
-        n = self.n = problem.n_tasks
-        setup = np.array(times.setup, dtype=np.int64)  # [s, i]
-        held = np.array(problem.times.setup_of, dtype=np.int64)
+    def __init__(self, costs: SequenceCosts) -> None:
+        n = self.n = costs.n_tasks
+        path = np.asarray(costs.path, dtype=np.int64)
+        if path.shape != (n + 1, n) or np.shape(costs.pairwise) != (n, n):
+            raise ConfigurationError(f"sequence costs of {n} tasks: path must be ({n + 1}, {n}) "
+                                     f"and pairwise ({n}, {n}), got {path.shape} and "
+                                     f"{np.shape(costs.pairwise)}")
         self.w = np.zeros((n + 2, n + 2), dtype=np.int64)  # [previous, next]
-        self.w[:n, :n] = setup[held]
-        self.w[n, :n] = setup[0]
+        self.w[:n + 1, :n] = path
+        if costs.end is not None:
+            self.w[:n, n + 1] = costs.end
         self.w_rows = self.w.tolist()
-        self.base = int(sum(times.base))
-        self.c = times.corrections
+        self.base = int(costs.base)
+        self.c = np.asarray(costs.pairwise, dtype=np.int64)
         self.pairwise = bool(self.c.any())
         self.d = np.zeros((n + 2, n + 2), dtype=np.int64)  # [r, l]: C[r, l] - C[l, r]
         self.d[:n, :n] = self.c - self.c.T
-        rules = problem.constraints
-        self.prereq = [*rules.wanted_prerequisites, 0, (1 << n) - 1]
+        self.prereq = [*costs.prereq, 0, (1 << n) - 1]
         #: [a, b]: b waits directly for a (a precedence or a "before" rule; the end for all).
         self.succ = np.zeros((n + 2, n + 2), dtype=bool)
         self.succ[:n, n + 1] = True
@@ -90,15 +117,27 @@ class _Model:
                 low = rest & -rest
                 self.succ[low.bit_length() - 1, b] = True
                 rest ^= low
-        self.forbidden_after = rules.forbidden_after
+        self.forbidden_after = list(costs.forbidden_after)
         self.bad: np.ndarray | None = None  # [previous, next]: an adjacency rule forbids it
-        if rules.track_last:
+        if any(self.forbidden_after):
             self.bad = np.zeros((n + 2, n + 2), dtype=bool)
-            for b, firsts in enumerate(rules.forbidden_after):
+            for b, firsts in enumerate(self.forbidden_after):
                 for a in firsts:
                     self.bad[a, b] = True
-        self.forbidden_positions = rules.forbidden_positions
-        self.ruled = [(a, p) for a, p in enumerate(rules.forbidden_positions) if p]
+        self.forbidden_positions = list(costs.forbidden_positions)
+        self.ruled = [(a, p) for a, p in enumerate(self.forbidden_positions) if p]
+
+    @classmethod
+    def of(cls, problem: AssemblyProblem) -> _Model:
+        """The model of a problem's times (in :class:`~hrc_asp.solver.dp.IntegerTimes` units)
+        and wanted orders."""
+        times = IntegerTimes(problem)
+        setup = np.array(times.setup, dtype=np.int64)  # [s, i]
+        held = np.array(problem.times.setup_of, dtype=np.int64)
+        rules = problem.constraints
+        return cls(SequenceCosts(int(sum(times.base)), np.vstack([setup[held], setup[0]]),
+                                 times.corrections, rules.wanted_prerequisites,
+                                 rules.forbidden_after, rules.forbidden_positions))
 
     def reversed(self) -> _Model:
         """The model of reversed sequences (path costs, pairwise costs and precedence
@@ -118,7 +157,7 @@ class _Model:
 
     def value(self, sequence: Sequence[int]) -> int:
         """The exact time of ``sequence`` in integer units."""
-        path = np.array([self.n, *sequence], dtype=np.int64)
+        path = np.array([self.n, *sequence, self.n + 1], dtype=np.int64)
         total = self.base + int(self.w[path[:-1], path[1:]].sum())
         if self.pairwise:
             seq = np.asarray(sequence, dtype=np.int64)
@@ -141,17 +180,17 @@ class _Model:
 def objective(problem: AssemblyProblem, sequence: Sequence[int]) -> int:
     """The exact time (eq. 17/18) of a sequence of action indices, in the integer units of
     :class:`~hrc_asp.solver.dp.IntegerTimes`."""
-    return _Model(problem).value(sequence)
+    return _Model.of(problem).value(sequence)
 
 
 def construct(problem: AssemblyProblem, *, seed: int = 0) -> list[int]:
     """A wanted sequence by a greedy rule: next, the open task that adds the least setup time
     and pairwise cost against the tasks still to do; dead ends (position and adjacency rules)
     are backtracked. Ties are broken by ``seed``."""
-    return _construct(_Model(problem), seed, problem.name)
+    return _construct(_Model.of(problem), seed, problem.name)
 
 
-def _construct(model: _Model, seed: int, name: str) -> list[int]:
+def _construct(model: _Model, seed: int, name: str, limit: int = CONSTRUCT_STEPS) -> list[int]:
     """:func:`construct` on a compiled problem."""
     n, w = model.n, model.w
     d = model.d[:n, :n]
@@ -189,7 +228,7 @@ def _construct(model: _Model, seed: int, name: str) -> list[int]:
                 remaining[a] = 1
             continue
         steps += 1
-        if steps > CONSTRUCT_STEPS:
+        if steps > limit:
             break
         a = options.pop()
         if (done | 1 << a, a) in dead:
@@ -201,7 +240,7 @@ def _construct(model: _Model, seed: int, name: str) -> list[int]:
     if done == full:
         return sequence
     why = "the preferences leave none" if not stack else \
-        f"none within {CONSTRUCT_STEPS} steps"
+        f"none within {limit} steps"
     raise SolverLimitError(f"{name}: the greedy construction found no wanted sequence "
                            f"({why})")
 
@@ -383,13 +422,38 @@ def improve(problem: AssemblyProblem, sequence: Sequence[int], *, work: int = DE
     """A wanted sequence no worse than ``sequence`` (a wanted sequence of action indices) and
     its exact time in :class:`~hrc_asp.solver.dp.IntegerTimes` units, by iterated local search
     with ``work`` evaluated moves; the same arguments give the same answer."""
-    model = _Model(problem)
+    model = _Model.of(problem)
     if not model.is_wanted(list(sequence)):
         raise ConfigurationError(f"{problem.name}: improve needs a wanted sequence of all "
                                  f"{model.n} tasks (action indices)")
     if work < 0:
         raise ConfigurationError(f"work must be >= 0, got {work}")
     return _improve(model, [int(a) for a in sequence], work, seed)
+
+
+def construct_costs(costs: SequenceCosts, *, seed: int = 0,
+                    steps: int = CONSTRUCT_STEPS) -> list[int]:
+    """:func:`construct` on sequence costs given as arrays, within ``steps`` steps (no wanted
+    sequence in them raises :class:`~hrc_asp.errors.SolverLimitError`)."""
+    return _construct(_Model(costs), seed, f"sequence costs of {costs.n_tasks} tasks", steps)
+
+
+def improve_costs(costs: SequenceCosts, sequence: Sequence[int], *, work: int = DEFAULT_WORK,
+                  seed: int = 0) -> tuple[list[int], int]:
+    """:func:`improve` on sequence costs given as arrays: a wanted sequence no worse than the
+    wanted ``sequence`` and its cost; the same arguments give the same answer."""
+    model = _Model(costs)
+    if not model.is_wanted(list(sequence)):
+        raise ConfigurationError(f"sequence costs of {model.n} tasks: improve needs a wanted "
+                                 "sequence of all tasks")
+    if work < 0:
+        raise ConfigurationError(f"work must be >= 0, got {work}")
+    return _improve(model, [int(a) for a in sequence], work, seed)
+
+
+def cost_of(costs: SequenceCosts, sequence: Sequence[int]) -> int:
+    """The cost of a sequence under sequence costs given as arrays."""
+    return _Model(costs).value(sequence)
 
 
 def _improve(model: _Model, start: list[int], work: int, seed: int) -> tuple[list[int], int]:
@@ -415,4 +479,5 @@ def _improve(model: _Model, start: list[int], work: int, seed: int) -> tuple[lis
     return best_path[1:-1], best_value
 
 
-__all__ = ["DEFAULT_WORK", "construct", "improve", "objective"]
+__all__ = ["DEFAULT_WORK", "SequenceCosts", "construct", "construct_costs", "cost_of", "improve",
+           "improve_costs", "objective"]
