@@ -214,15 +214,12 @@ def test_a_problem_where_every_sequence_is_unwanted_ends_each_episode_and_says_s
     assert rollout(loaded, AssemblySequenceEnv(problem, invalid_action="raise"))["finished"]
 
 
-def test_a_problem_too_large_for_the_dp_is_planned_by_beam_search_with_a_warning():
+def test_a_problem_too_large_for_the_dp_is_planned_by_local_search_without_a_warning():
     problem = generate(12, 0, n_preferences=3)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = ModelBased(problem, 0, max_states=8, beam_width=4).learn(20)
-    warned = [w for w in caught if issubclass(w.category, ProblemWarning)]
-    messages = [str(w.message) for w in warned]
-    assert len(messages) == 1 and "beam search" in messages[0]
-    assert warned[0].filename == __file__  # it names the line that called learn()
+    assert not [w for w in caught if issubclass(w.category, ProblemWarning)]
     assert len(result.records) == 20 and all(r.finished for r in result.records)
     # the plans follow the learned model: a few episodes in, sequences repeat or improve
     times = [r.deterministic_time for r in result.records]

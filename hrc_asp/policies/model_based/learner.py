@@ -39,8 +39,9 @@ import numpy as np
 from hrc_asp.errors import ConfigurationError, PolicyFileError, ProblemWarning
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.costs import StepCosts, TimeBelief
-from hrc_asp.policies.model_based.planner import Model, plan
+from hrc_asp.policies.model_based.planner import Model
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
+from hrc_asp.policies.model_based.search_planner import Planner
 from hrc_asp.policies.model_based.time_model import EpisodeTimeBelief
 from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
@@ -52,6 +53,9 @@ MODEL_FILE = "model.npz"
 MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
+#: Evaluated moves of the saved policy's local search when it replans (see search_planner).
+SEARCH_WORK = 1_000_000
+WARM_WORK = 300_000
 #: The time signals a learner can learn from (see :func:`time_belief`).
 TIME_SIGNALS = ("episode",)
 
@@ -105,6 +109,8 @@ class ModelBasedPolicy(Policy):
         #: Whether training met a wanted sequence at all.
         self.found_wanted = bool(found_wanted)
         self.max_states, self.beam_width = int(max_states), int(beam_width)
+        self.planner = Planner(max_states=self.max_states, beam_width=self.beam_width,
+                               search_work=SEARCH_WORK, warm_work=WARM_WORK, skip_tolerance=0.0)
         self._plan: list[int] = []
         self._last = -1
 
@@ -121,8 +127,7 @@ class ModelBasedPolicy(Policy):
         if not on_plan:
             last = self._last if k and 0 <= self._last < self.n_tasks and done[self._last] \
                 else -1
-            found = plan(self._model(), done=done, last=last, max_states=self.max_states,
-                         beam_width=self.beam_width)
+            found = self.planner.plan(self._model(), done=done, last=last)
             prefix = [int(a) for a in np.flatnonzero(done)]
             self._plan = prefix + (found.sequence if found is not None else [])
         action = self._plan[k] if len(self._plan) > k else -1
@@ -194,6 +199,13 @@ def time_belief(values: np.ndarray, step_times: list[float], hp: dict[str, Any])
                              f"got {signal!r}")
 
 
+def _planner(hp: Mapping[str, Any]) -> Planner:
+    """A planner with the learner's planning hyperparameters."""
+    return Planner(max_states=int(hp["max_states"]), beam_width=int(hp["beam_width"]),
+                   search_work=int(hp["search_work"]), warm_work=int(hp["warm_work"]),
+                   skip_tolerance=float(hp["skip_tolerance"]))
+
+
 class _Belief:
     """The learner's state between episodes: structure, time model, rule belief."""
 
@@ -206,23 +218,18 @@ class _Belief:
         self.prereq = ~np.eye(n, dtype=bool)  # shrinks to what the masks allow
         self.time: TimeBelief | None = None
         self.rules = RuleBelief(n, float(hp["expected_rules"]))
-        self.warned = False
+        #: One planner per kind of plan (the sampled model's, the least risky one), each
+        #: warm-started from its own previous plan.
+        self.planners = tuple(_planner(hp) for _ in range(2))
+        self.best_time = np.inf
 
     def observe(self, done: np.ndarray, mask: np.ndarray) -> None:
         """A step's done bits and mask: an offered task waits for at most the done ones."""
         offered = np.flatnonzero(mask)
         self.prereq[offered] &= done[None, :]
 
-    def _plan(self, model: Model) -> Any:
-        found = plan(model, max_states=int(self.hp["max_states"]),
-                     beam_width=int(self.hp["beam_width"]))
-        if found is not None and not found.exact and not self.warned:
-            self.warned = True
-            warnings.warn(f"model-based: more than {self.hp['max_states']} states in a layer "
-                          f"of the {self.n}-task plan; planning by beam search (width "
-                          f"{self.hp['beam_width']}) instead of exactly", ProblemWarning,
-                          stacklevel=5)
-        return found
+    def _plan(self, model: Model, kind: int) -> Any:
+        return self.planners[kind].plan(model)
 
     def next_plan(self) -> list[int] | None:
         """The sequence to try next (None: act at random, nothing is known yet)."""
@@ -235,12 +242,12 @@ class _Belief:
         blocks = self.rules.as_blocks
         price = float(self.hp["risk_price"]) * self.time.scale
         forbidden = tuple(b.astype(bool) for b in blocks(present))
-        found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden))
+        found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden), 0)
         if found is not None:
             chance = -np.expm1(-risk[broken_rules(found.sequence, self.n)].sum())
             if chance <= float(self.hp["risk_bound"]):
                 return found.sequence
-        found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)))
+        found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)), 1)
         return None if found is None else found.sequence
 
     def learn(self, sequence: list[int], step_times: list[float], unwanted: bool) -> None:
@@ -249,6 +256,10 @@ class _Belief:
             self.time = time_belief(self.values, step_times, self.hp)
         self.time.learn(sequence, step_times)
         self.rules.update(sequence, unwanted)
+        if not unwanted and sum(step_times) < self.best_time:  # the start of later searches
+            self.best_time = float(sum(step_times))
+            for planner in self.planners:
+                planner.remember(sequence)
 
     def policy(self) -> ModelBasedPolicy:
         n = self.n
@@ -288,8 +299,19 @@ class ModelBased(SingleAgentLearner):
         "noise_prior_std": 0.01,  # prior guess of the time noise, relative
         "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
         "time_signal": "episode",  # what the time model learns from (see time_belief)
-        "max_states": 20_000,  # per DP layer; more: beam search
-        "beam_width": 2_000,
+        # Planning (see search_planner): the exact DP while a layer holds at most max_states
+        # states (a 35-task product's DP, 0.6 s, fits; 2 000 was chosen for the 1 s budget per
+        # episode), beyond it the local search with search_work evaluated moves from a cold
+        # start, warm_work from the previous plan (on the true costs of the suite's products of
+        # 35-111 tasks, 300 000 moves ended 0-0.15 % above the reference in 0.04-0.06 s), and no
+        # search while the sampled model moved less than skip_tolerance of the plan's cost.
+        # beam_width: the DP's beam, only where the greedy construction finds no start (200:
+        # 0.3 s at 111 tasks).
+        "max_states": 2_000,
+        "beam_width": 200,
+        "search_work": 1_000_000,
+        "warm_work": 300_000,
+        "skip_tolerance": 0.001,
     }
 
     @classmethod

@@ -56,10 +56,15 @@ def _keys(done: np.ndarray) -> np.ndarray:
     return np.unique(np.packbits(done, axis=1), axis=0, return_inverse=True)[1].ravel()
 
 
+class TooManyStates(Exception):
+    """The exact DP would hold more than ``max_states`` states in a layer (``beam_width=0``)."""
+
+
 def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
          max_states: int = 20_000, beam_width: int = 2_000) -> Plan | None:
     """The cheapest completion from ``done`` (none done by default) after ``last`` (-1: none),
-    or None when forbidden steps leave no completion."""
+    or None when forbidden steps leave no completion. With ``beam_width=0`` a layer of more
+    than ``max_states`` states raises :class:`TooManyStates` instead of starting a beam."""
     n = model.n_tasks
     start = np.zeros(n, dtype=bool) if done is None else np.asarray(done, dtype=bool).copy()
     position, adjacent, before = model.penalty
@@ -99,6 +104,8 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         first[1:] = (np.diff(keys[order]) != 0) | (np.diff(action[order]) != 0)
         keep = order[first]
         if keep.size > max_states:
+            if beam_width <= 0:
+                raise TooManyStates(f"{keep.size} states in layer {k + 1}")
             exact = False
             keep = keep[np.argsort(new_cost[keep], kind="stable")[:beam_width]]
         history.append((parent[keep], action[keep]))
