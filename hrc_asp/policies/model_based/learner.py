@@ -16,8 +16,9 @@ environment and its dynamics.
   total only (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
   reports its belief as eq. 18's step costs, which is all the planners read.
 * Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
-* Each episode: draw step costs and a rule set from the posterior, and plan (exact DP over
-  done set and last task, :mod:`~hrc_asp.policies.model_based.planner`) the fastest sequence
+* Each episode: draw step costs and a rule set from the posterior, and plan (the exact DP
+  over done set and last task where it fits, the solver's local search warm-started from the
+  previous plan beyond: :mod:`~hrc_asp.policies.model_based.search_planner`) the fastest sequence
   that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
   its ``-log(1 - p)``. If the plan's chance of being unwanted, ``1 - prod(1 - p)`` over the
   live rules it breaks, exceeds ``risk_bound``, the least risky plan (fastest among those) is
