@@ -21,7 +21,8 @@ run for the product-like problems (``ref s``: its seconds), cold (a fresh planne
 attempt, then the search from the greedy start) and warm (the planner first planned a model drawn
 around the true one, ``--noise`` relative, then the true one from that plan), with each plan's
 seconds; then the learner's median and largest planning seconds per episode over
-``--episodes`` episodes on the same problem.
+``--episodes`` episodes on the same problem (``learn s/ep``: drawing the model from the
+posterior included; ``plan s``: the planner's own).
 
 BLAS runs on one thread (set here unless the environment says otherwise): the matrices are
 small (a 20-task time model has 192 weights), and threads only contend, above all on a machine
@@ -63,26 +64,42 @@ from hrc_asp.problem.suite import load_entry  # noqa: E402
 from hrc_asp.solver import solve_reference  # noqa: E402
 
 
-def planning_times(problem: Any, seed: int, episodes: int) -> tuple[list[float], bool]:
-    """Seconds spent planning in each episode after the first, and whether a warning said
-    that beam search replaced the exact DP."""
+def planning_times(problem: Any, seed: int, episodes: int,
+                   planner_times: list[float] | None = None) -> tuple[list[float], bool]:
+    """Seconds spent planning in each episode after the first (drawing the model included),
+    and whether a warning said that beam search replaced the exact DP; ``planner_times``, if
+    given, gets the planner's own seconds of each of those episodes."""
     times: list[float] = []
     original = learner_module._Belief.next_plan
+    original_plan = Planner.plan
+    spent = [0.0]
 
     def timed(self: Any) -> list[int] | None:
+        spent[0] = 0.0
         start = time.perf_counter()
         result = original(self)
         if self.time is not None:
             times.append(time.perf_counter() - start)
+            if planner_times is not None:
+                planner_times.append(spent[0])
         return result
 
+    def timed_plan(self: Any, *args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return original_plan(self, *args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+
     learner_module._Belief.next_plan = timed  # type: ignore[method-assign]
+    Planner.plan = timed_plan  # type: ignore[method-assign]
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             ModelBased(problem, seed).learn(episodes)
     finally:
         learner_module._Belief.next_plan = original  # type: ignore[method-assign]
+        Planner.plan = original_plan  # type: ignore[method-assign]
     return times, any("beam search" in str(w.message) for w in caught)
 
 
@@ -147,7 +164,8 @@ def product_rows(names: list[str], sizes: list[int], episodes: int, noise: float
     problems = [(name, load_entry(name)) for name in names]
     problems += [(f"product({n}, 0)", generate_product(n, 0, n_preferences=3)) for n in sizes]
     print(f"{'problem':<16} {'tasks':>5} {'reference':>10} {'ref s':>7} {'cold %':>7} "
-          f"{'cold s':>7} {'warm %':>7} {'warm s':>7} {'learn s/ep':>10} {'max s':>6}")
+          f"{'cold s':>7} {'warm %':>7} {'warm s':>7} {'learn s/ep':>10} {'max s':>6} "
+          f"{'plan s':>7} {'max s':>7}")
     for name, problem in problems:
         start = time.perf_counter()
         table = RESULTS / f"{name}.json"
@@ -167,11 +185,13 @@ def product_rows(names: list[str], sizes: list[int], episodes: int, noise: float
         for sequence in (cold, warm):
             assert problem.is_feasible(sequence)
             assert not problem.is_unwanted(problem.ids_of(sequence))
-        times, _ = planning_times(problem, 0, episodes)
+        planner_s: list[float] = []
+        times, _ = planning_times(problem, 0, episodes, planner_s)
         gaps = [100 * (problem.sequence_time(s) / reference - 1) for s in (cold, warm)]
         print(f"{name:<16} {problem.n_tasks:5d} {reference:10.1f} {reference_s:7.1f} "
               f"{gaps[0]:7.3f} {cold_s:7.3f} {gaps[1]:7.3f} {warm_s:7.3f} "
-              f"{statistics.median(times):10.3f} {max(times):6.3f}", flush=True)
+              f"{statistics.median(times):10.3f} {max(times):6.3f} "
+              f"{statistics.median(planner_s):7.3f} {max(planner_s):7.3f}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> None:
