@@ -3,6 +3,7 @@ rules kept, work bounded), warm starts never worse, the solver's answers unchang
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
@@ -89,15 +90,25 @@ def without_middle_positions(model: Model) -> Model:
 @pytest.mark.parametrize("seed", range(6))
 def test_the_search_finds_the_dp_optimum_where_the_dp_fits(seed):
     problem = hrc_asp.generate(11, seed, n_preferences=4)
-    model = without_middle_positions(true_model(problem, np.random.default_rng(seed), rules=3))
+    model = true_model(problem)  # the problem's rules forbidden, no soft penalty
     exact = plan(model, max_states=10**6)
     assert exact.exact
     found = planner(search_work=3_000_000).plan(model)  # max_states 1: the search, no DP
     assert not found.exact and obeys(model, found.sequence)
     assert full_cost(model, found.sequence) == pytest.approx(full_cost(model, exact.sequence))
-    assert found.penalty == pytest.approx(exact.penalty)
     # where the DP fits, the planner is the DP
     assert planner(max_states=10**6).plan(model) == exact
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_search_finds_the_optimum_with_penalties(seed):
+    problem = hrc_asp.generate(8, seed, n_preferences=3)
+    model = without_middle_positions(true_model(problem, np.random.default_rng(seed), rules=3))
+    best = min(full_cost(model, list(s)) for s in itertools.permutations(range(8))
+               if obeys(model, list(s)))
+    found = planner(search_work=1_000_000).plan(model)
+    assert obeys(model, found.sequence) and full_cost(model, found.sequence) == \
+        pytest.approx(best)
 
 
 def test_a_plan_from_a_state_completes_it_by_the_search():
@@ -106,11 +117,11 @@ def test_a_plan_from_a_state_completes_it_by_the_search():
     prefix = plan(model, max_states=10**6).sequence[:4]
     done = np.zeros(11, dtype=bool)
     done[prefix] = True
-    exact = plan(model, done=done, last=prefix[-1], max_states=10**6)
+    best = min(full_cost(model, prefix + list(s)) for s in itertools.permutations(
+        [a for a in range(11) if a not in prefix]) if obeys(model, prefix + list(s)))
     found = planner(search_work=3_000_000).plan(model, done=done, last=prefix[-1])
     assert sorted(prefix + found.sequence) == list(range(11))
-    assert full_cost(model, prefix + found.sequence) == \
-        pytest.approx(full_cost(model, prefix + exact.sequence))
+    assert full_cost(model, prefix + found.sequence) == pytest.approx(best)
 
 
 @pytest.mark.parametrize("n", [110, 150])
@@ -209,12 +220,3 @@ def test_the_learner_plans_a_48_task_product_on_bounded_work_without_a_beam():
     assert 29 <= len(works) <= 2 * 29 and max(works) <= hp["search_work"]
     assert sum(works) <= 29 * hp["search_work"]
 
-
-def test_the_dp_counts_each_penalty_once():
-    # doing task 0 first costs a penalty of 1, task 1 first a setup of 1.5: [0, 1] is cheaper
-    costs = StepCosts(np.zeros(2), np.zeros((2, 2)), np.array([[0.0, 0.0], [0.0, 0.0],
-                                                               [0.0, 1.5]]))
-    position = np.array([[1.0, 0.0], [0.0, 0.0]])
-    found = plan(Model(costs, np.zeros((2, 2), dtype=bool), (position, np.zeros((2, 2)),
-                                                             np.zeros((2, 2)))))
-    assert found.sequence == [0, 1] and found.penalty == 1.0

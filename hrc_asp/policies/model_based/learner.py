@@ -301,14 +301,15 @@ class ModelBased(SingleAgentLearner):
         "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
         "time_signal": "episode",  # what the time model learns from (see time_belief)
         # Planning (see search_planner): the exact DP while a layer holds at most max_states
-        # states (a 35-task product's DP, 0.6 s, fits; 2 000 was chosen for the 1 s budget per
-        # episode), beyond it the local search with search_work evaluated moves from a cold
+        # states (as before: every plan the DP made, it still makes; a first plan that
+        # overflows costs up to a few seconds once), beyond it the local search with
+        # search_work evaluated moves from a cold
         # start, warm_work from the previous plan (on the true costs of the suite's products of
         # 35-111 tasks, 300 000 moves ended 0-0.15 % above the reference in 0.04-0.06 s), and no
         # search while the sampled model moved less than skip_tolerance of the plan's cost.
         # beam_width: the DP's beam, only where the greedy construction finds no start (200:
         # 0.3 s at 111 tasks).
-        "max_states": 2_000,
+        "max_states": 20_000,
         "beam_width": 200,
         "search_work": 1_000_000,
         "warm_work": 300_000,
