@@ -54,7 +54,9 @@ MODEL_FILE = "model.npz"
 MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
-#: Evaluated moves of the saved policy's local search when it replans (see search_planner).
+#: The saved policy's planning when it replans (see search_planner): the DP's steps at most,
+#: the local search's evaluated moves cold and warm (the learner's defaults).
+DP_WORK = 300_000
 SEARCH_WORK = 1_000_000
 WARM_WORK = 300_000
 #: The time signals a learner can learn from (see :func:`time_belief`).
@@ -111,7 +113,8 @@ class ModelBasedPolicy(Policy):
         self.found_wanted = bool(found_wanted)
         self.max_states, self.beam_width = int(max_states), int(beam_width)
         self.planner = Planner(max_states=self.max_states, beam_width=self.beam_width,
-                               search_work=SEARCH_WORK, warm_work=WARM_WORK, skip_tolerance=0.0)
+                               search_work=SEARCH_WORK, warm_work=WARM_WORK, skip_tolerance=0.0,
+                               dp_work=DP_WORK)
         self._plan: list[int] = []
         self._last = -1
 
@@ -204,7 +207,7 @@ def _planner(hp: Mapping[str, Any]) -> Planner:
     """A planner with the learner's planning hyperparameters."""
     return Planner(max_states=int(hp["max_states"]), beam_width=int(hp["beam_width"]),
                    search_work=int(hp["search_work"]), warm_work=int(hp["warm_work"]),
-                   skip_tolerance=float(hp["skip_tolerance"]))
+                   skip_tolerance=float(hp["skip_tolerance"]), dp_work=int(hp["dp_work"]))
 
 
 class _Belief:
@@ -301,15 +304,15 @@ class ModelBased(SingleAgentLearner):
         "posterior_spread": 1.0,  # scale of the time weights' sampled deviation (1: Thompson)
         "time_signal": "episode",  # what the time model learns from (see time_belief)
         # Planning (see search_planner): the exact DP while a layer holds at most max_states
-        # states (as before: every plan the DP made, it still makes; a first plan that
-        # overflows costs up to a few seconds once), beyond it the local search with
-        # search_work evaluated moves from a cold
+        # states (as before) and it evaluated at most dp_work steps (every DP plan of the
+        # airplane and of 12-task problems stays; an 83-task product's DP of 2 s per episode
+        # does not); beyond, the local search with search_work evaluated moves from a cold
         # start, warm_work from the previous plan (on the true costs of the suite's products of
-        # 35-111 tasks, 300 000 moves ended 0-0.15 % above the reference in 0.04-0.06 s), and no
-        # search while the sampled model moved less than skip_tolerance of the plan's cost.
-        # beam_width: the DP's beam, only where the greedy construction finds no start (200:
-        # 0.3 s at 111 tasks).
+        # 35-111 tasks: 0-0.15 % above the reference in 0.02-0.5 s), and no search while the
+        # sampled model moved less than skip_tolerance of the plan's cost. beam_width: the
+        # DP's beam, only where the greedy construction finds no start (200: 0.3 s at 111).
         "max_states": 20_000,
+        "dp_work": 300_000,
         "beam_width": 200,
         "search_work": 1_000_000,
         "warm_work": 300_000,

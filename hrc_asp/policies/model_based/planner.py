@@ -57,14 +57,17 @@ def _keys(done: np.ndarray) -> np.ndarray:
 
 
 class TooManyStates(Exception):
-    """The exact DP would hold more than ``max_states`` states in a layer (``beam_width=0``)."""
+    """The exact DP would hold more than ``max_states`` states in a layer, or evaluate more
+    than its ``max_work`` steps (``beam_width=0``)."""
 
 
 def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
-         max_states: int = 20_000, beam_width: int = 2_000) -> Plan | None:
+         max_states: int = 20_000, beam_width: int = 2_000,
+         max_work: int | None = None) -> Plan | None:
     """The cheapest completion from ``done`` (none done by default) after ``last`` (-1: none),
     or None when forbidden steps leave no completion. With ``beam_width=0`` a layer of more
-    than ``max_states`` states raises :class:`TooManyStates` instead of starting a beam."""
+    than ``max_states`` states, or more than ``max_work`` steps evaluated in all, raises
+    :class:`TooManyStates` instead of starting a beam."""
     n = model.n_tasks
     start = np.zeros(n, dtype=bool) if done is None else np.asarray(done, dtype=bool).copy()
     position, adjacent, before = model.penalty
@@ -81,6 +84,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
     penalty = np.zeros(1)
     history: list[tuple[np.ndarray, np.ndarray]] = []  # per layer: parent state, action
     exact = True
+    work = 0
     for k in range(int(start.sum()), n):
         todo = ~states
         open_ = open_matrix(states, model.prereq)
@@ -92,6 +96,9 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         parent, action = np.nonzero(open_)
         if parent.size == 0:
             return None
+        work += parent.size
+        if max_work is not None and work > max_work:
+            raise TooManyStates(f"more than {max_work} steps evaluated by layer {k + 1}")
         step_time = (states.astype(float) @ costs.corrections)[parent, action] + \
             costs.base[action] + costs.transition[lasts[parent], action]
         pen = penalty[parent] + step_pen[parent, action]

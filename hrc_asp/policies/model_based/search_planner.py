@@ -4,7 +4,8 @@ warm-started from the previous episode's plan.
 How optimality is traded for time:
 
 * The exact DP (:func:`~hrc_asp.policies.model_based.planner.plan`) runs while every layer
-  holds at most ``max_states`` (done set, last task) states; its plan is the model's optimum.
+  holds at most ``max_states`` (done set, last task) states and it has evaluated at most
+  ``dp_work`` steps in all; its plan is the model's optimum.
   A plan of all tasks whose DP overflows marks the model as too large, and later plans of all
   tasks go straight to the search (the learned prerequisites only shrink, so the state count
   only grows).
@@ -184,8 +185,8 @@ class Planner:
     search warm-started from the previous plan; remembers what the next plan starts from."""
 
     def __init__(self, *, max_states: int, beam_width: int, search_work: int, warm_work: int,
-                 skip_tolerance: float) -> None:
-        self.max_states, self.beam_width = max_states, beam_width
+                 skip_tolerance: float, dp_work: int | None = None) -> None:
+        self.max_states, self.beam_width, self.dp_work = max_states, beam_width, dp_work
         self.search_work, self.warm_work = search_work, warm_work
         self.skip_tolerance = skip_tolerance
         self.too_large = False  # a plan of all tasks overflowed the DP
@@ -209,7 +210,7 @@ class Planner:
         if not (full and self.too_large):
             try:
                 return plan(model, done=done, last=last, max_states=self.max_states,
-                            beam_width=0)
+                            beam_width=0, max_work=self.dp_work)
             except TooManyStates:
                 self.too_large |= full
         return self._search(model, done, last, full)
