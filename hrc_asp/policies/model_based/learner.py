@@ -19,8 +19,9 @@ environment and its dynamics.
   (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
   reports its belief as eq. 18's step costs, which is all the planners read.
 * Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
-* Each episode: draw step costs and a rule set from the posterior, and plan (exact DP over
-  done set and last task, :mod:`~hrc_asp.policies.model_based.planner`) the fastest sequence
+* Each episode: draw step costs and a rule set from the posterior, and plan (the exact DP
+  over done set and last task where it fits, the solver's local search warm-started from the
+  previous plan beyond: :mod:`~hrc_asp.policies.model_based.search_planner`) the fastest sequence
   that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
   its ``-log(1 - p)``. If the plan's chance of being unwanted, ``1 - prod(1 - p)`` over the
   live rules it breaks, exceeds ``risk_bound``, the least risky plan (fastest among those) is
@@ -42,8 +43,9 @@ import numpy as np
 from hrc_asp.errors import ConfigurationError, PolicyFileError, ProblemWarning
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.costs import StepCosts, TimeBelief
-from hrc_asp.policies.model_based.planner import Model, plan
+from hrc_asp.policies.model_based.planner import Model
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
+from hrc_asp.policies.model_based.search_planner import Planner
 from hrc_asp.policies.model_based.step_belief import StepTimeBelief
 from hrc_asp.policies.model_based.time_model import EpisodeTimeBelief
 from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
@@ -56,6 +58,11 @@ MODEL_FILE = "model.npz"
 MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
+#: The saved policy's planning when it replans (see search_planner): the DP's steps at most,
+#: the local search's evaluated moves cold and warm (the learner's defaults).
+DP_WORK = 300_000
+SEARCH_WORK = 1_000_000
+WARM_WORK = 300_000
 #: The time signals a learner can learn from (see :func:`time_belief`).
 TIME_SIGNALS = ("step", "episode")
 
@@ -109,6 +116,9 @@ class ModelBasedPolicy(Policy):
         #: Whether training met a wanted sequence at all.
         self.found_wanted = bool(found_wanted)
         self.max_states, self.beam_width = int(max_states), int(beam_width)
+        self.planner = Planner(max_states=self.max_states, beam_width=self.beam_width,
+                               search_work=SEARCH_WORK, warm_work=WARM_WORK, skip_tolerance=0.0,
+                               dp_work=DP_WORK)
         self._plan: list[int] = []
         self._last = -1
 
@@ -125,8 +135,7 @@ class ModelBasedPolicy(Policy):
         if not on_plan:
             last = self._last if k and 0 <= self._last < self.n_tasks and done[self._last] \
                 else -1
-            found = plan(self._model(), done=done, last=last, max_states=self.max_states,
-                         beam_width=self.beam_width)
+            found = self.planner.plan(self._model(), done=done, last=last)
             prefix = [int(a) for a in np.flatnonzero(done)]
             self._plan = prefix + (found.sequence if found is not None else [])
         action = self._plan[k] if len(self._plan) > k else -1
@@ -204,6 +213,13 @@ def time_belief(values: np.ndarray, step_times: list[float], hp: dict[str, Any])
                              f"got {signal!r}")
 
 
+def _planner(hp: Mapping[str, Any]) -> Planner:
+    """A planner with the learner's planning hyperparameters."""
+    return Planner(max_states=int(hp["max_states"]), beam_width=int(hp["beam_width"]),
+                   search_work=int(hp["search_work"]), warm_work=int(hp["warm_work"]),
+                   skip_tolerance=float(hp["skip_tolerance"]), dp_work=int(hp["dp_work"]))
+
+
 class _Belief:
     """The learner's state between episodes: structure, time model, rule belief."""
 
@@ -216,23 +232,18 @@ class _Belief:
         self.prereq = ~np.eye(n, dtype=bool)  # shrinks to what the masks allow
         self.time: TimeBelief | None = None
         self.rules = RuleBelief(n, float(hp["expected_rules"]))
-        self.warned = False
+        #: One planner per kind of plan (the sampled model's, the least risky one), each
+        #: warm-started from its own previous plan.
+        self.planners = tuple(_planner(hp) for _ in range(2))
+        self.best_time = np.inf
 
     def observe(self, done: np.ndarray, mask: np.ndarray) -> None:
         """A step's done bits and mask: an offered task waits for at most the done ones."""
         offered = np.flatnonzero(mask)
         self.prereq[offered] &= done[None, :]
 
-    def _plan(self, model: Model) -> Any:
-        found = plan(model, max_states=int(self.hp["max_states"]),
-                     beam_width=int(self.hp["beam_width"]))
-        if found is not None and not found.exact and not self.warned:
-            self.warned = True
-            warnings.warn(f"model-based: more than {self.hp['max_states']} states in a layer "
-                          f"of the {self.n}-task plan; planning by beam search (width "
-                          f"{self.hp['beam_width']}) instead of exactly", ProblemWarning,
-                          stacklevel=5)
-        return found
+    def _plan(self, model: Model, kind: int) -> Any:
+        return self.planners[kind].plan(model)
 
     def next_plan(self) -> list[int] | None:
         """The sequence to try next (None: act at random, nothing is known yet)."""
@@ -245,12 +256,12 @@ class _Belief:
         blocks = self.rules.as_blocks
         price = float(self.hp["risk_price"]) * self.time.scale
         forbidden = tuple(b.astype(bool) for b in blocks(present))
-        found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden))
+        found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden), 0)
         if found is not None:
             chance = -np.expm1(-risk[broken_rules(found.sequence, self.n)].sum())
             if chance <= float(self.hp["risk_bound"]):
                 return found.sequence
-        found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)))
+        found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)), 1)
         return None if found is None else found.sequence
 
     def learn(self, sequence: list[int], step_times: list[float], unwanted: bool) -> None:
@@ -259,6 +270,10 @@ class _Belief:
             self.time = time_belief(self.values, step_times, self.hp)
         self.time.learn(sequence, step_times)
         self.rules.update(sequence, unwanted)
+        if not unwanted and sum(step_times) < self.best_time:  # the start of later searches
+            self.best_time = float(sum(step_times))
+            for planner in self.planners:
+                planner.remember(sequence)
 
     def policy(self) -> ModelBasedPolicy:
         n = self.n
@@ -305,8 +320,20 @@ class ModelBased(SingleAgentLearner):
         # prior guess of the noise std relative to a step's time; 0.01 and 0.001 let 1 and 2
         # of 20 deterministic airplane seeds settle 1.49 % above the best (too sure too soon)
         "noise_fraction_prior": 0.05,
-        "max_states": 20_000,  # per DP layer; more: beam search
-        "beam_width": 2_000,
+        # Planning (see search_planner): the exact DP while a layer holds at most max_states
+        # states (as before) and it evaluated at most dp_work steps (every DP plan of the
+        # airplane and of 12-task problems stays; an 83-task product's DP of 2 s per episode
+        # does not); beyond, the local search with search_work evaluated moves from a cold
+        # start, warm_work from the previous plan (on the true costs of the suite's products of
+        # 35-111 tasks: 0-0.15 % above the reference in 0.02-0.5 s), and no search while the
+        # sampled model moved less than skip_tolerance of the plan's cost. beam_width: the
+        # DP's beam, only where the greedy construction finds no start (200: 0.3 s at 111).
+        "max_states": 20_000,
+        "dp_work": 300_000,
+        "beam_width": 200,
+        "search_work": 1_000_000,
+        "warm_work": 300_000,
+        "skip_tolerance": 0.001,
     }
 
     @classmethod

@@ -56,10 +56,18 @@ def _keys(done: np.ndarray) -> np.ndarray:
     return np.unique(np.packbits(done, axis=1), axis=0, return_inverse=True)[1].ravel()
 
 
+class TooManyStates(Exception):
+    """The exact DP would hold more than ``max_states`` states in a layer, or evaluate more
+    than its ``max_work`` steps (``beam_width=0``)."""
+
+
 def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
-         max_states: int = 20_000, beam_width: int = 2_000) -> Plan | None:
+         max_states: int = 20_000, beam_width: int = 2_000,
+         max_work: int | None = None) -> Plan | None:
     """The cheapest completion from ``done`` (none done by default) after ``last`` (-1: none),
-    or None when forbidden steps leave no completion."""
+    or None when forbidden steps leave no completion. With ``beam_width=0`` a layer of more
+    than ``max_states`` states, or more than ``max_work`` steps evaluated in all, raises
+    :class:`TooManyStates` instead of starting a beam."""
     n = model.n_tasks
     start = np.zeros(n, dtype=bool) if done is None else np.asarray(done, dtype=bool).copy()
     position, adjacent, before = model.penalty
@@ -76,6 +84,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
     penalty = np.zeros(1)
     history: list[tuple[np.ndarray, np.ndarray]] = []  # per layer: parent state, action
     exact = True
+    work = 0
     for k in range(int(start.sum()), n):
         todo = ~states
         open_ = open_matrix(states, model.prereq)
@@ -87,6 +96,9 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         parent, action = np.nonzero(open_)
         if parent.size == 0:
             return None
+        work += parent.size
+        if max_work is not None and work > max_work:
+            raise TooManyStates(f"more than {max_work} steps evaluated by layer {k + 1}")
         step_time = (states.astype(float) @ costs.corrections)[parent, action] + \
             costs.base[action] + costs.transition[lasts[parent], action]
         pen = penalty[parent] + step_pen[parent, action]
@@ -99,6 +111,8 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         first[1:] = (np.diff(keys[order]) != 0) | (np.diff(action[order]) != 0)
         keep = order[first]
         if keep.size > max_states:
+            if beam_width <= 0:
+                raise TooManyStates(f"{keep.size} states in layer {k + 1}")
             exact = False
             keep = keep[np.argsort(new_cost[keep], kind="stable")[:beam_width]]
         history.append((parent[keep], action[keep]))
