@@ -52,6 +52,7 @@ from hrc_asp.policies import (
     log_rows,
 )
 from hrc_asp.policies import train as train_learner
+from hrc_asp.policies.model_based.preferences import describe_rules
 from hrc_asp.problem.io import load_problem, problem_to_toml
 
 HISTORY_HELP = ("also observe the last task and whether a preference rule is already broken "
@@ -141,6 +142,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     print(f"saved {args.algorithm} policy to {terminal_safe(folder)}; last {len(last)} "
           f"episodes: mean deterministic time {mean:.2f} t.u., "
           f"{sum(r.unwanted for r in last)} unwanted")
+    held = result.belief.get("rules")
+    if held:
+        print(f"unwanted as it believes: {describe_rules(held[:5])}")
     print(evaluate_single_agent(load_single_agent(folder), seed=args.seed).line())
     return 0
 

@@ -114,6 +114,9 @@ class TrainResult:
     policy: Policy
     records: list[EpisodeRecord]
     hyperparameters: dict[str, Any] = field(default_factory=dict)
+    #: What the learner came to believe of the problem, where it can say (the model-based
+    #: learner: the preference rules it holds, see ``_Belief.report``); empty otherwise.
+    belief: dict[str, Any] = field(default_factory=dict)
 
 
 def merge_hyperparameters(name: str, defaults: dict[str, Any],

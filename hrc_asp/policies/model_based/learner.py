@@ -15,7 +15,10 @@ environment and its dynamics.
   (:func:`time_belief`): ``"episode"`` is the paper-faithful one, which reads each episode's
   total only (:class:`~hrc_asp.policies.model_based.time_model.EpisodeTimeBelief`). Either
   reports its belief as eq. 18's step costs, which is all the planners read.
-* Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`.
+* Preferences: :class:`~hrc_asp.policies.model_based.preferences.RuleBelief`, from a prior
+  structured by the prerequisites the masks show (``rule_prior``). The rules it holds
+  likeliest are reported (:meth:`_Belief.report`): in the training result's ``belief``, in
+  ``rules.json`` beside a saved policy, by task id as the episode log names the tasks.
 * Each episode: draw step costs and a rule set from the posterior, and plan (exact DP over
   done set and last task, :mod:`~hrc_asp.policies.model_based.planner`) the fastest sequence
   that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
@@ -28,6 +31,7 @@ The saved policy plays the least risky sequence, fastest by the posterior mean a
 
 from __future__ import annotations
 
+import json
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -40,7 +44,8 @@ from hrc_asp.errors import ConfigurationError, PolicyFileError, ProblemWarning
 from hrc_asp.policies.base import Policy, Progress, TrainResult, logged_env
 from hrc_asp.policies.model_based.costs import StepCosts, TimeBelief
 from hrc_asp.policies.model_based.planner import Model, plan
-from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules
+from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules, rule_record
+from hrc_asp.policies.model_based.rule_prior import rule_prior
 from hrc_asp.policies.model_based.time_model import EpisodeTimeBelief
 from hrc_asp.policies.saved import NpzHeaders, PolicyFields, read_npz, write_npz
 from hrc_asp.policies.single_agent import SingleAgentLearner
@@ -48,12 +53,20 @@ from hrc_asp.policies.telemetry import Telemetry
 from hrc_asp.problem.validation import MAX_TASKS
 
 MODEL_FILE = "model.npz"
+#: The belief's likeliest preference rules, beside a saved policy (see :meth:`_Belief.report`).
+RULES_FILE = "rules.json"
 #: The layout of ``model.npz`` (step costs, prerequisites, risk); 1 was the pair-weight form.
 MODEL_FORMAT = 2
 #: Penalty per unit of risk in the saved policy's plan: risk first, then time.
 SAFE_PRICE = 1e6
 #: The time signals a learner can learn from (see :func:`time_belief`).
 TIME_SIGNALS = ("episode",)
+#: The preference priors a learner can start from: ``"structured"`` (by what the masks show,
+#: :func:`~hrc_asp.policies.model_based.rule_prior.rule_prior`) or ``"uniform"``.
+RULE_PRIORS = ("structured", "uniform")
+#: A rule is reported as held from this presence probability on (at most ``REPORTED`` rules).
+HELD = 0.1
+REPORTED = 20
 
 
 def _done(observation: Any, n: int) -> np.ndarray:
@@ -97,7 +110,7 @@ class ModelBasedPolicy(Policy):
 
     def __init__(self, costs: StepCosts, prereq: np.ndarray, risk: np.ndarray, *,
                  found_wanted: bool = True, max_states: int = 20_000,
-                 beam_width: int = 2_000) -> None:
+                 beam_width: int = 2_000, rules: list[dict[str, Any]] | None = None) -> None:
         self.costs = costs
         self.n_tasks = costs.n_tasks
         self.prereq = np.asarray(prereq, dtype=bool)
@@ -105,6 +118,8 @@ class ModelBasedPolicy(Policy):
         #: Whether training met a wanted sequence at all.
         self.found_wanted = bool(found_wanted)
         self.max_states, self.beam_width = int(max_states), int(beam_width)
+        #: The preference rules training believed present, likeliest first (``rules.json``).
+        self.rules = list(rules or [])
         self._plan: list[int] = []
         self._last = -1
 
@@ -140,8 +155,9 @@ class ModelBasedPolicy(Policy):
                   "risk": self.risk}
         meta = {"n_tasks": self.n_tasks, "model": MODEL_FILE, "format": MODEL_FORMAT,
                 "found_wanted": self.found_wanted, "max_states": self.max_states,
-                "beam_width": self.beam_width}
+                "beam_width": self.beam_width, "rules": RULES_FILE}
         write_npz(folder / MODEL_FILE, **arrays)
+        (folder / RULES_FILE).write_text(json.dumps({"rules": self.rules}, indent=1) + "\n")
         return meta
 
     @classmethod
@@ -167,7 +183,8 @@ class ModelBasedPolicy(Policy):
             raise PolicyFileError(f"{path}: risk: holds a negative value")
         costs = StepCosts(arrays["base"], arrays["corrections"], arrays["transition"])
         return cls(costs, arrays["prereq"], arrays["risk"], found_wanted=found,
-                   max_states=max_states, beam_width=beam_width)
+                   max_states=max_states, beam_width=beam_width,
+                   rules=_read_rules(folder, meta))
 
 
 def _check_headers(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]],
@@ -178,6 +195,20 @@ def _check_headers(path: Path, shapes: dict[str, tuple[tuple[int, ...], str]],
         if tuple(given) != shape or dtype.kind not in kinds or dtype.hasobject:
             raise PolicyFileError(f"{path}: {name}: expected shape {shape} of kind "
                                   f"{kinds!r}, got {tuple(given)} {dtype}")
+
+
+def _read_rules(folder: Path, meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """The reported rules beside a saved policy (none for a policy saved without them)."""
+    if "rules" not in meta:
+        return []
+    path = PolicyFields(folder, meta).file("rules")
+    try:
+        rules = json.loads(path.read_text())["rules"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise PolicyFileError(f"{path}: not a rules file ({exc})") from None
+    if not isinstance(rules, list) or not all(isinstance(r, dict) for r in rules):
+        raise PolicyFileError(f"{path}: 'rules' must be a list of objects")
+    return rules
 
 
 def time_belief(values: np.ndarray, step_times: list[float], hp: dict[str, Any]) -> TimeBelief:
@@ -206,6 +237,9 @@ class _Belief:
         self.prereq = ~np.eye(n, dtype=bool)  # shrinks to what the masks allow
         self.time: TimeBelief | None = None
         self.rules = RuleBelief(n, float(hp["expected_rules"]))
+        self._prior_of: np.ndarray | None = None  # the prerequisites the rule prior is of
+        #: The task id of each action, as the episode log shows them (-1: not seen yet).
+        self.ids = np.full(n, -1, dtype=np.int64)
         self.warned = False
 
     def observe(self, done: np.ndarray, mask: np.ndarray) -> None:
@@ -224,10 +258,19 @@ class _Belief:
                           stacklevel=5)
         return found
 
+    def _update_prior(self) -> None:
+        """A structured rule prior follows the prerequisites the masks have shown so far."""
+        if self.hp["rule_prior"] != "structured" or (
+                self._prior_of is not None and np.array_equal(self._prior_of, self.prereq)):
+            return
+        self._prior_of = self.prereq.copy()
+        self.rules.set_prior(rule_prior(self.prereq, float(self.hp["expected_rules"])))
+
     def next_plan(self) -> list[int] | None:
         """The sequence to try next (None: act at random, nothing is known yet)."""
         if self.time is None or (self.values == 0).any():
             return None
+        self._update_prior()
         costs = self.time.sample(self.rng)
         p = self.rules.probabilities()
         risk = _risk_weights(p)
@@ -250,24 +293,39 @@ class _Belief:
         self.time.learn(sequence, step_times)
         self.rules.update(sequence, unwanted)
 
+    def report(self) -> dict[str, Any]:
+        """What the belief holds of the preferences: the likeliest rules (kind, tasks by id
+        and action index, presence probability), and how many candidates are left."""
+        self._update_prior()
+        ids = self.ids if (self.ids >= 0).all() else None
+        held = [rule_record(r, self.n, p, ids) for r, p in self.rules.held(HELD, REPORTED)]
+        live = self.rules.live
+        return {"rules": held, "candidates": int(live.size), "live": int(live.sum()),
+                "unwanted_seen": len(self.rules.clauses),
+                "wanted_seen": self.rules.wanted_seen,
+                "expected_present": round(float(self.rules.probabilities().sum()), 3)}
+
     def policy(self) -> ModelBasedPolicy:
         n = self.n
         if self.time is None:
             costs = StepCosts(np.zeros(n), np.zeros((n, n)), np.zeros((n + 1, n)))
         else:
             costs = self.time.mean()
+        self._update_prior()
         risk = _risk_weights(self.rules.probabilities()).reshape(3, n, n)
         return ModelBasedPolicy(costs, self.prereq, risk,
                                 found_wanted=self.rules.wanted_seen > 0,
                                 max_states=int(self.hp["max_states"]),
-                                beam_width=int(self.hp["beam_width"]))
+                                beam_width=int(self.hp["beam_width"]),
+                                rules=self.report()["rules"])
 
 
 class ModelBased(SingleAgentLearner):
     """Thompson sampling on a learned time model and preference belief (see the module).
 
     With ``telemetry``, each episode records whether it followed a plan (``train/planned``),
-    the rules not yet ruled out (``train/live_rules``), the time model's error on the
+    the rules not yet ruled out (``train/live_rules``), how many it holds present with
+    probability 0.1 or more (``train/rules_held``), the time model's error on the
     episode's sequence before learning from it (``train/time_error``, t.u.) and the episode
     metrics.
     """
@@ -281,6 +339,7 @@ class ModelBased(SingleAgentLearner):
     # around it.
     defaults: ClassVar[dict[str, Any]] = {
         "expected_rules": 3.0,  # prior number of preference rules among the candidates
+        "rule_prior": "structured",  # how the prior spreads them (see RULE_PRIORS)
         "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
         "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
         "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
@@ -294,6 +353,9 @@ class ModelBased(SingleAgentLearner):
 
     @classmethod
     def check_hyperparameters(cls, hyperparameters: Mapping[str, Any]) -> None:
+        if hyperparameters["rule_prior"] not in RULE_PRIORS:
+            raise ConfigurationError(f"model-based: rule_prior must be one of "
+                                     f"{list(RULE_PRIORS)}, got {hyperparameters['rule_prior']!r}")
         signal = hyperparameters["time_signal"]
         if signal not in TIME_SIGNALS:
             raise ConfigurationError(f"model-based: time_signal must be one of "
@@ -331,10 +393,14 @@ class ModelBased(SingleAgentLearner):
                 belief.values[action] = _held(observation, n, n_setups)
                 if terminated or truncated:
                     break
+            shown = env.records[-1].sequence if env.records else ()
+            if len(shown) == len(sequence):
+                belief.ids[sequence] = shown
             scalars: dict[str, float] = {}
             if telemetry is not None:
                 scalars = {"train/planned": planned is not None,
-                           "train/live_rules": int(belief.rules.live.sum())}
+                           "train/live_rules": int(belief.rules.live.sum()),
+                           "train/rules_held": len(belief.rules.held(HELD, REPORTED))}
                 if terminated and belief.time is not None:  # the model's guess, before learning
                     guess = belief.time.predict(sequence)
                     scalars["train/time_error"] = abs(guess - float(info["assembly_time"]))
@@ -348,4 +414,4 @@ class ModelBased(SingleAgentLearner):
         if not policy.found_wanted:
             warnings.warn(f"model-based: no wanted sequence found in {episodes} episodes (every "
                           "sequence tried was unwanted)", ProblemWarning, stacklevel=3)
-        return TrainResult("model-based", policy, env.records, hp)
+        return TrainResult("model-based", policy, env.records, hp, belief=belief.report())
