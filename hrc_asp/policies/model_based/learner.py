@@ -332,15 +332,18 @@ class ModelBased(SingleAgentLearner):
 
     name: ClassVar[str] = "model-based"
     policy_class: ClassVar[type[Policy]] = ModelBasedPolicy
-    version: ClassVar[int] = 2
+    version: ClassVar[int] = 3
     # risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
     # settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20
     # deterministic airplane seeds settled 1.49 % above the best and never tried the sequences
-    # around it.
+    # around it. The structured rule prior and exact clause probabilities hold a suspect
+    # surer than the uniform prior did (one rule explaining two verdicts: before(8, 2) at 0.89
+    # where the airplane's are adjacent(7, 8) and adjacent(8, 2)); with risk_bound 0.6, 2 of
+    # 20 deterministic airplane seeds then never tested it and stayed 1.49 % above the best.
     defaults: ClassVar[dict[str, Any]] = {
         "expected_rules": 3.0,  # prior number of preference rules among the candidates
         "rule_prior": "structured",  # how the prior spreads them (see RULE_PRIORS)
-        "risk_bound": 0.6,  # the largest chance of an unwanted assembly a sampled plan may take
+        "risk_bound": 0.9,  # the largest chance of an unwanted assembly a sampled plan may take
         "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
         "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time
         "change_prior_std": 0.05,  # prior std of the tool-change weight, relative
