@@ -162,3 +162,13 @@ def test_a_malformed_rules_file_is_refused(tmp_path, text):
     (folder / "rules.json").write_text(text)
     with pytest.raises(PolicyFileError, match=r"rules\.json"):
         load_policy(folder)
+
+
+def test_few_unwanted_assemblies_on_a_30_task_problem():
+    # the uniform prior over 2 700 candidates with the largest one-clause value: 4 unwanted
+    # in the first 50 episodes (6 in 100); the structured prior: 2
+    problem = generate(30, 0, n_preferences=3)
+    result = ModelBased(problem, 0, max_states=2000, beam_width=500).learn(50)
+    unwanted = [r.unwanted for r in result.records]
+    assert sum(unwanted) <= 2
+    assert all(r.finished for r in result.records)
