@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from hrc_asp import generate
 from hrc_asp.cli import main
 from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv
-from hrc_asp.errors import PolicyFileError
+from hrc_asp.errors import ConfigurationError, PolicyFileError
 from hrc_asp.policies import load_policy
 from hrc_asp.policies.model_based import ModelBased
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules, describe_rules
@@ -166,9 +166,14 @@ def test_a_malformed_rules_file_is_refused(tmp_path, text):
 
 def test_few_unwanted_assemblies_on_a_30_task_problem():
     # the uniform prior over 2 700 candidates with the largest one-clause value: 4 unwanted
-    # in the first 50 episodes (6 in 100); the structured prior: 2
+    # in the first 50 episodes; the structured prior with exact clause probabilities: 2
     problem = generate(30, 0, n_preferences=3)
     result = ModelBased(problem, 0, max_states=2000, beam_width=500).learn(50)
     unwanted = [r.unwanted for r in result.records]
     assert sum(unwanted) <= 2
     assert all(r.finished for r in result.records)
+
+
+def test_an_unknown_rule_prior_is_refused():
+    with pytest.raises(ConfigurationError, match="rule_prior must be one of"):
+        ModelBased("airplane", 0, rule_prior="flat").learn(1)
