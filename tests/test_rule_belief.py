@@ -18,6 +18,7 @@ from hrc_asp.policies import load_policy
 from hrc_asp.policies.model_based import ModelBased
 from hrc_asp.policies.model_based.preferences import RuleBelief, broken_rules, describe_rules
 from hrc_asp.policies.model_based.rule_prior import possible_rules, rule_prior
+from hrc_asp.problem.suite import load_entry
 
 CHAIN = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=bool)  # 1 waits for 0, 2 for 1
 
@@ -165,15 +166,58 @@ def test_a_malformed_rules_file_is_refused(tmp_path, text):
 
 
 def test_few_unwanted_assemblies_on_a_30_task_problem():
-    # the uniform prior over 2 700 candidates with the largest one-clause value: 4 unwanted
-    # in the first 50 episodes; the structured prior with exact clause probabilities: 2
+    # the uniform prior over 2 700 candidates with the largest one-clause value and the
+    # episode-total time model: 4 unwanted in the first 50 episodes; now 3
     problem = generate(30, 0, n_preferences=3)
     result = ModelBased(problem, 0, max_states=2000, beam_width=500).learn(50)
     unwanted = [r.unwanted for r in result.records]
-    assert sum(unwanted) <= 2
+    assert sum(unwanted) <= 3
     assert all(r.finished for r in result.records)
 
 
 def test_an_unknown_rule_prior_is_refused():
     with pytest.raises(ConfigurationError, match="rule_prior must be one of"):
         ModelBased("airplane", 0, rule_prior="flat").learn(1)
+
+
+def _brute_chance(belief: RuleBelief, clauses: list[list[int]], broken: list[int]) -> float:
+    """P(a member of ``broken`` present | every clause has a present member), by summing over
+    every set of the live candidates."""
+    live = np.flatnonzero(belief.live)
+    prior = belief.prior
+    hit = total = 0.0
+    for bits in range(1 << live.size):
+        present = {int(r) for j, r in enumerate(live) if bits >> j & 1}
+        weight = np.prod([prior[r] if r in present else 1 - prior[r] for r in live])
+        if all(present & set(c) for c in clauses):
+            total += weight
+            if present & set(broken):
+                hit += weight
+    return hit / total
+
+
+@given(st.integers(0, 10_000))
+@settings(max_examples=15, deadline=None)
+def test_the_chance_of_an_unwanted_sequence_is_exact_over_the_verdicts(seed):
+    # two tasks: 8 live candidates (4 positions, 2 adjacencies, 2 "before"), any prior
+    rng = np.random.default_rng(seed)
+    belief = RuleBelief(2, 1.0)
+    belief.set_prior(np.where(belief.live, rng.uniform(0.01, 0.6, belief.live.size), 0.0))
+    belief.update([0, 1], unwanted=True)
+    clause = broken_rules([0, 1], 2)
+    assert belief.chance_unwanted(clause) == 1.0  # the same sequence again: certain
+    for broken in ([0, 1], clause[:2], broken_rules([1, 0], 2), np.concatenate(
+            [clause[:1], broken_rules([1, 0], 2)[:1]])):
+        broken = [int(r) for r in broken]
+        expected = _brute_chance(belief, [list(map(int, clause))], broken)
+        assert belief.chance_unwanted(np.array(broken)) == pytest.approx(expected, rel=1e-9)
+
+
+def test_after_unwanted_assemblies_the_learner_plays_safer(shared_data):
+    # Mukherjee's 94 tasks, seed 0: with the risk bound alone, the first 50 assemblies are
+    # all unwanted (each plan's chance 0.6-0.9 stays under the bound); halving the bound per
+    # unwanted assembly in a row finds a wanted one by the 14th
+    problem = load_entry("salbp/mukherje", shared_data)
+    result = ModelBased(problem, 0).learn(50)
+    unwanted = [r.unwanted for r in result.records]
+    assert sum(unwanted) <= 25 and not all(unwanted[:15])

@@ -26,9 +26,11 @@ environment and its dynamics.
   over done set and last task where it fits, the solver's local search warm-started from the
   previous plan beyond: :mod:`~hrc_asp.policies.model_based.search_planner`) the fastest sequence
   that avoids the drawn rules, with each rule not yet ruled out priced at ``risk_price`` times
-  its ``-log(1 - p)``. If the plan's chance of being unwanted, ``1 - prod(1 - p)`` over the
-  live rules it breaks, exceeds ``risk_bound``, the least risky plan (fastest among those) is
-  played instead. The first episode, with nothing known, takes random valid actions.
+  its ``-log(1 - p)``. If the plan's chance of being unwanted (given every verdict so far:
+  :meth:`~hrc_asp.policies.model_based.preferences.RuleBelief.chance_unwanted`) exceeds
+  ``risk_bound`` (times ``risk_backoff`` per unwanted assembly in a row), the least risky plan
+  (fastest among those) is played instead. The first episode, with nothing known, takes
+  random valid actions.
 
 The saved policy plays the least risky sequence, fastest by the posterior mean among those.
 """
@@ -267,6 +269,7 @@ class _Belief:
         #: warm-started from its own previous plan.
         self.planners = tuple(_planner(hp) for _ in range(2))
         self.best_time = np.inf
+        self.unwanted_run = 0  # unwanted episodes since the last wanted one
         self._prior_of: np.ndarray | None = None  # the prerequisites the rule prior is of
         #: The task id of each action, as the episode log shows them (-1: not seen yet).
         self.ids = np.full(n, -1, dtype=np.int64)
@@ -301,8 +304,10 @@ class _Belief:
         forbidden = tuple(b.astype(bool) for b in blocks(present))
         found = self._plan(Model(costs, self.prereq, blocks(risk * price), forbidden), 0)
         if found is not None:
-            chance = -np.expm1(-risk[broken_rules(found.sequence, self.n)].sum())
-            if chance <= float(self.hp["risk_bound"]):
+            chance = self.rules.chance_unwanted(broken_rules(found.sequence, self.n))
+            bound = float(self.hp["risk_bound"]) * float(self.hp["risk_backoff"]) ** \
+                self.unwanted_run
+            if chance <= bound:
                 return found.sequence
         found = self._plan(Model(costs, self.prereq, blocks(risk * SAFE_PRICE)), 1)
         return None if found is None else found.sequence
@@ -313,6 +318,7 @@ class _Belief:
             self.time = time_belief(self.values, step_times, self.hp)
         self.time.learn(sequence, step_times)
         self.rules.update(sequence, unwanted)
+        self.unwanted_run = self.unwanted_run + 1 if unwanted else 0
         if not unwanted and sum(step_times) < self.best_time:  # the start of later searches
             self.best_time = float(sum(step_times))
             for planner in self.planners:
@@ -357,7 +363,7 @@ class ModelBased(SingleAgentLearner):
 
     name: ClassVar[str] = "model-based"
     policy_class: ClassVar[type[Policy]] = ModelBasedPolicy
-    version: ClassVar[int] = 3
+    version: ClassVar[int] = 4
     # risk_bound and risk_price were chosen on the airplane (20 seeds x 300 episodes, both
     # settings) and five generated 12-task problems; with risk_price 0.01, 2 of 20
     # deterministic airplane seeds settled 1.49 % above the best and never tried the sequences
@@ -368,6 +374,11 @@ class ModelBased(SingleAgentLearner):
     defaults: ClassVar[dict[str, Any]] = {
         "expected_rules": 3.0,  # prior number of preference rules among the candidates
         "rule_prior": "structured",  # how the prior spreads them (see RULE_PRIORS)
+        # risk_backoff: the bound is multiplied by it per unwanted assembly in a row, so a
+        # learner that keeps meeting unwanted verdicts plays the least risky plan instead
+        # (Mukherjee's 94 tasks: 50 of the first 50 unwanted at 1.0, 22 at 0.5; the
+        # airplane's 20 seeds in both settings stay within 0.2 % of the best by episode 100)
+        "risk_backoff": 0.5,
         "risk_bound": 0.9,  # the largest chance of an unwanted assembly a sampled plan may take
         "risk_price": 0.003,  # time units (of the first episode's time) per unit of -log(1 - p)
         "pair_prior_std": 0.02,  # prior std of a pair's time weight, relative to the first time

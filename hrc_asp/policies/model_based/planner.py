@@ -102,7 +102,7 @@ def plan(model: Model, *, done: np.ndarray | None = None, last: int = -1,
         step_time = (states.astype(float) @ costs.corrections)[parent, action] + \
             costs.base[action] + costs.transition[lasts[parent], action]
         pen = penalty[parent] + step_pen[parent, action]
-        new_cost = cost[parent] + step_time + pen
+        new_cost = cost[parent] + step_time + step_pen[parent, action]  # each penalty once
         new_states = states[parent]
         new_states[np.arange(parent.size), action] = True
         keys = _keys(new_states)

@@ -94,6 +94,32 @@ class RuleBelief:
             self._posterior = self._compute()
         return self._posterior.copy()
 
+    def chance_unwanted(self, broken: np.ndarray) -> float:
+        """The chance that a sequence breaking the candidates ``broken`` is unwanted: that one
+        of them is present, given every verdict so far. Exact over the clauses
+        :meth:`probabilities` treats exactly (a sequence that breaks every member of an
+        unwanted verdict's clause is unwanted for certain, whatever the members' marginals);
+        beyond them, a clause it breaks whole still makes it certain."""
+        broken = np.asarray(broken, dtype=np.int64)
+        broken = broken[self.live[broken]]
+        if not broken.size:
+            return 0.0
+        prior = np.where(self.live, self.prior, 0.0)
+        clauses = _minimal([c[self.live[c]] for c in self.clauses])
+        if any(np.isin(c, broken).all() for c in clauses):
+            return 1.0
+        none = np.exp(np.log1p(-np.minimum(prior[broken], 1.0 - 1e-12)).sum())
+        exact = clauses[:EXACT_CLAUSES]
+        if exact:
+            without = prior.copy()
+            without[broken] = 0.0
+            full = (1 << len(exact)) - 1
+            before = _coverage(prior, exact)[2][full]
+            after = _coverage(without, exact)[2][full]
+            if before > 0.0:
+                none *= after / before
+        return float(min(1.0, max(0.0, 1.0 - none)))
+
     def _compute(self) -> np.ndarray:
         prior = np.where(self.live, self.prior, 0.0)
         clauses = _minimal([c[self.live[c]] for c in self.clauses])
@@ -144,14 +170,13 @@ def _minimal(clauses: list[np.ndarray]) -> list[np.ndarray]:
     return kept
 
 
-def _exact(prior: np.ndarray, clauses: list[np.ndarray]) -> np.ndarray:
-    """Presence probabilities given that every clause has a present member, exactly: a
+def _coverage(prior: np.ndarray, clauses: list[np.ndarray]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The clauses' members, each member's signature (the clauses it lies in, as bits) and
+    ``at_least[s]``: the chance that every clause of the set ``s`` has a present member, by a
     dynamic programme over the set of clauses covered, one step per group of rules that lie
     in the same clauses."""
-    p = prior.copy()
     m = len(clauses)
-    if not m:
-        return p
     members = np.unique(np.concatenate(clauses))
     signature = np.zeros(members.size, dtype=np.int64)
     for j, clause in enumerate(clauses):
@@ -171,7 +196,16 @@ def _exact(prior: np.ndarray, clauses: list[np.ndarray]) -> np.ndarray:
     for j in range(m):
         view = at_least.reshape(-1, 2, 1 << j)
         view[:, 0, :] += view[:, 1, :]
-    full = size - 1
+    return members, signature, at_least
+
+
+def _exact(prior: np.ndarray, clauses: list[np.ndarray]) -> np.ndarray:
+    """Presence probabilities given that every clause has a present member, exactly."""
+    p = prior.copy()
+    if not clauses:
+        return p
+    members, signature, at_least = _coverage(prior, clauses)
+    full = len(at_least) - 1
     if at_least[full] <= 0.0:
         return p
     p[members] = prior[members] * at_least[full & ~signature] / at_least[full]
