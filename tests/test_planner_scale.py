@@ -14,7 +14,7 @@ from hrc_asp.errors import ProblemWarning
 from hrc_asp.policies.model_based import ModelBased
 from hrc_asp.policies.model_based import search_planner as sp
 from hrc_asp.policies.model_based.costs import StepCosts
-from hrc_asp.policies.model_based.planner import Model, plan
+from hrc_asp.policies.model_based.planner import Model, known_model, plan
 from hrc_asp.policies.model_based.preferences import broken_rules
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.product import generate_product
@@ -34,23 +34,11 @@ def true_model(problem: AssemblyProblem, rng: np.random.Generator | None = None,
     a problem), with ``rules`` random soft penalties of each kind and the problem's
     preferences as forbidden rules."""
     n = problem.n_tasks
-    times = problem.times
-    setup = np.array(times.setup_matrix(), dtype=float)
-    held = np.array(times.setup_of)
-    costs = StepCosts(np.array(times.base, dtype=float),
-                      np.asarray(problem.correction_matrix, dtype=float),
-                      np.vstack([setup[held], setup[0]]))
-    prereq = np.array([[m >> b & 1 for b in range(n)] for m in problem.prerequisite_masks],
-                      dtype=bool)
-    c = problem.constraints
-    forbidden = np.zeros((3, n, n), dtype=bool)
-    for a in range(n):
-        forbidden[0, a, list(c.forbidden_positions[a])] = True
-        forbidden[1, list(c.forbidden_after[a]), a] = True
-        forbidden[2, a] = [c.must_be_done[a] >> b & 1 for b in range(n)]
+    known = known_model(problem)
+    costs, prereq, forbidden = known.costs, known.prereq, known.forbidden
     penalty = np.zeros((3, n, n))
     if rng is not None:
-        scale = float(np.mean(times.base))
+        scale = float(np.mean(problem.times.base))
         for kind in range(3):
             penalty[kind].flat[rng.choice(n * n, rules, replace=False)] = scale
     return Model(costs, prereq, tuple(penalty), tuple(forbidden))

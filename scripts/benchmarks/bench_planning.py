@@ -57,7 +57,7 @@ from hrc_asp.envs.assembly_sequence import AssemblySequenceEnv  # noqa: E402
 from hrc_asp.policies.model_based import ModelBased  # noqa: E402
 from hrc_asp.policies.model_based import learner as learner_module  # noqa: E402
 from hrc_asp.policies.model_based.costs import StepCosts  # noqa: E402
-from hrc_asp.policies.model_based.planner import Model  # noqa: E402
+from hrc_asp.policies.model_based.planner import Model, known_model  # noqa: E402
 from hrc_asp.policies.model_based.search_planner import Planner  # noqa: E402
 from hrc_asp.problem.product import generate_product  # noqa: E402
 from hrc_asp.problem.suite import load_entry  # noqa: E402
@@ -128,25 +128,7 @@ PRODUCTS = ("salbp/gunther", "salbp/kilbrid", "salbp/hahn", "salbp/warnecke", "s
             "salbp/arc83", "salbp/arc111")
 
 
-def true_model(problem: Any) -> Model:
-    """A problem's own step costs and precedence, its preferences as forbidden rules."""
-    n = problem.n_tasks
-    times = problem.times
-    setup = np.array(times.setup_matrix(), dtype=float)
-    held = np.array(times.setup_of)
-    costs = StepCosts(np.array(times.base, dtype=float),
-                      np.asarray(problem.correction_matrix, dtype=float),
-                      np.vstack([setup[held], setup[0]]))
-    prereq = np.array([[m >> b & 1 for b in range(n)] for m in problem.prerequisite_masks],
-                      dtype=bool)
-    rules = problem.constraints
-    forbidden = np.zeros((3, n, n), dtype=bool)
-    for a in range(n):
-        forbidden[0, a, list(rules.forbidden_positions[a])] = True
-        forbidden[1, list(rules.forbidden_after[a]), a] = True
-        forbidden[2, a] = [rules.must_be_done[a] >> b & 1 for b in range(n)]
-    zero = np.zeros((n, n))
-    return Model(costs, prereq, (zero, zero, zero), (forbidden[0], forbidden[1], forbidden[2]))
+true_model = known_model  # the problem's own model, the known answer
 
 
 def timed_plan(planner: Planner, model: Model) -> tuple[list[int], float]:

@@ -17,6 +17,7 @@ import numpy as np
 
 from hrc_asp.policies.model_based.costs import StepCosts
 from hrc_asp.problem.graph import open_matrix
+from hrc_asp.problem.model import AssemblyProblem
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,29 @@ class Model:
     @property
     def n_tasks(self) -> int:
         return self.costs.n_tasks
+
+
+def known_model(problem: AssemblyProblem) -> Model:
+    """The model a problem itself defines: its step costs (eq. 18), precedence, and
+    preference rules as forbidden steps, with no penalty. For benchmarks and tests that
+    measure a planner against a known answer; the learner never reads a problem."""
+    n = problem.n_tasks
+    times = problem.times
+    setup = np.array(times.setup_matrix(), dtype=float)
+    held = np.array(times.setup_of)
+    costs = StepCosts(np.array(times.base, dtype=float),
+                      np.asarray(problem.correction_matrix, dtype=float),
+                      np.vstack([setup[held], setup[0]]))
+    prereq = np.array([[m >> b & 1 for b in range(n)] for m in problem.prerequisite_masks],
+                      dtype=bool)
+    rules = problem.constraints
+    forbidden = np.zeros((3, n, n), dtype=bool)
+    for a in range(n):
+        forbidden[0, a, list(rules.forbidden_positions[a])] = True
+        forbidden[1, list(rules.forbidden_after[a]), a] = True
+        forbidden[2, a] = [rules.must_be_done[a] >> b & 1 for b in range(n)]
+    zero = np.zeros((n, n))
+    return Model(costs, prereq, (zero, zero, zero), (forbidden[0], forbidden[1], forbidden[2]))
 
 
 @dataclass(frozen=True)
