@@ -313,10 +313,10 @@ def test_episode_caps_and_hyperparameters_reach_each_trial_and_its_signature(tmp
     # a cap above the study's episodes changes nothing
     assert ScalingConfig(learners=("greedy",), sizes=(6,), seeds=(0,), episodes=150,
                          max_episodes={"greedy": 500}).trials(6, tmp_path)[0].episodes == 150
-    # the defaults: the model-based learner capped and planning with a smaller exact DP
+    # the defaults: the model-based learner capped, planning with its own defaults
     default = ScalingConfig()
     assert default.episodes_of("model-based") == 1000 < default.episodes
-    assert default.hyperparameters["model-based"] == {"max_states": 2000, "beam_width": 500}
+    assert "model-based" not in default.hyperparameters
 
 
 def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys):
@@ -333,7 +333,7 @@ def test_scale_command_caps_a_learner_and_records_its_settings(tmp_path, capsys)
     assert config["max_episodes"] == {"model-based": 1000, "model-based-episode": 1000,
                                       "greedy": 100}  # over the caps
     assert config["hyperparameters"]["qlearning"] == {"learning_rate": 0.05}
-    assert config["hyperparameters"]["model-based"] == {"max_states": 2000, "beam_width": 500}
+    assert "model-based" not in config["hyperparameters"]
     report = (out / "report.md").read_text()
     assert "150 episodes per trial (greedy 100)" in report
     assert "`learning_rate = 0.05`" in report and "`max_states = 2000`" not in report
@@ -460,7 +460,7 @@ def test_the_study_runs_both_model_based_signals_and_the_report_names_them(tmp_p
     assert set(logs) == {"model-based", "model-based-episode"}
     # The episode-signal learner is the model-based one on episode totals, seed for seed.
     expected = hrc_asp.train("model-based", problem_path(out, 6), episodes=100, seed=0,
-                             time_signal="episode", **scaling.HYPERPARAMETERS["model-based"])
+                             time_signal="episode")
     assert [row["sequence"] for row in logs["model-based-episode"]] == \
         [" ".join(map(str, r.sequence)) for r in expected.records]
     for name in ("model-based", "model-based-episode"):

@@ -64,12 +64,11 @@ SUITE_DEFAULTS: dict[str, dict[str, Any]] = {
 #: while its planning grows with the problem (about 0.3 s an episode at 48 tasks), so 10 000
 #: of its episodes would cost more than every other trial of the study together.
 MAX_EPISODES: dict[str, int] = {name: 1000 for name in MODEL_BASED}
-#: Hyperparameters over a learner's defaults in this study: the model-based planner plans
-#: exactly up to 2 000 states per layer and keeps a beam of 500 beyond (its defaults, 20 000 and
-#: 2 000, cost seconds an episode at 48 tasks; at 8 tasks both plan exactly). Both time
-#: signals plan alike, so that they differ in what they learn from only.
-HYPERPARAMETERS: dict[str, dict[str, Any]] = {name: {"max_states": 2_000, "beam_width": 500}
-                                              for name in MODEL_BASED}
+#: Hyperparameters over a learner's defaults in this study: none. The model-based planner's
+#: defaults scale (the exact DP while it fits, the local search beyond, a fraction of a second
+#: an episode at 111 tasks), and both time signals plan alike, so that they differ in what
+#: they learn from only.
+HYPERPARAMETERS: dict[str, dict[str, Any]] = {}
 #: The only setting: the reference is the best wanted time of the deterministic problem.
 SETTING = "deterministic"
 #: The study record in the run folder.
