@@ -1,4 +1,4 @@
-"""The cheapest sequence under a learned model: exact DP, or beam search where it is too large.
+"""The cheapest sequence under a learned model by exact DP (a beam where a layer is too large).
 
 A step's cost depends on the done set (corrections of the tasks already done, ``before``
 rules), the number of done tasks (``position`` rules) and the last task (the setup held,
