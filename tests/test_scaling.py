@@ -28,7 +28,8 @@ from hrc_asp.experiments.scaling import (
 )
 from hrc_asp.experiments.scaling.references import reference_matches
 from hrc_asp.experiments.scaling.report import write_scaling_report
-from hrc_asp.problem.io import load_problem
+from hrc_asp.problem.generator import generate
+from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.validation import MAX_TASKS
 from hrc_asp.solver import solve
 
@@ -404,6 +405,15 @@ def test_unwanted_share_is_counted_or_estimated_and_reported(tiny_run, monkeypat
     assert sampled == {"fraction": sample_stats(load_problem(path), 2000, 0).unwanted_fraction,
                        "exact": False, "samples": 2000}
     assert references.unwanted_share(path) == sampled  # seeded: the same every time
+
+
+def test_unwanted_share_beyond_the_dp_is_estimated(tmp_path):
+    # 70 tasks: the DP's done-sets are 64-bit masks, so the share is sampled (the report of
+    # a study at product size failed here)
+    path = tmp_path / "problem.toml"
+    path.write_text(problem_to_toml(generate(70, 0, n_preferences=1)), encoding="utf-8")
+    share = references.unwanted_share(path)
+    assert share["exact"] is False and 0.0 <= share["fraction"] <= 1.0
 
 
 def test_gap_figure_marks_rows_without_a_gap(tiny_run, tmp_path, monkeypatch):

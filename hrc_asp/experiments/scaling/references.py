@@ -23,7 +23,7 @@ from hrc_asp.problem.io import load_problem, problem_to_toml
 from hrc_asp.problem.product import generate_product
 from hrc_asp.problem.suite import load_entry
 from hrc_asp.solver import ReferenceSolution, solve, solve_reference
-from hrc_asp.solver.limits import estimate_dp
+from hrc_asp.solver.limits import MAX_DP_TASKS, estimate_dp
 from hrc_asp.solver.sampling import sample_stats
 
 #: The unwanted share of a problem's sequences is counted exactly where the DP fits this...
@@ -152,10 +152,11 @@ def reference_value(reference: dict[str, Any]) -> float | None:
 
 def unwanted_share(path: Path) -> dict[str, Any]:
     """What share of a problem's feasible sequences are unwanted: exact (the DP's counts) where
-    the DP fits :data:`SHARE_EXACT_MEMORY`, else Knuth's estimate from :data:`SHARE_SAMPLES`
+    the DP takes the problem (at most :data:`MAX_DP_TASKS` tasks) within
+    :data:`SHARE_EXACT_MEMORY`, else Knuth's estimate from :data:`SHARE_SAMPLES`
     random sequences. A learner that explores at random meets wanted sequences this rarely."""
     problem = load_problem(path)
-    if estimate_dp(problem, SHARE_EXACT_MEMORY).fits:
+    if problem.n_tasks <= MAX_DP_TASKS and estimate_dp(problem, SHARE_EXACT_MEMORY).fits:
         counts = solve(problem, max_sequences=1)
         return {"fraction": 1.0 - counts.wanted_sequences / counts.sequences, "exact": True}
     return {"fraction": sample_stats(problem, SHARE_SAMPLES, seed=0).unwanted_fraction,
