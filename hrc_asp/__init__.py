@@ -25,11 +25,13 @@ from hrc_asp.problem import (
     problem_to_toml,
 )
 from hrc_asp.solver import (
+    BestResponse,
     Solution,
     SolverLimitError,
     TeamSolution,
     enumerate_sequences,
     solve,
+    solve_best_response,
     solve_team,
 )
 
@@ -42,6 +44,7 @@ __all__ = [
     "AssemblyMDP",
     "AssemblyProblem",
     "BeforeRule",
+    "BestResponse",
     "Correction",
     "HrcAspError",
     "InvalidActionError",
@@ -62,6 +65,7 @@ __all__ = [
     "parse_problem",
     "problem_to_toml",
     "solve",
+    "solve_best_response",
     "solve_team",
     "train",
 ]

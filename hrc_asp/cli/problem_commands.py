@@ -33,6 +33,7 @@ from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.product import generate_product
 from hrc_asp.problem.summary import change_counts, describe_changes, setup_dicts, setup_lines
 from hrc_asp.problem.validation import MAX_TASKS, MAX_TOOL
+from hrc_asp.solver.best_response import BestResponse, solve_best_response
 from hrc_asp.solver.cpsat import DEFAULT_DETERMINISTIC_LIMIT, DEFAULT_WORKERS
 from hrc_asp.solver.dp import solve
 from hrc_asp.solver.limits import DEFAULT_MEMORY_LIMIT, MAX_DP_TASKS, estimate_dp
@@ -155,12 +156,59 @@ def _team_json(result: TeamSolution, problem: AssemblyProblem) -> dict[str, obje
     return doc
 
 
+def _robot_only_json(result: BestResponse, problem: AssemblyProblem) -> dict[str, object]:
+    """The JSON answer of ``solve --team --robot-only``: the search's, with a ``status``
+    (optimal or feasible) and each episode's robot actions as task ids (``null``: WAIT)."""
+    doc = result.to_dict()
+    doc["status"] = "optimal" if result.optimal else "feasible"
+    ids = problem.task_ids
+    doc["actions"] = [[ids[a] if a < len(ids) else None for a in episode]
+                      for episode in result.actions]
+    return doc
+
+
+def _cmd_solve_robot_only(args: argparse.Namespace, problem: AssemblyProblem,
+                          time_limit: float) -> int:
+    result = solve_best_response(problem, args.human_model, dict(args.human_option or []),
+                                 rules=team_rules(args), time_limit=time_limit, seed=args.seed,
+                                 samples=args.samples)
+    if args.json:
+        print(json.dumps(_robot_only_json(result, problem)))
+        return 0
+    if result.optimal:
+        proven = "optimal" if result.samples is None else \
+            f"optimal for {result.samples} sampled episodes"
+    else:
+        proven = f"not proven optimal, >= {result.lower_bound:g}" + (
+            "" if result.unwanted_lower_bound == result.unwanted else
+            f" with {result.unwanted_lower_bound} unwanted")
+    what = "makespan" if result.samples is None else "mean makespan"
+    print(f"best response beside {terminal_safe(result.human_model)}: {what} "
+          f"{result.makespan:g} t.u., {result.unwanted} unwanted ({proven}; peak fatigue "
+          f"{result.peak_fatigue:.3f}; {result.nodes} nodes, {result.wall_time_s:.2f} s)")
+    ids = problem.task_ids
+    for k, episode in enumerate(result.actions):
+        label = "robot" if result.samples is None else \
+            f"sample {k} (seed {result.sample_seeds[k]})"
+        print(f"{label}: " + " ".join("WAIT" if a >= len(ids) else str(ids[a])
+                                      for a in episode))
+    if result.samples is None:
+        for agent, works in result.schedule.items():
+            print(f"{agent}: " + ", ".join(f"{tid} [{start:g}, {end:g}]"
+                                           for tid, start, end in works))
+    return 0
+
+
 def _cmd_solve_team(args: argparse.Namespace) -> int:
     if args.method != "auto" or args.workers != DEFAULT_WORKERS:
         raise ConfigurationError("--method and --workers do not apply to --team (its search is "
                                  "an exact branch-and-bound on one core)")
+    if args.samples is not None and not args.robot_only:
+        raise ConfigurationError("--samples applies to --team --robot-only only")
     problem = load_problem(args.problem)
     time_limit = TEAM_TIME_LIMIT if args.time_limit is None else args.time_limit
+    if args.robot_only:
+        return _cmd_solve_robot_only(args, problem, time_limit)
     result = solve_team(problem, args.human_model, dict(args.human_option or []),
                         rules=team_rules(args), time_limit=time_limit, seed=args.seed)
     if args.json:
@@ -181,6 +229,10 @@ def _cmd_solve_team(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     if args.team:
         return _cmd_solve_team(args)
+    if args.samples is not None:
+        raise ConfigurationError("--samples applies to --team --robot-only only")
+    if args.robot_only:
+        raise ConfigurationError("--robot-only applies to --team only")
     given = [option for option, value in (("--human-model", args.human_model is not None),
                                           ("--human-option", args.human_option)) if value]
     given += team_rule_options_given(args)
@@ -326,6 +378,20 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                                 "peak_fatigue, nodes, wall_time_s, human_model, actions (the "
                                 "joint decisions that replay it, as task ids; null: the agent "
                                 "waits) and status (optimal, feasible, infeasible or unknown)")
+    solve_cmd.add_argument("--robot-only", action="store_true",
+                           help="with --team: the robot's best response beside the human "
+                                "model as it is (it chooses by its own rule, seeing the "
+                                "robot's action, as in RobotAssist-v0); the JSON answer holds "
+                                "makespan (the mean over the episodes), unwanted (their "
+                                "count), samples, optimal, lower_bound, unwanted_lower_bound, "
+                                "makespans, actions (per episode the robot's RobotAssist-v0 "
+                                "actions as task ids; null: WAIT), sample_seeds, schedule and "
+                                "status")
+    solve_cmd.add_argument("--samples", type=_positive_int, default=None,
+                           help="with --team --robot-only, required beside a stochastic human "
+                                "(Boltzmann, randomized, adaptive): the best robot policy "
+                                "acting on what it observes over this many sampled episodes "
+                                "(their seeds drawn from --seed)")
     add_human_arguments(solve_cmd, scope="with --team: ")
     add_team_rule_arguments(solve_cmd, stochastic=False, scope="with --team: ")
 
