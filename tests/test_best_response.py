@@ -16,6 +16,7 @@ from hrc_asp.cli import main
 from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import FatiguedHuman
+from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.parts import RobotSpec
 from hrc_asp.solver import BestResponse, solve_best_response, solve_team
 
@@ -281,3 +282,78 @@ def test_the_command_line_text_with_samples(capsys):
 def test_the_command_line_refuses_bad_combinations(capsys, argv, message):
     assert main(["solve", "airplane", *argv]) == 2
     assert message in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- the reports' references
+def test_the_studies_reference_is_the_best_response_sampled_where_the_human_draws(airplane):
+    from hrc_asp.experiments.teams.run import REFERENCE_SAMPLES, best_response
+
+    found, note = best_response(airplane, "fatigued", {}, TeamRules())
+    assert note is None and found["samples"] is None and found["optimal"]
+    assert found["makespan"] == solve_best_response(airplane, "fatigued").makespan
+    sampled, note = best_response(airplane, "adaptive", {}, TeamRules())
+    assert note is None and sampled["samples"] == REFERENCE_SAMPLES
+    assert sampled["makespan"] == solve_best_response(airplane, "adaptive",
+                                                      samples=REFERENCE_SAMPLES).makespan
+
+
+def test_the_hrc_report_gives_every_team_its_gap_to_the_best_response():
+    from hrc_asp.experiments.teams.report import (
+        best_response_lines,
+        reference_entry,
+        summarize_hrc,
+        summary_table,
+    )
+
+    rows = [{"method": method, "seed": seed, "makespan": makespan, "unwanted": 0,
+             "peak_fatigue": 0.3, "conflicts": 0, "fatigue_violation": 0, "rests": 0,
+             "invalid_actions": 0}
+            for method, makespans in (("greedy robot", (54.0, 54.0)),
+                                      ("trained robot", (47.0, 49.0)))
+            for seed, makespan in enumerate(makespans)]
+    response = solve_best_response("airplane", "fatigued").to_dict()
+    optimum = {"makespan": 45.0}
+    table = summarize_hrc(rows, 45.0, best_response=response["makespan"])
+    trained = next(r for r in table if r["method"] == "trained robot")
+    assert trained["response_gap"] == pytest.approx(48.0 - response["makespan"])
+    assert trained["gap"] == pytest.approx(3.0)
+    lines = summary_table(table, gap=True, response_gap=True,
+                          reference=reference_entry(response, optimum))
+    assert "gap to best response [t.u.]" in lines[0]
+    assert lines[2].startswith("| *best response (robot beside this human)* | 47.71 | 2.71 | "
+                               "0.00 | 0.00 |")
+    assert f"| {trained['response_gap']:.2f} ± 1.00 |" in lines[-1]
+    (text,) = best_response_lines(response, None, stochastic=False)
+    assert "**47.71 t.u.**" in text and "proven optimal" in text
+    assert "the human's choices, which no robot can change" in text
+    assert "not computed" in best_response_lines(None, None, stochastic=False)[0]
+
+
+def test_cross_play_gives_each_robot_its_gap_to_the_best_response_beside_each_human():
+    from hrc_asp.experiments.cross_play import CrossPlayConfig
+    from hrc_asp.experiments.cross_play.report import _gap_lines, cross_play_matrix
+    from hrc_asp.experiments.cross_play.run import best_responses
+    from hrc_asp.experiments.cross_play.trial import GREEDY
+
+    config = CrossPlayConfig(train_humans=("fatigued",), heldout_humans=("boltzmann-fatigued",),
+                             seeds=(0,), robot_steps=64, episodes=1)
+    found = best_responses(config)
+    assert set(found) == {"fatigued", "boltzmann-fatigued"}
+    assert found["fatigued"]["best_response"]["samples"] is None
+    assert found["boltzmann-fatigued"]["best_response"]["samples"] == 20
+    responses = {label: entry["best_response"]["makespan"] for label, entry in found.items()}
+    rows = [{"robot": robot, "evaluated_with": human, "seed": "0", "makespan": "50.0",
+             "unwanted": "0", "peak_fatigue": "0.3", "conflicts": "0", "rests": "0",
+             "invalid_actions": "0"}
+            for robot in (GREEDY, "fatigued") for human in responses]
+    table = cross_play_matrix(config, rows, responses)
+    assert len(table) == 4
+    for entry in table:
+        assert entry["best_response"] == responses[entry["evaluated_with"]]
+        assert entry["gap_to_best_response"] == pytest.approx(
+            50.0 - responses[entry["evaluated_with"]])
+    lines = _gap_lines(config, table, {"fatigued": "H1", "boltzmann-fatigued": "H2"})
+    assert lines[0] == "| robot | H1 | H2 † |"
+    assert lines[2] == f"| H1 | **{50.0 - responses['fatigued']:+.2f}** | " \
+                       f"{50.0 - responses['boltzmann-fatigued']:+.2f} |"
+    assert lines[3].startswith("| greedy robot | ")

@@ -43,8 +43,8 @@ makespan. It estimates the best response's expected makespan, with the sampling 
 ``K`` episodes (and an optimistic bias: the policy is fitted to them).
 
 A stochastic human is detected by its draws: a search without ``samples`` watches the
-generator the human was reset with, and the first draw is a
-:class:`~hrc_asp.errors.ConfigurationError` that asks for ``samples``. (A model that draws
+generator the human was reset with, and the first draw is a :class:`StochasticHumanError` (a
+:class:`~hrc_asp.errors.ConfigurationError`) that asks for ``samples``. (A model that draws
 from a generator of its own, not the environment's, cannot be detected and must not be used
 without ``samples``.)
 
@@ -84,6 +84,12 @@ _KEYED_CHOICES = frozenset({PreferenceHuman.choose, FatiguedHuman.choose, Adapti
                             BoltzmannHuman.choose, BoltzmannFatiguedHuman.choose})
 #: Expansions between two looks at the clock and the generator.
 _CHECK_EVERY = 64
+
+
+
+class StochasticHumanError(ConfigurationError):
+    """A human model drew from its random generator in a search without ``samples``."""
+
 
 Value = tuple[int, float]  # (unwanted episodes, summed makespan), compared lexicographically
 _INF: Value = (1 << 62, math.inf)
@@ -433,7 +439,7 @@ def solve_best_response(problem: AssemblyProblem | str,
 
         def watch() -> None:
             if rng.bit_generator.state != fresh:
-                raise ConfigurationError(
+                raise StochasticHumanError(
                     f"human model {name!r} draws from its random generator (a stochastic "
                     "human): its best response is over sampled episodes; pass samples=K "
                     "(--samples K on the command line)")

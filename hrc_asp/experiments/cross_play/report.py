@@ -1,6 +1,7 @@
 """The cross-play report: ``matrix.csv`` (one row per robot and evaluation human) and
-``report.md`` (matrices of makespan, unwanted rate and peak fatigue, and the own-partner vs
-other-partner summary)."""
+``report.md`` (matrices of makespan, unwanted rate and peak fatigue, the robot's best response
+beside each human and every robot's gap to it, and the own-partner vs other-partner
+summary)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import numpy as np
 from hrc_asp.errors import StudyError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.cross_play.config import RECORD, CrossPlayConfig, read_config
+from hrc_asp.experiments.cross_play.run import best_responses
 from hrc_asp.experiments.cross_play.trial import COLUMNS, GREEDY
 from hrc_asp.output import counted, markdown_text, terminal_safe, write_atomically, write_csv
 from hrc_asp.problem.io import load_problem
@@ -22,7 +24,7 @@ from hrc_asp.problem.io import load_problem
 MATRIX_COLUMNS = ("trained_with", "evaluated_with", "heldout", "seeds", "makespan",
                   "makespan_std", "unwanted", "unwanted_std", "peak_fatigue",
                   "peak_fatigue_std", "conflicts", "conflicts_std", "rests", "rests_std",
-                  "invalid_actions")
+                  "invalid_actions", "best_response", "gap_to_best_response")
 _METRICS = ("makespan", "unwanted", "peak_fatigue", "conflicts", "rests")
 
 
@@ -37,9 +39,13 @@ def _per_seed(rows: Iterable[dict[str, str]]) -> dict[tuple[str, str], dict[int,
 
 
 def cross_play_matrix(config: CrossPlayConfig, rows: list[dict[str, str]],
+                      responses: dict[str, float | None] | None = None,
                       ) -> list[dict[str, Any]]:
     """One entry per robot (the greedy one first) and evaluation human: mean ± std over seeds
-    of the per-seed means (the rows of ``matrix.csv``); cells with no rows are left out."""
+    of the per-seed means (the rows of ``matrix.csv``); cells with no rows are left out.
+    ``responses``: per human's label the makespan of the robot's best response beside it
+    (None: none), giving each entry's ``best_response`` and ``gap_to_best_response``."""
+    responses = responses or {}
     per_seed = _per_seed(rows)
     invalid: dict[tuple[str, str], int] = {}
     for row in rows:
@@ -59,6 +65,10 @@ def cross_play_matrix(config: CrossPlayConfig, rows: list[dict[str, str]],
                 entry[metric] = float(means[:, i].mean())
                 entry[f"{metric}_std"] = float(means[:, i].std())
             entry["invalid_actions"] = invalid[(robot, human)]
+            response = responses.get(human)
+            entry["best_response"] = response
+            entry["gap_to_best_response"] = None if response is None else \
+                entry["makespan"] - response
             table.append(entry)
     return table
 
@@ -95,13 +105,15 @@ def own_partner_summary(config: CrossPlayConfig, table: list[dict[str, Any]],
 
 
 def _matrix_lines(config: CrossPlayConfig, table: list[dict[str, Any]], metric: str,
-                  ids: dict[str, str], digits: int) -> list[str]:
+                  ids: dict[str, str], digits: int,
+                  reference: dict[str, str] | None = None) -> list[str]:
+    """One matrix: a row per robot, a column per human; ``reference``: a first row (its
+    label, then its text per human's label)."""
     cells = {(r["trained_with"], r["evaluated_with"]): r for r in table}
     humans = [s.label for s in config.evaluated]
-    heldout = {s.label for s in config.heldout_humans}
-    header = [f"{ids[h]}{' †' if h in heldout else ''}" for h in humans]
-    lines = ["| robot trained beside | " + " | ".join(header) + " |",
-             "|---|" + "---|" * len(humans)]
+    lines = _matrix_head(config, ids, "robot trained beside")
+    if reference is not None:
+        lines.append(f"| {reference['']} | " + " | ".join(reference[h] for h in humans) + " |")
     for robot in (*(s.label for s in config.train_humans), GREEDY):
         shown = []
         for human in humans:
@@ -116,6 +128,38 @@ def _matrix_lines(config: CrossPlayConfig, table: list[dict[str, Any]], metric: 
         name = "greedy robot (untrained)" if robot == GREEDY else ids[robot]
         lines.append(f"| {name} | " + " | ".join(shown) + " |")
     return lines
+
+
+def _matrix_head(config: CrossPlayConfig, ids: dict[str, str], corner: str) -> list[str]:
+    heldout = {s.label for s in config.heldout_humans}
+    header = [f"{ids[s.label]}{' †' if s.label in heldout else ''}" for s in config.evaluated]
+    return [f"| {corner} | " + " | ".join(header) + " |", "|---|" + "---|" * len(header)]
+
+
+def _gap_lines(config: CrossPlayConfig, table: list[dict[str, Any]], ids: dict[str, str],
+               ) -> list[str]:
+    """The matrix of each robot's mean makespan minus the best response beside each human."""
+    cells = {(r["trained_with"], r["evaluated_with"]): r for r in table}
+    lines = _matrix_head(config, ids, "robot")
+    for robot in (*(s.label for s in config.train_humans), GREEDY):
+        shown = []
+        for spec in config.evaluated:
+            r = cells.get((robot, spec.label))
+            gap = None if r is None else r["gap_to_best_response"]
+            text = "n/a" if gap is None else f"{gap:+.2f}"
+            shown.append(f"**{text}**" if robot == spec.label and gap is not None else text)
+        name = "greedy robot" if robot == GREEDY else ids[robot]
+        lines.append(f"| {name} | " + " | ".join(shown) + " |")
+    return lines
+
+
+def _response_text(found: dict[str, Any]) -> str:
+    """A best response's cell: its makespan, ``*`` where not proven, its sample size."""
+    response = found.get("best_response")
+    if response is None:
+        return "n/a"
+    text = f"{response['makespan']:.2f}" + ("" if response["optimal"] else "*")
+    return text + (f" (K={response['samples']})" if response["samples"] else "")
 
 
 def write_cross_play_report(out: Path) -> Path:
@@ -136,7 +180,11 @@ def write_cross_play_report(out: Path) -> Path:
         warnings.warn(f"{folder}: {len(missing)} trial(s) not complete under the recorded "
                       "configuration are left out of the report: "
                       + ", ".join([*missing, *ignored][:5]), stacklevel=2)
-    table = cross_play_matrix(config, rows)
+    found = facts.get("best_responses") or best_responses(config)
+    responses = {label: None if entry.get("best_response") is None
+                 else float(entry["best_response"]["makespan"])
+                 for label, entry in found.items()}
+    table = cross_play_matrix(config, rows, responses)
     write_csv(out / "matrix.csv", MATRIX_COLUMNS, table)
 
     problem = load_problem(config.problem)
@@ -168,10 +216,26 @@ def write_cross_play_report(out: Path) -> Path:
     for spec in config.evaluated:
         role = "held out" if spec.label in heldout else "trained beside"
         lines.append(f"| {ids[spec.label]} | `{terminal_safe(spec.label)}` | {role} |")
+    reference = {"": "*best response (reference)*",
+                 **{s.label: _response_text(found.get(s.label, {})) for s in config.evaluated}}
     for title, metric, digits in (("Makespan [t.u.]", "makespan", 2),
                                   ("Unwanted rate", "unwanted", 2),
                                   ("Peak fatigue", "peak_fatigue", 3)):
-        lines += ["", f"## {title}", "", *_matrix_lines(config, table, metric, ids, digits)]
+        lines += ["", f"## {title}", "", *_matrix_lines(
+            config, table, metric, ids, digits,
+            reference if metric == "makespan" else None)]
+    notes = [f"{ids[s.label]}: {markdown_text(found[s.label]['note'])}"
+             for s in config.evaluated if found.get(s.label, {}).get("note")]
+    lines += [
+        "", "## Gap to the best response [t.u.]", "",
+        "Each robot's mean makespan minus the robot's best response beside that human "
+        "(`hrc-asp solve --team --robot-only`: the best any robot can do beside it, the "
+        "human choosing by its own model; deterministic times; beside a stochastic human the "
+        "best robot acting on what it observes over K sampled episodes, its mean; `*`: not "
+        "proven optimal within the time limit). What a robot leaves beside a human is this "
+        "gap, not its distance to the team optimum.", "", *_gap_lines(config, table, ids)]
+    if notes:
+        lines += ["", "No best response: " + "; ".join(notes) + "."]
     summary = own_partner_summary(config, table)
     lines += [
         "", "## Own partner vs other partners", "",

@@ -1,6 +1,7 @@
 """The team study's report: makespan, unwanted rate, fatigue, rests and conflicts of every
-team, mean ± std over seeds, its gap to the exact team optimum, and Gantt charts of the trained
-teams (and of the optimum) with the human's fatigue under them."""
+team, mean ± std over seeds, its gaps to the exact team optimum and to the robot's best
+response beside the study's human, and Gantt charts of the trained teams (and of the optimum)
+with the human's fatigue under them."""
 
 from __future__ import annotations
 
@@ -22,14 +23,15 @@ _MEANS = ("makespan", "unwanted", "peak_fatigue", "conflicts", "fatigue_violatio
 
 
 def summarize_hrc(rows: list[dict[str, Any]], optimum: float | None = None,
-                  by: str = "seed") -> list[dict[str, Any]]:
+                  by: str = "seed", best_response: float | None = None) -> list[dict[str, Any]]:
     """Per method: mean ± std over seeds of the per-seed means.
 
     ``violations`` is the share of episodes whose peak fatigue passed the human's limit,
     ``rests`` the constraint's rests per episode; with the team ``optimum``'s makespan given,
-    ``gap``/``gap_std`` are over seeds of the per-seed mean makespan minus it. ``by="episode"``
-    groups by episode instead (mean ± std over the episodes of one seed; ``seeds`` then counts
-    the episodes).
+    ``gap``/``gap_std`` are over seeds of the per-seed mean makespan minus it, and with the
+    robot's ``best_response`` makespan ``response_gap``/``response_gap_std`` likewise.
+    ``by="episode"`` groups by episode instead (mean ± std over the episodes of one seed;
+    ``seeds`` then counts the episodes).
     """
     table = []
     for method in METHODS:
@@ -54,23 +56,34 @@ def summarize_hrc(rows: list[dict[str, Any]], optimum: float | None = None,
         if optimum is not None:
             gaps = means[:, 0] - optimum
             entry.update(gap=gaps.mean(), gap_std=gaps.std())
+        if best_response is not None:
+            gaps = means[:, 0] - best_response
+            entry.update(response_gap=gaps.mean(), response_gap_std=gaps.std())
         table.append(entry)
     return table
 
 
 def summary_table(table: list[dict[str, Any]], *, gap: bool, heading: str = "team",
-                  label: str = "method") -> list[str]:
+                  label: str = "method", response_gap: bool = False,
+                  reference: dict[str, Any] | None = None) -> list[str]:
     """The markdown lines of :func:`summarize_hrc`'s ``table``: one row per entry, named by its
-    ``label`` key under ``heading``; with ``gap``, the gap column (``n/a`` for an entry
-    without one)."""
+    ``label`` key under ``heading``; with ``gap`` (``response_gap``), the column of the gap to
+    the optimum (to the best response), ``n/a`` for an entry without one; with the best
+    response's :func:`reference_entry` as ``reference``, its row first."""
     lines = [f"| {heading} | makespan [t.u.] |" + (" gap to optimum [t.u.] |" if gap else "")
+             + (" gap to best response [t.u.] |" if response_gap else "")
              + " unwanted rate | fatigue violations | peak fatigue | rests | conflicts "
                "| invalid actions |",
-             "|---|---|" + ("---|" if gap else "") + "---|---|---|---|---|---|"]
+             "|---|---|" + ("---|" if gap else "") + ("---|" if response_gap else "")
+             + "---|---|---|---|---|---|"]
+    if reference is not None:
+        lines.append(_reference_row(reference, gap=gap, response_gap=response_gap))
     for r in table:
         shown_gap = f"{r['gap']:.2f} ± {r['gap_std']:.2f} | " if "gap" in r else "n/a | "
+        shown_response = f"{r['response_gap']:.2f} ± {r['response_gap_std']:.2f} | " \
+            if "response_gap" in r else "n/a | "
         lines.append(f"| {r[label]} | {r['makespan']:.2f} ± {r['makespan_std']:.2f} | "
-                     + (shown_gap if gap else "")
+                     + (shown_gap if gap else "") + (shown_response if response_gap else "")
                      + f"{r['unwanted']:.2f} ± {r['unwanted_std']:.2f} | "
                      f"{r['violations']:.2f} ± {r['violations_std']:.2f} | "
                      f"{r['peak_fatigue']:.3f} ± {r['peak_fatigue_std']:.3f} | "
@@ -78,6 +91,48 @@ def summary_table(table: list[dict[str, Any]], *, gap: bool, heading: str = "tea
                      f"{r['conflicts']:.2f} ± {r['conflicts_std']:.2f} | "
                      f"{r['invalid_actions']} |")
     return lines
+
+
+def reference_entry(response: dict[str, Any], optimum: dict[str, Any] | None,
+                    ) -> dict[str, Any]:
+    """The best response's row of :func:`summary_table`: its makespan (the mean over its
+    episodes), gap to the optimum, unwanted rate and peak fatigue."""
+    entry = {"label": "*best response (robot beside this human)*",
+             "makespan": float(response["makespan"]),
+             "unwanted": response["unwanted"] / (response["samples"] or 1),
+             "peak_fatigue": float(response["peak_fatigue"])}
+    if optimum is not None:
+        entry["gap"] = entry["makespan"] - float(optimum["makespan"])
+    return entry
+
+
+def _reference_row(reference: dict[str, Any], *, gap: bool, response_gap: bool) -> str:
+    shown_gap = f"{reference['gap']:.2f} | " if "gap" in reference else "n/a | "
+    return (f"| {reference['label']} | {reference['makespan']:.2f} | "
+            + (shown_gap if gap else "") + ("0.00 | " if response_gap else "")
+            + f"{reference['unwanted']:.2f} | n/a | {reference['peak_fatigue']:.3f} | n/a | "
+              "n/a | 0 |")
+
+
+def best_response_lines(response: dict[str, Any] | None, note: str | None,
+                        stochastic: bool) -> list[str]:
+    """The report's paragraph on the robot's best response beside the study's human."""
+    if response is None:
+        return [f"Best response: {markdown_text(note or 'none: not computed')} (no column of "
+                "the gap to it)."]
+    proof = ("proven optimal" if response["samples"] is None else
+             f"optimal for its {response['samples']} sampled episodes") if response["optimal"] \
+        else (f"not proven optimal within {OPTIMUM_TIME_LIMIT:g} s; lower bound "
+              f"{response['lower_bound']:.2f} t.u.")
+    what = "makespan" if response["samples"] is None else \
+        f"mean makespan over {response['samples']} sampled episodes"
+    return [f"Best response: **{response['makespan']:.2f} t.u.** ({what}; {proof}; "
+            f"{response['unwanted']} unwanted; {response['nodes']} nodes searched): the best "
+            "a robot alone can do beside this human, who still chooses by its own model "
+            "(`hrc-asp solve --team --robot-only`)"
+            + (", with deterministic (expected) task times." if stochastic else ".")
+            + " A robot learner is measured by its gap to it; the rest of the gap to the team "
+              "optimum is the human's choices, which no robot can change."]
 
 
 def start_order(schedule: dict[str, list[list[float]]]) -> str:
@@ -131,7 +186,7 @@ def _optimum_lines(optimum: dict[str, Any] | None, note: str | None, stochastic:
             + (". It is the optimum with deterministic (expected) task times; the episodes "
                "drew stochastic ones." if stochastic else "."),
             "The optimum chooses the human's tasks too: it is the best any team could do "
-            "under these dynamics."]
+            "under these dynamics, so a team's gap to it is not the robot's alone."]
 
 
 def write_hrc_report(out: Path) -> Path:
@@ -144,7 +199,10 @@ def write_hrc_report(out: Path) -> Path:
     rows, ignored = recorded_results(out, seeds)
     runner.require_logs(out, rows, ignored, kind="HRC trial")
     optimum = facts.get("optimum")
-    table = summarize_hrc(rows, None if optimum is None else float(optimum["makespan"]))
+    response = facts.get("best_response")
+    table = summarize_hrc(rows, None if optimum is None else float(optimum["makespan"]),
+                          best_response=None if response is None
+                          else float(response["makespan"]))
     problem = load_problem(config["problem"])
     human = config["human_model"] or problem.human_options.get("model", "preference")
     rules = TeamRules.from_dict(config)
@@ -161,15 +219,25 @@ def write_hrc_report(out: Path) -> Path:
         "Mean ± std over seeds of the per-seed means; unwanted is the share of assemblies "
         "the human judged unwanted; violations the share whose peak fatigue passed the "
         "human's limit; rests: times per episode the fatigue constraint stopped the team for "
-        "a rest; conflicts: times per episode both picked the same task; gap: makespan minus "
-        "the exact team optimum, the best *wanted* assembly, over every episode (an "
-        "unwanted assembly can be quicker, so a gap can be negative).",
+        "a rest; conflicts: times per episode both picked the same task; gap to optimum: "
+        "makespan minus the exact team optimum, the best *wanted* assembly of robot and "
+        "human together, over every episode (an unwanted assembly can be quicker, so a gap "
+        "can be negative); gap to best response: makespan minus the robot's best response "
+        "beside this human, what the robot itself leaves (its gap to the optimum less the "
+        "share the human's own choices cost; the pair, which chooses the human's tasks too, "
+        "can beat it).",
         "",
         rules.description(),
         "",
         *_optimum_lines(optimum, facts.get("optimum_note"), rules.stochastic),
         "",
-        *summary_table(table, gap=gap),
+        *best_response_lines(response, facts.get("best_response_note", "none: not computed "
+                                                 "(a study record from before it)"),
+                             rules.stochastic),
+        "",
+        *summary_table(table, gap=gap, response_gap=response is not None,
+                       reference=None if response is None else
+                       reference_entry(response, optimum)),
     ]
     # The Gantt charts: the first seed whose trial is recorded (its rows were read above).
     shown, record = next((s, r) for s in seeds

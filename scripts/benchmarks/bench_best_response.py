@@ -1,0 +1,92 @@
+"""How far the best response and the team optimum get on product-like problems in a time limit.
+
+For each size ``n`` a generated product (``generate_product(n, seed)``) is given HRC data here,
+ad hoc: a robot 1.3 times slower than the human (``speed_factor`` 1.3) that cannot do a
+quarter of the tasks (drawn with the seed) and ergonomic loads drawn uniformly in [0.1, 0.6].
+Beside the fatigued human, ``solve_best_response`` (the robot's best response) and
+``solve_team`` (the team optimum) each search for at most each time limit; the table gives the
+makespan found, the proven lower bound, the open gap ``(makespan - bound) / makespan``, whether
+it is proven, the nodes and the wall time. Nothing is asserted, the script only reports.
+
+Usage::
+
+    python scripts/benchmarks/bench_best_response.py [--sizes 12,16,20,30,40]
+        [--time-limits 60,150] [--seed 0] [--solvers best-response,team]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+
+import numpy as np
+
+from hrc_asp.problem.model import AssemblyProblem
+from hrc_asp.problem.parts import RobotSpec
+from hrc_asp.problem.product import generate_product
+from hrc_asp.solver.best_response import solve_best_response
+from hrc_asp.solver.team import solve_team
+
+
+def with_hrc_data(problem: AssemblyProblem, seed: int) -> AssemblyProblem:
+    """``problem`` with a slower robot that cannot do a quarter of the tasks, and loads."""
+    rng = np.random.default_rng(seed)
+    ids = list(problem.task_ids)
+    cannot = sorted(int(i) for i in rng.choice(ids, size=max(1, len(ids) // 4), replace=False))
+    loads = rng.uniform(0.1, 0.6, len(ids))
+    tasks = tuple(dataclasses.replace(t, ergonomic_load=round(float(load), 2))
+                  for t, load in zip(problem.tasks, loads, strict=True))
+    return problem.replace(tasks=tasks, robot=RobotSpec(speed_factor=1.3,
+                                                        cannot_do=tuple(cannot)))
+
+
+def measure(solver: str, problem: AssemblyProblem, limit: float) -> dict[str, object]:
+    """One search: what it found and proved."""
+    if solver == "best-response":
+        found = solve_best_response(problem, "fatigued", time_limit=limit)
+        makespan, bound, unwanted = found.makespan, found.lower_bound, found.unwanted
+        if found.unwanted_lower_bound < found.unwanted:
+            bound = None  # not even the unwanted count is proven: no makespan gap to give
+    else:
+        solution = solve_team(problem, "fatigued", time_limit=limit)
+        found = solution
+        makespan, bound, unwanted = solution.makespan, solution.lower_bound, 0
+    gap = None if makespan is None or bound is None or not np.isfinite(bound) else \
+        (makespan - bound) / makespan
+    return {"makespan": makespan, "bound": bound, "gap": gap, "optimal": found.optimal,
+            "unwanted": unwanted, "nodes": found.nodes, "wall": found.wall_time_s}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="12,16,20,30,40")
+    parser.add_argument("--time-limits", default="60,150")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--solvers", default="best-response,team")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    limits = [float(s) for s in args.time_limits.split(",")]
+    solvers = args.solvers.split(",")
+    print(f"# {platform.processor() or platform.machine()}, Python "
+          f"{platform.python_version()}; products seed {args.seed}, fatigued human")
+    print("| tasks | solver | limit [s] | makespan | bound | gap | proven | unwanted | nodes "
+          "| wall [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n in sizes:
+        problem = with_hrc_data(generate_product(n, args.seed), args.seed)
+        for solver in solvers:
+            for limit in limits:
+                r = measure(solver, problem, limit)
+                shown = {key: "n/a" if r[key] is None else f"{r[key]:.2f}"
+                         for key in ("makespan", "bound")}
+                gap = "n/a" if r["gap"] is None else f"{100 * r['gap']:.1f} %"
+                print(f"| {n} | {solver} | {limit:g} | {shown['makespan']} | {shown['bound']} "
+                      f"| {gap} | {'yes' if r['optimal'] else 'no'} | {r['unwanted']} "
+                      f"| {r['nodes']} | {r['wall']:.1f} |", flush=True)
+                if r["optimal"]:
+                    break  # a longer limit finds the same
+
+
+if __name__ == "__main__":
+    main()
