@@ -49,7 +49,8 @@ from a generator of its own, not the environment's, cannot be detected and must 
 without ``samples``.)
 
 Past ``time_limit`` the search returns the best policy found (the first incumbent is the best
-of two greedy rollouts, robot-greedy by the critical path and by the bound; an interrupted
+of three greedy rollouts: the robot taking the task with the longest chain after it, the one
+of the most ergonomic work for the human, or the one of the least bound; an interrupted
 search completes every open decision by the bound's rollout) with ``optimal=False`` and the
 proven bound: no robot policy has fewer unwanted than ``unwanted_lower_bound``, nor that
 many with a mean makespan below ``lower_bound``.
@@ -188,6 +189,64 @@ def _least(a: Value, b: Value) -> Value:
 Plan = tuple[int, tuple[tuple[frozenset[int], Any], ...]]  # action, (samples, their plan)
 
 
+class _ResponseBound(TeamBound):
+    """:class:`TeamBound`, and the two agents' work split at best: the least ``T`` with both
+    agents' remaining work (their running works' rest, then each unstarted task at its
+    least time for the agent that takes it, the ones the robot cannot do the human's) within
+    ``T - clock``, tasks split fractionally (the linear relaxation of two unrelated machines:
+    the tasks go to the human in order of its time over the robot's until the loads meet)."""
+
+    def __init__(self, problem: AssemblyProblem, human_exact: bool) -> None:
+        super().__init__(problem, human_exact)
+        self._orders: dict[int, list[tuple[int, float, float]]] = {}
+
+    def split_order(self, done: int) -> list[tuple[int, float, float]]:
+        """Per task from done set ``done``: ``(task, human's least, robot's least)``, the ones
+        the robot cannot do first, then by the human's time over the robot's."""
+        found = self._orders.get(done)
+        if found is None:
+            _, human = self.least(done)
+            robot = []
+            for a in range(self.n):
+                corr = self.neg[a] + sum(p for k, p in enumerate(self.pos[a]) if done >> k & 1)
+                robot.append(max(0.0, self.base_r[a] + corr))
+            found = sorted(((a, human[a], robot[a]) for a in range(self.n)),
+                           key=lambda t: -1.0 if math.isinf(t[2]) else
+                           (t[1] / t[2] if t[2] > 0 else math.inf))
+            self._orders[done] = found
+        return found
+
+    def __call__(self, team: TeamAssembly) -> float:
+        bound = super().__call__(team)
+        if team.finished:
+            return bound
+        clock = team.clock
+        unstarted = self.full & ~team.done_mask & ~team.busy_mask
+        human = robot = 0.0
+        for agent, work in team.running.items():
+            if agent == HUMAN:
+                human += work.end - clock
+            else:
+                robot += work.end - clock
+        movable = []
+        for a, h, r in self.split_order(team.done_mask):
+            if unstarted >> a & 1:
+                if math.isinf(r):
+                    human += h
+                else:
+                    robot += r
+                    movable.append((h, r))
+        for h, r in movable:  # to the human, while that lowers the larger load
+            if human + h <= robot - r:
+                human, robot = human + h, robot - r
+            else:
+                if human < robot:
+                    share = (robot - human) / (h + r)
+                    human, robot = human + share * h, robot - share * r
+                break
+        return max(bound, clock + max(human, robot))
+
+
 class _Search:
     """The AND-OR branch-and-bound of the module docstring over groups of episodes."""
 
@@ -195,7 +254,7 @@ class _Search:
                  deadline: float, memo: bool) -> None:
         pruning = human.pruning
         self.fork = fork
-        self.bound = TeamBound(problem, human_exact=pruning.never_quicker)
+        self.bound = _ResponseBound(problem, human_exact=pruning.never_quicker)
         self.verdict = pruning.dominance
         self.limit = float(human.fatigue_limit) if pruning.dominance and \
             pruning.fatigue_verdict and human.fatigue_limit is not None else math.inf
@@ -203,6 +262,10 @@ class _Search:
         self.deadline = deadline
         self.memo: dict[tuple, list[tuple[float, float, bool]]] | None = {} if memo else None
         self.tails = _tails(problem)
+        #: Per task: the human's fatigue work in it (load times base time), the robot's
+        #: rollout that relieves the human taking the largest first.
+        self.loads = [float(t.ergonomic_load) * float(b)
+                      for t, b in zip(problem.tasks, problem.base_times, strict=True)]
         self.nodes = 0
         self.timed_out = False
         self.watch: Callable[[], None] = lambda: None
@@ -345,6 +408,9 @@ class _Search:
     def _by_critical_path(self, group: list[_Episode], action: int) -> Value:
         return (0, -self.tails[action] if action < len(self.tails) else math.inf)
 
+    def _by_load(self, group: list[_Episode], action: int) -> Value:
+        return (0, -self.loads[action] if action < len(self.loads) else math.inf)
+
     def rollout(self, group: list[_Episode], score: Callable[[list[_Episode], int], Value],
                 ) -> tuple[Value, Plan]:
         """A complete plan for ``group``: at every decision the action of the least
@@ -461,7 +527,8 @@ def solve_best_response(problem: AssemblyProblem | str,
         low = _add(low, search.lower(episode))
     for part in parts.values():
         first = min((search.rollout(part, score) for score in
-                     (search._by_critical_path, search._by_bound)), key=lambda r: r[0])
+                     (search._by_critical_path, search._by_load, search._by_bound)),
+                    key=lambda r: r[0])
         _, plan, part_low = search.solve(part, _INF, incumbent=first)
         search.watch()
         plans.append((frozenset(e.sample for e in part), plan))
