@@ -202,6 +202,27 @@ def test_never_below_the_team_optimum_and_the_memo_changes_nothing(seed):
     assert (result.unwanted, result.makespan) == (unwanted, pytest.approx(makespan, abs=1e-9))
 
 
+@pytest.mark.parametrize("dynamics", [{"conflict_rule": "wait"}, {"fatigue_constraint": True},
+                                      {"fatigue_constraint": True, "conflict_rule": "wait"}])
+def test_under_other_team_rules_it_is_the_enumerated_optimum(dynamics):
+    problem, rules = loaded(7, 1), TeamRules(**dynamics)
+    for model, options, samples in (("fatigued", {"fatigue_rate": 0.06, "slowdown": 1.0}, None),
+                                    ("adaptive", {"adaptability": 0.5}, 3)):
+        result = solve_best_response(problem, model, options, rules=rules, samples=samples)
+        seeds = result.sample_seeds or [result.seed]
+        parts: dict[tuple, list[RobotAssistEnv]] = {}
+        for seed in seeds:
+            env = RobotAssistEnv(problem, human_model=model, human_options=options, rules=rules)
+            env.reset(seed=seed)
+            parts.setdefault(observed(env), []).append(env)
+        values = [enumerate_policies(part) for part in parts.values()]
+        assert result.optimal
+        assert result.unwanted == sum(u for u, _ in values)
+        # equal up to the search's tolerance (a relative 1e-9: rests are computed times)
+        assert result.makespan == pytest.approx(sum(m for _, m in values) / len(seeds),
+                                                rel=1e-8)
+
+
 class OpaqueChooser(FatiguedHuman):
     """The fatigued human behind a choice rule the search does not know: no memo."""
 

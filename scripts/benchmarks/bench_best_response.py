@@ -8,10 +8,14 @@ Beside the fatigued human, ``solve_best_response`` (the robot's best response) a
 makespan found, the proven lower bound, the open gap ``(makespan - bound) / makespan``, whether
 it is proven, the nodes and the wall time. Nothing is asserted, the script only reports.
 
+``--human`` and ``--samples`` put another human beside the robot (a stochastic one needs
+samples: the best response is then over that many sampled episodes).
+
 Usage::
 
     python scripts/benchmarks/bench_best_response.py [--sizes 12,16,20,30,40]
         [--time-limits 60,150] [--seed 0] [--solvers best-response,team]
+        [--human fatigued] [--samples K]
 """
 
 from __future__ import annotations
@@ -41,15 +45,16 @@ def with_hrc_data(problem: AssemblyProblem, seed: int) -> AssemblyProblem:
                                                         cannot_do=tuple(cannot)))
 
 
-def measure(solver: str, problem: AssemblyProblem, limit: float) -> dict[str, object]:
+def measure(solver: str, problem: AssemblyProblem, limit: float, human: str,
+            samples: int | None) -> dict[str, object]:
     """One search: what it found and proved."""
     if solver == "best-response":
-        found = solve_best_response(problem, "fatigued", time_limit=limit)
+        found = solve_best_response(problem, human, time_limit=limit, samples=samples)
         makespan, bound, unwanted = found.makespan, found.lower_bound, found.unwanted
         if found.unwanted_lower_bound < found.unwanted:
             bound = None  # not even the unwanted count is proven: no makespan gap to give
     else:
-        solution = solve_team(problem, "fatigued", time_limit=limit)
+        solution = solve_team(problem, human, time_limit=limit)
         found = solution
         makespan, bound, unwanted = solution.makespan, solution.lower_bound, 0
     gap = None if makespan is None or bound is None or not np.isfinite(bound) else \
@@ -64,12 +69,15 @@ def main() -> None:
     parser.add_argument("--time-limits", default="60,150")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--solvers", default="best-response,team")
+    parser.add_argument("--human", default="fatigued")
+    parser.add_argument("--samples", type=int, default=None)
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     limits = [float(s) for s in args.time_limits.split(",")]
     solvers = args.solvers.split(",")
     print(f"# {platform.processor() or platform.machine()}, Python "
-          f"{platform.python_version()}; products seed {args.seed}, fatigued human")
+          f"{platform.python_version()}; products seed {args.seed}, {args.human} human"
+          + ("" if args.samples is None else f", {args.samples} sampled episodes"))
     print("| tasks | solver | limit [s] | makespan | bound | gap | proven | unwanted | nodes "
           "| wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -77,7 +85,7 @@ def main() -> None:
         problem = with_hrc_data(generate_product(n, args.seed), args.seed)
         for solver in solvers:
             for limit in limits:
-                r = measure(solver, problem, limit)
+                r = measure(solver, problem, limit, args.human, args.samples)
                 shown = {key: "n/a" if r[key] is None else f"{r[key]:.2f}"
                          for key in ("makespan", "bound")}
                 gap = "n/a" if r["gap"] is None else f"{100 * r['gap']:.1f} %"
