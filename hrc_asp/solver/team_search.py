@@ -3,7 +3,8 @@
 :func:`~hrc_asp.solver.team.solve_team` (the team optimum) and
 :func:`~hrc_asp.solver.best_response.solve_best_response` (the robot's best response to a
 fixed human) both search over copies of a :class:`~hrc_asp.mdp.team.TeamAssembly` and cut
-by :class:`TeamBound`.
+by :class:`TeamBound` (the best response by :class:`WorkSplitBound`, which adds the linear
+relaxation of the two agents' work split).
 
 Lower bound (a node at clock ``c``; ``U`` the tasks not started, ``R`` the works running):
 
@@ -107,6 +108,65 @@ class TeamBound:
             if self.robot_cannot[a]:
                 human_left += least_h[a]
         return max(bound, clock + (remaining + total) / 2, clock + human_left)
+
+
+class WorkSplitBound(TeamBound):
+    """:class:`TeamBound`, and the two agents' work split at best (sound for any team node):
+    the least ``T`` with both agents' remaining work (their running works' rest, then each
+    unstarted task at its least time for the agent that takes it, the ones the robot cannot
+    do the human's) within ``T - clock``, tasks split fractionally (the linear relaxation of
+    two unrelated machines: the tasks go to the human in order of its time over the robot's
+    until the loads meet)."""
+
+    def __init__(self, problem: AssemblyProblem, human_exact: bool) -> None:
+        super().__init__(problem, human_exact)
+        self._orders: dict[int, list[tuple[int, float, float]]] = {}
+
+    def split_order(self, done: int) -> list[tuple[int, float, float]]:
+        """Per task from done set ``done``: ``(task, human's least, robot's least)``, the ones
+        the robot cannot do first, then by the human's time over the robot's."""
+        found = self._orders.get(done)
+        if found is None:
+            _, human = self.least(done)
+            robot = []
+            for a in range(self.n):
+                corr = self.neg[a] + sum(p for k, p in enumerate(self.pos[a]) if done >> k & 1)
+                robot.append(max(0.0, self.base_r[a] + corr))
+            found = sorted(((a, human[a], robot[a]) for a in range(self.n)),
+                           key=lambda t: -1.0 if math.isinf(t[2]) else
+                           (t[1] / t[2] if t[2] > 0 else math.inf))
+            self._orders[done] = found
+        return found
+
+    def __call__(self, team: TeamAssembly) -> float:
+        bound = super().__call__(team)
+        if team.finished:
+            return bound
+        clock = team.clock
+        unstarted = self.full & ~team.done_mask & ~team.busy_mask
+        human = robot = 0.0
+        for agent, work in team.running.items():
+            if agent == HUMAN:
+                human += work.end - clock
+            else:
+                robot += work.end - clock
+        movable = []
+        for a, h, r in self.split_order(team.done_mask):
+            if unstarted >> a & 1:
+                if math.isinf(r):
+                    human += h
+                else:
+                    robot += r
+                    movable.append((h, r))
+        for h, r in movable:  # to the human, while that lowers the larger load
+            if human + h <= robot - r:
+                human, robot = human + h, robot - r
+            else:
+                if human < robot:
+                    share = (robot - human) / (h + r)
+                    human, robot = human + share * h, robot - share * r
+                break
+        return max(bound, clock + max(human, robot))
 
 
 def renewed_attributes(team: TeamAssembly, rng: np.random.Generator) -> list[str]:
