@@ -74,7 +74,9 @@ Plan = tuple[int, tuple[tuple[frozenset[int], Any], ...]]  # action, (samples, t
 
 
 class ResponseSearch:
-    """The AND-OR branch-and-bound of the module docstring over groups of episodes."""
+    """The AND-OR branch-and-bound of :mod:`hrc_asp.solver.best_response` over groups of
+    episodes the robot cannot tell apart (one group of one episode beside a deterministic
+    human)."""
 
     def __init__(self, problem: AssemblyProblem, human: HumanModel, fork: TeamForker,
                  deadline: float, memo: bool) -> None:
