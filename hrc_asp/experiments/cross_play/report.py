@@ -231,9 +231,10 @@ def write_cross_play_report(out: Path) -> Path:
         "Each robot's mean makespan minus the robot's best response beside that human "
         "(`hrc-asp solve --team --robot-only`: the best any robot can do beside it, the "
         "human choosing by its own model; deterministic times; beside a stochastic human the "
-        "best robot acting on what it observes over K sampled episodes, its mean; `*`: not "
-        "proven optimal within the time limit). What a robot leaves beside a human is this "
-        "gap, not its distance to the team optimum.", "", *_gap_lines(config, table, ids)]
+        "best robot acting on what it observes over K sampled episodes, its mean, which are "
+        "not the evaluation's episodes, so a gap can be negative; `*`: not proven optimal "
+        "within the time limit). What a robot leaves beside a human is this gap, not its "
+        "distance to the team optimum.", "", *_gap_lines(config, table, ids)]
     if notes:
         lines += ["", "No best response: " + "; ".join(notes) + "."]
     summary = own_partner_summary(config, table)

@@ -131,6 +131,9 @@ def best_response_lines(response: dict[str, Any] | None, note: str | None,
             "a robot alone can do beside this human, who still chooses by its own model "
             "(`hrc-asp solve --team --robot-only`)"
             + (", with deterministic (expected) task times." if stochastic else ".")
+            + ("" if response["samples"] is None else
+               " Its sampled episodes are not the evaluation's, so a gap to it can be "
+               "negative.")
             + " A robot learner is measured by its gap to it; the rest of the gap to the team "
               "optimum is the human's choices, which no robot can change."]
 
