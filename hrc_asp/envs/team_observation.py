@@ -19,7 +19,7 @@ from gymnasium import spaces
 from hrc_asp.envs.gantt import gantt_rgb, gantt_text
 from hrc_asp.mdp.agents import HUMAN, ROBOT
 from hrc_asp.mdp.cache import remember
-from hrc_asp.mdp.team import TeamAssembly
+from hrc_asp.mdp.team import TeamAssembly, Work
 
 
 class TeamObservation:
@@ -49,6 +49,9 @@ class TeamObservation:
         # Bit sets -> read-only arrays (copied out): a zero vector holding the done tasks'
         # digits, and the masks (task bits, WAIT bit at N). Bounded by remember().
         self._done_digits: dict[int, np.ndarray] = {}
+        # (done set, agent, other's task, tools, setups, last started) -> the vector's parts
+        # that change only with a start or a completion (read-only, copied out).
+        self._bases: dict[tuple, np.ndarray] = {}
         self._mask_arrays: dict[int, dict[type, np.ndarray]] = {}
         # Offsets in the vector: other's task, own tool, other's tool, other's remaining time.
         start = 2 * n + 2 * tools + 2  # each attribute beside the tool: own, then other's
@@ -69,25 +72,45 @@ class TeamObservation:
     def vector(self, agent: str) -> np.ndarray:
         """The agent's observation vector now (a fresh array)."""
         team = self.team
-        done = team.done_mask
-        base = self._done_digits.get(done)
+        other = HUMAN if agent == ROBOT else ROBOT
+        work = team.running.get(other)
+        works = team.works
+        # The parts that change only with a start or a completion, once per such state.
+        key = (team.done_mask, agent, -1 if work is None else work.action, team.tools[agent],
+               team.tools[other], team.setups[agent], team.setups[other],
+               works[-1].action if works else -1)
+        base = self._bases.get(key)
         if base is None:
-            n = self._n
-            base = np.zeros(self.size, dtype=np.float32)
-            base[:n] = [done >> a & 1 for a in range(n)]
-            base.setflags(write=False)
-            remember(self._done_digits, done, base)
+            base = remember(self._bases, key, self._discrete(agent, other, work))
         vector = base.copy()
         # The clips below are min(1.0, x) and min(1.0, max(0.0, x)) written out (for speed).
-        other = HUMAN if agent == ROBOT else ROBOT
-        busy, own_tool, other_tool, k = self._offsets
-        clock, scale = team.clock, self._time_scale
-        work = team.running.get(other)
-        tools = team.tools
+        k, clock, scale = self._offsets[3], team.clock, self._time_scale
         if work is not None:
-            vector[busy + work.action] = 1.0
             remaining = (work.end - clock) / scale
             vector[k] = remaining if remaining < 1.0 else 1.0
+        fatigue = team.human.fatigue
+        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
+        time = clock / scale
+        vector[-1] = time if time < 1.0 else 1.0
+        return vector
+
+    def _discrete(self, agent: str, other: str, work: Work | None) -> np.ndarray:
+        """The vector's parts that change only with a start or a completion, read-only: the
+        done tasks, the other's task, both setups, the human's 1 and the last task started."""
+        team = self.team
+        done = team.done_mask
+        digits = self._done_digits.get(done)
+        if digits is None:
+            n = self._n
+            digits = np.zeros(self.size, dtype=np.float32)
+            digits[:n] = [done >> a & 1 for a in range(n)]
+            digits.setflags(write=False)
+            remember(self._done_digits, done, digits)
+        vector = digits.copy()
+        busy, own_tool, other_tool, k = self._offsets
+        if work is not None:
+            vector[busy + work.action] = 1.0
+        tools = team.tools
         vector[own_tool + tools[agent]] = 1.0
         vector[other_tool + tools[other]] = 1.0
         places = self._setup_places
@@ -98,12 +121,9 @@ class TeamObservation:
                 vector[theirs] = 1.0
         if agent == HUMAN:
             vector[k + 1] = 1.0
-        fatigue = team.human.fatigue
-        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
         works = team.works
         vector[k + 4 + works[-1].action if works else k + 3] = 1.0
-        time = clock / scale
-        vector[-1] = time if time < 1.0 else 1.0
+        vector.setflags(write=False)
         return vector
 
     def masks(self, agent: str) -> dict[type, np.ndarray]:
@@ -126,8 +146,12 @@ class TeamObservation:
         ``np.bool_``) holds every action after the ``last`` step, when with ``ragged`` the info
         also holds ``schedule`` and ``sequence``."""
         team = self.team
-        masks = self.all_valid if last else self.masks(agent)
-        info = {"action_mask": masks[mask_dtype].copy(), "finished": team.finished,
+        if last:
+            mask = self.all_valid[mask_dtype]
+        else:  # masks(agent), its cache read here directly (for speed)
+            masks = self._mask_arrays.get(team.mask_bits(agent))
+            mask = (self.masks(agent) if masks is None else masks)[mask_dtype]
+        info = {"action_mask": mask.copy(), "finished": team.finished,
                 "tasks_done": team.done_mask.bit_count(), "makespan": team.clock,
                 "peak_fatigue": team.peak_fatigue, "unwanted": team.unwanted,
                 "conflicts": team.conflicts, "invalid_actions": dict(team.invalid_actions)}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from itertools import compress
 from typing import Any, ClassVar
 
 import numpy as np
@@ -39,6 +40,18 @@ class Decision:
     @property
     def wait(self) -> int:
         return len(self.action_mask) - 1
+
+    @classmethod
+    def quick(cls, action_mask: np.ndarray, durations: tuple[float, ...], done_mask: int,
+              started: tuple[int, ...], robot_busy: bool, clock: float,
+              robot_plan: int | None = None) -> Decision:
+        """The same as ``Decision(...)`` with these fields, built without the frozen
+        dataclass's per-field ``object.__setattr__`` (the team dynamics' hot path, for speed)."""
+        decision = object.__new__(cls)
+        decision.__dict__.update(action_mask=action_mask, durations=durations,
+                                 done_mask=done_mask, started=started, robot_busy=robot_busy,
+                                 clock=clock, robot_plan=robot_plan)
+        return decision
 
 
 @dataclass(frozen=True)
@@ -184,7 +197,7 @@ class HumanModel(ABC):
 def quickest_wanted_task(problem: AssemblyProblem, decision: Decision) -> int:
     """The quickest valid task that breaks no preference rule (else the quickest; else WAIT)."""
     mask = decision.action_mask.tolist()  # a list reads quicker than the array (speed)
-    tasks = [a for a in range(len(mask) - 1) if mask[a]]
+    tasks = list(compress(range(len(mask) - 1), mask))  # the valid tasks, in index order
     if not tasks:
         return decision.wait
     rules = problem.constraints
@@ -198,13 +211,6 @@ def quickest_wanted_task(problem: AssemblyProblem, decision: Decision) -> int:
             started_mask |= 1 << a
         wanted = [a for a in tasks if a not in concerned
                   or not rules.breaks(a, started_mask, last)]
-    pool = wanted or tasks
-    # min(pool, key=lambda a: (durations[a], a)) written out (for speed): pool is in index
-    # order, so keeping the first of equal times is the lower index.
-    durations = decision.durations
-    best = pool[0]
-    best_time = durations[best]
-    for a in pool[1:]:
-        if durations[a] < best_time:
-            best, best_time = a, durations[a]
-    return best
+    # The quickest, the lower index among equal times: pool is in index order and min()
+    # keeps the first of equal keys.
+    return min(wanted or tasks, key=decision.durations.__getitem__)

@@ -67,6 +67,10 @@ class Work(NamedTuple):
     end: float
 
 
+#: ``Work(...)`` without the named tuple's keyword handling (for speed).
+_new_work = tuple.__new__
+
+
 class TeamAssembly:
     """One team assembly after another; see the module docstring for the rules.
 
@@ -169,7 +173,9 @@ class TeamAssembly:
         if self._masks_done != self.done_mask:
             self._forget_masks()
         tasks = self._task_mask_now(agent)
-        bits = self._mask_bits[agent] = tasks | self._wait_valid(agent, tasks) << self.wait
+        # _wait_valid written out (for speed): a busy agent implies something runs
+        bits = tasks | (bool(self.running) or not tasks) << self.wait
+        self._mask_bits[agent] = bits
         return bits
 
     def task_mask(self, agent: str) -> int:
@@ -252,7 +258,7 @@ class TeamAssembly:
         bits = self.mask_bits(HUMAN)
         n = self.n_tasks
         times = [math.inf] * n
-        duration, tasks = self.human.duration, bits & ~(1 << n)
+        duration, tasks = self.human.duration, bits & self._all_tasks
         # nominal_time's cache read here directly (for speed)
         nominal, done, setup = self._nominal, self.done_mask, self.setups[HUMAN]
         while tasks:  # the valid tasks' times (expected_time), in task order
@@ -261,10 +267,8 @@ class TeamAssembly:
             t = nominal.get((HUMAN, a, done, setup))
             times[a] = duration(a, self.nominal_time(HUMAN, a) if t is None else t)
             tasks ^= low
-        return Decision(action_mask=self._mask_array(bits), durations=tuple(times),
-                        done_mask=self.done_mask, started=self.started,
-                        robot_busy=ROBOT in self.running, clock=self.clock,
-                        robot_plan=robot_plan)
+        return Decision.quick(self._mask_array(bits), tuple(times), done, self.started,
+                              ROBOT in self.running, self.clock, robot_plan)
 
     def simulated_human_action(self, robot_plan: int | None = None) -> int:
         """The simulated human's action now: WAIT while it is busy (its only valid action; the
@@ -350,7 +354,7 @@ class TeamAssembly:
             # WAIT while nothing runs, and some task is always startable by someone.
             raise RuntimeError("no task is in progress and none was started")
         self._advance()
-        if self.done_mask != self.problem.full_mask:
+        if self.done_mask != self._all_tasks:  # problem.full_mask
             return 0.0, False
         self.finished = True
         self._forget_masks()
@@ -379,12 +383,14 @@ class TeamAssembly:
             t = self.human.duration(action, t)
         if self._stochastic:
             t = draw_task_time(self.rng, t, self._std_fraction)
-        work = Work(agent, action, self.clock, self.clock + t)
+        clock = self.clock
+        work = _new_work(Work, (agent, action, clock, clock + t))
         self.running[agent] = work
         self.works.append(work)
         self.tools[agent] = self._tools[action]
         self.setups[agent] = self._setup_of[action]
-        self._forget_masks()
+        self._mask_bits = {}  # _forget_masks() written out (for speed)
+        self._masks_done = self.done_mask
 
     def _advance(self) -> None:
         # The two agents written out rather than loops over ``running`` (for speed).
@@ -412,7 +418,8 @@ class TeamAssembly:
         if robot_work is not None and robot_work.end <= end:
             del running[ROBOT]
             self.done_mask |= 1 << robot_work.action
-        self._forget_masks()
+        self._mask_bits = {}  # _forget_masks() written out (for speed)
+        self._masks_done = self.done_mask
 
     def _idle(self, dt: float) -> None:
         """The whole team stands still for ``dt`` while the human rests."""
