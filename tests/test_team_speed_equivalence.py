@@ -313,8 +313,10 @@ def test_cached_masks_match_the_state(case):
     rng = np.random.default_rng(3)
 
     def fresh(t: TeamAssembly, agent: str) -> int:
-        bits = t._task_mask_now(agent)
-        return bits | t._wait_valid(agent, bits) << t.wait
+        """The mask computed anew from ``t``'s state (a copy, its per-state cache emptied)."""
+        t = copy.copy(t)
+        t._forget_masks()
+        return t.mask_bits(agent)
 
     for episode in range(10):
         team.reset(np.random.default_rng(episode))

@@ -3,18 +3,16 @@ the team environments, which pack them themselves.
 
 The formats are those of :mod:`hrc_asp.wrappers` (its table :data:`~hrc_asp.wrappers.FORMATS`,
 its :class:`~hrc_asp.wrappers.OneHot` and :class:`~hrc_asp.wrappers.MaskKeys`): the
-single-agent environment gets them as wrappers; :func:`observation_space_for` and
-:class:`ObservationPacker` give the same spaces and observations to an environment that builds
-them inside. In every format the mask is also in ``info["action_mask"]``: bool in the
-Gymnasium environments (sb3-contrib's convention, and NumPy boolean indexing), int8 in the
-PettingZoo one (its convention, and Gymnasium's ``sample(mask=...)``).
+single-agent environment gets them as wrappers; :func:`observation_space_for` gives the same
+spaces to an environment that builds them inside (the team environments' observations are
+packed by :meth:`~hrc_asp.envs.team_observation.TeamObservation.output`). In every format the
+mask is also in ``info["action_mask"]``: bool in the Gymnasium environments (sb3-contrib's
+convention, and NumPy boolean indexing), int8 in the PettingZoo one (its convention, and
+Gymnasium's ``sample(mask=...)``).
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
@@ -56,39 +54,10 @@ def observation_space_for(observation_format: str, vector: spaces.Space, n_actio
     return space
 
 
-class ObservationPacker:
-    """Turns (vector, bool mask) into the observation of one format; fresh arrays each call.
-
-    :param encode: what turns the environment's vector into the format's (the ``"box"``
-        formats of a ``MultiDiscrete`` vector: :class:`~hrc_asp.wrappers.OneHot`); None
-        keeps it.
-    """
-
-    __slots__ = ("_encode", "_keys")
-
-    def __init__(self, observation_format: str, encode: OneHot | None = None) -> None:
-        self._keys = FORMATS[observation_format].keys
-        self._encode = encode
-
-    @property
-    def is_flat(self) -> bool:
-        """Whether the observation is the environment's vector itself."""
-        return self._keys is None and self._encode is None
-
-    def __call__(self, vector: np.ndarray, mask: np.ndarray) -> Any:
-        """The observation (``vector`` is the caller's fresh array, ``mask`` is copied)."""
-        if self._encode is not None:
-            vector = self._encode(vector)
-        if self._keys is None:
-            return vector
-        return self._keys.pack(vector, mask)
-
-
 __all__ = [
     "BOX_FORMATS",
     "OBSERVATION_FORMATS",
     "EpisodeNotStartedError",
-    "ObservationPacker",
     "OneHot",
     "not_started",
     "observation_space_for",

@@ -185,6 +185,7 @@ class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming
         self.observation_spaces = {agent: self._space for agent in self.possible_agents}
         self.action_spaces = {agent: self._action_space for agent in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (2 * self._view.size,), dtype=np.float32)
+        self._penalize = self.invalid_action == "penalize"
 
     def observation_space(self, agent: str) -> spaces.Space:
         """The same space object for both agents (SuperSuit's vector envs need them equal)."""
@@ -205,15 +206,8 @@ class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming
         return (view.all_valid if self._last else view.masks(agent))[np.bool_].copy()
 
     def _outputs(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """Both agents' observations and infos now."""
-        observations, infos = {}, {}
-        pack = None if self._pack.is_flat else self._pack
-        view, last, ragged = self._view, self._last, self.ragged_info
-        for agent in self.possible_agents:
-            vector, info = view.output(agent, np.int8, last, ragged)
-            observations[agent] = vector if pack is None else pack(vector, info["action_mask"])
-            infos[agent] = info
-        return observations, infos
+        """Both agents' observations and infos now (in the order of ``possible_agents``)."""
+        return self._view.outputs(np.int8, self._last, self.ragged_info, self._keys)
 
     # ------------------------------------------------------------------ PettingZoo API
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -236,7 +230,8 @@ class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming
         if not (self.agents and type(robot) is int and type(human) is int
                 and 0 <= robot <= n and 0 <= human <= n):
             actions = self._checked(actions)
-        reward, finished = self.team.step(actions, penalize=self.invalid_action == "penalize")
+        team = self.team
+        reward, finished = team.step(actions, penalize=self._penalize)
         self._steps += 1
         truncated = not finished and self._steps >= self.max_cycles
         if finished or truncated:
@@ -248,7 +243,7 @@ class parallel_env(TeamEnvBase, ParallelEnv):  # lower case: PettingZoo's naming
         observations, infos = self._outputs()
         # Literal dicts in the order of possible_agents (AGENTS), quicker than loops (speed).
         rewards = {ROBOT: reward, HUMAN: reward}
-        for agent in self.team.invalid_agents:
+        for agent in team.invalid_agents:
             rewards[agent] += self.invalid_penalty
         terminations = {ROBOT: finished, HUMAN: finished}
         truncations = {ROBOT: truncated, HUMAN: truncated}

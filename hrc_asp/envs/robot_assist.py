@@ -107,10 +107,10 @@ class RobotAssistEnv(OwnStepLimit, TeamEnvBase, gym.Env):
     def _output(self):
         """The robot's observation now, and its info with the bool mask (only the robot's
         outputs are built: the human's are never seen here)."""
-        vector, info = self._view.output(ROBOT, np.bool_, self._last, self.ragged_info)
-        mask = info["action_mask"]
-        self._mask = mask.copy()
-        return self._pack(vector, mask), info
+        observation, info = self._view.output(ROBOT, np.bool_, self._last, self.ragged_info,
+                                              self._keys)
+        self._mask = info["action_mask"].copy()
+        return observation, info
 
     def _team_step(self, robot_action: int) -> tuple[float, bool, bool]:
         """One team step, the human played by its model; the robot's reward (with its
@@ -166,8 +166,10 @@ class RobotAssistEnv(OwnStepLimit, TeamEnvBase, gym.Env):
                 raise not_started("step()")
             raise InvalidActionError("the episode has ended; call reset() before step()")
         team = self.team
-        action = action_in_range(action, team.wait + 1, ROBOT)  # checked before the human moves
-        if not self._penalize and not team.is_valid(ROBOT, action):
+        # Checked before the human moves (a Python int in range skips the call, for speed).
+        if type(action) is not int or not 0 <= action <= team.wait:
+            action = action_in_range(action, team.wait + 1, ROBOT)
+        if not self._penalize and not team.mask_bits(ROBOT) >> action & 1:  # is_valid
             raise InvalidActionError(team.why_invalid(ROBOT, action))
         reward, terminated, truncated = self._play_through(*self._team_step(action))
         observation, info = self._output()

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from hrc_asp.envs.formats import ObservationPacker, observation_space_for
+from hrc_asp.envs.formats import observation_space_for
 from hrc_asp.envs.options import (
     TEAM_INVALID_ACTIONS,
     check_invalid_action,
@@ -29,7 +29,7 @@ from hrc_asp.humans import HumanModel
 from hrc_asp.mdp.reward import RewardNormalizer
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.wrappers import check_observation_format
+from hrc_asp.wrappers import FORMATS, check_observation_format
 
 
 class TeamEnvBase:
@@ -67,7 +67,8 @@ class TeamEnvBase:
         self._view = TeamObservation(self.team)
         n_actions = self.problem.n_tasks + 1
         self._space = observation_space_for(self.observation_format, self._view.space, n_actions)
-        self._pack = ObservationPacker(self.observation_format)
+        #: Where a Dict observation holds the vector and the mask (None: the vector alone).
+        self._keys = FORMATS[self.observation_format].keys
         self._action_space = spaces.Discrete(n_actions)
         self._rng = np.random.default_rng()  # the team's; seeded by reset(seed=...)
         self._steps = 0  # team steps of this episode

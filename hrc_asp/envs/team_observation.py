@@ -20,6 +20,7 @@ from hrc_asp.envs.gantt import gantt_rgb, gantt_text
 from hrc_asp.mdp.agents import HUMAN, ROBOT
 from hrc_asp.mdp.cache import remember
 from hrc_asp.mdp.team import TeamAssembly, Work
+from hrc_asp.wrappers import MaskKeys
 
 
 class TeamObservation:
@@ -49,13 +50,14 @@ class TeamObservation:
         # Bit sets -> read-only arrays (copied out): a zero vector holding the done tasks'
         # digits, and the masks (task bits, WAIT bit at N). Bounded by remember().
         self._done_digits: dict[int, np.ndarray] = {}
-        # (done set, agent, other's task, tools, setups, last started) -> the vector's parts
-        # that change only with a start or a completion (read-only, copied out).
-        self._bases: dict[tuple, np.ndarray] = {}
+        # (done set, each agent's task, tools and setup, last started) -> both agents' vectors'
+        # parts that change only with a start or a completion (read-only, copied out).
+        self._bases: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._mask_arrays: dict[int, dict[type, np.ndarray]] = {}
         # Offsets in the vector: other's task, own tool, other's tool, other's remaining time.
         start = 2 * n + 2 * tools + 2  # each attribute beside the tool: own, then other's
         self._offsets = (n, 2 * n, 2 * n + tools + 1, start + 2 * sum(others))
+        self._remaining = self._offsets[3]
         #: Per setup index: the vector's positions of its values beside the tool, own and
         #: other's (empty without such attributes).
         self._setup_places: list[tuple[tuple[int, int], ...]] = []
@@ -71,20 +73,31 @@ class TeamObservation:
 
     def vector(self, agent: str) -> np.ndarray:
         """The agent's observation vector now (a fresh array)."""
+        return self._fill(self._discrete_pair()[agent == HUMAN], agent)
+
+    def _discrete_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's and the human's vectors' parts that change only with a start or a
+        completion, once per such state (read-only)."""
         team = self.team
-        other = HUMAN if agent == ROBOT else ROBOT
-        work = team.running.get(other)
-        works = team.works
-        # The parts that change only with a start or a completion, once per such state.
-        key = (team.done_mask, agent, -1 if work is None else work.action, team.tools[agent],
-               team.tools[other], team.setups[agent], team.setups[other],
-               works[-1].action if works else -1)
-        base = self._bases.get(key)
-        if base is None:
-            base = remember(self._bases, key, self._discrete(agent, other, work))
+        running, tools, setups, works = team.running, team.tools, team.setups, team.works
+        robot, human = running.get(ROBOT), running.get(HUMAN)
+        key = (team.done_mask, -1 if robot is None else robot.action,
+               -1 if human is None else human.action, tools[ROBOT], tools[HUMAN],
+               setups[ROBOT], setups[HUMAN], works[-1].action if works else -1)
+        pair = self._bases.get(key)
+        if pair is None:
+            pair = remember(self._bases, key, (self._discrete(ROBOT, HUMAN, human),
+                                               self._discrete(HUMAN, ROBOT, robot)))
+        return pair
+
+    def _fill(self, base: np.ndarray, agent: str) -> np.ndarray:
+        """A fresh copy of ``base`` (:meth:`_discrete_pair`'s) with the agent's continuous
+        parts now: the other's remaining time, the human's fatigue and the clock."""
+        team = self.team
         vector = base.copy()
         # The clips below are min(1.0, x) and min(1.0, max(0.0, x)) written out (for speed).
-        k, clock, scale = self._offsets[3], team.clock, self._time_scale
+        k, clock, scale = self._remaining, team.clock, self._time_scale
+        work = team.running.get(HUMAN if agent == ROBOT else ROBOT)
         if work is not None:
             remaining = (work.end - clock) / scale
             vector[k] = remaining if remaining < 1.0 else 1.0
@@ -141,24 +154,41 @@ class TeamObservation:
         return masks
 
     def output(self, agent: str, mask_dtype: type, last: bool, ragged: bool = False,
-               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """One agent's vector and info now, fresh objects: the info's mask (``np.int8`` or
+               keys: MaskKeys | None = None, base: np.ndarray | None = None,
+               ) -> tuple[Any, dict[str, Any]]:
+        """One agent's observation and info now, fresh objects: the info's mask (``np.int8`` or
         ``np.bool_``) holds every action after the ``last`` step, when with ``ragged`` the info
-        also holds ``schedule`` and ``sequence``."""
+        also holds ``schedule`` and ``sequence``. The observation is the vector, or with
+        ``keys`` the Dict of the vector and the mask (``MaskKeys.pack``, written out here for
+        speed). ``base``: the agent's part of :meth:`_discrete_pair` when the caller has it."""
         team = self.team
         if last:
-            mask = self.all_valid[mask_dtype]
+            masks = self.all_valid
         else:  # masks(agent), its cache read here directly (for speed)
             masks = self._mask_arrays.get(team.mask_bits(agent))
-            mask = (self.masks(agent) if masks is None else masks)[mask_dtype]
-        info = {"action_mask": mask.copy(), "finished": team.finished,
+            if masks is None:
+                masks = self.masks(agent)
+        info = {"action_mask": masks[mask_dtype].copy(), "finished": team.finished,
                 "tasks_done": team.done_mask.bit_count(), "makespan": team.clock,
                 "peak_fatigue": team.peak_fatigue, "unwanted": team.unwanted,
                 "conflicts": team.conflicts, "invalid_actions": dict(team.invalid_actions)}
         if last and ragged:
             info["schedule"] = team.schedule()
             info["sequence"] = team.problem.ids_of(team.started)
-        return self.vector(agent), info
+        if base is None:
+            base = self._discrete_pair()[agent == HUMAN]
+        vector = self._fill(base, agent)
+        if keys is None:
+            return vector, info
+        return {keys.observation: vector, keys.mask: masks[keys.dtype].copy()}, info
+
+    def outputs(self, mask_dtype: type, last: bool, ragged: bool = False,
+                keys: MaskKeys | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Both agents' :meth:`output` (observations, infos), by agent in ``AGENTS`` order."""
+        robot_base, human_base = self._discrete_pair()
+        robot, robot_info = self.output(ROBOT, mask_dtype, last, ragged, keys, robot_base)
+        human, human_info = self.output(HUMAN, mask_dtype, last, ragged, keys, human_base)
+        return {ROBOT: robot, HUMAN: human}, {ROBOT: robot_info, HUMAN: human_info}
 
 
 def render_team(team: TeamAssembly, render_mode: str | None) -> str | np.ndarray | None:

@@ -111,10 +111,12 @@ class TeamAssembly:
         self._tools = list(problem.tools)
         self._setup_of = list(problem.times.setup_of)
         # Bounded by remember(): done set -> the tasks open then (problem.open_tasks);
-        # (agent, action, done set, setup) -> eq. 18; mask bits -> read-only action mask.
+        # (agent, action, done set, setup) -> eq. 18; mask bits -> read-only action mask;
         self._open: dict[int, int] = {}
         self._nominal: dict[tuple[str, int, int, int], float] = {}
         self._mask_arrays: dict[int, np.ndarray] = {}
+        # (human mask bits, done set, human's setup) -> its valid tasks with their eq. 18 times.
+        self._human_nominals: dict[tuple[int, int, int], tuple[tuple[int, float], ...]] = {}
         self.rng = np.random.default_rng()
         self.reset()
 
@@ -169,14 +171,32 @@ class TeamAssembly:
         self._masks_done = self.done_mask  # a done set assigned from outside renews it too
 
     def _fill_mask(self, agent: str) -> int:
-        """:meth:`mask_bits` computed from the state, kept in the per-state cache."""
+        """:meth:`mask_bits` computed from the state, kept in the per-state cache: the tasks an
+        agent may start (open, not in progress, its own, and under the fatigue constraint
+        within the human's limit; none while it is busy), and WAIT (:meth:`can_wait`).
+
+        Both agents' at once (for speed), but the human's under the fatigue constraint, which
+        is only computed when asked for."""
         if self._masks_done != self.done_mask:
             self._forget_masks()
-        tasks = self._task_mask_now(agent)
-        # _wait_valid written out (for speed): a busy agent implies something runs
-        bits = tasks | (bool(self.running) or not tasks) << self.wait
-        self._mask_bits[agent] = bits
-        return bits
+        running, masks = self.running, self._mask_bits
+        free = 0  # open and not in progress
+        if not self.finished:
+            done = self.done_mask
+            free = self._open.get(done)
+            if free is None:
+                free = remember(self._open, done, self.problem.open_tasks(done))
+            for work in running.values():
+                free &= ~(1 << work.action)
+        # WAIT while a task is in progress (a busy agent's own counts) or with nothing to do.
+        tasks = 0 if ROBOT in running else free & self._capable[ROBOT]
+        masks[ROBOT] = tasks | (bool(running) or not tasks) << self.wait
+        if agent == HUMAN or not self._constrained:
+            tasks = 0 if HUMAN in running else free & self._capable[HUMAN]
+            if self._constrained and tasks:
+                tasks = within_limit(self, tasks)
+            masks[HUMAN] = tasks | (bool(running) or not tasks) << self.wait
+        return masks[agent]
 
     def task_mask(self, agent: str) -> int:
         """Bit ``a``: ``agent`` may start task ``a`` now (0 while it is busy)."""
@@ -185,34 +205,13 @@ class TeamAssembly:
             bits = self._fill_mask(agent)
         return bits & self._all_tasks
 
-    def _task_mask_now(self, agent: str) -> int:
-        """:meth:`task_mask` computed from the state."""
-        running = self.running
-        if agent in running or self.finished:
-            return 0
-        done = self.done_mask
-        open_tasks = self._open.get(done)
-        if open_tasks is None:
-            open_tasks = remember(self._open, done, self.problem.open_tasks(done))
-        busy = 0  # busy_mask
-        for work in running.values():
-            busy |= 1 << work.action
-        tasks = open_tasks & ~busy & self._capable[agent]
-        if agent == HUMAN and self._constrained and tasks:
-            return within_limit(self, tasks)
-        return tasks
-
     def capable(self, agent: str) -> int:
         """Bit ``a``: ``agent`` can do task ``a`` (the robot's ``[robot]`` data)."""
         return self._capable[agent]
 
-    def _wait_valid(self, agent: str, tasks: int) -> bool:
-        """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
-        return agent in self.running or bool(self.running) or not tasks
-
     def can_wait(self, agent: str) -> bool:
         """WAIT is valid for a busy agent, while a task is in progress, or with nothing to do."""
-        return self._wait_valid(agent, self.task_mask(agent))
+        return bool(self.mask_bits(agent) >> self.wait & 1)
 
     def mask_bits(self, agent: str) -> int:
         """:meth:`action_mask` as bits: the tasks of :meth:`task_mask`, WAIT at bit N."""
@@ -258,15 +257,15 @@ class TeamAssembly:
         bits = self.mask_bits(HUMAN)
         n = self.n_tasks
         times = [math.inf] * n
-        duration, tasks = self.human.duration, bits & self._all_tasks
-        # nominal_time's cache read here directly (for speed)
-        nominal, done, setup = self._nominal, self.done_mask, self.setups[HUMAN]
-        while tasks:  # the valid tasks' times (expected_time), in task order
-            low = tasks & -tasks
-            a = low.bit_length() - 1
-            t = nominal.get((HUMAN, a, done, setup))
-            times[a] = duration(a, self.nominal_time(HUMAN, a) if t is None else t)
-            tasks ^= low
+        done = self.done_mask
+        key = (bits, done, self.setups[HUMAN])
+        nominals = self._human_nominals.get(key)
+        if nominals is None:  # the valid tasks and their eq. 18 times, in task order
+            nominals = remember(self._human_nominals, key, tuple(
+                (a, self.nominal_time(HUMAN, a)) for a in range(n) if bits >> a & 1))
+        duration = self.human.duration
+        for a, t in nominals:  # the valid tasks' times (expected_time)
+            times[a] = duration(a, t)
         return Decision.quick(self._mask_array(bits), tuple(times), done, self.started,
                               ROBOT in self.running, self.clock, robot_plan)
 
@@ -386,7 +385,10 @@ class TeamAssembly:
         clock = self.clock
         work = _new_work(Work, (agent, action, clock, clock + t))
         self.running[agent] = work
-        self.works.append(work)
+        works = self.works
+        works.append(work)
+        if len(self._started) == len(works) - 1:  # started kept in step (for speed)
+            self._started += (action,)
         self.tools[agent] = self._tools[action]
         self.setups[agent] = self._setup_of[action]
         self._mask_bits = {}  # _forget_masks() written out (for speed)
