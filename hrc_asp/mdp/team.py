@@ -115,7 +115,9 @@ class TeamAssembly:
         self._open: dict[int, int] = {}
         self._nominal: dict[tuple[str, int, int, int], float] = {}
         self._mask_arrays: dict[int, np.ndarray] = {}
-        # (human mask bits, done set, human's setup) -> its valid tasks with their eq. 18 times.
+        # (human mask bits, done set, human's setup) -> its valid tasks with their eq. 18 times;
+        # (done set, each agent's task, finished) -> both masks but for the fatigue constraint.
+        self._free_masks: dict[tuple[int, int, int, bool], tuple[int, int]] = {}
         self._human_nominals: dict[tuple[int, int, int], tuple[tuple[int, float], ...]] = {}
         self.rng = np.random.default_rng()
         self.reset()
@@ -171,15 +173,32 @@ class TeamAssembly:
         self._masks_done = self.done_mask  # a done set assigned from outside renews it too
 
     def _fill_mask(self, agent: str) -> int:
-        """:meth:`mask_bits` computed from the state, kept in the per-state cache: the tasks an
-        agent may start (open, not in progress, its own, and under the fatigue constraint
-        within the human's limit; none while it is busy), and WAIT (:meth:`can_wait`).
-
-        Both agents' at once (for speed), but the human's under the fatigue constraint, which
-        is only computed when asked for."""
+        """:meth:`mask_bits` computed from the state, kept in the per-state cache (both
+        agents' at once, but the human's under the fatigue constraint: only when asked)."""
         if self._masks_done != self.done_mask:
             self._forget_masks()
         running, masks = self.running, self._mask_bits
+        robot, human = running.get(ROBOT), running.get(HUMAN)
+        key = (self.done_mask, -1 if robot is None else robot.action,
+               -1 if human is None else human.action, self.finished)
+        pair = self._free_masks.get(key)
+        if pair is None:
+            pair = remember(self._free_masks, key, self._masks_without_limit())
+        masks[ROBOT] = pair[0]
+        if not self._constrained:
+            masks[HUMAN] = pair[1]
+        elif agent == HUMAN:
+            tasks = pair[1] & self._all_tasks
+            if tasks:
+                tasks = within_limit(self, tasks)
+            masks[HUMAN] = tasks | (bool(running) or not tasks) << self.wait
+        return masks[agent]
+
+    def _masks_without_limit(self) -> tuple[int, int]:
+        """Both agents' :meth:`mask_bits` but for the fatigue constraint: the tasks an agent
+        may start (open, not in progress, its own; none while it is busy or at the end) and
+        WAIT (:meth:`can_wait`)."""
+        running = self.running
         free = 0  # open and not in progress
         if not self.finished:
             done = self.done_mask
@@ -188,15 +207,12 @@ class TeamAssembly:
                 free = remember(self._open, done, self.problem.open_tasks(done))
             for work in running.values():
                 free &= ~(1 << work.action)
-        # WAIT while a task is in progress (a busy agent's own counts) or with nothing to do.
-        tasks = 0 if ROBOT in running else free & self._capable[ROBOT]
-        masks[ROBOT] = tasks | (bool(running) or not tasks) << self.wait
-        if agent == HUMAN or not self._constrained:
-            tasks = 0 if HUMAN in running else free & self._capable[HUMAN]
-            if self._constrained and tasks:
-                tasks = within_limit(self, tasks)
-            masks[HUMAN] = tasks | (bool(running) or not tasks) << self.wait
-        return masks[agent]
+        bits = []
+        for agent in (ROBOT, HUMAN):
+            tasks = 0 if agent in running else free & self._capable[agent]
+            # WAIT while a task is in progress (a busy agent's own counts) or with nothing to do.
+            bits.append(tasks | (bool(running) or not tasks) << self.wait)
+        return bits[0], bits[1]
 
     def task_mask(self, agent: str) -> int:
         """Bit ``a``: ``agent`` may start task ``a`` now (0 while it is busy)."""
@@ -359,8 +375,8 @@ class TeamAssembly:
         self._forget_masks()
         assembly = FinishedAssembly(
             started=self.started,
-            human_tasks=tuple(w.action for w in self.works if w.agent == HUMAN),
-            robot_tasks=tuple(w.action for w in self.works if w.agent == ROBOT),
+            human_tasks=tuple([w.action for w in self.works if w.agent == HUMAN]),
+            robot_tasks=tuple([w.action for w in self.works if w.agent == ROBOT]),
             makespan=self.clock, peak_fatigue=self.peak_fatigue)
         self.unwanted = bool(self.human.judge(assembly))
         return self.normalizer(self.clock, self.unwanted), True
