@@ -61,7 +61,8 @@ def reference_vector(team: TeamAssembly, agent: str) -> np.ndarray:
 
 def reference_mask(team: TeamAssembly, agent: str, last: bool) -> np.ndarray:
     n = team.problem.n_tasks
-    team._forget_masks()  # from the state itself, not from the per-state cache
+    team._free_masks = {}  # from the state itself, not from the mask caches
+    team._forget_masks()
     return np.array([last or team.is_valid(agent, a) for a in range(n + 1)], dtype=bool)
 
 
@@ -313,8 +314,9 @@ def test_cached_masks_match_the_state(case):
     rng = np.random.default_rng(3)
 
     def fresh(t: TeamAssembly, agent: str) -> int:
-        """The mask computed anew from ``t``'s state (a copy, its per-state cache emptied)."""
+        """The mask computed anew from ``t``'s state (a copy, its mask caches emptied)."""
         t = copy.copy(t)
+        t._free_masks = {}
         t._forget_masks()
         return t.mask_bits(agent)
 

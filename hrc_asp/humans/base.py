@@ -211,6 +211,6 @@ def quickest_wanted_task(problem: AssemblyProblem, decision: Decision) -> int:
             started_mask |= 1 << a
         wanted = [a for a in tasks if a not in concerned
                   or not rules.breaks(a, started_mask, last)]
-    # The quickest, the lower index among equal times: pool is in index order and min()
-    # keeps the first of equal keys.
+    # The quickest, the lower index among equal times: the tasks are in index order and
+    # min() keeps the first of equal keys.
     return min(wanted or tasks, key=decision.durations.__getitem__)

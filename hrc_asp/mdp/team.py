@@ -112,11 +112,12 @@ class TeamAssembly:
         self._setup_of = list(problem.times.setup_of)
         # Bounded by remember(): done set -> the tasks open then (problem.open_tasks);
         # (agent, action, done set, setup) -> eq. 18; mask bits -> read-only action mask;
+        # (done set, each agent's task or -1, finished) -> both agents' mask bits but for the
+        # fatigue constraint; (human mask bits, done set, human's setup) -> the human's valid
+        # tasks with their eq. 18 times. Shared by copies of the team (functions of their keys).
         self._open: dict[int, int] = {}
         self._nominal: dict[tuple[str, int, int, int], float] = {}
         self._mask_arrays: dict[int, np.ndarray] = {}
-        # (human mask bits, done set, human's setup) -> its valid tasks with their eq. 18 times;
-        # (done set, each agent's task, finished) -> both masks but for the fatigue constraint.
         self._free_masks: dict[tuple[int, int, int, bool], tuple[int, int]] = {}
         self._human_nominals: dict[tuple[int, int, int], tuple[tuple[int, float], ...]] = {}
         self.rng = np.random.default_rng()

@@ -12,7 +12,7 @@ inside the timed region, interleaved repeats, medians):
 * ``CartPole-v1``: the reference.
 
 A ratio of 0.2 means a fifth of CartPole-v1's steps per second. The goals (the ``goal``
-column): ``RobotAssist-v0`` at least 0.3 and the Parallel environment at least 0.5 of
+column): ``RobotAssist-v0`` at least 0.5 and the Parallel environment at least 1.0 of
 CartPole-v1's steps per second in the same run; ``TeamAssembly`` has none (it is what both
 pay underneath). Compare the paired ratios, not the steps per second: the machine's load
 moves both.
@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     cases = [
         Case("CartPole-v1 (reference)", bench_cartpole, None, []),
         Case("TeamAssembly (core)", bench_team, None, []),
-        Case("hrc_assembly_v0 Parallel", bench_parallel, 0.5, []),
-        Case("RobotAssist-v0", bench_robot_assist, 0.3, []),
+        Case("hrc_assembly_v0 Parallel", bench_parallel, 1.0, []),
+        Case("RobotAssist-v0", bench_robot_assist, 0.5, []),
     ]
     print(f"airplane, fatigued human; {args.steps} steps per measurement, {args.repeats} "
           "interleaved repeats, median reported; resets included")
