@@ -61,7 +61,8 @@ def reference_vector(team: TeamAssembly, agent: str) -> np.ndarray:
 
 def reference_mask(team: TeamAssembly, agent: str, last: bool) -> np.ndarray:
     n = team.problem.n_tasks
-    team._forget_masks()  # from the state itself, not from the per-state cache
+    team._free_masks = {}  # from the state itself, not from the mask caches
+    team._forget_masks()
     return np.array([last or team.is_valid(agent, a) for a in range(n + 1)], dtype=bool)
 
 
@@ -313,8 +314,11 @@ def test_cached_masks_match_the_state(case):
     rng = np.random.default_rng(3)
 
     def fresh(t: TeamAssembly, agent: str) -> int:
-        bits = t._task_mask_now(agent)
-        return bits | t._wait_valid(agent, bits) << t.wait
+        """The mask computed anew from ``t``'s state (a copy, its mask caches emptied)."""
+        t = copy.copy(t)
+        t._free_masks = {}
+        t._forget_masks()
+        return t.mask_bits(agent)
 
     for episode in range(10):
         team.reset(np.random.default_rng(episode))

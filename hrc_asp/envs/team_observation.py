@@ -19,7 +19,8 @@ from gymnasium import spaces
 from hrc_asp.envs.gantt import gantt_rgb, gantt_text
 from hrc_asp.mdp.agents import HUMAN, ROBOT
 from hrc_asp.mdp.cache import remember
-from hrc_asp.mdp.team import TeamAssembly
+from hrc_asp.mdp.team import TeamAssembly, Work
+from hrc_asp.wrappers import MaskKeys
 
 
 class TeamObservation:
@@ -49,10 +50,14 @@ class TeamObservation:
         # Bit sets -> read-only arrays (copied out): a zero vector holding the done tasks'
         # digits, and the masks (task bits, WAIT bit at N). Bounded by remember().
         self._done_digits: dict[int, np.ndarray] = {}
+        # (done set, each agent's task, tools and setup, last started) -> both agents' vectors'
+        # parts that change only with a start or a completion (read-only, copied out).
+        self._bases: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._mask_arrays: dict[int, dict[type, np.ndarray]] = {}
         # Offsets in the vector: other's task, own tool, other's tool, other's remaining time.
         start = 2 * n + 2 * tools + 2  # each attribute beside the tool: own, then other's
         self._offsets = (n, 2 * n, 2 * n + tools + 1, start + 2 * sum(others))
+        self._remaining = self._offsets[3]
         #: Per setup index: the vector's positions of its values beside the tool, own and
         #: other's (empty without such attributes).
         self._setup_places: list[tuple[tuple[int, int], ...]] = []
@@ -68,26 +73,57 @@ class TeamObservation:
 
     def vector(self, agent: str) -> np.ndarray:
         """The agent's observation vector now (a fresh array)."""
+        return self._fill(self._discrete_pair()[agent == HUMAN], agent)
+
+    def _discrete_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's and the human's vectors' parts that change only with a start or a
+        completion, once per such state (read-only)."""
         team = self.team
-        done = team.done_mask
-        base = self._done_digits.get(done)
-        if base is None:
-            n = self._n
-            base = np.zeros(self.size, dtype=np.float32)
-            base[:n] = [done >> a & 1 for a in range(n)]
-            base.setflags(write=False)
-            remember(self._done_digits, done, base)
+        running, tools, setups, works = team.running, team.tools, team.setups, team.works
+        robot, human = running.get(ROBOT), running.get(HUMAN)
+        key = (team.done_mask, -1 if robot is None else robot.action,
+               -1 if human is None else human.action, tools[ROBOT], tools[HUMAN],
+               setups[ROBOT], setups[HUMAN], works[-1].action if works else -1)
+        pair = self._bases.get(key)
+        if pair is None:
+            pair = remember(self._bases, key, (self._discrete(ROBOT, HUMAN, human),
+                                               self._discrete(HUMAN, ROBOT, robot)))
+        return pair
+
+    def _fill(self, base: np.ndarray, agent: str) -> np.ndarray:
+        """A fresh copy of ``base`` (:meth:`_discrete_pair`'s) with the agent's continuous
+        parts now: the other's remaining time, the human's fatigue and the clock."""
+        team = self.team
         vector = base.copy()
         # The clips below are min(1.0, x) and min(1.0, max(0.0, x)) written out (for speed).
-        other = HUMAN if agent == ROBOT else ROBOT
-        busy, own_tool, other_tool, k = self._offsets
-        clock, scale = team.clock, self._time_scale
-        work = team.running.get(other)
-        tools = team.tools
+        k, clock, scale = self._remaining, team.clock, self._time_scale
+        work = team.running.get(HUMAN if agent == ROBOT else ROBOT)
         if work is not None:
-            vector[busy + work.action] = 1.0
             remaining = (work.end - clock) / scale
             vector[k] = remaining if remaining < 1.0 else 1.0
+        fatigue = team.human.fatigue
+        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
+        time = clock / scale
+        vector[-1] = time if time < 1.0 else 1.0
+        return vector
+
+    def _discrete(self, agent: str, other: str, work: Work | None) -> np.ndarray:
+        """The vector's parts that change only with a start or a completion, read-only: the
+        done tasks, the other's task, both setups, the human's 1 and the last task started."""
+        team = self.team
+        done = team.done_mask
+        digits = self._done_digits.get(done)
+        if digits is None:
+            n = self._n
+            digits = np.zeros(self.size, dtype=np.float32)
+            digits[:n] = [done >> a & 1 for a in range(n)]
+            digits.setflags(write=False)
+            remember(self._done_digits, done, digits)
+        vector = digits.copy()
+        busy, own_tool, other_tool, k = self._offsets
+        if work is not None:
+            vector[busy + work.action] = 1.0
+        tools = team.tools
         vector[own_tool + tools[agent]] = 1.0
         vector[other_tool + tools[other]] = 1.0
         places = self._setup_places
@@ -98,12 +134,9 @@ class TeamObservation:
                 vector[theirs] = 1.0
         if agent == HUMAN:
             vector[k + 1] = 1.0
-        fatigue = team.human.fatigue
-        vector[k + 2] = fatigue if 0.0 < fatigue < 1.0 else min(1.0, max(0.0, fatigue))
         works = team.works
         vector[k + 4 + works[-1].action if works else k + 3] = 1.0
-        time = clock / scale
-        vector[-1] = time if time < 1.0 else 1.0
+        vector.setflags(write=False)
         return vector
 
     def masks(self, agent: str) -> dict[type, np.ndarray]:
@@ -121,12 +154,20 @@ class TeamObservation:
         return masks
 
     def output(self, agent: str, mask_dtype: type, last: bool, ragged: bool = False,
-               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """One agent's vector and info now, fresh objects: the info's mask (``np.int8`` or
+               keys: MaskKeys | None = None, base: np.ndarray | None = None,
+               ) -> tuple[Any, dict[str, Any]]:
+        """One agent's observation and info now, fresh objects: the info's mask (``np.int8`` or
         ``np.bool_``) holds every action after the ``last`` step, when with ``ragged`` the info
-        also holds ``schedule`` and ``sequence``."""
+        also holds ``schedule`` and ``sequence``. The observation is the vector, or with
+        ``keys`` the Dict of the vector and the mask (``MaskKeys.pack``, written out here for
+        speed). ``base``: the agent's part of :meth:`_discrete_pair` when the caller has it."""
         team = self.team
-        masks = self.all_valid if last else self.masks(agent)
+        if last:
+            masks = self.all_valid
+        else:  # masks(agent), its cache read here directly (for speed)
+            masks = self._mask_arrays.get(team.mask_bits(agent))
+            if masks is None:
+                masks = self.masks(agent)
         info = {"action_mask": masks[mask_dtype].copy(), "finished": team.finished,
                 "tasks_done": team.done_mask.bit_count(), "makespan": team.clock,
                 "peak_fatigue": team.peak_fatigue, "unwanted": team.unwanted,
@@ -134,7 +175,20 @@ class TeamObservation:
         if last and ragged:
             info["schedule"] = team.schedule()
             info["sequence"] = team.problem.ids_of(team.started)
-        return self.vector(agent), info
+        if base is None:
+            base = self._discrete_pair()[agent == HUMAN]
+        vector = self._fill(base, agent)
+        if keys is None:
+            return vector, info
+        return {keys.observation: vector, keys.mask: masks[keys.dtype].copy()}, info
+
+    def outputs(self, mask_dtype: type, last: bool, ragged: bool = False,
+                keys: MaskKeys | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Both agents' :meth:`output` (observations, infos), by agent in ``AGENTS`` order."""
+        robot_base, human_base = self._discrete_pair()
+        robot, robot_info = self.output(ROBOT, mask_dtype, last, ragged, keys, robot_base)
+        human, human_info = self.output(HUMAN, mask_dtype, last, ragged, keys, human_base)
+        return {ROBOT: robot, HUMAN: human}, {ROBOT: robot_info, HUMAN: human_info}
 
 
 def render_team(team: TeamAssembly, render_mode: str | None) -> str | np.ndarray | None:

@@ -67,6 +67,10 @@ class Work(NamedTuple):
     end: float
 
 
+#: ``Work(...)`` without the named tuple's keyword handling (for speed).
+_new_work = tuple.__new__
+
+
 class TeamAssembly:
     """One team assembly after another; see the module docstring for the rules.
 
@@ -107,10 +111,15 @@ class TeamAssembly:
         self._tools = list(problem.tools)
         self._setup_of = list(problem.times.setup_of)
         # Bounded by remember(): done set -> the tasks open then (problem.open_tasks);
-        # (agent, action, done set, setup) -> eq. 18; mask bits -> read-only action mask.
+        # (agent, action, done set, setup) -> eq. 18; mask bits -> read-only action mask;
+        # (done set, each agent's task or -1, finished) -> both agents' mask bits but for the
+        # fatigue constraint; (human mask bits, done set, human's setup) -> the human's valid
+        # tasks with their eq. 18 times. Shared by copies of the team (functions of their keys).
         self._open: dict[int, int] = {}
         self._nominal: dict[tuple[str, int, int, int], float] = {}
         self._mask_arrays: dict[int, np.ndarray] = {}
+        self._free_masks: dict[tuple[int, int, int, bool], tuple[int, int]] = {}
+        self._human_nominals: dict[tuple[int, int, int], tuple[tuple[int, float], ...]] = {}
         self.rng = np.random.default_rng()
         self.reset()
 
@@ -165,12 +174,46 @@ class TeamAssembly:
         self._masks_done = self.done_mask  # a done set assigned from outside renews it too
 
     def _fill_mask(self, agent: str) -> int:
-        """:meth:`mask_bits` computed from the state, kept in the per-state cache."""
+        """:meth:`mask_bits` computed from the state, kept in the per-state cache (both
+        agents' at once, but the human's under the fatigue constraint: only when asked)."""
         if self._masks_done != self.done_mask:
             self._forget_masks()
-        tasks = self._task_mask_now(agent)
-        bits = self._mask_bits[agent] = tasks | self._wait_valid(agent, tasks) << self.wait
-        return bits
+        running, masks = self.running, self._mask_bits
+        robot, human = running.get(ROBOT), running.get(HUMAN)
+        key = (self.done_mask, -1 if robot is None else robot.action,
+               -1 if human is None else human.action, self.finished)
+        pair = self._free_masks.get(key)
+        if pair is None:
+            pair = remember(self._free_masks, key, self._masks_without_limit())
+        masks[ROBOT] = pair[0]
+        if not self._constrained:
+            masks[HUMAN] = pair[1]
+        elif agent == HUMAN:
+            tasks = pair[1] & self._all_tasks
+            if tasks:
+                tasks = within_limit(self, tasks)
+            masks[HUMAN] = tasks | (bool(running) or not tasks) << self.wait
+        return masks[agent]
+
+    def _masks_without_limit(self) -> tuple[int, int]:
+        """Both agents' :meth:`mask_bits` but for the fatigue constraint: the tasks an agent
+        may start (open, not in progress, its own; none while it is busy or at the end) and
+        WAIT (:meth:`can_wait`)."""
+        running = self.running
+        free = 0  # open and not in progress
+        if not self.finished:
+            done = self.done_mask
+            free = self._open.get(done)
+            if free is None:
+                free = remember(self._open, done, self.problem.open_tasks(done))
+            for work in running.values():
+                free &= ~(1 << work.action)
+        bits = []
+        for agent in (ROBOT, HUMAN):
+            tasks = 0 if agent in running else free & self._capable[agent]
+            # WAIT while a task is in progress (a busy agent's own counts) or with nothing to do.
+            bits.append(tasks | (bool(running) or not tasks) << self.wait)
+        return bits[0], bits[1]
 
     def task_mask(self, agent: str) -> int:
         """Bit ``a``: ``agent`` may start task ``a`` now (0 while it is busy)."""
@@ -179,34 +222,13 @@ class TeamAssembly:
             bits = self._fill_mask(agent)
         return bits & self._all_tasks
 
-    def _task_mask_now(self, agent: str) -> int:
-        """:meth:`task_mask` computed from the state."""
-        running = self.running
-        if agent in running or self.finished:
-            return 0
-        done = self.done_mask
-        open_tasks = self._open.get(done)
-        if open_tasks is None:
-            open_tasks = remember(self._open, done, self.problem.open_tasks(done))
-        busy = 0  # busy_mask
-        for work in running.values():
-            busy |= 1 << work.action
-        tasks = open_tasks & ~busy & self._capable[agent]
-        if agent == HUMAN and self._constrained and tasks:
-            return within_limit(self, tasks)
-        return tasks
-
     def capable(self, agent: str) -> int:
         """Bit ``a``: ``agent`` can do task ``a`` (the robot's ``[robot]`` data)."""
         return self._capable[agent]
 
-    def _wait_valid(self, agent: str, tasks: int) -> bool:
-        """:meth:`can_wait`, given ``tasks = task_mask(agent)``."""
-        return agent in self.running or bool(self.running) or not tasks
-
     def can_wait(self, agent: str) -> bool:
         """WAIT is valid for a busy agent, while a task is in progress, or with nothing to do."""
-        return self._wait_valid(agent, self.task_mask(agent))
+        return bool(self.mask_bits(agent) >> self.wait & 1)
 
     def mask_bits(self, agent: str) -> int:
         """:meth:`action_mask` as bits: the tasks of :meth:`task_mask`, WAIT at bit N."""
@@ -252,19 +274,17 @@ class TeamAssembly:
         bits = self.mask_bits(HUMAN)
         n = self.n_tasks
         times = [math.inf] * n
-        duration, tasks = self.human.duration, bits & ~(1 << n)
-        # nominal_time's cache read here directly (for speed)
-        nominal, done, setup = self._nominal, self.done_mask, self.setups[HUMAN]
-        while tasks:  # the valid tasks' times (expected_time), in task order
-            low = tasks & -tasks
-            a = low.bit_length() - 1
-            t = nominal.get((HUMAN, a, done, setup))
-            times[a] = duration(a, self.nominal_time(HUMAN, a) if t is None else t)
-            tasks ^= low
-        return Decision(action_mask=self._mask_array(bits), durations=tuple(times),
-                        done_mask=self.done_mask, started=self.started,
-                        robot_busy=ROBOT in self.running, clock=self.clock,
-                        robot_plan=robot_plan)
+        done = self.done_mask
+        key = (bits, done, self.setups[HUMAN])
+        nominals = self._human_nominals.get(key)
+        if nominals is None:  # the valid tasks and their eq. 18 times, in task order
+            nominals = remember(self._human_nominals, key, tuple(
+                (a, self.nominal_time(HUMAN, a)) for a in range(n) if bits >> a & 1))
+        duration = self.human.duration
+        for a, t in nominals:  # the valid tasks' times (expected_time)
+            times[a] = duration(a, t)
+        return Decision.quick(self._mask_array(bits), tuple(times), done, self.started,
+                              ROBOT in self.running, self.clock, robot_plan)
 
     def simulated_human_action(self, robot_plan: int | None = None) -> int:
         """The simulated human's action now: WAIT while it is busy (its only valid action; the
@@ -350,14 +370,14 @@ class TeamAssembly:
             # WAIT while nothing runs, and some task is always startable by someone.
             raise RuntimeError("no task is in progress and none was started")
         self._advance()
-        if self.done_mask != self.problem.full_mask:
+        if self.done_mask != self._all_tasks:  # problem.full_mask
             return 0.0, False
         self.finished = True
         self._forget_masks()
         assembly = FinishedAssembly(
             started=self.started,
-            human_tasks=tuple(w.action for w in self.works if w.agent == HUMAN),
-            robot_tasks=tuple(w.action for w in self.works if w.agent == ROBOT),
+            human_tasks=tuple([w.action for w in self.works if w.agent == HUMAN]),
+            robot_tasks=tuple([w.action for w in self.works if w.agent == ROBOT]),
             makespan=self.clock, peak_fatigue=self.peak_fatigue)
         self.unwanted = bool(self.human.judge(assembly))
         return self.normalizer(self.clock, self.unwanted), True
@@ -379,12 +399,17 @@ class TeamAssembly:
             t = self.human.duration(action, t)
         if self._stochastic:
             t = draw_task_time(self.rng, t, self._std_fraction)
-        work = Work(agent, action, self.clock, self.clock + t)
+        clock = self.clock
+        work = _new_work(Work, (agent, action, clock, clock + t))
         self.running[agent] = work
-        self.works.append(work)
+        works = self.works
+        works.append(work)
+        if len(self._started) == len(works) - 1:  # started kept in step (for speed)
+            self._started += (action,)
         self.tools[agent] = self._tools[action]
         self.setups[agent] = self._setup_of[action]
-        self._forget_masks()
+        self._mask_bits = {}  # _forget_masks() written out (for speed)
+        self._masks_done = self.done_mask
 
     def _advance(self) -> None:
         # The two agents written out rather than loops over ``running`` (for speed).
@@ -412,7 +437,8 @@ class TeamAssembly:
         if robot_work is not None and robot_work.end <= end:
             del running[ROBOT]
             self.done_mask |= 1 << robot_work.action
-        self._forget_masks()
+        self._mask_bits = {}  # _forget_masks() written out (for speed)
+        self._masks_done = self.done_mask
 
     def _idle(self, dt: float) -> None:
         """The whole team stands still for ``dt`` while the human rests."""
