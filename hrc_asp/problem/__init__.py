@@ -8,6 +8,8 @@ Nothing here knows of MDPs, environments or learners; every layer above builds o
 from hrc_asp.errors import ProblemError, ProblemWarning
 from hrc_asp.problem.analysis import has_wanted_sequence
 from hrc_asp.problem.generator import generate
+from hrc_asp.problem.hrc_data import derive_hrc
+from hrc_asp.problem.hrc_overlay import read_overlay
 from hrc_asp.problem.io import (
     builtin_problems,
     load_problem,
@@ -42,6 +44,7 @@ __all__ = [
     "RobotSpec",
     "Task",
     "builtin_problems",
+    "derive_hrc",
     "generate",
     "has_wanted_sequence",
     "load_entry",
@@ -50,5 +53,6 @@ __all__ = [
     "problem_from_dict",
     "problem_to_dict",
     "problem_to_toml",
+    "read_overlay",
     "validate_file",
 ]

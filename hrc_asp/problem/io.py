@@ -63,6 +63,18 @@ def register_named_problems(resolve: Callable[[str], AssemblyProblem | None]) ->
         _NAMED_PROBLEMS.append(resolve)
 
 
+#: Readers of a document with a top-level ``base`` key (an overlay on another problem, see
+#: :mod:`hrc_asp.problem.hrc_overlay`, which registers the one reader): it takes the document
+#: and its source and gives the problem.
+_OVERLAY_READERS: list[Callable[[dict[str, Any], str], AssemblyProblem]] = []
+
+
+def register_overlay_reader(read: Callable[[dict[str, Any], str], AssemblyProblem]) -> None:
+    """Let :func:`parse_problem` read overlay documents (those with a top-level ``base``)."""
+    if read not in _OVERLAY_READERS:
+        _OVERLAY_READERS.append(read)
+
+
 def builtin_problems() -> list[str]:
     """Names of the problems shipped with the package."""
     folder = resources.files("hrc_asp") / "data"
@@ -161,6 +173,8 @@ def parse_problem(data: bytes | str, source: str = "<string>") -> AssemblyProble
     except ValueError as exc:
         # tomllib lets int()'s digit limit through (a decimal literal over 4300 digits).
         raise ProblemError(f"{source}: {_too_long_integer(text, exc)}") from None
+    if "base" in document and _OVERLAY_READERS:
+        return _OVERLAY_READERS[0](document, source)
     return problem_from_dict(document, source=source)
 
 

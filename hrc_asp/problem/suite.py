@@ -285,8 +285,8 @@ def source_offset(entry: SuiteEntry, problem: AssemblyProblem) -> float:
 def _named_problem(text: str) -> AssemblyProblem | None:
     """For :func:`~hrc_asp.problem.io.load_problem`: an entry's problem when ``text`` is an
     entry's name (or spelled as one, for which an unknown name raises), else None."""
-    if not is_suite_name(text):
-        return None
+    if not is_suite_name(text) or text.endswith("+hrc"):
+        return None  # NAME+hrc: hrc_asp.problem.hrc_data derives its HRC data
     if text not in ENTRIES and Path(text).exists():
         return None  # a file of that name: load_problem reads it
     return load_entry(text)
