@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_hrc_commands(commands, shared_help)
     add_tune_commands(commands, shared_help)
     add_evaluate_command(commands, shared_help)
-    add_import_command(commands)
+    add_import_command(commands, shared_help)
     return parser
 
 

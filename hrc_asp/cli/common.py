@@ -189,7 +189,9 @@ def problem_help() -> str:
     builtins = builtin_problems()
     return (f"a built-in problem ({', '.join(builtins)}), a benchmark suite entry (e.g. "
             f"salbp/tonge70: 'hrc-asp problems' lists them) or a TOML file; a built-in or entry "
-            f"name always means that problem (write ./{builtins[0]} for a file of that name)")
+            f"name always means that problem (write ./{builtins[0]} for a file of that name); "
+            f"NAME+hrc adds derived HRC data (robot capability and times, ergonomic loads) "
+            f"to a problem that has none")
 
 
 # ----------------------------------------------------------------------------- argument types

@@ -28,6 +28,7 @@ from hrc_asp.errors import ConfigurationError, SolverLimitError
 from hrc_asp.humans.registry import file_human
 from hrc_asp.output import terminal_safe, write_atomically
 from hrc_asp.problem.generator import MAX_PREFERENCES, SetupSpec, generate, parse_setup_specs
+from hrc_asp.problem.hrc_data import HRC_SUFFIX, derive_hrc
 from hrc_asp.problem.io import load_problem, problem_to_toml, validate_file
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.problem.product import generate_product
@@ -233,6 +234,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
                  setups=args.setups)
     options = {key: value for key, value in given.items() if value is not None}
     problem = make(args.tasks, args.seed, n_preferences=args.preferences, **options)
+    if args.hrc:
+        problem = derive_hrc(problem, problem.name + HRC_SUFFIX)
     text = problem_to_toml(problem)
     if args.out is None:
         sys.stdout.write(text)
@@ -364,4 +367,8 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                           "out; 'direction' of up to 6 values takes +x -x +y -y +z -z, other "
                           "names the values 1..COUNT); each task's value is drawn with the "
                           "seed, after everything else (default: none)")
+    gen.add_argument("--hrc", action="store_true",
+                     help="add HRC data derived from the problem's name (which tasks the "
+                          "robot can do, its times and tool change time, ergonomic loads, "
+                          "the fatigued human; hrc_asp.problem.hrc_data), as NAME+hrc gives")
     gen.add_argument("--out", type=Path, default=None, help="write here instead of stdout")
