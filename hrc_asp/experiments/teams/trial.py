@@ -12,14 +12,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from hrc_asp.errors import ProblemError
 from hrc_asp.experiments import runner
 from hrc_asp.experiments.runner import TrialOutput, signature_of
 from hrc_asp.humans.fatigue import over_limit
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.policies.team.evaluate import judged_unwanted
 from hrc_asp.problem.io import load_problem, problem_to_dict
+from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import trial_seeds
 from hrc_asp.solver.dp import solve
+from hrc_asp.solver.select import solve_reference
 
 METHODS = ("human alone", "random robot", "greedy robot", "trained robot", "trained pair")
 COLUMNS = ("method", "seed", "episode", "makespan", "unwanted", "peak_fatigue",
@@ -95,8 +98,7 @@ class HRCTrial:
         seed = self.seed
         torch.set_num_threads(1)
         problem = load_problem(self.problem)
-        solution = solve(problem)  # before training: a problem too large fails at once
-        best = solution.best_wanted_sequence or solution.optimal_sequences[0]
+        best = human_alone_sequence(problem)  # before training: one that fails fails at once
         kwargs = {"human_model": self.human_model, "human_options": self.human_options,
                   "rules": self.rules}
         start = time.perf_counter()
@@ -141,6 +143,20 @@ class HRCTrial:
                                          "wall_time_s": time.perf_counter() - start},
                            after={"gantt_episode_0": gantt, "fatigue_episode_0": fatigue,
                                   "fatigue_limit_episode_0": limits})
+
+
+def human_alone_sequence(problem: AssemblyProblem) -> tuple[int, ...]:
+    """The task ids the human alone does: the single-agent best wanted sequence (the exact DP's
+    where it takes the problem, else the bounded search's, within its deterministic work
+    budget, so the same every run); the quickest sequence when every one is unwanted."""
+    reference = solve_reference(problem)
+    if reference.sequence is not None:
+        return tuple(reference.sequence)
+    if reference.method == "dp":
+        return tuple(solve(problem).optimal_sequences[0])
+    raise ProblemError(f"{problem.source}: the bounded search found no wanted sequence for "
+                       f"the human alone ({reference.status}) and the DP does not take "
+                       f"the problem")
 
 
 def episode_row(method: str, seed: int, episode: int, summary: dict[str, Any]) -> dict[str, Any]:
