@@ -47,17 +47,6 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def add_import_command(commands: Any, problem_help: str) -> None:
     """Add ``import`` and ``export`` to the ``hrc-asp`` parser (``commands``: what
     ``add_subparsers`` returned; ``problem_help``: the help text of a problem argument)."""
-    export = add_command(
-        commands, "export", _cmd_export, help="any problem as a full problem file",
-        description="Write the full problem file of any problem a command takes: a built-in, a "
-                    "suite entry with what was derived for it, NAME+hrc with its derived HRC "
-                    "data (robot capability and times, ergonomic loads), an overlay. A lab "
-                    "can start from the file and replace derived numbers by measured ones.")
-    export.add_argument("problem", help=problem_help)
-    export.add_argument("-o", "--out", type=Path, required=True, metavar="OUT.toml",
-                        help="the problem file to write")
-    export.add_argument("--force", action="store_true", help="replace OUT if it exists")
-
     parser = add_command(
         commands, "import", _cmd_import, help="a SALBP or TSPLIB SOP file as a problem file",
         description="Write the problem file of a published benchmark file: a SALBP precedence "
@@ -72,3 +61,13 @@ def add_import_command(commands: Any, problem_help: str) -> None:
     parser.add_argument("--format", choices=sorted(set(FORMATS.values())), default=None,
                         help="the file's format (default: from its extension)")
     parser.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    export = add_command(
+        commands, "export", _cmd_export, help="any problem as a full problem file",
+        description="Write the full problem file of any problem a command takes: a built-in, a "
+                    "suite entry with what was derived for it, NAME+hrc with its derived HRC "
+                    "data (robot capability and times, ergonomic loads), an overlay. A lab "
+                    "can start from the file and replace derived numbers by measured ones.")
+    export.add_argument("problem", help=problem_help)
+    export.add_argument("-o", "--out", type=Path, required=True, metavar="OUT.toml",
+                        help="the problem file to write")
+    export.add_argument("--force", action="store_true", help="replace OUT if it exists")

@@ -61,8 +61,9 @@ def _check_keys(table: Any, spec: dict[str, bool], source: str, where: str) -> d
 
 
 def _number(value: Any, source: str, where: str, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or value != value:
-        raise _fail(source, where, f"must be a number, got {show_value(value)}")
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != value \
+            or abs(value) > 1e15:
+        raise _fail(source, where, f"must be a finite number, got {show_value(value)}")
     if positive and not value > 0:
         raise _fail(source, where, f"must be > 0, got {value:g}")
     if not positive and value < 0:
