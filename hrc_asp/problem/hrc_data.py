@@ -57,6 +57,7 @@ derivation did not make. To change some numbers of a derived product, export it
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 from pathlib import Path
 
@@ -108,9 +109,9 @@ def time_quantiles(times: list[float]) -> list[float]:
     if n == 1 or min(times) == max(times):
         return [0.5] * n
     ordered = sorted(times)
-    first = {t: ordered.index(t) for t in set(times)}
-    count = {t: ordered.count(t) for t in set(times)}
-    return [(first[t] + (count[t] - 1) / 2) / (n - 1) for t in times]
+    rank = {t: (bisect.bisect_left(ordered, t) + bisect.bisect_right(ordered, t) - 1) / 2
+            for t in set(times)}
+    return [rank[t] / (n - 1) for t in times]
 
 
 def _groups(problem: AssemblyProblem, rng: np.random.Generator) -> list[int]:
