@@ -156,13 +156,14 @@ def _team_json(result: TeamSolution, problem: AssemblyProblem) -> dict[str, obje
 
 
 def _cmd_solve_team(args: argparse.Namespace) -> int:
-    if args.method != "auto" or args.workers != DEFAULT_WORKERS:
-        raise ConfigurationError("--method and --workers do not apply to --team (its search is "
-                                 "an exact branch-and-bound on one core)")
+    if args.method == "dp" or args.workers != DEFAULT_WORKERS:
+        raise ConfigurationError("--method dp and --workers do not apply to --team (its search "
+                                 "is auto or cp-sat)")
     problem = load_problem(args.problem)
     time_limit = TEAM_TIME_LIMIT if args.time_limit is None else args.time_limit
     result = solve_team(problem, args.human_model, dict(args.human_option or []),
-                        rules=team_rules(args), time_limit=time_limit, seed=args.seed)
+                        rules=team_rules(args), time_limit=time_limit, seed=args.seed,
+                        method="cpsat" if args.method == "cp-sat" else "auto")
     if args.json:
         print(json.dumps(_team_json(result, problem)))
         return 0 if result.makespan is not None else 1
@@ -320,7 +321,9 @@ def add_problem_commands(commands: Any, problem_help: str) -> None:
                            "--team, the human model's (default: 0)")
     solve_cmd.add_argument("--team", action="store_true",
                            help="the best robot-and-human schedule under the team dynamics "
-                                "(deterministic times; branch-and-bound within --time-limit). "
+                                "(deterministic times; within --time-limit: the exact branch-"
+                                "and-bound, beyond 12 tasks with CP-SAT's bound and replayed "
+                                "schedules, --method cp-sat: those alone). "
                                 "The JSON answer holds makespan, schedule (each agent's [task "
                                 "id, start, end]), optimal, lower_bound, unwanted, "
                                 "peak_fatigue, nodes, wall_time_s, human_model, actions (the "

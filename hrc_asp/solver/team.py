@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.registry import make_human
 from hrc_asp.mdp.rules import TeamRules
@@ -69,6 +70,8 @@ from hrc_asp.problem.graph import topological_order
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.solver.limits import check_task_count
+from hrc_asp.solver.team_cpsat import schedule_team
+from hrc_asp.solver.team_replay import Replay
 
 
 @dataclass(frozen=True)
@@ -221,10 +224,21 @@ def _joint_actions(team: TeamAssembly) -> list[tuple[int, int]]:
     return pairs
 
 
+#: The methods of :func:`solve_team`.
+TEAM_METHODS = ("auto", "bnb", "cpsat")
+#: ``method="auto"``: up to this many tasks the exact search alone, as ``"bnb"``.
+EXACT_TASKS = 12
+#: ``method="auto"`` beyond :data:`EXACT_TASKS`: the seconds of the exact search first (or
+#: this share of the limit, if more); where it does not prove its answer in them, CP-SAT and
+#: replays take the rest.
+EXACT_FIRST_S = 2.0
+EXACT_FIRST_SHARE = 0.05
+
+
 def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanModel] | None = None,
                human_options: dict[str, Any] | None = None, *, rules: TeamRules | None = None,
-               time_limit: float = 60.0, seed: int = 0) -> TeamSolution:
-    """The minimum makespan of a wanted team assembly, by branch-and-bound over joint actions.
+               time_limit: float = 60.0, seed: int = 0, method: str = "auto") -> TeamSolution:
+    """The minimum makespan of a wanted team assembly, and a proven lower bound.
 
     :param problem: a problem or a problem name/path, with its ``[robot]`` data.
     :param human_model: the human model (default: the problem's ``[human] model``).
@@ -235,15 +249,61 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
         ``optimal=False`` and the proven ``lower_bound``.
     :param seed: seeds the generator the human model is reset with (a randomized human draws
         its parameters from it; times are deterministic).
+    :param method: ``"bnb"``: the exact branch-and-bound over joint actions of the module
+        docstring; ``"cpsat"``: the CP-SAT relaxation's bound with its schedules replayed in
+        the dynamics and improved by a local search (:mod:`hrc_asp.solver.team_cpsat`);
+        ``"auto"`` (default): ``"bnb"`` up to :data:`EXACT_TASKS` tasks; beyond, the exact
+        search for :data:`EXACT_FIRST_S` seconds, its answer where it proves it, else
+        ``"cpsat"`` for the rest of the limit, with the better assembly and the higher bound
+        of the two.
 
     See the module docstring for the search, the bound and why it is sound.
     """
+    if method not in TEAM_METHODS:
+        raise ConfigurationError(f"method must be one of {', '.join(TEAM_METHODS)}, got "
+                                 f"{method!r}")
     if isinstance(problem, str):
         problem = load_problem(problem)
     check_task_count(problem)
     started_at = time.perf_counter()
-    human = make_human(human_model, problem, **(human_options or {}))
     rules = TeamRules() if rules is None else rules
+    exact = None
+    if method == "auto" and problem.n_tasks <= EXACT_TASKS:
+        method = "bnb"
+    if method != "cpsat":
+        first = time_limit if method == "bnb" else min(
+            time_limit, max(EXACT_FIRST_S, EXACT_FIRST_SHARE * time_limit))
+        exact = _branch_and_bound(problem, human_model, human_options, rules, first, seed,
+                                  started_at)
+        if method == "bnb" or exact.optimal:
+            return exact
+    human = make_human(human_model, problem, **(human_options or {}))
+    left = time_limit - (time.perf_counter() - started_at)
+    incumbent = None
+    if exact is not None and exact.makespan is not None:
+        incumbent = Replay(exact.makespan, False, float(exact.peak_fatigue), exact.actions,
+                           exact.schedule, 0.0)
+    found = schedule_team(problem, human, rules, time_limit=max(0.0, left), seed=seed,
+                          incumbent=incumbent)
+    lower = max(found.lower_bound, exact.lower_bound if exact is not None else 0.0)
+    nodes = exact.nodes if exact is not None else 0
+    wall = time.perf_counter() - started_at
+    name = human.name or type(human).__name__
+    best = found.replay
+    if best is None:
+        return TeamSolution(None, None, False, lower, None, None, nodes, wall, name)
+    lower = min(lower, best.makespan)
+    return TeamSolution(best.makespan, best.schedule, lower >= best.makespan - 1e-9, lower,
+                        best.unwanted, best.peak_fatigue, nodes, wall, name,
+                        [dict(joint) for joint in best.actions])
+
+
+def _branch_and_bound(problem: AssemblyProblem, human_model: str | type[HumanModel] | None,
+                      human_options: dict[str, Any] | None, rules: TeamRules,
+                      time_limit: float, seed: int, started_at: float) -> TeamSolution:
+    """:func:`solve_team`'s exact search (the module docstring), ``time_limit`` seconds from
+    ``started_at``."""
+    human = make_human(human_model, problem, **(human_options or {}))
     team = TeamAssembly(problem, human, rules.deterministic())
     fork = _Forker(team, _renewed_attributes(team, np.random.default_rng(seed)))
     pruning = human.pruning
