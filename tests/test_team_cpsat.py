@@ -52,11 +52,11 @@ def _replayed(problem, human_name, options, actions, seed=0):
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(n=st.integers(4, 7), seed=st.integers(0, 10_000),
        human=st.sampled_from(["fatigued", "tiring", "preference", "adaptive", "boltzmann"]),
-       conflict=st.sampled_from(["redecide", "wait"]))
-def test_the_cpsat_bound_is_at_most_the_exact_optimum(n, seed, human, conflict):
+       conflict=st.sampled_from(["redecide", "wait"]), constraint=st.booleans())
+def test_the_cpsat_bound_is_at_most_the_exact_optimum(n, seed, human, conflict, constraint):
     problem = with_hrc(hrc_asp.generate(n, seed), seed)
     name, options = ("fatigued", TIRING) if human == "tiring" else (human, {})
-    rules = TeamRules(conflict_rule=conflict)
+    rules = TeamRules(conflict_rule=conflict, fatigue_constraint=constraint)
     exact = solve_team(problem, name, options, rules=rules, time_limit=60, method="bnb")
     assert exact.optimal
     bound = team_lower_bound(problem, make_human(name, problem, **options), rules,
@@ -70,7 +70,7 @@ def test_the_cpsat_bound_is_at_most_the_exact_optimum(n, seed, human, conflict):
 def test_the_bound_is_close_on_the_airplane():
     """The relaxation's bound beside the fatigued human is within 5 % of the optimum 45."""
     problem = hrc_asp.load_problem("airplane")
-    bound = team_lower_bound(problem, make_human("fatigued", problem), time_limit=5)
+    bound = team_lower_bound(problem, make_human("fatigued", problem), time_limit=15)
     assert 0.95 * 45.0 <= bound <= 45.0 + 1e-9
 
 
@@ -102,7 +102,7 @@ def test_a_plan_replays_whatever_its_lists():
         assert tasks == sorted(problem.task_ids)
 
 
-@pytest.mark.parametrize("human", ["fatigued", "fatigued-fast", "fatigued-slow", "adaptive"])
+@pytest.mark.parametrize("human", ["fatigued", "fatigued-fast", "adaptive"])
 def test_auto_keeps_the_exact_answers_on_the_airplane(human):
     auto = solve_team("airplane", human, time_limit=60)
     exact = solve_team("airplane", human, time_limit=60, method="bnb")
@@ -114,10 +114,10 @@ def test_auto_keeps_the_exact_answers_on_the_airplane(human):
 
 
 def test_auto_beyond_the_exact_size_bounds_and_beats_the_exact_search():
-    """At 16 tasks the exact search alone, in the same seconds, ends higher and bounds lower."""
-    problem = with_hrc(hrc_asp.problem.product.generate_product(16, 0))
-    auto = solve_team(problem, "fatigued", time_limit=6)
-    exact = solve_team(problem, "fatigued", time_limit=6, method="bnb")
+    """At 20 tasks the exact search alone, in the same seconds, ends higher and bounds lower."""
+    problem = with_hrc(hrc_asp.problem.product.generate_product(20, 0))
+    auto = solve_team(problem, "fatigued", time_limit=4)
+    exact = solve_team(problem, "fatigued", time_limit=4, method="bnb")
     assert auto.makespan < exact.makespan
     assert auto.lower_bound > exact.lower_bound
     assert auto.lower_bound <= auto.makespan

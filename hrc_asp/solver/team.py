@@ -229,10 +229,13 @@ TEAM_METHODS = ("auto", "bnb", "cpsat")
 #: ``method="auto"``: up to this many tasks the exact search alone, as ``"bnb"``.
 EXACT_TASKS = 12
 #: ``method="auto"`` beyond :data:`EXACT_TASKS`: the seconds of the exact search first (or
-#: this share of the limit, if more); where it does not prove its answer in them, CP-SAT and
-#: replays take the rest.
+#: this share of the limit, if more, or :data:`EXACT_FIRST_SHARE_SMALL` up to
+#: :data:`SMALL_TASKS` tasks, where it often proves in time); where it does not prove its
+#: answer in them, CP-SAT and replays take the rest.
 EXACT_FIRST_S = 2.0
 EXACT_FIRST_SHARE = 0.05
+EXACT_FIRST_SHARE_SMALL = 0.5
+SMALL_TASKS = 16
 
 
 def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanModel] | None = None,
@@ -253,7 +256,8 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
         docstring; ``"cpsat"``: the CP-SAT relaxation's bound with its schedules replayed in
         the dynamics and improved by a local search (:mod:`hrc_asp.solver.team_cpsat`);
         ``"auto"`` (default): ``"bnb"`` up to :data:`EXACT_TASKS` tasks; beyond, the exact
-        search for :data:`EXACT_FIRST_S` seconds, its answer where it proves it, else
+        search for a share of the limit (:data:`EXACT_FIRST_SHARE`), its answer where it
+        proves it, else
         ``"cpsat"`` for the rest of the limit, with the better assembly and the higher bound
         of the two.
 
@@ -271,8 +275,9 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
     if method == "auto" and problem.n_tasks <= EXACT_TASKS:
         method = "bnb"
     if method != "cpsat":
-        first = time_limit if method == "bnb" else min(
-            time_limit, max(EXACT_FIRST_S, EXACT_FIRST_SHARE * time_limit))
+        share = EXACT_FIRST_SHARE_SMALL if problem.n_tasks <= SMALL_TASKS else EXACT_FIRST_SHARE
+        first = time_limit if method == "bnb" else min(time_limit,
+                                                       max(EXACT_FIRST_S, share * time_limit))
         exact = _branch_and_bound(problem, human_model, human_options, rules, first, seed,
                                   started_at)
         if method == "bnb" or exact.optimal:

@@ -109,16 +109,19 @@ def schedule_team(problem: AssemblyProblem, human: HumanModel, rules: TeamRules,
     solver.parameters.num_workers = workers
     solver.parameters.random_seed = seed
     status = solver.Solve(team.model, Keep())
-    bound, proven = _bound(cp_model, solver, status, best)
+    bound, proven = _bound(cp_model, solver, status, horizon)
     for schedule in reversed(kept):  # the best first
         for plan in plans_of(schedule, problem.n_tasks):
             replay = replayer(plan)
             if _better(replay, best):
                 best = replay
-    if best is not None and time.perf_counter() < deadline and best.makespan > bound + 1e-9:
-        plan = Plan({agent: tuple(problem.index_of[w[0]] for w in best.schedule[agent])
-                     for agent in AGENTS}, (0,) * problem.n_tasks)
-        start_replay = replayer(plan)
+    if time.perf_counter() < deadline and (best is None or best.makespan > bound + 1e-9):
+        if best is None:  # on from the search for a wanted one
+            plan, start_replay = first, first_replay
+        else:
+            plan = Plan({agent: tuple(problem.index_of[w[0]] for w in best.schedule[agent])
+                         for agent in AGENTS}, (0,) * problem.n_tasks)
+            start_replay = replayer(plan)
         _, found = improve(replayer, plan, start_replay, deadline, rng)
         if _better(found, best):
             best = found
@@ -131,16 +134,17 @@ def team_lower_bound(problem: AssemblyProblem, human: HumanModel, rules: TeamRul
                      *, time_limit: float = 10.0, workers: int = DEFAULT_TEAM_WORKERS) -> float:
     """A proven lower bound of the best wanted team makespan beside ``human`` (CP-SAT on the
     relaxation alone, ``time_limit`` seconds): no robot beside this human, whatever its
-    decisions, finishes a wanted assembly sooner (``inf``: none is wanted)."""
+    decisions, finishes a wanted assembly sooner. A robot learner's best response beside a
+    simulated human is a team assembly too, so it is bounded by this as well."""
     from ortools.sat.python import cp_model
 
     rules = TeamRules() if rules is None else rules
-    team = TeamModel(problem, cp_model, horizon=_horizon(problem, None),
-                     **relaxation_settings(human, rules))
+    horizon = _horizon(problem, None)
+    team = TeamModel(problem, cp_model, horizon=horizon, **relaxation_settings(human, rules))
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = time_limit
     solver.parameters.num_workers = workers
-    return _bound(cp_model, solver, solver.Solve(team.model), None)[0]
+    return _bound(cp_model, solver, solver.Solve(team.model), horizon)[0]
 
 
 def greedy_plan(problem: AssemblyProblem) -> Plan:
@@ -182,8 +186,8 @@ def _better(replay: Replay, best: Replay | None) -> bool:
 
 
 def _horizon(problem: AssemblyProblem, best: Replay | None) -> int:
-    """The model's horizon in integer units: the incumbent's makespan, else one agent doing
-    everything at its slowest with a rest before every task."""
+    """The model's horizon in integer units: the incumbent's makespan, else a generous one (one
+    agent doing everything at its slowest, twice, and 100 t.u. per task)."""
     if best is not None:
         return math.floor(best.makespan * TIME_SCALE) + 1
     slowest = sum(max(b, r) for b, r in zip(problem.base_times, problem.robot_times,
@@ -195,13 +199,15 @@ def _horizon(problem: AssemblyProblem, best: Replay | None) -> int:
                                    + 100 * problem.n_tasks))
 
 
-def _bound(cp_model: object, solver: object, status: int,
-           best: Replay | None) -> tuple[float, bool]:
-    """The proven lower bound of a solve in t.u., and whether CP-SAT proved its optimum."""
+def _bound(cp_model: object, solver: object, status: int, horizon: int) -> tuple[float, bool]:
+    """The proven lower bound of a solve in t.u., and whether CP-SAT proved its optimum.
+
+    The model holds the schedules up to ``horizon``: where it has none, every wanted
+    assembly ends later (an incumbent's makespan caps the bound afterwards)."""
     if status == cp_model.OPTIMAL:
         return solver.ObjectiveValue() / TIME_SCALE, True
-    if status == cp_model.INFEASIBLE:  # nothing below the incumbent's horizon: it is best
-        return (best.makespan if best is not None else math.inf), True
+    if status == cp_model.INFEASIBLE:
+        return horizon / TIME_SCALE, True
     found = solver.BestObjectiveBound()
     if math.isfinite(found):
         return max(0.0, math.ceil(found - 1e-6) / TIME_SCALE), False

@@ -269,6 +269,10 @@ class TeamModel:
                         model.Add(self.previous_fatigue[v] == self.fatigue_end[u]
                                   ).OnlyEnforceIf(x)
         if arcs:
+            idle = model.NewBoolVar(f"{agent}idle")  # the depot alone: the agent does nothing
+            arcs.append((0, 0, idle))
+            for v in tasks:
+                model.AddImplication(idle, self.does[agent][v].Not())
             model.AddCircuit(arcs)
 
     def _human_always_starts(self) -> None:
