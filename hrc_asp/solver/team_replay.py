@@ -31,6 +31,10 @@ from hrc_asp.problem.model import AssemblyProblem
 AGENTS = (HUMAN, ROBOT)
 #: The most completions a plan lets the human rest before one task.
 MAX_HOLD = 3
+#: The local search goes back to its best plan after this many moves without a better one,
+#: and shakes it by this many random moves.
+RESTART_AFTER = 400
+KICK_MOVES = 4
 
 
 @dataclass(frozen=True)
@@ -184,8 +188,11 @@ def improve(replayer: Replayer, plan: Plan, best: Replay, deadline: float,
                 break
         else:
             since_best += 1
-            if since_best > 400:  # back to the best, and go on from there
-                current, current_replay, since_best = best_plan, best, 0
+            if since_best > RESTART_AFTER:  # back to the best, shaken by a few moves
+                current, since_best = best_plan, 0
+                for _ in range(KICK_MOVES):
+                    current = _neighbour(current, rng, capable, ancestors) or current
+                current_replay = replayer(current)
     return best_plan, best
 
 
