@@ -259,7 +259,8 @@ def solve_team(problem: AssemblyProblem | str, human_model: str | type[HumanMode
         search for a share of the limit (:data:`EXACT_FIRST_SHARE`), its answer where it
         proves it, else
         ``"cpsat"`` for the rest of the limit, with the better assembly and the higher bound
-        of the two.
+        of the two. Beyond the exact search the limit is wall-clock time: the answer then
+        depends on the machine's speed and load.
 
     See the module docstring for the search, the bound and why it is sound.
     """

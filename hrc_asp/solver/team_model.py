@@ -16,18 +16,31 @@ Variables (times in integer units of ``1 / TIME_SCALE`` t.u., fatigue in units o
   finished when ``i`` starts", implying ``end(k) <= start(i)`` and its negation
   ``start(i) <= end(k)``;
 - the duration is at least eq. 18 of the agent doing it: its base time, the corrections of the
-  tasks finished at its start and its setup time.
+  tasks finished at its start and its setup time; where eq. 18's terms are whole integer
+  units, the robot's is at most one unit more, the human's at most its model's largest
+  stretch of it (:class:`~hrc_asp.humans.builtin.FatiguedHuman` slows by at most ``1 +
+  slowdown * fatigue_limit`` in a wanted assembly);
+- each agent's least work fits in the makespan (redundant, for the linear relaxation);
+- the dynamics never stall, and the human may do every task: whenever nothing is in progress
+  the human starts a task (:meth:`TeamModel._human_always_starts`), so it starts at 0, the
+  robot starts only while the human works (or as it starts), and the human waits only through
+  one robot task that began before the wait (not under the fatigue constraint, where the team
+  may stand still while the human rests).
 
 For a fatigued human (:class:`~hrc_asp.humans.builtin.FatiguedHuman`, its equations unchanged)
 the human's fatigue ``F`` is bounded from below along the human's circuit, with the verdict's
 limit ``F <= fatigue_limit`` at every task's end (a wanted assembly never passes it):
 
-- a task of load ``l`` and least eq. 18 time ``m`` ends at ``F_end >= 1 - (1 - F_start)
-  exp(-lambda l m)`` (the work law with the shortest time);
-- over the idle time ``g`` before the next task, ``F_start >= F_end exp(-mu g) >= F_end -
-  mu * fatigue_limit * g`` (the tangent of the exponential, and ``F_end <= fatigue_limit``);
+- a task of load ``l`` and time ``d >= m`` (``m``: its least eq. 18 time) ends at ``F_end >=
+  1 - (1 - F_start) exp(-lambda l m)``, plus at least the work law's least slope, at the
+  longest time, over ``d - m``;
+- over the idle time ``g`` before the next task, ``F_start >= F_end exp(-mu g)``, bounded by
+  the tangents of the exponential at :data:`RECOVERY_TANGENTS`, with the product ``F_end g``
+  an exact integer product;
 - the slowed duration ``nominal (1 + slowdown F_start)`` is at least ``nominal + slowdown m
-  F_start``.
+  F_start``;
+- summed over the assembly (:meth:`TeamModel._fatigue_budget`), the fatigue the human's work
+  adds less what its rests take away stays within the limit.
 
 Every constraint holds for every assembly the dynamics reach that the human judges wanted,
 once its times are floored to the integer units (a floored schedule keeps every precedence,
