@@ -49,6 +49,10 @@ Pruning and the memo are used only where the human model declares them safe
   peak fatigue does at least as well: the other is cut.
 
 Without ``dominance`` every node is expanded and judged only when the assembly finishes.
+
+Beyond the exact search's reach (``method="auto"`` past :data:`EXACT_TASKS` tasks, or
+``"cpsat"``) the bound comes from a CP-SAT relaxation of the same dynamics and the assembly
+from its schedules replayed through them (:mod:`hrc_asp.solver.team_cpsat`).
 """
 
 from __future__ import annotations
