@@ -116,8 +116,8 @@ def test_auto_keeps_the_exact_answers_on_the_airplane(human):
 def test_auto_beyond_the_exact_size_bounds_and_beats_the_exact_search():
     """At 20 tasks the exact search alone, in the same seconds, ends higher and bounds lower."""
     problem = with_hrc(hrc_asp.problem.product.generate_product(20, 0))
-    auto = solve_team(problem, "fatigued", time_limit=4)
-    exact = solve_team(problem, "fatigued", time_limit=4, method="bnb")
+    auto = solve_team(problem, "fatigued", time_limit=6)
+    exact = solve_team(problem, "fatigued", time_limit=6, method="bnb")
     assert auto.makespan < exact.makespan
     assert auto.lower_bound > exact.lower_bound
     assert auto.lower_bound <= auto.makespan

@@ -237,7 +237,7 @@ EXACT_TASKS = 12
 #: :data:`SMALL_TASKS` tasks, where it often proves in time); where it does not prove its
 #: answer in them, CP-SAT and replays take the rest.
 EXACT_FIRST_S = 2.0
-EXACT_FIRST_SHARE = 0.05
+EXACT_FIRST_SHARE = 0.25
 EXACT_FIRST_SHARE_SMALL = 0.5
 SMALL_TASKS = 16
 
