@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,24 +16,13 @@ from hrc_asp.errors import ConfigurationError
 from hrc_asp.humans import make_human
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import HUMAN, ROBOT, TeamAssembly
+from hrc_asp.problem.hrc_data import derive_hrc
 from hrc_asp.solver.team import solve_team
 from hrc_asp.solver.team_cpsat import greedy_plan, team_lower_bound
 from hrc_asp.solver.team_replay import Replayer
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "benchmarks" / "bench_team_solver.py"
 # A human who tires quickly, so that the fatigue limit binds and the human must rest.
 TIRING = {"fatigue_rate": 0.08, "recovery_rate": 0.1, "slowdown": 1.0, "fatigue_limit": 0.5}
-
-
-def _load():
-    spec = importlib.util.spec_from_file_location("bench_team_solver", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-with_hrc = _load().with_hrc
 
 
 def _replayed(problem, human_name, options, actions, seed=0):
@@ -136,3 +122,8 @@ def test_solve_team_cli_takes_the_cpsat_method(capsys):
     assert doc["makespan"] >= 45.0 - 1e-9
     assert doc["lower_bound"] <= doc["makespan"]
     assert {ROBOT, HUMAN} <= set(doc["actions"][0])
+
+
+def with_hrc(problem, seed=0):
+    """``problem`` with derived HRC data keyed by its name and ``seed``."""
+    return derive_hrc(problem, f"{problem.name}+hrc:{seed}")

@@ -53,7 +53,10 @@ of three greedy rollouts: the robot taking the task with the longest chain after
 of the most ergonomic work for the human, or the one of the least bound; an interrupted
 search completes every open decision by the bound's rollout) with ``optimal=False`` and the
 proven bound: no robot policy has fewer unwanted than ``unwanted_lower_bound``, nor that
-many with a mean makespan below ``lower_bound``.
+many with a mean makespan below ``lower_bound``. Beside a deterministic human on more than
+:data:`TEAM_BOUND_TASKS` tasks the search gets :data:`TEAM_BOUND_SHARE` less of the limit, and
+a wanted answer's bound is raised to the team optimum's CP-SAT bound where that is higher
+(:func:`~hrc_asp.solver.team_cpsat.team_lower_bound`: a best response is a team assembly too).
 """
 
 from __future__ import annotations
@@ -88,6 +91,7 @@ from hrc_asp.solver.response_search import (
     play_through,
     robot_step,
 )
+from hrc_asp.solver.team_cpsat import team_lower_bound
 from hrc_asp.solver.team_search import TeamForker, renewed_attributes
 
 #: The choice rules that read only the state of the dominance key (never the clock).
@@ -140,6 +144,13 @@ class BestResponse:
                 "actions": self.actions, "sample_seeds": self.sample_seeds}
 
 
+#: Above this many tasks, an unproven best response beside a deterministic human also takes
+#: the team optimum's CP-SAT bound (:func:`~hrc_asp.solver.team_cpsat.team_lower_bound`), with
+#: this share of the time limit.
+TEAM_BOUND_TASKS = 12
+TEAM_BOUND_SHARE = 0.2
+
+
 def solve_best_response(problem: AssemblyProblem | str,
                         human_model: str | type[HumanModel] | None = None,
                         human_options: dict[str, Any] | None = None, *,
@@ -189,7 +200,10 @@ def solve_best_response(problem: AssemblyProblem | str,
         team = fork(base)  # its own generator, which its copies copy
         team.reset(np.random.default_rng(sample_seed))
         roots.append(team)
-    search = ResponseSearch(problem, human, fork, started_at + time_limit, memo)
+    # Beyond the exact search's reach a share of the limit goes to the team's CP-SAT bound.
+    team_bound = samples is None and problem.n_tasks > TEAM_BOUND_TASKS
+    search_limit = time_limit * (1.0 - TEAM_BOUND_SHARE) if team_bound else time_limit
+    search = ResponseSearch(problem, human, fork, started_at + search_limit, memo)
     if samples is None:
         fresh = np.random.default_rng(seed).bit_generator.state
 
@@ -249,6 +263,10 @@ def solve_best_response(problem: AssemblyProblem | str,
         bound_unwanted = min(int(low[0]), unwanted)
         bound = min(float(low[1] / count), mean) if bound_unwanted == unwanted else \
             float(low[1] / count)
+        if team_bound and unwanted == 0:  # a better policy is wanted too: the team bound holds
+            left = max(1.0, started_at + time_limit - time.perf_counter())
+            bound = min(mean, max(bound, team_lower_bound(problem, human, rules,
+                                                          time_limit=left)))
     return BestResponse(mean, unwanted, None if samples is None else int(samples), optimal,
                         bound, bound_unwanted, search.nodes,
                         time.perf_counter() - started_at, name, seed, peak, makespans,

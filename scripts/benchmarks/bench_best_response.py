@@ -1,8 +1,9 @@
 """How far the best response and the team optimum get on product-like problems in a time limit.
 
-For each size ``n`` a generated product (``generate_product(n, seed)``) is given HRC data here,
-ad hoc: a robot 1.3 times slower than the human (``speed_factor`` 1.3) that cannot do a
-quarter of the tasks (drawn with the seed) and ergonomic loads drawn uniformly in [0.1, 0.6].
+For each size ``n`` a generated product (``generate_product(n, seed)``), and each named
+problem (``salbp/mitchell``), takes the library's derived HRC data
+(:func:`~hrc_asp.problem.derive_hrc`: which tasks the robot can do, its times, the ergonomic
+loads, the fatigued human).
 Beside the fatigued human, ``solve_best_response`` (the robot's best response) and
 ``solve_team`` (the team optimum) each search for at most each time limit; the table gives the
 makespan found, the proven lower bound, the open gap ``(makespan - bound) / makespan``, whether
@@ -13,7 +14,8 @@ samples: the best response is then over that many sampled episodes).
 
 Usage::
 
-    python scripts/benchmarks/bench_best_response.py [--sizes 12,16,20,30,40]
+    HRC_ASP_DATA=DIR python scripts/benchmarks/bench_best_response.py
+        [--sizes 12,16,20,30,40,salbp/mitchell,salbp/gunther]
         [--time-limits 60,150] [--seed 0] [--solvers best-response,team]
         [--human fatigued] [--samples K]
 """
@@ -21,28 +23,25 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import platform
 
 import numpy as np
 
+from hrc_asp.problem.hrc_data import HRC_SUFFIX, derive_hrc
+from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.problem.parts import RobotSpec
 from hrc_asp.problem.product import generate_product
 from hrc_asp.solver.best_response import solve_best_response
 from hrc_asp.solver.team import solve_team
 
 
-def with_hrc_data(problem: AssemblyProblem, seed: int) -> AssemblyProblem:
-    """``problem`` with a slower robot that cannot do a quarter of the tasks, and loads."""
-    rng = np.random.default_rng(seed)
-    ids = list(problem.task_ids)
-    cannot = sorted(int(i) for i in rng.choice(ids, size=max(1, len(ids) // 4), replace=False))
-    loads = rng.uniform(0.1, 0.6, len(ids))
-    tasks = tuple(dataclasses.replace(t, ergonomic_load=round(float(load), 2))
-                  for t, load in zip(problem.tasks, loads, strict=True))
-    return problem.replace(tasks=tasks, robot=RobotSpec(speed_factor=1.3,
-                                                        cannot_do=tuple(cannot)))
+def problem_of(spec: str, seed: int) -> AssemblyProblem:
+    """A size ``n`` (the generated product ``generate_product(n, seed)``) or a problem name
+    (e.g. ``salbp/mitchell``), with the library's derived HRC data."""
+    if spec.isdigit():
+        product = generate_product(int(spec), seed)
+        return derive_hrc(product, product.name + HRC_SUFFIX)
+    return load_problem(f"{spec}+hrc")
 
 
 def measure(solver: str, problem: AssemblyProblem, limit: float, human: str,
@@ -65,14 +64,14 @@ def measure(solver: str, problem: AssemblyProblem, limit: float, human: str,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="12,16,20,30,40")
+    parser.add_argument("--sizes", default="12,16,20,30,40,salbp/mitchell,salbp/gunther")
     parser.add_argument("--time-limits", default="60,150")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--solvers", default="best-response,team")
     parser.add_argument("--human", default="fatigued")
     parser.add_argument("--samples", type=int, default=None)
     args = parser.parse_args()
-    sizes = [int(s) for s in args.sizes.split(",")]
+    sizes = args.sizes.split(",")
     limits = [float(s) for s in args.time_limits.split(",")]
     solvers = args.solvers.split(",")
     print(f"# {platform.processor() or platform.machine()}, Python "
@@ -82,7 +81,7 @@ def main() -> None:
           "| wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
-        problem = with_hrc_data(generate_product(n, args.seed), args.seed)
+        problem = problem_of(n, args.seed)
         for solver in solvers:
             for limit in limits:
                 r = measure(solver, problem, limit, args.human, args.samples)

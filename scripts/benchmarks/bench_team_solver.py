@@ -1,7 +1,7 @@
 """The team optimum at product size: makespan, proven bound, gap and seconds of ``solve_team``.
 
 For each problem (``product:N:SEED`` for ``generate_product(N, SEED)``, or a problem name such
-as ``salbp/mitchell``) with HRC data from :func:`with_hrc`, beside the fatigued human, and each
+as ``salbp/mitchell``) with the derived HRC data of ``NAME+hrc``, beside the fatigued human, and each
 time limit, one ``solve_team`` call (``--method``, default ``auto``): the best wanted makespan
 found, the proven lower bound, the gap ``(makespan - bound) / makespan``, whether it is proven
 optimal, and the wall seconds. Run it under ``nice -n 19`` on a shared machine and state the
@@ -17,16 +17,12 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
-import zlib
 
-import numpy as np
-
+from hrc_asp.problem.hrc_data import HRC_SUFFIX, derive_hrc
 from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
-from hrc_asp.problem.parts import RobotSpec
 from hrc_asp.problem.product import generate_product
 from hrc_asp.solver.team import solve_team
 
@@ -34,31 +30,15 @@ PROBLEMS = ("product:12:0", "product:16:0", "product:20:0", "product:30:0", "pro
             "salbp/mitchell", "salbp/gunther")
 
 
-def with_hrc(problem: AssemblyProblem, seed: int = 0) -> AssemblyProblem:
-    """``problem`` with robot and ergonomic data drawn for it: the robot 1.1-1.8 times the
-    human's time per task, a quarter of the tasks beyond it, a robot tool change half the
-    human's, ergonomic loads 0.1-0.6, the fatigued human (the one place to switch to a
-    documented derivation)."""
-    rng = np.random.default_rng([seed, zlib.crc32(problem.name.encode())])
-    n = problem.n_tasks
-    factors = rng.uniform(1.1, 1.8, n)
-    loads = rng.uniform(0.1, 0.6, n)
-    cannot = sorted(int(problem.task_ids[a]) for a in rng.choice(n, round(0.25 * n),
-                                                                 replace=False))
-    tasks = tuple(dataclasses.replace(t, robot_time=round(t.base_time * float(f), 1),
-                                      ergonomic_load=round(float(load), 2))
-                  for t, f, load in zip(problem.tasks, factors, loads, strict=True))
-    robot = RobotSpec(tool_change_time=round(0.5 * problem.tool_change_time, 1),
-                      cannot_do=tuple(cannot))
-    return problem.replace(tasks=tasks, robot=robot, human=(("model", "fatigued"),))
-
-
 def problem_from(spec: str) -> AssemblyProblem:
-    """``product:N:SEED`` or a problem name/file, with :func:`with_hrc`'s data."""
+    """``product:N:SEED`` (``generate_product(N, SEED)``) or a problem name, with the library's
+    derived HRC data (:func:`~hrc_asp.problem.derive_hrc`, keyed as ``generate --hrc`` and
+    ``NAME+hrc`` key it)."""
     if spec.startswith("product:"):
         _, n, seed = spec.split(":")
-        return with_hrc(generate_product(int(n), int(seed)))
-    return with_hrc(load_problem(spec))
+        product = generate_product(int(n), int(seed))
+        return derive_hrc(product, product.name + HRC_SUFFIX)
+    return load_problem(spec + HRC_SUFFIX)
 
 
 def main() -> None:
