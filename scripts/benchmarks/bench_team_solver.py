@@ -1,11 +1,12 @@
 """The team optimum at product size: makespan, proven bound, gap and seconds of ``solve_team``.
 
-For each problem (``product:N:SEED`` for ``generate_product(N, SEED)``, or a problem name such
-as ``salbp/mitchell``) with the derived HRC data of ``NAME+hrc``, beside the fatigued human, and each
-time limit, one ``solve_team`` call (``--method``, default ``auto``): the best wanted makespan
-found, the proven lower bound, the gap ``(makespan - bound) / makespan``, whether it is proven
-optimal, and the wall seconds. Run it under ``nice -n 19`` on a shared machine and state the
-load beside the numbers (the limits are wall-clock; CP-SAT uses 2 workers).
+For each problem (``product:N:SEED`` for ``generate_product(N, SEED)``, or a problem name
+such as ``salbp/mitchell``) with the derived HRC data of ``NAME+hrc``, beside the fatigued
+human, and each time limit, one ``solve_team`` call (``--method``, default ``auto``): the
+best wanted makespan found, the proven lower bound, the gap ``(makespan - bound) /
+makespan``, whether it is proven optimal, and the wall seconds. Run it under ``nice -n 19``
+on a shared machine and state the load beside the numbers (the limits are wall-clock;
+CP-SAT uses 2 workers).
 
 Usage::
 
