@@ -77,6 +77,9 @@ LEARNERS: dict[str, LearnerEntry] = {entry.name: entry for entry in (
                  "uniformly random valid robot action beside the simulated human"),
     LearnerEntry("robot-greedy", _P + "team.baselines:RobotGreedy", "robot", 2,
                  "critical path first, the robot's quicker task on a tie"),
+    LearnerEntry("robot-model-based", _P + "team.model_based:RobotModelBased", "robot", 5,
+                 "a posterior over the partner's fatigue, rest, rationality and "
+                 "adaptability from what the robot observes, planned against by search"),
     LearnerEntry("robot-ppo", _P + "team.ppo:RobotPPO", "robot", 6,
                  "the robot's MaskablePPO on RobotAssist-v0, the human played by its model"),
     LearnerEntry("pair-ppo", _P + "team.ppo:PairPPO", "pair", 7,

@@ -1,0 +1,233 @@
+"""Robot learners beside one partner each: the makespan over assemblies 11-20 against the
+robot's best response.
+
+For each human (the roster, the held-out presets and draws of the randomized family) and
+each robot learner, one run on ``RobotAssist-v0`` (airplane by default, deterministic times,
+default rules) for enough steps to finish 20 assemblies, trained from scratch beside that
+human (the model-based robot from its prior). Per run: the mean makespan of assemblies
+11-20, its gap to the reference, the unwanted assemblies and fatigue violations (peak above
+the human's limit) among them. PPO is also trained for ``--ppo-steps`` steps (default 3 000
+and 50 000, the latter beside ``fatigued`` only unless ``--ppo-all``); its final policy then
+plays 10 assemblies.
+
+The reference (:func:`reference`) is the best response beside that human: the solver's
+``solve_best_response`` where it is installed, else an exhaustive enumeration of the robot's
+decisions through ``RobotAssist-v0`` (at most ``--max-waits`` WAITs) on the same assemblies
+(each assembly of a stochastic human enumerated on its own random numbers: a bound no
+non-anticipative robot beats on average).
+
+Usage::
+
+    python scripts/benchmarks/bench_robot_learning.py [--humans NAME,...] [--learners A,B]
+        [--problem airplane] [--ppo-steps 3000,50000] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.humans import make_human
+from hrc_asp.policies.registry import get_learner
+from hrc_asp.problem import load_problem
+
+try:  # the solver's best response, where it is installed
+    from hrc_asp.solver.best_response import solve_best_response
+except ImportError:  # pragma: no cover - until it exists
+    solve_best_response = None
+
+#: Assemblies 11-20 (1-based): the ones measured.
+WINDOW = slice(10, 20)
+ROSTER = ("fatigued", "fatigued-fast", "fatigued-slow", "fatigued-slow-recovery",
+          "boltzmann-fatigued", "adaptive")
+RANDOMIZED = {"inner": "fatigued", "fatigue_rate": "uniform(0.01, 0.04)",
+              "recovery_rate": "uniform(0.025, 0.10)"}
+
+
+def humans(draws: int) -> dict[str, tuple[str, dict[str, Any]]]:
+    """Every partner: name -> (model, options); the randomized draws as fixed fatigued humans
+    (one draw of the family each, seeded by its number)."""
+    out: dict[str, tuple[str, dict[str, Any]]] = {h: (h, {}) for h in ROSTER}
+    out["fatigued-fast-recovery"] = ("fatigued-fast-recovery", {})
+    out["boltzmann-fatigued-beta0.3"] = ("boltzmann-fatigued", {"beta": 0.3})
+    problem = load_problem("airplane")
+    for k in range(draws):
+        population = make_human("randomized", problem, **RANDOMIZED)
+        population.reset(np.random.default_rng(1000 + k))
+        out[f"randomized-{k}"] = ("fatigued", dict(population.drawn))
+    return out
+
+
+def _enumerate(env: RobotAssistEnv, waits: int, max_waits: int) -> tuple[int, float]:
+    """(unwanted, makespan) of the robot's best decisions from here (copies of ``env``)."""
+    best = (2, float("inf"))
+    for action in np.flatnonzero(env.action_masks()):
+        action = int(action)
+        spent = waits + (action == env.team.wait)
+        if spent > max_waits:
+            continue
+        child = copy.deepcopy(env)
+        _, _, terminated, truncated, info = child.step(action)
+        value = (int(info["unwanted"]), float(info["makespan"])) if terminated or truncated \
+            else _enumerate(child, spent, max_waits)
+        best = min(best, value)
+    return best
+
+
+def reference(problem: str, model: str, options: dict[str, Any], seed: int,
+              max_waits: int = 3) -> dict[str, float]:
+    """The best response's mean makespan and unwanted count over assemblies 11-20 of the
+    learners' environment stream (env seed of the trial ``seed``)."""
+    if solve_best_response is not None:
+        result = solve_best_response(load_problem(problem), model, options, samples=10, seed=seed)
+        return {"makespan": float(result.makespan), "unwanted": float(result.unwanted),
+                "source": "solve_best_response"}
+    from hrc_asp.seeding import trial_seeds
+
+    env = RobotAssistEnv(problem, human_model=model, human_options=options)
+    env.reset(seed=trial_seeds(seed).env)
+    values = []
+    for episode in range(WINDOW.stop):
+        if episode >= WINDOW.start:
+            values.append(_enumerate(env, 0, max_waits))
+        env.reset()
+    return {"makespan": float(np.mean([v[1] for v in values])),
+            "unwanted": float(sum(v[0] for v in values)), "source": "enumeration"}
+
+
+def oracle(problem: str, model: str, options: dict[str, Any], seed: int,
+           partners: int = 6) -> dict[str, float]:
+    """The model-based robot's planner told the true partner (``partners`` copies of its
+    model, each drawing on its own) over assemblies 11-20: the best robot found beside a
+    stochastic human, which no learner of it should beat by much."""
+    from hrc_asp.policies.team.model_based_planner import Planner
+    from hrc_asp.policies.team.model_based_sim import TeamSimulator, TeamView
+    from hrc_asp.seeding import trial_seeds
+
+    env = RobotAssistEnv(problem, human_model=model, human_options=options)
+    env.reset(seed=trial_seeds(seed).env)
+    human = make_human(model, env.problem, **options)
+    rate = float(getattr(human, "options", {}).get("fatigue_rate", 0.0))
+    sim = TeamSimulator(env.problem, env.team.rules, human)
+    planner = Planner(sim)
+    rng = np.random.default_rng(seed)
+    rows = []
+    while len(rows) < WINDOW.stop:
+        view = TeamView.of(env.team)
+        teams = [sim.team_at(view, make_human(model, env.problem, **options), rate,
+                             np.random.default_rng(int(rng.integers(2**63))))
+                 for _ in range(partners)]
+        _, _, terminated, truncated, info = env.step(planner.choose(teams))
+        if terminated or truncated:
+            rows.append(info)
+            env.reset()
+    window = rows[WINDOW]
+    return {"makespan": float(np.mean([r["makespan"] for r in window])),
+            "unwanted": float(sum(r["unwanted"] for r in window))}
+
+
+def run_learner(name: str, problem: str, model: str, options: dict[str, Any], seed: int,
+                steps: int, limit: float | None) -> dict[str, Any]:
+    """One run; assemblies 11-20 of its episode log."""
+    learner = get_learner(name)(problem, seed=seed,
+                                env_kwargs={"human_model": model, "human_options": options})
+    start = time.perf_counter()
+    result = learner.learn(steps=steps)
+    wall = time.perf_counter() - start
+    window = result.records[WINDOW]
+    if len(window) < WINDOW.stop - WINDOW.start:
+        raise RuntimeError(f"{name} beside {model}: {len(result.records)} assemblies in "
+                           f"{steps} steps")
+    return {"makespan": float(np.mean([r.makespan for r in window])),
+            "unwanted": int(sum(r.unwanted for r in window)),
+            "violations": int(sum(limit is not None and r.peak_fatigue > limit
+                                  for r in window)),
+            "seconds_per_assembly": wall / len(result.records), "policy": result.policy}
+
+
+def evaluate_policy(policy: Any, problem: str, model: str, options: dict[str, Any], seed: int,
+                    limit: float | None, episodes: int = 10) -> dict[str, Any]:
+    """A trained policy's ``episodes`` assemblies (after the training's)."""
+    env = RobotAssistEnv(problem, human_model=model, human_options=options)
+    observation, info = env.reset(seed=seed + 1)
+    rows = []
+    while len(rows) < episodes:
+        observation, _, terminated, truncated, info = env.step(
+            policy.act(observation, info["action_mask"]))
+        if terminated or truncated:
+            rows.append(info)
+            observation, info = env.reset()
+    return {"makespan": float(np.mean([r["makespan"] for r in rows])),
+            "unwanted": int(sum(r["unwanted"] for r in rows)),
+            "violations": int(sum(limit is not None and r["peak_fatigue"] > limit
+                                  for r in rows))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--problem", default="airplane")
+    parser.add_argument("--humans", default="")
+    parser.add_argument("--draws", type=int, default=10)
+    parser.add_argument("--learners", default="robot-model-based,robot-greedy,robot-ppo")
+    parser.add_argument("--steps", type=int, default=120, help="enough for 20 assemblies")
+    parser.add_argument("--ppo-steps", default="3000,50000")
+    parser.add_argument("--ppo-all", action="store_true")
+    parser.add_argument("--oracle", action="store_true",
+                        help="also the planner told the true partner (for stochastic humans)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="/tmp/bench_robot_learning")
+    args = parser.parse_args()
+    partners = humans(args.draws)
+    chosen = [h for h in args.humans.split(",") if h] or list(partners)
+    problem = load_problem(args.problem)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for label in chosen:
+        model, options = partners[label]
+        limit = make_human(model, problem, **options).fatigue_limit
+        ref = reference(args.problem, model, options, args.seed)
+        best = oracle(args.problem, model, options, args.seed) if args.oracle else None
+        print(f"{label:28s} best response {ref['makespan']:7.2f} ({ref['source']}, unwanted "
+              f"{ref['unwanted']:g})" + ("" if best is None else
+                                        f"; planner told the partner {best['makespan']:7.2f}"),
+              flush=True)
+        runs: list[tuple[str, dict[str, Any]]] = []
+        for name in [n for n in args.learners.split(",") if n]:
+            run = run_learner(name, args.problem, model, options, args.seed, args.steps, limit)
+            runs.append((f"{name} @20", run))
+            if name == "robot-ppo":
+                for steps in (int(s) for s in args.ppo_steps.split(",") if s):
+                    if steps > 3000 and label != "fatigued" and not args.ppo_all:
+                        continue
+                    trained = run_learner(name, args.problem, model, options, args.seed, steps,
+                                          limit)
+                    runs.append((f"{name} @{steps}", {
+                        **evaluate_policy(trained["policy"], args.problem, model, options,
+                                          args.seed, limit),
+                        "seconds_per_assembly": trained["seconds_per_assembly"]}))
+        for learner, run in runs:
+            row = {"human": label, "learner": learner, "reference": ref["makespan"],
+                   "oracle": None if best is None else best["makespan"],
+                   "reference_unwanted": ref["unwanted"], "reference_source": ref["source"],
+                   "makespan": run["makespan"],
+                   "gap_percent": 100 * (run["makespan"] / ref["makespan"] - 1),
+                   "unwanted": run["unwanted"], "violations": run["violations"],
+                   "seconds_per_assembly": run["seconds_per_assembly"]}
+            rows.append(row)
+            print(f"{label:28s} {learner:22s} {row['makespan']:7.2f} ref {ref['makespan']:7.2f}"
+                  f" oracle {row['oracle'] or float('nan'):7.2f}"
+                  f" gap {row['gap_percent']:6.2f}% unwanted {row['unwanted']} viol "
+                  f"{row['violations']} {row['seconds_per_assembly']:.2f} s/asm", flush=True)
+        (out / "results.json").write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
