@@ -12,8 +12,12 @@ from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.humans import FatiguedHuman
 from hrc_asp.policies import learner_names
 from hrc_asp.policies.team import GreedyRobotPolicy, TeamEpisodeRecord
-from hrc_asp.policies.team.model_based import ModelBasedRobotPolicy, RobotModelBased
-from hrc_asp.policies.team.model_based_family import FIELDS, RATE
+from hrc_asp.policies.team.model_based import (
+    ModelBasedRobotPolicy,
+    RobotModelBased,
+    view_from_observation,
+)
+from hrc_asp.policies.team.model_based_family import FIELDS
 from hrc_asp.policies.team.model_based_posterior import PartnerPosterior
 from hrc_asp.policies.team.model_based_sim import TeamView
 
@@ -28,7 +32,7 @@ def _posterior_beside(human: str, episodes: int) -> tuple[PartnerPosterior, floa
     env = RobotAssistEnv("airplane", human_model=human)
     _, info = env.reset(seed=0)
     posterior = PartnerPosterior(env.problem, env.team.rules, 200, np.random.default_rng(0))
-    prior = float(posterior.mean()[RATE])
+    prior = posterior.mean()["fatigue_rate"]
     robot = GreedyRobotPolicy(env.problem)
     for _ in range(episodes):
         view = TeamView.of(env.team)
@@ -49,7 +53,7 @@ def _posterior_beside(human: str, episodes: int) -> tuple[PartnerPosterior, floa
 @pytest.mark.parametrize(("human", "rate"), [("fatigued-fast", 0.04), ("fatigued-slow", 0.01)])
 def test_the_posterior_moves_toward_the_partners_fatigue_rate(human, rate):
     posterior, prior = _posterior_beside(human, 3)
-    mean = float(posterior.mean()[RATE])
+    mean = posterior.mean()["fatigue_rate"]
     assert abs(mean - rate) < 0.5 * abs(prior - rate)
     assert abs(mean - rate) < 0.1 * rate
 
@@ -105,7 +109,7 @@ def test_train_reaches_it_and_its_policy_acts_from_the_observation():
     result = hrc_asp.train("robot-model-based", "airplane", steps=6, seed=2, particles=40,
                            partners=2, env_kwargs={"human_model": "adaptive"})
     assert result.records and all(isinstance(r, TeamEpisodeRecord) for r in result.records)
-    assert set(result.belief["mean"]) == set(FIELDS)
+    assert set(result.belief["mean"]) == {*FIELDS, "adaptability", "beta"}
     policy = result.policy
     assert isinstance(policy, ModelBasedRobotPolicy)
     env = RobotAssistEnv("airplane", human_model="adaptive")
@@ -116,3 +120,20 @@ def test_train_reaches_it_and_its_policy_acts_from_the_observation():
         if terminated or truncated:
             break
     assert info["finished"]
+
+
+def test_the_observation_vector_gives_the_observable_state():
+    env = RobotAssistEnv("airplane", human_model="fatigued")
+    observation, info = env.reset(seed=0)
+    robot = GreedyRobotPolicy(env.problem)
+    for _ in range(3):
+        observation, _, _, _, info = env.step(robot.act(observation, info["action_mask"]))
+        team = env.team
+        view = view_from_observation(env.problem, observation)
+        assert view.done_mask == team.done_mask
+        assert view.clock == pytest.approx(team.clock, rel=1e-5)
+        assert view.fatigue == pytest.approx(team.human.fatigue, rel=1e-5)
+        assert view.setups == team.setups
+        assert set(view.running()) == set(team.running)
+        for agent, work in team.running.items():
+            assert view.running()[agent].end == pytest.approx(work.end, rel=1e-5)

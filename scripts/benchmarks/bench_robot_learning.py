@@ -12,14 +12,16 @@ plays 10 assemblies.
 
 The reference (:func:`reference`) is the best response beside that human: the solver's
 ``solve_best_response`` where it is installed, else an exhaustive enumeration of the robot's
-decisions through ``RobotAssist-v0`` (at most ``--max-waits`` WAITs) on the same assemblies
-(each assembly of a stochastic human enumerated on its own random numbers: a bound no
-non-anticipative robot beats on average).
+decisions through ``RobotAssist-v0`` (at most 3 WAITs) on the same assemblies. Each assembly
+of a stochastic human (Boltzmann, adaptive) is then enumerated on its own random numbers, in
+hindsight: a bound no robot that acts on what it has seen reaches on average. For those,
+``--oracle`` also plays the best such robot found, the model-based robot's planner told the
+true partner (:func:`oracle`), and ``--seeds K`` averages every number over K trial seeds.
 
 Usage::
 
     python scripts/benchmarks/bench_robot_learning.py [--humans NAME,...] [--learners A,B]
-        [--problem airplane] [--ppo-steps 3000,50000] [--out DIR]
+        [--problem airplane] [--ppo-steps 3000,50000] [--seeds K] [--oracle] [--out DIR]
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ except ImportError:  # pragma: no cover - until it exists
 WINDOW = slice(10, 20)
 ROSTER = ("fatigued", "fatigued-fast", "fatigued-slow", "fatigued-slow-recovery",
           "boltzmann-fatigued", "adaptive")
+#: The partners that draw their choices (the others, beside deterministic times, repeat
+#: the same assembly for the same robot).
+STOCHASTIC = ("boltzmann", "boltzmann-fatigued", "adaptive")
 RANDOMIZED = {"inner": "fatigued", "fatigue_rate": "uniform(0.01, 0.04)",
               "recovery_rate": "uniform(0.025, 0.10)"}
 
@@ -86,7 +91,8 @@ def reference(problem: str, model: str, options: dict[str, Any], seed: int,
     """The best response's mean makespan and unwanted count over assemblies 11-20 of the
     learners' environment stream (env seed of the trial ``seed``)."""
     if solve_best_response is not None:
-        result = solve_best_response(load_problem(problem), model, options, samples=10, seed=seed)
+        result = solve_best_response(load_problem(problem), model, options, seed=seed,
+                                     samples=10 if model in STOCHASTIC else None)
         return {"makespan": float(result.makespan), "unwanted": float(result.unwanted),
                 "source": "solve_best_response"}
     from hrc_asp.seeding import trial_seeds
@@ -96,7 +102,10 @@ def reference(problem: str, model: str, options: dict[str, Any], seed: int,
     values = []
     for episode in range(WINDOW.stop):
         if episode >= WINDOW.start:
-            values.append(_enumerate(env, 0, max_waits))
+            if values and model not in STOCHASTIC:  # every assembly is the same
+                values.append(values[0])
+            else:
+                values.append(_enumerate(env, 0, max_waits))
         env.reset()
     return {"makespan": float(np.mean([v[1] for v in values])),
             "unwanted": float(sum(v[0] for v in values)), "source": "enumeration"}
@@ -170,6 +179,15 @@ def evaluate_policy(policy: Any, problem: str, model: str, options: dict[str, An
                                   for r in rows))}
 
 
+def _mean(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """The mean of each number over the seeds' results (the other values: the first's)."""
+    out = dict(results[0])
+    for key, value in out.items():
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            out[key] = float(np.mean([r[key] for r in results]))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problem", default="airplane")
@@ -182,6 +200,8 @@ def main() -> None:
     parser.add_argument("--oracle", action="store_true",
                         help="also the planner told the true partner (for stochastic humans)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, default=1,
+                        help="trial seeds seed..seed+K-1; the table holds their mean")
     parser.add_argument("--out", default="/tmp/bench_robot_learning")
     args = parser.parse_args()
     partners = humans(args.draws)
@@ -193,39 +213,48 @@ def main() -> None:
     for label in chosen:
         model, options = partners[label]
         limit = make_human(model, problem, **options).fatigue_limit
-        ref = reference(args.problem, model, options, args.seed)
-        best = oracle(args.problem, model, options, args.seed) if args.oracle else None
+        seeds = range(args.seed, args.seed + args.seeds)
+        ref = _mean([reference(args.problem, model, options, s) for s in seeds])
+        best = _mean([oracle(args.problem, model, options, s) for s in seeds]) \
+            if args.oracle else None
         print(f"{label:28s} best response {ref['makespan']:7.2f} ({ref['source']}, unwanted "
               f"{ref['unwanted']:g})" + ("" if best is None else
                                         f"; planner told the partner {best['makespan']:7.2f}"),
               flush=True)
         runs: list[tuple[str, dict[str, Any]]] = []
         for name in [n for n in args.learners.split(",") if n]:
-            run = run_learner(name, args.problem, model, options, args.seed, args.steps, limit)
-            runs.append((f"{name} @20", run))
+            runs.append((f"{name} @20", _mean([
+                run_learner(name, args.problem, model, options, s, args.steps, limit)
+                for s in seeds])))
             if name == "robot-ppo":
                 for steps in (int(s) for s in args.ppo_steps.split(",") if s):
                     if steps > 3000 and label != "fatigued" and not args.ppo_all:
                         continue
-                    trained = run_learner(name, args.problem, model, options, args.seed, steps,
-                                          limit)
-                    runs.append((f"{name} @{steps}", {
-                        **evaluate_policy(trained["policy"], args.problem, model, options,
-                                          args.seed, limit),
-                        "seconds_per_assembly": trained["seconds_per_assembly"]}))
+                    evaluated = []
+                    for s in seeds:
+                        trained = run_learner(name, args.problem, model, options, s, steps,
+                                              limit)
+                        evaluated.append({
+                            **evaluate_policy(trained["policy"], args.problem, model, options,
+                                              s, limit),
+                            "seconds_per_assembly": trained["seconds_per_assembly"]})
+                    runs.append((f"{name} @{steps}", _mean(evaluated)))
         for learner, run in runs:
             row = {"human": label, "learner": learner, "reference": ref["makespan"],
                    "oracle": None if best is None else best["makespan"],
                    "reference_unwanted": ref["unwanted"], "reference_source": ref["source"],
                    "makespan": run["makespan"],
                    "gap_percent": 100 * (run["makespan"] / ref["makespan"] - 1),
+                   "gap_to_oracle_percent": None if best is None else
+                   100 * (run["makespan"] / best["makespan"] - 1),
+                   "seeds": args.seeds,
                    "unwanted": run["unwanted"], "violations": run["violations"],
                    "seconds_per_assembly": run["seconds_per_assembly"]}
             rows.append(row)
             print(f"{label:28s} {learner:22s} {row['makespan']:7.2f} ref {ref['makespan']:7.2f}"
                   f" oracle {row['oracle'] or float('nan'):7.2f}"
-                  f" gap {row['gap_percent']:6.2f}% unwanted {row['unwanted']} viol "
-                  f"{row['violations']} {row['seconds_per_assembly']:.2f} s/asm", flush=True)
+                  f" gap {row['gap_percent']:6.2f}% unwanted {row['unwanted']:g} viol "
+                  f"{row['violations']:g} {row['seconds_per_assembly']:.2f} s/asm", flush=True)
         (out / "results.json").write_text(json.dumps(rows, indent=1))
 
 

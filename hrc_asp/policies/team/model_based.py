@@ -21,7 +21,6 @@ before the last one (which only the preference rules read) is taken as their ind
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -34,7 +33,7 @@ from hrc_asp.policies.base import Policy, Progress, TrainResult
 from hrc_asp.policies.team.baselines import observation_vector
 from hrc_asp.policies.team.envs import Problem, robot_env
 from hrc_asp.policies.team.learner import TeamLearner
-from hrc_asp.policies.team.model_based_family import FATIGUED, FIELDS, RATE, describe, partner
+from hrc_asp.policies.team.model_based_family import CHOICES, FATIGUED, RATE, describe, partner
 from hrc_asp.policies.team.model_based_planner import Planner
 from hrc_asp.policies.team.model_based_posterior import PartnerPosterior
 from hrc_asp.policies.team.model_based_sim import TeamSimulator, TeamView
@@ -65,13 +64,14 @@ class ModelBasedRobotPolicy(Policy):
         for pair in posterior.sample(self.partners, self.rng):
             drawn[pair] = drawn.get(pair, 0) + 1
         teams = []
-        for index, kind in drawn:
+        for index, choice in drawn:
             row = posterior.values[index]
-            human = partner(self.problem, row, kind)
+            human = partner(self.problem, row, choice)
             seed = int(self.rng.integers(2**63))
             teams.append(sim.team_at(view, human, float(row[RATE]),
                                      np.random.default_rng(seed)))
-        draws = [kind != FATIGUED for _, kind in drawn]  # the plain fatigued human never draws
+        # the plain fatigued human never draws
+        draws = [CHOICES[choice].kind != FATIGUED for _, choice in drawn]
         return self.planner.choose(teams, list(drawn.values()), draws)
 
     def act(self, observation: Any, action_mask: np.ndarray) -> int:
@@ -90,10 +90,9 @@ class ModelBasedRobotPolicy(Policy):
         """The posterior's mean of each field and its most probable particle."""
         posterior = self.posterior
         best = int(np.argmax(posterior.weights))
-        kind = int(np.argmax(posterior.kind_log[best]))
-        return {"mean": dict(zip(FIELDS, (float(v) for v in posterior.mean()), strict=True)),
-                "kinds": posterior.kinds(),
-                "map": describe(posterior.values[best], kind),
+        choice = int(np.argmax(posterior.choice_log[best]))
+        return {"mean": posterior.mean(), "kinds": posterior.kinds(),
+                "map": describe(posterior.values[best], choice),
                 "effective_size": posterior.effective_size()}
 
 
@@ -206,10 +205,8 @@ class RobotModelBased(TeamLearner):
                 after = TeamView.of(team)
             view = after
         policy.trained_on = {"mode": "robot", "timesteps": budget, "seed": self.seed}
-        belief = policy.belief()
-        if not all(math.isfinite(v) or math.isnan(v) for v in belief["mean"].values()):
-            raise RuntimeError("the partner posterior is not finite")
-        return TrainResult(self.name, policy, records, dict(self.hyperparameters), belief)
+        return TrainResult(self.name, policy, records, dict(self.hyperparameters),
+                           policy.belief())
 
 
 __all__ = ["ModelBasedRobotPolicy", "RobotModelBased", "view_from_observation"]

@@ -20,7 +20,8 @@ started at the observed fatigue, predicts its fatigue along the observed work an
 
 When the effective sample size falls below half the particles they are resampled
 (systematic) and jittered by the Liu-West kernel (shrinkage ``a = sqrt(1 - h^2)``), on a log
-scale for rates and ``beta``, kept inside the prior's bounds.
+scale for the rates, kept inside the prior's bounds; each keeps its choice-model
+probabilities (the choice model is summed out exactly, never jittered).
 """
 
 from __future__ import annotations
@@ -40,11 +41,11 @@ from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import TeamAssembly
 from hrc_asp.policies.team.model_based_family import (
     ADAPTIVE,
-    ALPHA,
-    BETA,
     BOLTZMANN,
     BOUNDS,
-    KIND_PRIOR,
+    CHOICE_PRIOR,
+    CHOICES,
+    FIELDS,
     KINDS,
     LIMIT,
     LOG_FIELDS,
@@ -84,8 +85,8 @@ class PartnerPosterior:
         self.rules = TeamRules() if rules is None else rules
         self.rng = rng
         self.values = sample_prior(particles, rng)
-        #: Each particle's kind probabilities (log), given what it was shown.
-        self.kind_log = np.tile(np.log(KIND_PRIOR), (particles, 1))
+        #: Each particle's choice-model probabilities (log), given what it was shown.
+        self.choice_log = np.tile(np.log(CHOICE_PRIOR), (particles, 1))
         self.log_weights = np.zeros(particles)
         self.noise, self.fatigue_error, self.jitter = noise, fatigue_error, jitter
         self.duration_error = self.rules.std_fraction if self.rules.stochastic \
@@ -109,32 +110,38 @@ class PartnerPosterior:
     def size(self) -> int:
         return len(self.log_weights)
 
-    def kind_probabilities(self) -> np.ndarray:
-        """Each particle's kind probabilities, ``(size, len(KINDS))``."""
-        p = np.exp(self.kind_log - self.kind_log.max(axis=1, keepdims=True))
+    def choice_probabilities(self) -> np.ndarray:
+        """Each particle's choice-model probabilities, ``(size, len(CHOICES))``."""
+        p = np.exp(self.choice_log - self.choice_log.max(axis=1, keepdims=True))
         return p / p.sum(axis=1, keepdims=True)
 
-    def kinds(self) -> dict[str, float]:
-        """The posterior probability of each kind."""
-        return dict(zip(KINDS, (float(v) for v in self.weights @ self.kind_probabilities()),
-                        strict=True))
+    def choice_posterior(self) -> np.ndarray:
+        """The posterior probability of each choice model."""
+        return self.weights @ self.choice_probabilities()
 
-    def mean(self) -> np.ndarray:
-        """The posterior mean of every field (beta and adaptability given their kinds)."""
-        w = self.weights
-        mean = w @ self.values
-        kinds = self.kind_probabilities()
-        for field, kind in ((BETA, BOLTZMANN), (ALPHA, ADAPTIVE)):
-            mass = w * kinds[:, kind]
-            mean[field] = float(mass @ self.values[:, field] / mass.sum()) if mass.sum() > 0 \
-                else math.nan
-        return mean
+    def kinds(self) -> dict[str, float]:
+        """The posterior probability of each kind of choice model."""
+        posterior = self.choice_posterior()
+        return {name: float(sum(p for p, c in zip(posterior, CHOICES, strict=True)
+                                if c.kind == kind)) for kind, name in enumerate(KINDS)}
+
+    def mean(self) -> dict[str, float]:
+        """The posterior mean of every field, and of ``adaptability`` and ``beta`` given their
+        kinds (NaN where the kind has no mass)."""
+        out = dict(zip(FIELDS, (float(v) for v in self.weights @ self.values), strict=True))
+        posterior = self.choice_posterior()
+        for name, kind in (("adaptability", ADAPTIVE), ("beta", BOLTZMANN)):
+            mass = [(p, c.value) for p, c in zip(posterior, CHOICES, strict=True)
+                    if c.kind == kind]
+            total = sum(p for p, _ in mass)
+            out[name] = sum(p * v for p, v in mass) / total if total > 0 else math.nan
+        return out
 
     def sample(self, count: int, rng: np.random.Generator) -> list[tuple[int, int]]:
-        """``count`` partners drawn by weight: ``(particle, kind)`` pairs."""
+        """``count`` partners drawn by weight: ``(particle, choice model)`` pairs."""
         index = rng.choice(self.size, size=count, p=self.weights)
-        kinds = self.kind_probabilities()
-        return [(int(i), int(rng.choice(len(KINDS), p=kinds[i]))) for i in index]
+        choices = self.choice_probabilities()
+        return [(int(i), int(rng.choice(len(CHOICES), p=choices[i]))) for i in index]
 
     # ------------------------------------------------------------------ the window
     def events(self, before: TeamView, robot_action: int, after: TeamView) -> list[HumanEvent]:
@@ -206,39 +213,43 @@ class PartnerPosterior:
             fatigue = fatigue_after_rest(fatigue, recovery, stop - t)
         return fatigue
 
-    def _choice_probability(self, event: HumanEvent, row: np.ndarray, kind: int,
-                            fatigue: float) -> float:
+    def _choice_probabilities(self, event: HumanEvent, row: np.ndarray,
+                              fatigue: float) -> np.ndarray:
+        """The probability of the observed choice under each choice model (mixed with the
+        uniform ``noise``), for a particle of values ``row`` at ``fatigue``."""
         decision, wait = event.decision, event.decision.wait
         valid = int(decision.action_mask.sum())
+        p = np.empty(len(CHOICES))
         if (fatigue >= row[REST] and decision.robot_busy and decision.action_mask[wait]) \
                 or not event.tasks.size:
-            p = float(event.chosen == wait)
-        elif kind == BOLTZMANN:
-            if event.chosen == wait:
-                p = 0.0
-            else:
+            p[:] = float(event.chosen == wait)  # it rests, or nothing else is valid
+        else:
+            quickest = float(event.chosen == event.quickest)
+            adapts = decision.robot_plan == event.quickest and event.alternative is not None
+            costs = None
+            if event.chosen != wait:
                 costs = (slowed_duration(event.nominal, fatigue, row[SLOWDOWN])
                          + CHOICE_DEFAULTS["rule_penalty"] * event.breaks)
-                probabilities = boltzmann_probabilities(costs, float(row[BETA]))
-                p = float(probabilities[np.searchsorted(event.tasks, event.chosen)])
-        elif (decision.robot_plan == event.quickest and event.alternative is not None
-              and kind == ADAPTIVE):
-            alpha = float(row[ALPHA])
-            p = alpha * (event.chosen == event.alternative) \
-                + (1 - alpha) * (event.chosen == event.quickest)
-        else:
-            p = float(event.chosen == event.quickest)
+                at = int(np.searchsorted(event.tasks, event.chosen))
+            for i, (kind, value) in enumerate(CHOICES):
+                if kind == BOLTZMANN:
+                    p[i] = 0.0 if costs is None else \
+                        float(boltzmann_probabilities(costs, value)[at])
+                elif kind == ADAPTIVE and adapts:
+                    p[i] = value * (event.chosen == event.alternative) + (1 - value) * quickest
+                else:
+                    p[i] = quickest
         return (1 - self.noise) * p + self.noise / valid
 
     def window_log_likelihood(self, before: TeamView, robot_action: int,
                               after: TeamView) -> tuple[np.ndarray, np.ndarray]:
-        """Each particle's log-likelihood of what the window showed: the part every kind
-        shares ``(size,)`` and the choices' per kind ``(size, len(KINDS))``."""
+        """Each particle's log-likelihood of what the window showed: the part every choice
+        model shares ``(size,)`` and the choices' under each ``(size, len(CHOICES))``."""
         events = self.events(before, robot_action, after)
         human_works = [w for w in after.works if w.agent == HUMAN]
         c0, c1 = before.clock, after.clock
         out = np.zeros(self.size)
-        choices = np.zeros((self.size, len(KINDS)))
+        choices = np.zeros((self.size, len(CHOICES)))
         error = self.duration_error
         for i, row in enumerate(self.values):
             rate, recovery = float(row[RATE]), float(row[RECOVERY])
@@ -246,9 +257,7 @@ class PartnerPosterior:
             for event in events:
                 fatigue = self._fatigue_at(fatigue, t, event.clock, human_works, rate, recovery)
                 t = event.clock
-                for kind in range(len(KINDS)):
-                    choices[i, kind] += math.log(self._choice_probability(event, row, kind,
-                                                                          fatigue))
+                choices[i] += np.log(self._choice_probabilities(event, row, fatigue))
                 if event.duration is not None:
                     a = int(np.searchsorted(event.tasks, event.chosen))
                     predicted = slowed_duration(float(event.nominal[a]), fatigue,
@@ -262,11 +271,11 @@ class PartnerPosterior:
     def update(self, before: TeamView, robot_action: int, after: TeamView) -> None:
         """Weigh the particles by a window's evidence (resampling when they degenerate)."""
         shared, choices = self.window_log_likelihood(before, robot_action, after)
-        joint = self.kind_log + choices
+        joint = self.choice_log + choices
         top = joint.max(axis=1, keepdims=True)
         total = top[:, 0] + np.log(np.exp(joint - top).sum(axis=1))
         self.log_weights += shared + total
-        self.kind_log = joint - total[:, None]
+        self.choice_log = joint - total[:, None]
         self._normalize()
 
     def judge(self, after: TeamView, unwanted: bool) -> None:
@@ -299,7 +308,7 @@ class PartnerPosterior:
         moved = shrink * chosen + (1 - shrink) * mean + h * spread * self.rng.standard_normal(
             chosen.shape)
         self.values = self._from_scale(moved)
-        self.kind_log = self.kind_log[index]
+        self.choice_log = self.choice_log[index]
         self.log_weights = np.zeros(size)
         self.resamples += 1
 
