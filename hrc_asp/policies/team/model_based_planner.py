@@ -6,9 +6,9 @@ makespan plus :attr:`Planner.unwanted_price` if the partner would judge it unwan
 ways to answer, chosen by the problem's size:
 
 - **search** (``n_tasks <= search_tasks``): the robot's best continuation beside that partner,
-  a depth-first search over its decisions (branch and bound on the clock, at most
-  ``max_waits`` WAITs of the robot), so beside a partner known exactly the plan is its best
-  response;
+  a depth-first search over its decisions (the greedy robot's action first; branch and bound
+  on :meth:`Planner.lower_bound`; at most ``max_waits`` WAITs of the robot), so beside a
+  partner known exactly the plan is its best response;
 - **rollout** (larger problems): the continuation of a base policy, the greedy robot
   (:class:`~hrc_asp.policies.team.baselines.GreedyRobotPolicy`): one step of policy
   improvement over it.
@@ -46,6 +46,28 @@ class Planner:
         problem = self.simulator.problem
         self.base = GreedyRobotPolicy(problem)
         self.search = problem.n_tasks <= self.search_tasks
+        # Each task's least time by either agent: its quicker base time with every negative
+        # correction (setup changes and fatigue only add to it).
+        corrections = np.minimum(problem.correction_matrix, 0.0).sum(axis=0)
+        self._least = [max(0.0, min(h, r) + float(c)) for h, r, c in
+                       zip(problem.base_times, problem.robot_times, corrections, strict=True)]
+
+    def lower_bound(self, team: TeamAssembly) -> float:
+        """A makespan no continuation beats: the clock plus half the work left (two agents),
+        and no sooner than the tasks in progress end."""
+        running = team.running.values()
+        busy = team.done_mask
+        ends = team.clock
+        left = 0.0
+        for work in running:
+            busy |= 1 << work.action
+            left += work.end - team.clock
+            ends = max(ends, work.end)
+        least = self._least
+        for a in range(team.n_tasks):
+            if not busy >> a & 1:
+                left += least[a]
+        return max(ends, team.clock + left / 2)
 
     def cost(self, team: TeamAssembly) -> float:
         """A finished assembly's cost: its makespan, plus the price when it is unwanted."""
@@ -69,7 +91,7 @@ class Planner:
                           draws: bool) -> float:
         """The least cost reachable from ``team`` (a robot decision), below ``bound`` if any
         (``bound`` otherwise); the greedy robot's action is tried first."""
-        if team.clock >= bound:
+        if self.lower_bound(team) >= bound:
             return bound
         sim = self.simulator
         bits = team.mask_bits(ROBOT)
