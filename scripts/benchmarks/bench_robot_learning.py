@@ -22,6 +22,11 @@ Usage::
 
     python scripts/benchmarks/bench_robot_learning.py [--humans NAME,...] [--learners A,B]
         [--problem airplane] [--ppo-steps 3000,50000] [--seeds K] [--oracle] [--out DIR]
+    python scripts/benchmarks/bench_robot_learning.py --product-tasks 20,40 [--assemblies 30]
+
+``--product-tasks`` plays the model-based and the greedy robot beside the fatigued human on
+generated product-like problems with ad hoc human-robot data (:func:`hrc_product`): their
+seconds per assembly and makespans (no best response is computed there).
 """
 
 from __future__ import annotations
@@ -179,6 +184,47 @@ def evaluate_policy(policy: Any, problem: str, model: str, options: dict[str, An
                                   for r in rows))}
 
 
+def hrc_product(n_tasks: int, seed: int = 0) -> Any:
+    """A generated product-like problem with ad hoc human-robot data: the robot 1.3 times
+    slower, about a quarter of the tasks beyond it, ergonomic loads uniform on [0.1, 0.6]."""
+    import dataclasses
+
+    from hrc_asp.problem.parts import RobotSpec
+    from hrc_asp.problem.product import generate_product
+
+    problem = generate_product(n_tasks, seed)
+    rng = np.random.default_rng(seed + 100)
+    tasks = tuple(dataclasses.replace(t, ergonomic_load=float(rng.uniform(0.1, 0.6)))
+                  for t in problem.tasks)
+    cannot = tuple(t.id for t in problem.tasks if rng.random() < 0.25)
+    return problem.replace(tasks=tasks, robot=RobotSpec(speed_factor=1.3, cannot_do=cannot))
+
+
+def product_rows(sizes: list[int], assemblies: int, seed: int) -> None:
+    """The model-based and the greedy robot beside the fatigued human on generated products:
+    seconds per assembly, the mean makespan of the last 10 assemblies, unwanted ones."""
+    for n in sizes:
+        problem = hrc_product(n, seed)
+        greedy = get_learner("robot-greedy")(problem, seed=seed,
+                                             env_kwargs={"human_model": "fatigued"})
+        per_assembly = np.mean([r.steps for r in greedy.learn(steps=20 * n).records])
+        for name in ("robot-model-based", "robot-greedy"):
+            learner = get_learner(name)(problem, seed=seed, env_kwargs={"human_model": "fatigued"})
+            start = time.perf_counter()
+            records = []
+            steps = int(1.2 * per_assembly * assemblies) + 1
+            while len(records) < assemblies:  # enough steps for the assemblies
+                records = learner.learn(steps=steps).records
+                steps *= 2
+            wall = time.perf_counter() - start
+            last = records[assemblies - 10:assemblies]
+            print(f"product {n} tasks {name:18s} assemblies {assemblies - 9}-{assemblies}: "
+                  f"makespan {np.mean([r.makespan for r in last]):7.2f} unwanted "
+                  f"{sum(r.unwanted for r in last)}/10, peak fatigue "
+                  f"{np.mean([r.peak_fatigue for r in last]):.2f}, "
+                  f"{wall / len(records):.2f} s per assembly", flush=True)
+
+
 def _mean(results: list[dict[str, Any]]) -> dict[str, Any]:
     """The mean of each number over the seeds' results (the other values: the first's)."""
     out = dict(results[0])
@@ -203,7 +249,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1,
                         help="trial seeds seed..seed+K-1; the table holds their mean")
     parser.add_argument("--out", default="/tmp/bench_robot_learning")
+    parser.add_argument("--product-tasks", default="",
+                        help="instead: generated products of these sizes (e.g. 20,40)")
+    parser.add_argument("--assemblies", type=int, default=30)
     args = parser.parse_args()
+    if args.product_tasks:
+        product_rows([int(n) for n in args.product_tasks.split(",")], args.assemblies,
+                     args.seed)
+        return
     partners = humans(args.draws)
     chosen = [h for h in args.humans.split(",") if h] or list(partners)
     problem = load_problem(args.problem)
