@@ -7,11 +7,12 @@ of its decisions on ``RobotAssist-v0`` the robot
 1. updates its posterior (:class:`~hrc_asp.policies.team.model_based_posterior.
    PartnerPosterior`) with what it saw since its last decision: the human's task choices,
    durations and rests, its fatigue, and at the end of an assembly the verdict;
-2. draws ``partners`` particles by weight, builds each as a human model beside a copy of the
-   team in the observed state (:mod:`~hrc_asp.policies.team.model_based_sim`), and takes the
-   action of least mean cost (:mod:`~hrc_asp.policies.team.model_based_planner`: the best
-   continuation beside each partner on small problems, the greedy robot's rollout on large
-   ones).
+2. draws ``partners`` particles by weight (with ``explore``, all of one choice model per
+   assembly, drawn from its posterior at the assembly's start), builds each as a human
+   model beside a copy of the team in the observed state
+   (:mod:`~hrc_asp.policies.team.model_based_sim`), and takes the action of least mean cost
+   (:mod:`~hrc_asp.policies.team.model_based_planner`: the best continuation beside each
+   partner on small problems, the greedy robot's rollout on large ones).
 
 It reads only the team's observable state (:class:`~hrc_asp.policies.team.model_based_sim.
 TeamView`): never the human model's options, class or generator. Its policy plans against the
@@ -56,12 +57,15 @@ class ModelBasedRobotPolicy(Policy):
         self.planner = planner
         self.partners = partners
         self.rng = rng
+        #: The choice model every partner of this assembly is drawn with (None: each its
+        #: own, from the posterior); see :meth:`RobotModelBased._learn`.
+        self.choice: int | None = None
 
     def plan(self, view: TeamView) -> int:
         """The action of least expected cost in the observed state ``view``."""
         sim, posterior = self.planner.simulator, self.posterior
         drawn: dict[tuple[int, int], int] = {}
-        for pair in posterior.sample(self.partners, self.rng):
+        for pair in posterior.sample(self.partners, self.rng, self.choice):
             drawn[pair] = drawn.get(pair, 0) + 1
         teams = []
         for index, choice in drawn:
@@ -136,7 +140,12 @@ class RobotModelBased(TeamLearner):
     Hyperparameters: ``particles`` (the posterior's size), ``partners`` (drawn per decision),
     ``unwanted_price`` (time units), ``search_tasks`` (problems up to this size are searched,
     larger ones rolled out), ``max_waits`` (the robot's WAITs in a searched continuation),
-    and the likelihood's ``noise``, ``duration_error`` and ``fatigue_error``.
+    the likelihood's ``noise``, ``duration_error`` and ``fatigue_error``, and ``explore``:
+    plan each assembly beside partners of one choice model drawn from its posterior
+    (posterior sampling, so a plan that only pays beside an adaptive partner gets tried
+    while the verdict on adaptation is open); off by default, each partner drawing its own
+    (beside the adaptive human, 4 seeds, it measured 48.9 over assemblies 11-20 against
+    48.0 without).
     """
 
     name: ClassVar[str] = "robot-model-based"
@@ -150,6 +159,7 @@ class RobotModelBased(TeamLearner):
         "noise": 0.02,
         "duration_error": 0.01,
         "fatigue_error": 0.005,
+        "explore": False,
     }
 
     @classmethod
@@ -178,6 +188,9 @@ class RobotModelBased(TeamLearner):
         team = env.unwrapped.team
         records: list[TeamEpisodeRecord] = []
         _, info = env.reset(seed=self.seeds.env)
+        explore = bool(self.hyperparameters["explore"])
+        if explore:
+            policy.choice = policy.posterior.sample_choice(policy.rng)
         taken = episode_steps = 0
         episode_return = 0.0
         view = TeamView.of(team)
@@ -201,9 +214,12 @@ class RobotModelBased(TeamLearner):
                         telemetry.record(f"episode/{key}", getattr(record, key))
                     telemetry.dump(taken)
                 env.reset()
+                if explore:
+                    policy.choice = policy.posterior.sample_choice(policy.rng)
                 episode_steps, episode_return = 0, 0.0
                 after = TeamView.of(team)
             view = after
+        policy.choice = None
         policy.trained_on = {"mode": "robot", "timesteps": budget, "seed": self.seed}
         return TrainResult(self.name, policy, records, dict(self.hyperparameters),
                            policy.belief())

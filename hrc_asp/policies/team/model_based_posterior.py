@@ -137,11 +137,22 @@ class PartnerPosterior:
             out[name] = sum(p * v for p, v in mass) / total if total > 0 else math.nan
         return out
 
-    def sample(self, count: int, rng: np.random.Generator) -> list[tuple[int, int]]:
-        """``count`` partners drawn by weight: ``(particle, choice model)`` pairs."""
-        index = rng.choice(self.size, size=count, p=self.weights)
+    def sample(self, count: int, rng: np.random.Generator,
+               choice: int | None = None) -> list[tuple[int, int]]:
+        """``count`` partners drawn by weight: ``(particle, choice model)`` pairs; with
+        ``choice``, all of that choice model (particles drawn by their weight given it)."""
         choices = self.choice_probabilities()
+        if choice is not None:
+            given = self.weights * choices[:, choice]
+            index = rng.choice(self.size, size=count, p=given / given.sum())
+            return [(int(i), choice) for i in index]
+        index = rng.choice(self.size, size=count, p=self.weights)
         return [(int(i), int(rng.choice(len(CHOICES), p=choices[i]))) for i in index]
+
+    def sample_choice(self, rng: np.random.Generator) -> int:
+        """One choice model drawn from its posterior."""
+        posterior = self.choice_posterior()
+        return int(rng.choice(len(CHOICES), p=posterior / posterior.sum()))
 
     # ------------------------------------------------------------------ the window
     def events(self, before: TeamView, robot_action: int, after: TeamView) -> list[HumanEvent]:
