@@ -9,6 +9,7 @@ import pytest
 
 import hrc_asp
 from hrc_asp.envs.robot_assist import RobotAssistEnv
+from hrc_asp.errors import PolicyFileError
 from hrc_asp.humans import FatiguedHuman
 from hrc_asp.policies import learner_names
 from hrc_asp.policies.team import GreedyRobotPolicy, TeamEpisodeRecord
@@ -104,7 +105,7 @@ def test_the_same_seed_gives_the_same_log():
     assert log(4) == log(4)
 
 
-def test_train_reaches_it_and_its_policy_acts_from_the_observation():
+def test_train_reaches_it_and_its_policy_acts_from_the_observation(tmp_path):
     assert "robot-model-based" in learner_names("robot")
     result = hrc_asp.train("robot-model-based", "airplane", steps=6, seed=2, particles=40,
                            partners=2, env_kwargs={"human_model": "adaptive"})
@@ -120,6 +121,8 @@ def test_train_reaches_it_and_its_policy_acts_from_the_observation():
         if terminated or truncated:
             break
     assert info["finished"]
+    with pytest.raises(PolicyFileError, match="not saved"):
+        policy.save(tmp_path / "robot")
 
 
 def test_the_observation_vector_gives_the_observable_state():

@@ -22,11 +22,13 @@ before the last one (which only the preference rules read) is taken as their ind
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
+from hrc_asp.errors import PolicyFileError
 from hrc_asp.mdp.agents import HUMAN, ROBOT
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import Work
@@ -89,6 +91,11 @@ class ModelBasedRobotPolicy(Policy):
 
     def expected_spaces(self) -> tuple[gym.Space | None, gym.Space | None]:
         return None, gym.spaces.Discrete(self.problem.n_tasks + 1)
+
+    def _save_model(self, folder: Path) -> dict[str, Any]:
+        raise PolicyFileError(f"{folder}: a {self.algorithm} policy is its posterior over one "
+                              "partner, learned beside it; it is not saved (train it beside "
+                              "the partner instead)")
 
     def belief(self) -> dict[str, Any]:
         """The posterior's mean of each field and its most probable particle."""
