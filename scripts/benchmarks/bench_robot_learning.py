@@ -10,29 +10,30 @@ the human's limit) among them. PPO is also trained for ``--ppo-steps`` steps (de
 and 50 000, the latter beside ``fatigued`` only unless ``--ppo-all``); its final policy then
 plays 10 assemblies.
 
-The reference (:func:`reference`) is the best response beside that human: the solver's
-``solve_best_response`` where it is installed, else an exhaustive enumeration of the robot's
-decisions through ``RobotAssist-v0`` (at most 3 WAITs) on the same assemblies. Each assembly
-of a stochastic human (Boltzmann, adaptive) is then enumerated on its own random numbers, in
-hindsight: a bound no robot that acts on what it has seen reaches on average. For those,
-``--oracle`` also plays the best such robot found, the model-based robot's planner told the
-true partner (:func:`oracle`), and ``--seeds K`` averages every number over K trial seeds.
+The reference (:func:`reference`) is the robot's best response beside that human
+(``solve_best_response``, proven on the airplane); beside a human who draws its choices
+(Boltzmann, adaptive) it is the best robot that acts on what it has seen over 20 sampled
+assemblies, which are not the learners' own, so a learner can land a little below it. For
+those, ``--oracle`` also plays the model-based robot's planner told the true partner
+(:func:`oracle`), and ``--seeds K`` averages every number over K trial seeds.
 
 Usage::
 
     python scripts/benchmarks/bench_robot_learning.py [--humans NAME,...] [--learners A,B]
         [--problem airplane] [--ppo-steps 3000,50000] [--seeds K] [--oracle] [--out DIR]
-    python scripts/benchmarks/bench_robot_learning.py --product-tasks 20,40 [--assemblies 30]
+    HRC_ASP_DATA=DIR python scripts/benchmarks/bench_robot_learning.py --product-tasks 20,40
+        [--products salbp/mitchell,salbp/gunther] [--assemblies 30]
 
 ``--product-tasks`` plays the model-based and the greedy robot beside the fatigued human on
-generated product-like problems with ad hoc human-robot data (:func:`hrc_product`): their
-seconds per assembly and makespans (no best response is computed there).
+products with the library's derived HRC data (:func:`hrc_product`: generated ones of the
+given sizes, and ``--products`` named ones): the mean makespan of the last 10 of
+``--assemblies`` assemblies against the best response found in 150 s, and the seconds per
+assembly.
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import time
 from pathlib import Path
@@ -44,11 +45,9 @@ from hrc_asp.envs.robot_assist import RobotAssistEnv
 from hrc_asp.humans import make_human
 from hrc_asp.policies.registry import get_learner
 from hrc_asp.problem import load_problem
-
-try:  # the solver's best response, where it is installed
-    from hrc_asp.solver.best_response import solve_best_response
-except ImportError:  # pragma: no cover - until it exists
-    solve_best_response = None
+from hrc_asp.problem.hrc_data import HRC_SUFFIX, derive_hrc
+from hrc_asp.problem.product import generate_product
+from hrc_asp.solver.best_response import solve_best_response
 
 #: Assemblies 11-20 (1-based): the ones measured.
 WINDOW = slice(10, 20)
@@ -57,6 +56,8 @@ ROSTER = ("fatigued", "fatigued-fast", "fatigued-slow", "fatigued-slow-recovery"
 #: The partners that draw their choices (the others, beside deterministic times, repeat
 #: the same assembly for the same robot).
 STOCHASTIC = ("boltzmann", "boltzmann-fatigued", "adaptive")
+#: Sampled assemblies of the best response beside a partner who draws its choices.
+SAMPLES = 20
 RANDOMIZED = {"inner": "fatigued", "fatigue_rate": "uniform(0.01, 0.04)",
               "recovery_rate": "uniform(0.025, 0.10)"}
 
@@ -75,45 +76,18 @@ def humans(draws: int) -> dict[str, tuple[str, dict[str, Any]]]:
     return out
 
 
-def _enumerate(env: RobotAssistEnv, waits: int, max_waits: int) -> tuple[int, float]:
-    """(unwanted, makespan) of the robot's best decisions from here (copies of ``env``)."""
-    best = (2, float("inf"))
-    for action in np.flatnonzero(env.action_masks()):
-        action = int(action)
-        spent = waits + (action == env.team.wait)
-        if spent > max_waits:
-            continue
-        child = copy.deepcopy(env)
-        _, _, terminated, truncated, info = child.step(action)
-        value = (int(info["unwanted"]), float(info["makespan"])) if terminated or truncated \
-            else _enumerate(child, spent, max_waits)
-        best = min(best, value)
-    return best
-
-
-def reference(problem: str, model: str, options: dict[str, Any], seed: int,
-              max_waits: int = 3) -> dict[str, float]:
-    """The best response's mean makespan and unwanted count over assemblies 11-20 of the
-    learners' environment stream (env seed of the trial ``seed``)."""
-    if solve_best_response is not None:
-        result = solve_best_response(load_problem(problem), model, options, seed=seed,
-                                     samples=10 if model in STOCHASTIC else None)
-        return {"makespan": float(result.makespan), "unwanted": float(result.unwanted),
-                "source": "solve_best_response"}
-    from hrc_asp.seeding import trial_seeds
-
-    env = RobotAssistEnv(problem, human_model=model, human_options=options)
-    env.reset(seed=trial_seeds(seed).env)
-    values = []
-    for episode in range(WINDOW.stop):
-        if episode >= WINDOW.start:
-            if values and model not in STOCHASTIC:  # every assembly is the same
-                values.append(values[0])
-            else:
-                values.append(_enumerate(env, 0, max_waits))
-        env.reset()
-    return {"makespan": float(np.mean([v[1] for v in values])),
-            "unwanted": float(sum(v[0] for v in values)), "source": "enumeration"}
+def reference(problem: Any, model: str, options: dict[str, Any], seed: int,
+              samples: int = SAMPLES, time_limit: float = 150.0) -> dict[str, float]:
+    """The robot's best response beside the partner (``solve_best_response``): its makespan
+    and share of unwanted assemblies; beside a partner who draws its choices, over
+    ``samples`` sampled assemblies (the best robot that acts on what it has seen)."""
+    result = solve_best_response(load_problem(problem), model, options, seed=seed,
+                                 samples=samples if model in STOCHASTIC else None,
+                                 time_limit=time_limit)
+    count = result.samples or 1
+    return {"makespan": float(result.makespan), "unwanted": result.unwanted / count,
+            "optimal": bool(result.optimal), "lower_bound": float(result.lower_bound),
+            "source": "proven" if result.optimal else "best found"}
 
 
 def oracle(problem: str, model: str, options: dict[str, Any], seed: int,
@@ -184,30 +158,29 @@ def evaluate_policy(policy: Any, problem: str, model: str, options: dict[str, An
                                   for r in rows))}
 
 
-def hrc_product(n_tasks: int, seed: int = 0) -> Any:
-    """A generated product-like problem with ad hoc human-robot data: the robot 1.3 times
-    slower, about a quarter of the tasks beyond it, ergonomic loads uniform on [0.1, 0.6]."""
-    import dataclasses
-
-    from hrc_asp.problem.parts import RobotSpec
-    from hrc_asp.problem.product import generate_product
-
-    problem = generate_product(n_tasks, seed)
-    rng = np.random.default_rng(seed + 100)
-    tasks = tuple(dataclasses.replace(t, ergonomic_load=float(rng.uniform(0.1, 0.6)))
-                  for t in problem.tasks)
-    cannot = tuple(t.id for t in problem.tasks if rng.random() < 0.25)
-    return problem.replace(tasks=tasks, robot=RobotSpec(speed_factor=1.3, cannot_do=cannot))
+def hrc_product(spec: str, seed: int = 0) -> Any:
+    """A generated product of ``spec`` tasks (``generate_product(n, seed)``) or a named one,
+    with the library's derived HRC data (as ``generate --hrc`` and ``NAME+hrc`` give it)."""
+    if spec.isdigit():
+        product = generate_product(int(spec), seed)
+        return derive_hrc(product, product.name + HRC_SUFFIX)
+    return load_problem(spec + HRC_SUFFIX)
 
 
-def product_rows(sizes: list[int], assemblies: int, seed: int) -> None:
-    """The model-based and the greedy robot beside the fatigued human on generated products:
-    seconds per assembly, the mean makespan of the last 10 assemblies, unwanted ones."""
-    for n in sizes:
-        problem = hrc_product(n, seed)
+def product_rows(specs: list[str], assemblies: int, seed: int) -> list[dict[str, Any]]:
+    """The model-based and the greedy robot beside the fatigued human on products: the mean
+    makespan of the last 10 assemblies against the best response, unwanted ones, seconds per
+    assembly."""
+    rows = []
+    for spec in specs:
+        problem = hrc_product(spec, seed)
+        ref = reference(problem, "fatigued", {}, seed)
+        print(f"product {spec}: best response {ref['makespan']:.2f} ({ref['source']}, bound "
+              f"{ref['lower_bound']:.2f}, unwanted {ref['unwanted']:g})", flush=True)
         greedy = get_learner("robot-greedy")(problem, seed=seed,
                                              env_kwargs={"human_model": "fatigued"})
-        per_assembly = np.mean([r.steps for r in greedy.learn(steps=20 * n).records])
+        per_assembly = np.mean([r.steps for r in greedy.learn(steps=20 * problem.n_tasks
+                                                              ).records])
         for name in ("robot-model-based", "robot-greedy"):
             learner = get_learner(name)(problem, seed=seed, env_kwargs={"human_model": "fatigued"})
             start = time.perf_counter()
@@ -218,11 +191,20 @@ def product_rows(sizes: list[int], assemblies: int, seed: int) -> None:
                 steps *= 2
             wall = time.perf_counter() - start
             last = records[assemblies - 10:assemblies]
-            print(f"product {n} tasks {name:18s} assemblies {assemblies - 9}-{assemblies}: "
-                  f"makespan {np.mean([r.makespan for r in last]):7.2f} unwanted "
-                  f"{sum(r.unwanted for r in last)}/10, peak fatigue "
-                  f"{np.mean([r.peak_fatigue for r in last]):.2f}, "
-                  f"{wall / len(records):.2f} s per assembly", flush=True)
+            makespan = float(np.mean([r.makespan for r in last]))
+            row = {"product": spec, "tasks": problem.n_tasks, "learner": name,
+                   "assemblies": f"{assemblies - 9}-{assemblies}", "makespan": makespan,
+                   "reference": ref["makespan"], "reference_source": ref["source"],
+                   "gap_percent": 100 * (makespan / ref["makespan"] - 1),
+                   "unwanted": int(sum(r.unwanted for r in last)),
+                   "reference_unwanted_share": ref["unwanted"],
+                   "seconds_per_assembly": wall / len(records)}
+            rows.append(row)
+            print(f"product {spec} {name:18s} assemblies {row['assemblies']}: makespan "
+                  f"{makespan:7.2f} gap {row['gap_percent']:6.2f}% unwanted "
+                  f"{row['unwanted']}/10, {row['seconds_per_assembly']:.2f} s per assembly",
+                  flush=True)
+    return rows
 
 
 def _mean(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -251,17 +233,20 @@ def main() -> None:
     parser.add_argument("--out", default="/tmp/bench_robot_learning")
     parser.add_argument("--product-tasks", default="",
                         help="instead: generated products of these sizes (e.g. 20,40)")
+    parser.add_argument("--products", default="",
+                        help="with --product-tasks: named products too (e.g. salbp/mitchell)")
     parser.add_argument("--assemblies", type=int, default=30)
     args = parser.parse_args()
-    if args.product_tasks:
-        product_rows([int(n) for n in args.product_tasks.split(",")], args.assemblies,
-                     args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.product_tasks or args.products:
+        specs = [s for s in (*args.product_tasks.split(","), *args.products.split(",")) if s]
+        rows = product_rows(specs, args.assemblies, args.seed)
+        (out / "products.json").write_text(json.dumps(rows, indent=1))
         return
     partners = humans(args.draws)
     chosen = [h for h in args.humans.split(",") if h] or list(partners)
     problem = load_problem(args.problem)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = []
     for label in chosen:
         model, options = partners[label]
@@ -271,7 +256,7 @@ def main() -> None:
         best = _mean([oracle(args.problem, model, options, s) for s in seeds]) \
             if args.oracle else None
         print(f"{label:28s} best response {ref['makespan']:7.2f} ({ref['source']}, unwanted "
-              f"{ref['unwanted']:g})" + ("" if best is None else
+              f"share {ref['unwanted']:g})" + ("" if best is None else
                                         f"; planner told the partner {best['makespan']:7.2f}"),
               flush=True)
         runs: list[tuple[str, dict[str, Any]]] = []
@@ -295,7 +280,7 @@ def main() -> None:
         for learner, run in runs:
             row = {"human": label, "learner": learner, "reference": ref["makespan"],
                    "oracle": None if best is None else best["makespan"],
-                   "reference_unwanted": ref["unwanted"], "reference_source": ref["source"],
+                   "reference_unwanted_share": ref["unwanted"], "reference_source": ref["source"],
                    "makespan": run["makespan"],
                    "gap_percent": 100 * (run["makespan"] / ref["makespan"] - 1),
                    "gap_to_oracle_percent": None if best is None else
