@@ -50,6 +50,11 @@ class StudyError(HrcAspError, ValueError):
     """A results folder that cannot be resumed, read or reported as it is."""
 
 
+class RecordingError(HrcAspError, ValueError):
+    """A recording of play sessions that is malformed, or does not replay as recorded; the
+    message names the file, the line and the field."""
+
+
 __all__ = [
     "ConfigurationError",
     "HrcAspError",
@@ -59,6 +64,7 @@ __all__ = [
     "PolicyFileError",
     "ProblemError",
     "ProblemWarning",
+    "RecordingError",
     "SolverLimitError",
     "StudyError",
 ]

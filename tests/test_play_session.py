@@ -43,7 +43,7 @@ def test_the_verdict_names_the_preference_rule_that_was_broken():
     assert verdict.finished and verdict.unwanted and verdict.label == "UNWANTED"
     assert verdict.reasons == ("preference rule 2 broken: task 1 at position 1",)
     end = session.events[-1]
-    assert end["event"] == "end" and end["verdict"] == "unwanted"
+    assert end["event"] == "episode_end" and end["verdict"] == "unwanted"
     assert end["reasons"] == ["preference rule 2 broken: task 1 at position 1"]
     assert end["sequence"][0] == 1 and end["makespan"] == env.team.clock
 
@@ -73,14 +73,18 @@ def test_the_record_holds_every_decision_with_its_time_and_both_moves(tmp_path):
         asked += 1
     path = session.write_record(tmp_path / "rec.jsonl")
     events = [json.loads(line) for line in path.read_text().splitlines()]
-    assert events[0]["event"] == "start" and events[0]["robot"] == "greedy"
-    assert events[0]["preferences"] == ["rule 1 (adjacent): unwanted if task 8 directly "
-                                        "after task 7"]
-    assert events[1] == {"event": "refused", "clock": 0.0, "elapsed_s": 1.0, "typed": "42",
-                         "reason": "there is no task 42"}
+    assert [e["seq"] for e in events] == list(range(len(events)))
+    assert events[0]["event"] == "participant" and events[0]["version"] == 1
+    assert events[1]["event"] == "episode_start" and events[1]["robot"] == "greedy"
+    assert events[1]["rules"] == env.rules.as_dict() and events[1]["episode"] == 0
+    refused = {k: v for k, v in events[2].items() if k != "utc"}
+    assert refused == {"event": "refused", "seq": 2, "episode": 0, "step": 0, "typed": "42",
+                       "reason": "there is no task 42"}
     steps = [e for e in events if e["event"] == "step"]
+    assert [e["step"] for e in steps] == list(range(len(steps)))
     assert sum(e["asked"] for e in steps) == asked
-    assert all("decision_s" in e for e in steps if e["asked"])
+    assert all(e["decision"]["robot_plan"] == e["robot"] for e in steps if e["asked"])
+    assert all("decision" not in e for e in steps if not e["asked"])
     clocks = [e["clock"] for e in steps]
     assert clocks == sorted(clocks) and clocks[0] == 0.0
     schedule = env.schedule()
@@ -90,8 +94,8 @@ def test_the_record_holds_every_decision_with_its_time_and_both_moves(tmp_path):
     assert [tid for tid, _, _ in schedule["robot"]] == [
         t for t in robot_moves if t not in human_moves]  # a lost pick goes to the human
     end = events[-1]
-    assert end["event"] == "end" and end["finished"] and end["verdict"] in ("wanted",
-                                                                           "unwanted")
+    assert end["event"] == "episode_end" and end["finished"] and end["verdict"] in (
+        "wanted", "unwanted")
     assert end["schedule"] == json.loads(json.dumps(schedule))
 
 
@@ -103,7 +107,7 @@ def test_a_stopped_session_records_that_it_is_not_finished(tmp_path):
     session.stop()
     assert session.over and session.moves() == [] and session.verdict().label == "not finished"
     events = [json.loads(line) for line in session.record_lines().splitlines()]
-    assert [e["event"] for e in events[-2:]] == ["stop", "end"]
+    assert [e["event"] for e in events[-2:]] == ["stop", "episode_end"]
     assert events[-1]["verdict"] == "not finished" and not events[-1]["finished"]
 
 
@@ -145,7 +149,8 @@ def test_the_terminal_shows_names_rules_limit_now_reason_and_optimum(tmp_path, m
     events = [json.loads(line) for line in record.read_text().splitlines()]
     assert [e["typed"] for e in events if e["event"] == "refused"] == ["x", "5"]
     assert events[-1]["reasons"] == ["preference rule 1 broken: task 1 at position 1"]
-    assert events[-1]["optimum"] == optimum and events[0]["human_model"] == "preference"
+    assert events[-1]["optimum"] == optimum and events[1]["human_model"] == "preference"
+    assert events[1]["problem"] == str(problem) and events[0]["participant"] == "session"
     assert out.rstrip().endswith(f"record: {record}")
 
 
@@ -155,7 +160,8 @@ def test_play_records_into_the_default_folder(tmp_path, monkeypatch, capsys):
     assert main(["play", "--seed", "3"]) == 1  # stopped
     (record,) = (tmp_path / "runs" / "play").glob("play-*-seed3.jsonl")
     events = [json.loads(line) for line in record.read_text().splitlines()]
-    assert events[0]["seed"] == 3 and events[-1]["verdict"] == "not finished"
+    assert events[1]["seed"] == 3 and events[-1]["verdict"] == "not finished"
+    assert events[0]["plan"][0]["seed"] == 3
     assert f"record: {Path('runs') / 'play' / record.name}" in capsys.readouterr().out
 
 
@@ -169,4 +175,5 @@ def test_play_records_an_interrupted_session(tmp_path):
         play(env, GreedyRobotPolicy(env.problem), read=read, write=lambda _: None,
              record=tmp_path / "r.jsonl")
     events = [json.loads(line) for line in (tmp_path / "r.jsonl").read_text().splitlines()]
-    assert events[-1]["event"] == "end" and events[-1]["verdict"] == "not finished"
+    assert [e["event"] for e in events[-2:]] == ["stop", "episode_end"]
+    assert events[-1]["verdict"] == "not finished"

@@ -168,8 +168,8 @@ def _cmd_play(args: argparse.Namespace) -> int:
         action_space=env.action_space("robot"))
     optimum, note = team_optimum(env.problem, kwargs["human_model"], kwargs["human_options"],
                                  kwargs["rules"])
-    setting = {"human_model": args.human_model, "human_options": kwargs["human_options"],
-               "robot": args.robot}
+    setting = {"problem": str(args.problem), "human_model": args.human_model or env.human.name,
+               "human_options": kwargs["human_options"], "robot": args.robot}
     summary = play(env, robot, seed=args.seed, record=args.record or _record_path(args.seed),
                    optimum=optimum, optimum_note=note, setting=setting)
     return 0 if summary is not None else 1
@@ -265,5 +265,6 @@ def add_hrc_commands(commands: Any, problem_help: str) -> None:
                                "(default: greedy)")
     play_cmd.add_argument("--seed", type=_seed, default=0, help=SEED_HELP)
     play_cmd.add_argument("--record", type=Path, default=None, metavar="PATH",
-                          help=f"the session's record (JSON lines; default: a new "
+                          help=f"the session's recording (a new file, in the recording format "
+                               f"of docs/recordings-format.md; default: a new "
                                f"{PLAY_RECORDS}/play-DATE-TIME-seedK.jsonl)")

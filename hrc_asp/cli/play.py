@@ -6,16 +6,22 @@ The session itself (state, legal moves, the step, the verdict and its reasons, t
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from hrc_asp.envs.gantt import gantt_text
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.play import QUIT, PlaySession, Verdict, preference_lines
+from hrc_asp.experiments.recordings import RecordingWriter, participant_header
 from hrc_asp.experiments.teams.report import start_order
 from hrc_asp.output import terminal_safe
 from hrc_asp.policies.base import Policy
 from hrc_asp.problem.summary import setup_lines
+
+#: The study and condition a terminal session records.
+PLAY_CONDITION = "play"
 
 
 def _screen(text: str) -> str:
@@ -104,6 +110,13 @@ def verdict_lines(verdict: Verdict) -> list[str]:
     return lines
 
 
+def record_participant(path: Path) -> str:
+    """The participant id a terminal session records under: the record file's name (its
+    letters, digits, ``_`` and ``-``)."""
+    name = re.sub(r"[^A-Za-z0-9_-]+", "-", Path(path).stem).strip("-")
+    return name[:64] or "play"
+
+
 def play(env: Any, robot: Policy, seed: int | None = None,
          read: Callable[[str], str] | None = None, write: Callable[[str], Any] = print, *,
          record: Path | None = None, optimum: dict[str, Any] | None = None,
@@ -113,20 +126,37 @@ def play(env: Any, robot: Policy, seed: int | None = None,
 
     ``env`` is a ``hrc_assembly_v0.parallel_env(invalid_action="raise")``; steps where the
     human is busy or has nothing to start play through without asking; ``robot`` acts on the
-    robot's observation vector and mask. ``read`` defaults to :func:`input`. With ``record``,
-    the session's record is written there (JSON lines; also when the person quits or the
-    session is interrupted). ``optimum``, ``optimum_note`` and ``setting``: as for
+    robot's observation vector and mask. ``read`` defaults to :func:`input`. With ``record``
+    (a new file), the session is recorded there as it happens, in the recording format
+    (:mod:`hrc_asp.experiments.recordings.format`; a session the person quits or interrupts
+    ends with ``stop``). ``optimum``, ``optimum_note`` and ``setting``: as for
     :class:`~hrc_asp.experiments.play.PlaySession`.
     """
     read = read if read is not None else input
-    session = PlaySession(env, robot, seed=seed, optimum=optimum, optimum_note=optimum_note,
-                          setting=setting)
+    writer = None
+    if record is not None:
+        record = Path(record)
+        if record.exists() and record.stat().st_size:
+            raise ConfigurationError(f"{record}: exists already; record to a new file")
+        setting = dict(setting or {})
+        entry = {"episode": 0, "condition": PLAY_CONDITION,
+                 "problem": setting.get("problem", env.problem.name),
+                 "robot": setting.get("robot", robot.algorithm), "seed": seed}
+        writer = RecordingWriter(record, participant_header(record_participant(record),
+                                                            PLAY_CONDITION, [entry]))
     try:
-        write(introduction(session))
-        return _run(session, read, write)
+        session = PlaySession(env, robot, seed=seed, optimum=optimum,
+                              optimum_note=optimum_note, setting=setting, writer=writer,
+                              condition=PLAY_CONDITION, show={"fatigue": True})
+        try:
+            write(introduction(session))
+            return _run(session, read, write)
+        finally:
+            session.stop()  # a session interrupted is recorded as left
     finally:
-        if record is not None:
-            write(f"record: {terminal_safe(session.write_record(record))}")
+        if writer is not None:
+            writer.close()
+            write(f"record: {terminal_safe(record)}")
 
 
 def _run(session: PlaySession, read: Callable[[str], str],

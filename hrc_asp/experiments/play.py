@@ -10,30 +10,44 @@ step. The verdict is the human model's, with its reasons: the preference rules t
 order broke (the order in which either agent started its tasks, the human first at a common
 start), the fatigue limit the peak passed; beside it the exact team optimum when one is given.
 
-The record is a list of events (JSON objects), written as JSON lines (:meth:`write_record`):
-``start`` (the setting), one ``step`` per team step (the clock, the seconds since the start,
-the seconds the person took to decide when asked, the human's and the robot's move as task
-ids or ``"wait"``), ``refused`` (a typed move that was not legal, and why) and ``end`` (the
-verdict, its reasons, makespan, peak fatigue, the schedule and the gap to the optimum).
+When the person is asked, the robot's move at that step is computed first (the robot acts
+first, as in ``RobotAssist-v0``, exactly the move it makes at the step) and shown
+(:attr:`PlaySession.robot_plan`). A robot that learns its partner
+(:class:`~hrc_asp.experiments.session_robots.SessionRobot`) is told what each step did and the
+verdict at the end.
+
+The record is the episode's events in the recording format
+(:mod:`hrc_asp.experiments.recordings.format`): ``episode_start``, one ``step`` per team step
+(with what the person saw and how long the choice took, when asked), ``refused`` (a typed
+move that was not legal, and why), ``stop`` and ``episode_end`` (the verdict, its reasons,
+makespan, peak fatigue, the schedule and the optimum). With a
+:class:`~hrc_asp.experiments.recordings.RecordingWriter` each is written as it happens; a
+session interrupted there is rebuilt from the file by :meth:`PlaySession.resume`.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hrc_asp.errors import InvalidActionError
+from hrc_asp.errors import InvalidActionError, RecordingError
+from hrc_asp.experiments.recordings.format import participant_header, problem_sha256
+from hrc_asp.experiments.recordings.reader import RecordedEpisode
+from hrc_asp.experiments.recordings.replay import move_index
+from hrc_asp.experiments.recordings.writer import RecordingWriter, utc_now
+from hrc_asp.experiments.session_robots import SessionRobot, as_session_robot
 from hrc_asp.humans.fatigue import over_limit
 from hrc_asp.mdp.team import HUMAN, ROBOT
 from hrc_asp.output import write_atomically
 from hrc_asp.policies.base import Policy
+from hrc_asp.policies.team.model_based_sim import TeamView
 
 #: What :meth:`PlaySession.parse` returns for a request to stop.
 QUIT = "quit"
@@ -111,38 +125,125 @@ def _move_text(problem: Any, action: int) -> int | str:
     return "wait" if action == problem.n_tasks else problem.task_ids[action]
 
 
+def _work(problem: Any, work: Any) -> dict[str, Any]:
+    return {"task": problem.task_ids[work.action], "start": work.start, "end": work.end}
+
+
 class PlaySession:
     """One episode with a person as the human beside ``robot`` (see the module docstring).
 
     :param env: a ``hrc_assembly_v0.parallel_env`` with ``invalid_action="raise"`` (and the
         default ``"dict"`` observations).
+    :param robot: a robot policy (acting on its observation and mask) or a
+        :class:`~hrc_asp.experiments.session_robots.SessionRobot`.
     :param seed: the episode's seed (``env.reset(seed=...)``).
     :param optimum: the exact team optimum (the JSON of ``hrc-asp solve --team --json``) to
         compare with, or None and ``optimum_note`` saying why there is none.
-    :param setting: what the ``start`` event records besides the problem and the rules (the
-        human model, the robot, ...).
+    :param setting: what ``episode_start`` records of the setting: ``problem`` (as
+        ``load_problem`` takes it; default the problem's name), ``human_model`` and
+        ``human_options`` (default: the environment's human's), ``robot`` (its spec), and any
+        other field to add.
     :param clock: seconds of a monotonic wall clock (for the record's times).
+    :param writer: where each event is written as it happens (None: only kept in
+        :attr:`events`).
+    :param episode: the episode's index in the participant's recording.
+    :param condition: the study's condition it belongs to.
+    :param show: what the page shows the person (a dict of booleans).
     """
 
-    def __init__(self, env: Any, robot: Policy, *, seed: int | None = None,
+    def __init__(self, env: Any, robot: Policy | SessionRobot, *, seed: int | None = None,
                  optimum: dict[str, Any] | None = None, optimum_note: str | None = None,
                  setting: dict[str, Any] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.env, self.robot = env, robot
+                 clock: Callable[[], float] = time.monotonic,
+                 writer: RecordingWriter | None = None, episode: int = 0,
+                 condition: str | None = None, show: dict[str, bool] | None = None) -> None:
+        self._setup(env, robot, seed, optimum, optimum_note, clock, writer, episode,
+                    condition, show)
+        problem, human = env.problem, env.team.human
+        setting = dict(setting or {})
+        start = {"event": "episode_start", "episode": episode, "condition": self.condition,
+                 "problem": setting.pop("problem", problem.name),
+                 "problem_sha256": problem_sha256(problem),
+                 "human_model": setting.pop("human_model", human.name),
+                 "human_options": dict(setting.pop("human_options", human.options)),
+                 "rules": env.rules.as_dict(),
+                 "robot": setting.pop("robot", self._robot_spec(robot)), "seed": seed,
+                 "show": dict(self.show), **setting}
+        self._emit(start)
+        self.start = self.events[-1]
+        self._advance()
+
+    def _setup(self, env: Any, robot: Policy | SessionRobot, seed: int | None,
+               optimum: dict[str, Any] | None, optimum_note: str | None,
+               clock: Callable[[], float], writer: RecordingWriter | None, episode: int,
+               condition: str | None, show: dict[str, bool] | None) -> None:
+        self.env, self.robot = env, as_session_robot(robot)
+        self.seed, self.episode = seed, episode
+        self.condition = "default" if condition is None else condition
+        self.show = dict(show or {})
         self.optimum, self.optimum_note = optimum, optimum_note
+        self.writer = writer
         self._clock = clock
         self.stopped = False
         self.events: list[dict[str, Any]] = []
+        #: The robot's move at this step, computed when the human is asked (None: not asked).
+        self.robot_plan: int | None = None
+        self.steps = 0  # team steps taken
+        self._recorded: deque[dict[str, Any]] | None = None  # steps to replay (resume)
+        self._resume_pending = False
+        self._quiet = False  # replaying recorded steps: nothing is recorded
         self._observations, _ = env.reset(seed=seed)
         self._start = self._asked_at = clock()
-        problem, human = env.problem, env.team.human
-        self.events.append({
-            "event": "start", "utc": datetime.now(UTC).isoformat(timespec="seconds"),
-            "problem": problem.name, "seed": seed, **(setting or {}),
-            "human": human.name, "rules": env.rules.as_dict(),
-            "fatigue_limit": human.fatigue_limit, "preferences": preference_lines(problem),
-            "optimum": None if optimum is None else optimum["makespan"]})
-        self._advance()
+
+    @staticmethod
+    def _robot_spec(robot: Any) -> str:
+        spec = getattr(robot, "spec", None) or getattr(robot, "algorithm", None)
+        return str(spec if spec is not None else type(robot).__name__)
+
+    @classmethod
+    def resume(cls, env: Any, robot: Policy | SessionRobot, episode: RecordedEpisode,
+               writer: RecordingWriter | None = None, *,
+               optimum: dict[str, Any] | None = None, optimum_note: str | None = None,
+               clock: Callable[[], float] = time.monotonic) -> PlaySession:
+        """The session of a recorded ``episode`` rebuilt by replaying its steps in ``env``
+        (built as it was: problem, human, rules); ``robot`` is asked at each step as it was
+        then, and must make the recorded move, else a :class:`RecordingError`. A ``resume``
+        event is recorded (and written to ``writer``) and the episode goes on.
+
+        An ended episode is only replayed (nothing is recorded; ``writer`` must be None): a
+        learning robot, replayed through a participant's earlier episodes in order, is where
+        it was after them."""
+        where = f"participant {episode.participant}, episode {episode.episode}"
+        if episode.ended and writer is not None:
+            raise RecordingError(f"{where}: the episode has ended; there is nothing to resume")
+        session = cls.__new__(cls)
+        session._setup(env, robot, episode.seed, optimum, optimum_note, clock, writer,
+                       episode.episode, episode.condition, episode.start["show"])
+        session.start = episode.start
+        session.events = list(episode.events)
+        walls = [step["decision"]["wall_s"] for step in episode.decisions]
+        session._start -= walls[-1] if walls else 0.0
+        session._recorded = deque(episode.steps)
+        session._resume_pending = not episode.ended
+        try:
+            session._advance()
+            while session._recorded:
+                step = session._recorded[0]
+                if not step["asked"]:
+                    raise RecordingError(f"{where}, step {step['step']}: recorded as played "
+                                         "through, but the human has a choice here")
+                session.choose(move_index(env.problem, step["human"],
+                                          f"{where}, step {step['step']}"))
+        except InvalidActionError as error:
+            raise RecordingError(f"{where}: the recorded moves do not replay: {error}") \
+                from None
+        session._recorded = None
+        if episode.ended:
+            session.stopped = not env.team.finished
+        elif session._resume_pending:
+            session._resume_pending = False
+            session._emit({"event": "resume", "episode": episode.episode})
+        return session
 
     # ------------------------------------------------------------------ state
     @property
@@ -211,50 +312,118 @@ class PlaySession:
     # ------------------------------------------------------------------ moves
     def refuse(self, typed: str, reason: str) -> None:
         """Record a typed move that was refused, and why."""
-        self.events.append({"event": "refused", "clock": self.team.clock,
-                            "elapsed_s": self._elapsed(), "typed": typed, "reason": reason})
+        self._emit({"event": "refused", "episode": self.episode, "step": self.steps,
+                    "typed": typed, "reason": reason})
 
     def choose(self, action: int) -> None:
-        """The human's move (a task index or WAIT), with the robot's, in one team step; then
-        the steps where the human has no choice. An illegal move raises
+        """The human's move (a task index or WAIT), with the robot's (:attr:`robot_plan`), in
+        one team step; then the steps where the human has no choice. An illegal move raises
         :class:`~hrc_asp.errors.InvalidActionError` saying why, changing nothing."""
         reason = self.why_not(action)
         if reason is not None:
             raise InvalidActionError(reason)
         self._step(action, asked=True)
         self._advance()
-        self._asked_at = self._clock()
 
     def stop(self) -> None:
-        """The person stops before the assembly is finished."""
+        """The person stops before the assembly is finished (``stop``, then ``episode_end``
+        saying it is not finished)."""
         if not self.over:
             self.stopped = True
-            self.events.append({"event": "stop", "clock": self.team.clock,
-                                "elapsed_s": self._elapsed()})
+            self.robot_plan = None
+            self._emit({"event": "stop", "episode": self.episode})
+            self._end()
 
-    def _elapsed(self) -> float:
-        return round(self._clock() - self._start, 3)
+    def _emit(self, event: dict[str, Any]) -> None:
+        """Record ``event`` (written when there is a writer; nothing while replaying)."""
+        if self._quiet:
+            return
+        if self._resume_pending and event["event"] != "resume":
+            self._resume_pending = False
+            self._emit({"event": "resume", "episode": self.episode})
+        written = self.writer.write(event) if self.writer is not None else dict(event)
+        self.events.append(written)
+
+    def _robot_move(self) -> int:
+        view = self._observations[ROBOT]
+        return int(self.robot.act(self.team, view["observation"],
+                                  view["action_mask"].astype(bool)))
 
     def _advance(self) -> None:
-        """Play through the steps where the human is busy or has no task to start."""
+        """Play through the steps where the human is busy or has no task to start; then,
+        if the human has a choice, the robot's move at that step (:attr:`robot_plan`)."""
         while self.env.agents and not self._mask[:-1].any():
             self._step(self.team.wait, asked=False)
+        self.robot_plan = self._robot_move() if self.env.agents else None
+        self._asked_at = self._clock()
+
+    def _decision(self, robot: int) -> dict[str, Any]:
+        """What the human saw when asked, and how long it took to choose."""
+        team, problem, now = self.team, self.problem, self._clock()
+        running = team.running.get(ROBOT)
+        return {"wall_s": round(now - self._start, 3),
+                "decision_s": round(now - self._asked_at, 3),
+                "done": [problem.task_ids[a] for a in range(problem.n_tasks)
+                         if team.done_mask >> a & 1],
+                "started": self.env.sequence(),
+                "running": {} if running is None else {"robot": _work(problem, running)},
+                "robot_plan": _move_text(problem, robot),
+                "options": [{"task": problem.task_ids[a],
+                             "nominal": team.nominal_time(HUMAN, int(a)),
+                             "expected": team.expected_time(HUMAN, int(a))}
+                            for a in np.flatnonzero(self._mask[:-1])],
+                "can_wait": bool(self._mask[-1])}
 
     def _step(self, human: int, asked: bool) -> None:
-        team, robot_view = self.team, self._observations[ROBOT]
-        robot = int(self.robot.act(robot_view["observation"],
-                                   robot_view["action_mask"].astype(bool)))
-        event = {"event": "step", "clock": team.clock, "elapsed_s": self._elapsed(),
-                 "asked": asked, "human": _move_text(self.problem, human),
-                 "robot": _move_text(self.problem, robot), "fatigue": team.human.fatigue}
-        if asked:
-            event["decision_s"] = round(self._clock() - self._asked_at, 3)
-        self.events.append(event)
+        team, problem = self.team, self.problem
+        robot = self.robot_plan if asked and self.robot_plan is not None \
+            else self._robot_move()
+        self.robot_plan = None
+        self._quiet = bool(self._recorded)
+        if self._recorded:
+            self._check_recorded(self._recorded.popleft(), human, robot, asked)
+        decision = self._decision(robot) if asked else None
+        clock, fatigue, done = team.clock, team.human.fatigue, team.done_mask
+        before = TeamView.of(team)
         self._observations, _, _, _, _ = self.env.step({HUMAN: human, ROBOT: robot})
+        finished = [{"agent": w.agent, **_work(problem, w)} for w in team.works
+                    if team.done_mask >> w.action & 1 and not done >> w.action & 1]
+        event = {"event": "step", "episode": self.episode, "step": self.steps, "clock": clock,
+                 "fatigue": fatigue, "human": _move_text(problem, human),
+                 "robot": _move_text(problem, robot), "asked": asked,
+                 "clock_after": team.clock, "finished": finished}
+        if decision is not None:
+            event["decision"] = decision
+        self.steps += 1
+        self._emit(event)
+        after = TeamView.of(team)
+        self.robot.observe(before, robot, after)
         if not self.env.agents:
-            self.events.append({"event": "end", "elapsed_s": self._elapsed(),
-                                **self.verdict().as_dict(), "sequence": self.env.sequence(),
-                                "schedule": self.env.schedule()})
+            if team.finished:
+                self.robot.judge(after, bool(team.unwanted))
+            self._end()
+        self._quiet = False
+
+    def _check_recorded(self, step: dict[str, Any], human: int, robot: int,
+                        asked: bool) -> None:
+        """A replayed step must be the recorded one: the same robot move, the same question."""
+        where = f"episode {self.episode}, step {step['step']}"
+        problem = self.problem
+        if step["asked"] != asked:
+            raise RecordingError(f"{where}: recorded {'asked' if step['asked'] else 'not asked'}"
+                                 f", but the replay {'asks' if asked else 'does not ask'} the "
+                                 "human")
+        if step["robot"] != _move_text(problem, robot):
+            raise RecordingError(f"{where}: the robot moves {_move_text(problem, robot)!r}, "
+                                 f"but the recording says {step['robot']!r}")
+        if step["human"] != _move_text(problem, human):
+            raise RecordingError(f"{where}: the human's move is {step['human']!r} in the "
+                                 f"recording, {_move_text(problem, human)!r} in the replay")
+
+    def _end(self) -> None:
+        self._emit({"event": "episode_end", "episode": self.episode,
+                    **self.verdict().as_dict(), "sequence": self.env.sequence(),
+                    "schedule": self.env.schedule()})
 
     # ------------------------------------------------------------------ results
     def verdict(self) -> Verdict:
@@ -271,19 +440,31 @@ class PlaySession:
                        fatigue_limit=limit, optimum=self.optimum,
                        optimum_note=self.optimum_note)
 
-    def record_lines(self) -> str:
-        """The record as JSON lines (a stopped session ends with its ``stop`` event and an
-        ``end`` event saying it is not finished)."""
-        events = list(self.events)
-        if events[-1]["event"] != "end":
-            events.append({"event": "end", "elapsed_s": self._elapsed(),
-                           **self.verdict().as_dict(), "sequence": self.env.sequence(),
-                           "schedule": self.env.schedule()})
-        return "".join(json.dumps(event) + "\n" for event in events)
+    def plan_entry(self) -> dict[str, Any]:
+        """This episode as a header's ``plan`` lists it."""
+        start = self.start
+        return {"episode": self.episode, "condition": self.condition,
+                "problem": start["problem"], "robot": start["robot"], "seed": self.seed}
 
-    def write_record(self, path: Path) -> Path:
+    def record_lines(self, participant: str = "play", study: str = "play") -> str:
+        """The record as a recording's JSON lines: a ``participant`` header, then the
+        episode's events (an unfinished session ends with ``stop`` and ``episode_end``)."""
+        events = [participant_header(participant, study, [self.plan_entry()])]
+        events += [e for e in self.events if e["event"] != "participant"]
+        if events[-1]["event"] != "episode_end":
+            events += [{"event": "stop", "episode": self.episode},
+                       {"event": "episode_end", "episode": self.episode,
+                        **self.verdict().as_dict(), "sequence": self.env.sequence(),
+                        "schedule": self.env.schedule()}]
+        utc = utc_now()
+        return "".join(json.dumps({"event": e["event"], "seq": seq, "utc": e.get("utc", utc),
+                                   **{k: v for k, v in e.items()
+                                      if k not in ("event", "seq", "utc")}}) + "\n"
+                       for seq, e in enumerate(events))
+
+    def write_record(self, path: Path, participant: str = "play") -> Path:
         """Write :meth:`record_lines` to ``path`` (atomically)."""
-        write_atomically(Path(path), self.record_lines())
+        write_atomically(Path(path), self.record_lines(participant))
         return Path(path)
 
 

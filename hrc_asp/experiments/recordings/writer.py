@@ -1,0 +1,113 @@
+"""Writing a recording: append-only, one JSON line per event, flushed and ``fsync``'ed per event
+(format: :mod:`hrc_asp.experiments.recordings.format`)."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from hrc_asp.errors import RecordingError
+from hrc_asp.experiments.recordings.format import FORMAT, VERSION, missing_field
+from hrc_asp.experiments.recordings.reader import read_recording
+
+
+def utc_now() -> str:
+    """The time now as the events' ``utc`` holds it (ISO 8601, seconds)."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+class RecordingWriter:
+    """Appends events to one participant's recording.
+
+    A new (missing or empty) file starts with ``header`` (the ``participant`` event; see
+    :func:`~hrc_asp.experiments.recordings.format.participant_header`; ``format`` and
+    ``version`` are added). An existing file is checked (it must be a recording, of the same
+    participant when ``header`` is given) and continued after its last complete line: a torn
+    last line is cut off, and ``seq`` goes on from there.
+
+    :param durable: ``fsync`` after every event (off only where losing the last events of a
+        crash does not matter, as for a simulation; the file is synced on :meth:`close`).
+    :param now: the ``utc`` of each event (default: the time now).
+    """
+
+    def __init__(self, path: str | Path, header: dict[str, Any] | None = None, *,
+                 durable: bool = True, now: Callable[[], str] = utc_now) -> None:
+        self.path = Path(path)
+        self.durable, self._now = durable, now
+        data = self.path.read_bytes() if self.path.is_file() else b""
+        if b"\n" in data:
+            recording = read_recording(self.path)
+            if header is not None and header.get("participant") != recording.participant:
+                raise RecordingError(f"{self.path}: a recording of participant "
+                                     f"{recording.participant!r}, not "
+                                     f"{header.get('participant')!r}")
+            self.header = recording.header
+            self.next_seq = len(recording.events)
+            keep = data.rindex(b"\n") + 1
+        else:  # new, empty, or only a torn header line
+            if header is None:
+                raise RecordingError(f"{self.path}: a new recording needs its participant "
+                                     "header")
+            self.next_seq, keep = 0, 0
+        if self.path.exists() and len(data) > keep:  # a torn tail
+            os.truncate(self.path, keep)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "ab")  # noqa: SIM115 (kept open across events)
+        if self.next_seq == 0:
+            assert header is not None
+            self.header = self.write({**header, "event": "participant", "format": FORMAT,
+                                      "version": VERSION})
+
+    @property
+    def participant(self) -> str:
+        """The recording's participant id."""
+        return str(self.header["participant"])
+
+    def write(self, event: dict[str, Any]) -> dict[str, Any]:
+        """Append ``event`` (its kind in ``"event"``) with the next ``seq`` and the ``utc``
+        now, flushed (and synced); the event as written. A :class:`RecordingError` for an
+        event that lacks a field of its kind, changing nothing."""
+        if self._file.closed:
+            raise RecordingError(f"{self.path}: the writer is closed")
+        kind = event.get("event")
+        missing = missing_field(event)
+        if missing is not None:
+            raise RecordingError(f"{self.path}: cannot write a {kind!r} event: "
+                                 + ("unknown kind" if missing == "event" else
+                                    f"missing field {missing!r}"))
+        if (kind == "participant") != (self.next_seq == 0):
+            raise RecordingError(f"{self.path}: the participant header is the first event, "
+                                 f"and only the first (seq {self.next_seq}, {kind!r})")
+        written = {"event": kind, "seq": self.next_seq, "utc": self._now(),
+                   **{k: v for k, v in event.items() if k not in ("event", "seq", "utc")}}
+        try:
+            line = json.dumps(written, allow_nan=False) + "\n"
+        except (TypeError, ValueError) as error:
+            raise RecordingError(f"{self.path}: cannot write a {kind!r} event as JSON: "
+                                 f"{error}") from None
+        self._file.write(line.encode("utf-8"))
+        self._file.flush()
+        if self.durable:
+            os.fsync(self._file.fileno())
+        self.next_seq += 1
+        return written
+
+    def close(self) -> None:
+        """Sync and close the file (again: nothing)."""
+        if not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+__all__ = ["RecordingWriter", "utc_now"]
