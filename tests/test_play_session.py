@@ -15,6 +15,7 @@ from hrc_asp.cli.play import play
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.errors import InvalidActionError
 from hrc_asp.experiments.play import QUIT, PlaySession
+from hrc_asp.experiments.recordings import read_recording, validate_recording
 from hrc_asp.policies.team import GreedyRobotPolicy
 
 
@@ -152,6 +153,9 @@ def test_the_terminal_shows_names_rules_limit_now_reason_and_optimum(tmp_path, m
     assert events[-1]["optimum"] == optimum and events[1]["human_model"] == "preference"
     assert events[1]["problem"] == str(problem) and events[0]["participant"] == "session"
     assert out.rstrip().endswith(f"record: {record}")
+    assert validate_recording(record) == []  # it replays to its schedule and makespan
+    (episode,) = read_recording(record).episodes
+    assert episode.start["show"] == {"fatigue": True} and episode.decisions
 
 
 def test_play_records_into_the_default_folder(tmp_path, monkeypatch, capsys):
@@ -177,3 +181,20 @@ def test_play_records_an_interrupted_session(tmp_path):
     events = [json.loads(line) for line in (tmp_path / "r.jsonl").read_text().splitlines()]
     assert [e["event"] for e in events[-2:]] == ["stop", "episode_end"]
     assert events[-1]["verdict"] == "not finished"
+
+
+def test_the_robot_moves_first_and_the_human_sees_its_move():
+    env = _first_task_env(())
+    greedy = GreedyRobotPolicy(env.problem)
+    session = PlaySession(env, greedy, seed=0)
+    observation = env.action_mask("robot"), env.state()[:env.observation_space("robot")[
+        "observation"].shape[0]]
+    assert session.robot_plan == greedy.act(observation[1], observation[0])
+    planned = env.problem.task_ids[session.robot_plan]
+    assert planned in [m.task for m in session.moves()]
+    # The human takes the task the robot planned: the robot loses the pick and goes elsewhere.
+    session.choose(session.robot_plan)
+    first, second = (e for e in session.events if e["event"] == "step")
+    assert first["human"] == first["robot"] == planned == first["decision"]["robot_plan"]
+    assert first["asked"] and not second["asked"] and second["robot"] not in (planned, "wait")
+    assert env.schedule()["human"][0][0] == planned

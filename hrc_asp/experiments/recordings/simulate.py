@@ -45,6 +45,17 @@ def own_choices(human: HumanModel, rng: np.random.Generator) -> Iterator[None]:
             model.rng = old
 
 
+def play_simulated(session: PlaySession, choices: np.random.Generator) -> None:
+    """Play ``session`` to its end with its environment's human model as the person: at each
+    decision it chooses seeing the robot's move (:attr:`PlaySession.robot_plan`), drawing from
+    ``choices``."""
+    team = session.team
+    while not session.over:
+        with own_choices(team.human, choices):
+            action = team.simulated_human_action(session.robot_plan)
+        session.choose(action)
+
+
 def simulated_id(human_model: str, seed: int) -> str:
     """A participant id for a simulated human: ``sim-<model>-<seed>`` in the id's letters."""
     name = re.sub(r"[^A-Za-z0-9_-]+", "-", str(human_model)).strip("-") or "human"
@@ -86,13 +97,9 @@ def simulate_recordings(problem: str | AssemblyProblem, human_model: str,
             session = PlaySession(env, robot_of, seed=episode_seed, setting=setting,
                                   clock=lambda: 0.0, writer=writer, episode=i,
                                   condition=SIMULATED, show={"fatigue": True})
-            choices = np.random.default_rng(choice_seed)
-            team = env.team
-            while not session.over:
-                with own_choices(team.human, choices):
-                    action = team.simulated_human_action(session.robot_plan)
-                session.choose(action)
+            play_simulated(session, np.random.default_rng(choice_seed))
     return path
 
 
-__all__ = ["SIMULATED", "own_choices", "simulate_recordings", "simulated_id"]
+__all__ = ["SIMULATED", "own_choices", "play_simulated", "simulate_recordings",
+           "simulated_id"]

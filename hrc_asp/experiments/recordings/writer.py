@@ -69,8 +69,9 @@ class RecordingWriter:
 
     def write(self, event: dict[str, Any]) -> dict[str, Any]:
         """Append ``event`` (its kind in ``"event"``) with the next ``seq`` and the ``utc``
-        now, flushed (and synced); the event as written. A :class:`RecordingError` for an
-        event that lacks a field of its kind, changing nothing."""
+        now, flushed (and synced); the event as it reads back (JSON data). A
+        :class:`RecordingError` for an event that lacks a field of its kind, changing
+        nothing."""
         if self._file.closed:
             raise RecordingError(f"{self.path}: the writer is closed")
         kind = event.get("event")
@@ -94,7 +95,7 @@ class RecordingWriter:
         if self.durable:
             os.fsync(self._file.fileno())
         self.next_seq += 1
-        return written
+        return json.loads(line)
 
     def close(self) -> None:
         """Sync and close the file (again: nothing)."""
