@@ -95,6 +95,8 @@ def test_a_torn_tail_is_ignored_and_a_reopened_writer_cuts_it_and_goes_on(tmp_pa
     assert notes == [f"{path}:3: a torn last line (an interrupted write), ignored"]
     writer = RecordingWriter(path, participant_header("p", "study", _plan()))
     assert writer.next_seq == 2 and path.read_bytes() == whole
+    with pytest.raises(RecordingError, match="another writer has it open"):
+        RecordingWriter(path)  # two writers would interleave their seq
     writer.write({"event": "consent"})
     writer.close()
     recording = read_recording(path)

@@ -167,7 +167,7 @@ class PlaySession:
                  "human_model": setting.pop("human_model", human.name),
                  "human_options": dict(setting.pop("human_options", human.options)),
                  "rules": env.rules.as_dict(),
-                 "robot": setting.pop("robot", self._robot_spec(robot)), "seed": seed,
+                 "robot": setting.pop("robot", self._robot_spec()), "seed": seed,
                  "show": dict(self.show), **setting}
         self._emit(start)
         self.start = self.events[-1]
@@ -195,10 +195,9 @@ class PlaySession:
         self._observations, _ = env.reset(seed=seed)
         self._start = self._asked_at = clock()
 
-    @staticmethod
-    def _robot_spec(robot: Any) -> str:
-        spec = getattr(robot, "spec", None) or getattr(robot, "algorithm", None)
-        return str(spec if spec is not None else type(robot).__name__)
+    def _robot_spec(self) -> str:
+        """The robot's spec, where the setting does not give it."""
+        return str(getattr(self.robot, "spec", None) or type(self.robot).__name__)
 
     @classmethod
     def resume(cls, env: Any, robot: Policy | SessionRobot, episode: RecordedEpisode,

@@ -53,8 +53,10 @@ class SessionRobot(Protocol):
 class PolicyRobot:
     """A robot policy that acts on its observation vector and mask, and learns nothing."""
 
-    def __init__(self, policy: Policy) -> None:
+    def __init__(self, policy: Policy, spec: str | None = None) -> None:
         self.policy = policy
+        #: The spec it was built from (what a recording names it by).
+        self.spec = policy.algorithm if spec is None else spec
 
     def act(self, team: TeamAssembly, observation: Any, mask: np.ndarray) -> int:
         return int(self.policy.act(observation, np.asarray(mask, dtype=bool)))
@@ -68,8 +70,11 @@ class PolicyRobot:
 
 class ModelBasedRobot:
     """The model-based robot (:mod:`hrc_asp.policies.team.model_based`): it plans on the
-    team's observed state, and its posterior over the partner learns from every step and
-    verdict, as ``RobotModelBased`` learns beside its simulated partner."""
+    team's observed state, and its posterior over the partner learns from every team step (a
+    window of one step: the human's choice there, its durations and its fatigue after) and
+    every verdict, as ``RobotModelBased`` learns beside its simulated partner."""
+
+    spec = "model-based"
 
     def __init__(self, policy: ModelBasedRobotPolicy) -> None:
         self.policy = policy
@@ -103,6 +108,10 @@ def model_based_policy(problem: AssemblyProblem, rules: TeamRules | None, seed: 
     if unknown:
         raise ConfigurationError(f"model-based robot: unknown hyperparameter {unknown[0]!r} "
                                  f"(known: {', '.join(RobotModelBased.defaults)})")
+    if hp["explore"]:
+        raise ConfigurationError("model-based robot: 'explore' (one choice model drawn per "
+                                 "assembly) is for training; a play session plans beside the "
+                                 "whole posterior")
     rules = TeamRules() if rules is None else rules
     rng = np.random.default_rng(trial_seeds(seed).learner)
     posterior = PartnerPosterior(problem, rules, int(hp["particles"]), rng,
@@ -129,7 +138,7 @@ def session_robot(spec: str, problem: AssemblyProblem, rules: TeamRules | None =
         env = parallel_env(problem, rules=rules)
         spaces = {"observation_space": env.observation_space("robot")["observation"],
                   "action_space": env.action_space("robot")}
-    return PolicyRobot(robot_policy(spec, problem, seed, **spaces))
+    return PolicyRobot(robot_policy(spec, problem, seed, **spaces), spec)
 
 
 def as_session_robot(robot: Policy | SessionRobot) -> SessionRobot:

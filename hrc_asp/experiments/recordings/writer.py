@@ -14,6 +14,11 @@ from hrc_asp.errors import RecordingError
 from hrc_asp.experiments.recordings.format import FORMAT, VERSION, missing_field
 from hrc_asp.experiments.recordings.reader import read_recording
 
+try:
+    import fcntl
+except ImportError:  # not on this system: no advisory lock
+    fcntl = None  # type: ignore[assignment]
+
 
 def utc_now() -> str:
     """The time now as the events' ``utc`` holds it (ISO 8601, seconds)."""
@@ -27,7 +32,8 @@ class RecordingWriter:
     :func:`~hrc_asp.experiments.recordings.format.participant_header`; ``format`` and
     ``version`` are added). An existing file is checked (it must be a recording, of the same
     participant when ``header`` is given) and continued after its last complete line: a torn
-    last line is cut off, and ``seq`` goes on from there.
+    last line is cut off, and ``seq`` goes on from there. While it is open, the file is held
+    for it alone (a second writer on it gets a :class:`RecordingError`).
 
     :param durable: ``fsync`` after every event (off only where losing the last events of a
         crash does not matter, as for a simulation; the file is synced on :meth:`close`).
@@ -38,7 +44,33 @@ class RecordingWriter:
                  durable: bool = True, now: Callable[[], str] = utc_now) -> None:
         self.path = Path(path)
         self.durable, self._now = durable, now
-        data = self.path.read_bytes() if self.path.is_file() else b""
+        if header is None and not self.path.is_file():
+            raise RecordingError(f"{self.path}: a new recording needs its participant header")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "ab")  # noqa: SIM115 (kept open across events)
+        try:
+            self._lock()
+            self._continue(header)
+        except BaseException:
+            self._file.close()
+            raise
+        if self.next_seq == 0:
+            assert header is not None
+            self.header = self.write({**header, "event": "participant", "format": FORMAT,
+                                      "version": VERSION})
+
+    def _lock(self) -> None:
+        """Hold the file for this writer alone (an advisory lock, where the system has one)."""
+        if fcntl is None:
+            return
+        try:
+            fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RecordingError(f"{self.path}: another writer has it open") from None
+
+    def _continue(self, header: dict[str, Any] | None) -> None:
+        """Check an existing recording and go on after its last complete line."""
+        data = self.path.read_bytes()
         if b"\n" in data:
             recording = read_recording(self.path)
             if header is not None and header.get("participant") != recording.participant:
@@ -53,14 +85,8 @@ class RecordingWriter:
                 raise RecordingError(f"{self.path}: a new recording needs its participant "
                                      "header")
             self.next_seq, keep = 0, 0
-        if self.path.exists() and len(data) > keep:  # a torn tail
-            os.truncate(self.path, keep)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "ab")  # noqa: SIM115 (kept open across events)
-        if self.next_seq == 0:
-            assert header is not None
-            self.header = self.write({**header, "event": "participant", "format": FORMAT,
-                                      "version": VERSION})
+        if len(data) > keep:  # a torn tail
+            self._file.truncate(keep)
 
     @property
     def participant(self) -> str:
