@@ -27,6 +27,8 @@ from hrc_asp.experiments.recordings import (
 from hrc_asp.experiments.recordings.simulate import play_simulated
 from hrc_asp.experiments.session_robots import ModelBasedRobot, session_robot
 from hrc_asp.mdp.rules import TeamRules
+from hrc_asp.policies.team.ppo import RobotPPO
+from hrc_asp.problem.io import load_problem
 
 HUMAN = "boltzmann-fatigued"
 OPTIONS = {"beta": 0.4, "fatigue_rate": 0.03}
@@ -167,7 +169,8 @@ def test_each_episode_of_a_simulated_recording_replays_to_its_schedule_and_makes
         replay = replay_episode(episode)
         assert json.loads(json.dumps(replay["schedule"])) == episode.end["schedule"]
         assert replay["makespan"] == episode.end["makespan"]
-        assert replay["clocks"] == [[s["clock"], s["clock_after"]] for s in episode.steps]
+        assert replay["steps"] == [{k: s[k] for k in ("clock", "fatigue", "asked",
+                                                      "clock_after")} for s in episode.steps]
         makespans.add(episode.end["makespan"])
     assert len(makespans) > 1  # the Boltzmann human chose differently across episodes
     assert validate_recording(simulated) == []
@@ -199,6 +202,15 @@ def test_validate_finds_a_tampered_makespan_move_and_problem(simulated, tmp_path
     found = validate_recording(path)
     assert found and all(f.startswith(f"{path}: episode 2") or "episode 2, step" in f
                          for f in found)
+
+    events = _lines(simulated)
+    step = next(e for e in events if e["event"] == "step" and e["episode"] == 4
+                and e["step"] == 2)
+    step["fatigue"] += 0.01
+    _rewrite(path, events)
+    assert validate_recording(path) == [
+        f"{path}: episode 4, step 2: field 'fatigue' is {step['fatigue']!r}, the replay's "
+        f"{step['fatigue'] - 0.01!r}"]
 
     events = _lines(simulated)
     next(e for e in events if e["event"] == "episode_start")["problem_sha256"] = "0" * 64
@@ -270,6 +282,21 @@ def test_a_resumed_episode_goes_on_to_the_end_of_an_uninterrupted_one(tmp_path, 
     assert [plain(s) for s in episode.steps] == [plain(s) for s in played.steps]
     assert plain(episode.end) == plain(played.end)
 
+    # An episode left (stop) whose episode_end was lost only gets its end.
+    left = tmp_path / "left.jsonl"
+    env, robot, writer = _session(robot_spec, left)
+    session = _start(env, robot, writer, robot_spec)
+    session.choose(moves[0])
+    writer.write({"event": "stop", "episode": 0})
+    writer.close()
+    env, robot, writer = _session(robot_spec, left, writer_header=False)
+    (episode,) = read_recording(left).episodes
+    assert PlaySession.resume(env, robot, episode, writer).over
+    writer.close()
+    (episode,) = read_recording(left).episodes
+    assert [e["event"] for e in episode.events][-2:] == ["stop", "episode_end"]
+    assert episode.end["verdict"] == "not finished" and validate_recording(left) == []
+
     # A robot that does not make the recorded moves cannot resume the episode.
     env, robot, writer = _session("random", tmp_path / "other.jsonl", robot_seed=8)
     with pytest.raises(RecordingError, match=r"episode 0, step .*: the robot moves .*, "
@@ -310,3 +337,15 @@ def test_the_model_based_robot_learns_its_partner_across_episodes_deterministica
 
     assert plain(paths[0]) == plain(paths[1])
     assert validate_recording(paths[0]) == []
+
+
+def test_a_saved_team_policy_is_a_session_robot(tmp_path):
+    robot = RobotPPO("airplane", seed=0, n_steps=32, batch_size=32, n_epochs=1).learn(steps=64)
+    folder = robot.policy.save(tmp_path / "robot",
+                               trained_on={"problem": "airplane", **robot.policy.trained_on})
+    path = simulate_recordings("airplane", HUMAN, OPTIONS, robot=str(folder), episodes=2,
+                               seed=0, out=tmp_path)
+    assert validate_recording(path) == []
+    assert {e.robot for e in read_recording(path).episodes} == {str(folder)}
+    with pytest.raises(HrcAspError, match="not a saved HRC policy"):
+        session_robot(str(tmp_path / "nothing"), load_problem("airplane"))

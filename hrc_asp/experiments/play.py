@@ -209,9 +209,10 @@ class PlaySession:
         then, and must make the recorded move, else a :class:`RecordingError`. A ``resume``
         event is recorded (and written to ``writer``) and the episode goes on.
 
-        An ended episode is only replayed (nothing is recorded; ``writer`` must be None): a
-        learning robot, replayed through a participant's earlier episodes in order, is where
-        it was after them."""
+        An episode the person left (``stop``) only gets its missing ``episode_end``. An ended
+        episode is only replayed (nothing is recorded; ``writer`` must be None): a learning
+        robot, replayed through a participant's earlier episodes in order, is where it was
+        after them."""
         where = f"participant {episode.participant}, episode {episode.episode}"
         if episode.ended and writer is not None:
             raise RecordingError(f"{where}: the episode has ended; there is nothing to resume")
@@ -239,6 +240,11 @@ class PlaySession:
         session._recorded = None
         if episode.ended:
             session.stopped = not env.team.finished
+        elif any(event["event"] == "stop" for event in episode.events):
+            session._resume_pending = False  # left, but its end was not written: write it
+            session.stopped = True
+            session.robot_plan = None
+            session._end()
         elif session._resume_pending:
             session._resume_pending = False
             session._emit({"event": "resume", "episode": episode.episode})

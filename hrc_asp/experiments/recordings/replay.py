@@ -48,25 +48,27 @@ def replay_episode(episode: RecordedEpisode,
                    problem: AssemblyProblem | None = None) -> dict[str, Any]:
     """The recorded moves of ``episode`` stepped through its environment (reset with its
     seed): the team's summary (``schedule``, ``makespan``, ``unwanted``, ``peak_fatigue``,
-    ``sequence``, ...) and ``clocks``, each step's ``[clock, clock_after]``. A
-    :class:`RecordingError` names the step whose move is not valid there."""
+    ``sequence``, ...) and ``steps``, what each step was in the replay: its ``clock``,
+    ``clock_after``, the human's ``fatigue`` before it and whether the human had a choice
+    (``asked``). A :class:`RecordingError` names the step whose move is not valid there."""
     env = episode_env(episode, problem)
     problem, team = env.problem, env.team
     env.reset(seed=episode.seed)
-    clocks = []
+    steps = []
     for step in episode.steps:
         where = f"{_where(episode)}, step {step['step']}"
         if not env.agents:
             raise RecordingError(f"{where}: the episode had ended before this step")
         moves = {agent: move_index(problem, step[agent], f"{where}, field {agent!r}")
                  for agent in (HUMAN, ROBOT)}
-        before = team.clock
+        replayed = {"clock": team.clock, "fatigue": team.human.fatigue,
+                    "asked": bool(team.task_mask(HUMAN))}
         try:
             env.step(moves)
         except HrcAspError as error:
             raise RecordingError(f"{where}: an invalid move: {error}") from None
-        clocks.append([before, team.clock])
-    return {**team.summary(), "clocks": clocks}
+        steps.append({**replayed, "clock_after": team.clock})
+    return {**team.summary(), "steps": steps}
 
 
 __all__ = ["episode_env", "move_index", "replay_episode"]

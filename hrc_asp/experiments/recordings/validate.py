@@ -24,6 +24,13 @@ def _close(a: Any, b: Any) -> bool:
     return a == b
 
 
+def _field(event: dict[str, Any], name: str) -> Any:
+    """A field of ``event``, ``decision.x`` inside its decision."""
+    for part in name.split("."):
+        event = event[part]
+    return event
+
+
 def _plan_problems(where: str, episode: RecordedEpisode, plan: list[dict[str, Any]]) -> list[str]:
     entry = next((e for e in plan if e.get("episode") == episode.episode), None)
     if entry is None:
@@ -49,10 +56,15 @@ def episode_problems(episode: RecordedEpisode, where: str) -> list[str]:
     except RecordingError as error:
         return [str(error)]
     found = []
-    for step, (clock, after) in zip(episode.steps, replay["clocks"], strict=True):
-        if not (_close(step["clock"], clock) and _close(step["clock_after"], after)):
-            found.append(f"{where}, step {step['step']}: recorded clock {step['clock']} -> "
-                         f"{step['clock_after']}, the replay's {clock} -> {after}")
+    for step, replayed in zip(episode.steps, replay["steps"], strict=True):
+        unlike = [name for name in ("clock", "clock_after", "fatigue", "asked")
+                  if not _close(step[name], replayed[name])]
+        if step["asked"] and step["decision"]["robot_plan"] != step["robot"]:
+            unlike.append("decision.robot_plan")
+        if unlike:
+            found.append(f"{where}, step {step['step']}: field {unlike[0]!r} is "
+                         f"{_field(step, unlike[0])!r}, the replay's "
+                         f"{replayed.get(unlike[0], step['robot'])!r}")
             break
     end = episode.end
     if end is None:
