@@ -236,6 +236,11 @@ def _session(robot_spec: str, path: Path, robot_seed: int = 7, writer_header: bo
     return env, robot, RecordingWriter(path, header)
 
 
+def plain(event: dict) -> dict:
+    """An event without its place and time in the file."""
+    return {k: v for k, v in event.items() if k not in ("seq", "utc")}
+
+
 def _start(env, robot, writer, robot_spec: str) -> PlaySession:
     return PlaySession(env, robot, seed=0, writer=writer, condition="c", clock=lambda: 0.0,
                        setting={"problem": "airplane", "robot": robot_spec})
@@ -276,10 +281,18 @@ def test_a_resumed_episode_goes_on_to_the_end_of_an_uninterrupted_one(tmp_path, 
     kinds = [e["event"] for e in episode.events]
     assert kinds.count("resume") == 1 and kinds[-1] == "episode_end"
 
-    def plain(event):
-        return {k: v for k, v in event.items() if k not in ("seq", "utc")}
-
     assert [plain(s) for s in episode.steps] == [plain(s) for s in played.steps]
+    assert plain(episode.end) == plain(played.end)
+
+    # An episode whose last step was written, but not its end, gets its end.
+    lost = tmp_path / "lost.jsonl"
+    lost.write_text("".join(whole.read_text().splitlines(keepends=True)[:-1]))
+    env, robot, writer = _session(robot_spec, lost, writer_header=False)
+    (episode,) = read_recording(lost).episodes
+    assert PlaySession.resume(env, robot, episode, writer).over
+    writer.close()
+    (episode,) = read_recording(lost).episodes
+    assert [e["event"] for e in episode.events][-2:] == ["resume", "episode_end"]
     assert plain(episode.end) == plain(played.end)
 
     # An episode left (stop) whose episode_end was lost only gets its end.
@@ -302,6 +315,12 @@ def test_a_resumed_episode_goes_on_to_the_end_of_an_uninterrupted_one(tmp_path, 
     with pytest.raises(RecordingError, match=r"episode 0, step .*: the robot moves .*, "
                                              r"but the recording says"):
         PlaySession.resume(env, robot, unfinished, None)
+    # Nor in an environment other than its own.
+    other_env = hrc_assembly_v0.parallel_env("airplane", human_model=HUMAN,
+                                             human_options=OPTIONS, invalid_action="raise",
+                                             rules=TeamRules(conflict_rule="wait"))
+    with pytest.raises(RecordingError, match="the environment is not the one it was played in"):
+        PlaySession.resume(other_env, robot, unfinished, None)
     # Nor is an ended episode resumed.
     with pytest.raises(RecordingError, match="the episode has ended"):
         PlaySession.resume(env, robot, played, writer)
@@ -332,10 +351,10 @@ def test_the_model_based_robot_learns_its_partner_across_episodes_deterministica
                                  seed=4, out=tmp_path / f"run{run}.jsonl", robot_options=SMALL)
              for run in (0, 1)]
 
-    def plain(path):
+    def untimed(path):
         return [{k: v for k, v in e.items() if k != "utc"} for e in _lines(path)]
 
-    assert plain(paths[0]) == plain(paths[1])
+    assert untimed(paths[0]) == untimed(paths[1])
     assert validate_recording(paths[0]) == []
 
 

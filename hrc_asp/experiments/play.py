@@ -191,7 +191,7 @@ class PlaySession:
         self.steps = 0  # team steps taken
         self._recorded: deque[dict[str, Any]] | None = None  # steps to replay (resume)
         self._resume_pending = False
-        self._quiet = False  # replaying recorded steps: nothing is recorded
+        self._quiet = False  # replaying an ended episode: nothing is recorded
         self._observations, _ = env.reset(seed=seed)
         self._start = self._asked_at = clock()
 
@@ -216,9 +216,14 @@ class PlaySession:
         where = f"participant {episode.participant}, episode {episode.episode}"
         if episode.ended and writer is not None:
             raise RecordingError(f"{where}: the episode has ended; there is nothing to resume")
+        if problem_sha256(env.problem) != episode.start["problem_sha256"] \
+                or env.rules.as_dict() != episode.rules:
+            raise RecordingError(f"{where}: the environment is not the one it was played in "
+                                 "(its problem or rules differ; build it with episode_env)")
         session = cls.__new__(cls)
         session._setup(env, robot, episode.seed, optimum, optimum_note, clock, writer,
                        episode.episode, episode.condition, episode.start["show"])
+        session._quiet = episode.ended
         session.start = episode.start
         session.events = list(episode.events)
         walls = [step["decision"]["wall_s"] for step in episode.decisions]
@@ -240,6 +245,8 @@ class PlaySession:
         session._recorded = None
         if episode.ended:
             session.stopped = not env.team.finished
+        elif session.over:  # its last step was recorded, its end (written now) was not
+            pass
         elif any(event["event"] == "stop" for event in episode.events):
             session._resume_pending = False  # left, but its end was not written: write it
             session.stopped = True
@@ -384,8 +391,8 @@ class PlaySession:
         robot = self.robot_plan if asked and self.robot_plan is not None \
             else self._robot_move()
         self.robot_plan = None
-        self._quiet = bool(self._recorded)
-        if self._recorded:
+        replayed = bool(self._recorded)  # a recorded step: checked, not recorded again
+        if replayed:
             self._check_recorded(self._recorded.popleft(), human, robot, asked)
         decision = self._decision(robot) if asked else None
         clock, fatigue, done = team.clock, team.human.fatigue, team.done_mask
@@ -400,14 +407,14 @@ class PlaySession:
         if decision is not None:
             event["decision"] = decision
         self.steps += 1
-        self._emit(event)
+        if not replayed:
+            self._emit(event)
         after = TeamView.of(team)
         self.robot.observe(before, robot, after)
         if not self.env.agents:
             if team.finished:
                 self.robot.judge(after, bool(team.unwanted))
             self._end()
-        self._quiet = False
 
     def _check_recorded(self, step: dict[str, Any], human: int, robot: int,
                         asked: bool) -> None:

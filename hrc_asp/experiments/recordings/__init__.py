@@ -23,7 +23,7 @@ from hrc_asp.experiments.recordings.reader import (
     read_recordings,
     recording_paths,
 )
-from hrc_asp.experiments.recordings.replay import replay_episode
+from hrc_asp.experiments.recordings.replay import episode_env, replay_episode
 from hrc_asp.experiments.recordings.validate import validate_recording
 from hrc_asp.experiments.recordings.writer import RecordingWriter
 
@@ -39,6 +39,6 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = ["FORMAT", "VERSION", "RecordedEpisode", "Recording", "RecordingWriter",
-           "participant_header", "problem_sha256", "read_recording", "read_recordings",
-           "recording_paths", "replay_episode", "sha256_text", "simulate_recordings",
-           "validate_recording"]
+           "episode_env", "participant_header", "problem_sha256", "read_recording",
+           "read_recordings", "recording_paths", "replay_episode", "sha256_text",
+           "simulate_recordings", "validate_recording"]
