@@ -24,6 +24,7 @@ from hrc_asp.experiments.recordings import (
     simulate_recordings,
     validate_recording,
 )
+from hrc_asp.experiments.recordings import format as reference
 from hrc_asp.experiments.recordings.simulate import play_simulated
 from hrc_asp.experiments.session_robots import ModelBasedRobot, session_robot
 from hrc_asp.mdp.rules import TeamRules
@@ -368,3 +369,14 @@ def test_a_saved_team_policy_is_a_session_robot(tmp_path):
     assert {e.robot for e in read_recording(path).episodes} == {str(folder)}
     with pytest.raises(HrcAspError, match="not a saved HRC policy"):
         session_robot(str(tmp_path / "nothing"), load_problem("airplane"))
+
+
+def test_the_format_reference_documents_every_kind_and_field():
+    page = (Path(__file__).parents[1] / "docs" / "recordings-format.md").read_text()
+    for text in (reference.__doc__.replace("``", "`"), page):
+        for kind, fields in reference.FIELDS.items():
+            assert f"`{kind}`" in text
+            for name in fields:
+                assert f'`"{name}"' in text, (kind, name)
+        for name in (*reference.DECISION_FIELDS, *reference.PLAN_FIELDS):
+            assert f'"{name}"' in text, name

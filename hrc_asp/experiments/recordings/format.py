@@ -90,6 +90,14 @@ invalid_action="raise")``, reset with ``seed``; stepping it with the recorded mo
 (``{"human": h, "robot": r}``) gives the recorded clocks, and for a finished episode the
 recorded ``schedule`` and ``makespan`` (:func:`~hrc_asp.experiments.recordings.replay_episode`).
 
+## Python
+``hrc_asp.experiments.recordings``: ``RecordingWriter(path, header)`` appends (a new file starts
+with ``participant_header(...)``; an existing one is continued), ``read_recording(path)`` and
+``read_recordings(paths)`` read (``Recording``, its ``RecordedEpisode``s), ``replay_episode``
+replays, ``validate_recording(path)`` lists what is wrong, ``simulate_recordings(...)`` records a
+simulated human. A play session (``hrc_asp.experiments.play.PlaySession``, ``writer=``) writes
+the events of an episode as they happen; ``PlaySession.resume`` rebuilds it from its recording.
+
 ## Versions
 ``version`` is 1. A later version that changes or removes a field gets a new number; a reader
 refuses a version it does not know.
