@@ -12,7 +12,7 @@ import pytest
 
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.errors import HrcAspError, RecordingError
-from hrc_asp.experiments.play import PlaySession
+from hrc_asp.experiments.play import PlaySession, replay_robot
 from hrc_asp.experiments.recordings import (
     FORMAT,
     VERSION,
@@ -344,8 +344,7 @@ def test_the_model_based_robot_learns_its_partner_across_episodes_deterministica
     assert not np.allclose(robot.policy.posterior.weights, prior.policy.posterior.weights)
     # Replayed through the participant's episodes in order, a new robot is where it was.
     again = session_robot("model-based", env.problem, env.rules, 4, hyperparameters=SMALL)
-    for episode in read_recording(path).episodes:
-        assert PlaySession.resume(env, again, episode).over
+    replay_robot(again, read_recording(path).episodes)
     assert again.belief() == robot.belief()
     # Two simulations of one seed write the same recording.
     paths = [simulate_recordings("airplane", HUMAN, OPTIONS, robot="model-based", episodes=3,

@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +40,7 @@ import numpy as np
 from hrc_asp.errors import InvalidActionError, RecordingError
 from hrc_asp.experiments.recordings.format import participant_header, problem_sha256
 from hrc_asp.experiments.recordings.reader import RecordedEpisode
-from hrc_asp.experiments.recordings.replay import move_index
+from hrc_asp.experiments.recordings.replay import episode_env, move_index
 from hrc_asp.experiments.recordings.writer import RecordingWriter, utc_now
 from hrc_asp.experiments.session_robots import SessionRobot, as_session_robot
 from hrc_asp.humans.fatigue import over_limit
@@ -480,4 +480,16 @@ class PlaySession:
         return Path(path)
 
 
-__all__ = ["QUIT", "Move", "PlaySession", "Verdict", "preference_lines", "unwanted_reasons"]
+def replay_robot(robot: SessionRobot, episodes: Iterable[RecordedEpisode]) -> None:
+    """Bring a learning ``robot`` to where it was after a participant's ended ``episodes``
+    (in the order played): each is replayed beside it in its own environment, the robot
+    checked to make the recorded moves (else a :class:`RecordingError`)."""
+    for episode in episodes:
+        if not episode.ended:
+            raise RecordingError(f"participant {episode.participant}, episode "
+                                 f"{episode.episode}: unfinished; resume it instead")
+        PlaySession.resume(episode_env(episode), robot, episode)
+
+
+__all__ = ["QUIT", "Move", "PlaySession", "Verdict", "preference_lines", "replay_robot",
+           "unwanted_reasons"]
