@@ -119,10 +119,16 @@ def test_a_writer_refuses_a_file_that_is_not_a_recording_and_a_new_file_without_
     with pytest.raises(RecordingError, match="needs its participant header"):
         RecordingWriter(tmp_path / "new.jsonl")
     writer = RecordingWriter(tmp_path / "w.jsonl", participant_header("w", "s", []))
-    with pytest.raises(RecordingError, match="cannot write a 'stop' event: missing field "
-                                             "'episode'"):
+    with pytest.raises(RecordingError, match=r"w\.jsonl:2: stop event: missing field "
+                                             r"'episode'"):
         writer.write({"event": "stop"})
-    assert writer.next_seq == 1
+    with pytest.raises(RecordingError, match=r"w\.jsonl:2: stop event: field 'episode' is 0, "
+                                             r"but no episode is open"):
+        writer.write({"event": "stop", "episode": 0})
+    with pytest.raises(RecordingError, match="cannot write a 'consent' event as JSON"):
+        writer.write({"event": "consent", "at": float("nan")})
+    writer.close()
+    assert writer.next_seq == 1 and len(_lines(tmp_path / "w.jsonl")) == 1
 
 
 @pytest.mark.parametrize(("edit", "message"), [

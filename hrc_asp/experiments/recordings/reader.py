@@ -86,8 +86,9 @@ def _is_move(value: Any) -> bool:
     return value == WAIT_MOVE or _is_int(value)
 
 
-class _Parser:
-    """The state of one file's reading: the episode open, the steps expected."""
+class RecordingParser:
+    """The checks of a recording's events, one after another (the reader's and the
+    writer's): the state of the file so far, the episode open, the steps expected."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -97,6 +98,7 @@ class _Parser:
         self.line = 0
 
     def fail(self, message: str) -> RecordingError:
+        """The error of ``message`` at this line."""
         return RecordingError(f"{self.path}:{self.line}: {message}")
 
     def field(self, event: dict[str, Any], name: str, ok: bool, what: str) -> None:
@@ -105,6 +107,8 @@ class _Parser:
                             f"{event.get(name)!r}")
 
     def add(self, event: Any) -> None:
+        """Check ``event``, the file's next (line :attr:`line`), and take it in; a
+        :class:`RecordingError` naming the line and the field, taking nothing in."""
         if not isinstance(event, dict):
             raise self.fail(f"not a JSON object: {event!r:.60}")
         seq = len(self.events)
@@ -125,10 +129,13 @@ class _Parser:
         if (seq == 0) != (kind == "participant"):
             raise self.fail("the first event must be the 'participant' header, and only the "
                             f"first (got {kind!r} at seq {seq})")
-        getattr(self, f"_{kind}")(event)
+        episode = getattr(self, f"_{kind}")(event)
+        if episode is not None and kind != "episode_start":
+            episode["events"].append(event)
         self.events.append(event)
 
     # ------------------------------------------------------------------ each kind
+    # Each kind's checks; the episode the event belongs to (None: none).
     def _participant(self, event: dict[str, Any]) -> None:
         if event["format"] != FORMAT:
             raise self.fail(f"field 'format' is {event['format']!r}, not {FORMAT!r}: not a "
@@ -150,8 +157,9 @@ class _Parser:
     def _consent(self, event: dict[str, Any]) -> None:
         if self.open is not None:
             raise self.fail(f"consent event inside episode {self.open['episode']}")
+        return None
 
-    def _episode_start(self, event: dict[str, Any]) -> None:
+    def _episode_start(self, event: dict[str, Any]) -> dict[str, Any]:
         episode = event["episode"]
         self.field(event, "episode", _is_int(episode) and episode >= 0, "an index (int >= 0)")
         if self.open is not None:
@@ -168,6 +176,7 @@ class _Parser:
         self.open = {"episode": episode, "start": event, "steps": [], "end": None,
                      "events": [event]}
         self.episodes.append(self.open)
+        return self.open
 
     def _in_episode(self, event: dict[str, Any]) -> dict[str, Any]:
         if self.open is None or event["episode"] != self.open["episode"]:
@@ -175,10 +184,9 @@ class _Parser:
                 f"episode {self.open['episode']} is open"
             raise self.fail(f"{event['event']} event: field 'episode' is "
                             f"{event['episode']!r}, but {where}")
-        self.open["events"].append(event)
         return self.open
 
-    def _step(self, event: dict[str, Any]) -> None:
+    def _step(self, event: dict[str, Any]) -> dict[str, Any]:
         episode = self._in_episode(event)
         expected = len(episode["steps"])
         if not _is_int(event["step"]) or event["step"] != expected:
@@ -192,17 +200,18 @@ class _Parser:
                        and not isinstance(event[name], bool), "a number")
         self.field(event, "finished", isinstance(event["finished"], list), "a list")
         episode["steps"].append(event)
+        return episode
 
-    def _refused(self, event: dict[str, Any]) -> None:
-        self._in_episode(event)
+    def _refused(self, event: dict[str, Any]) -> dict[str, Any]:
+        return self._in_episode(event)
 
-    def _stop(self, event: dict[str, Any]) -> None:
-        self._in_episode(event)
+    def _stop(self, event: dict[str, Any]) -> dict[str, Any]:
+        return self._in_episode(event)
 
-    def _resume(self, event: dict[str, Any]) -> None:
-        self._in_episode(event)
+    def _resume(self, event: dict[str, Any]) -> dict[str, Any]:
+        return self._in_episode(event)
 
-    def _episode_end(self, event: dict[str, Any]) -> None:
+    def _episode_end(self, event: dict[str, Any]) -> dict[str, Any]:
         episode = self._in_episode(event)
         self.field(event, "verdict", event["verdict"] in VERDICTS, f"one of {VERDICTS}")
         self.field(event, "finished", isinstance(event["finished"], bool), "true or false")
@@ -212,9 +221,11 @@ class _Parser:
                    "a dict of 'human' and 'robot' lists")
         episode["end"] = event
         self.open = None
+        return episode
 
     # ------------------------------------------------------------------ result
     def recording(self, torn: bool) -> Recording:
+        """The recording of the events taken in (``torn``: a torn last line followed them)."""
         header = self.events[0]
         episodes = []
         for e in self.episodes:
@@ -237,16 +248,17 @@ def split_lines(data: bytes) -> tuple[list[bytes], bool]:
     return lines, bool(tail)
 
 
-def read_recording(path: str | Path) -> Recording:
-    """The recording in ``path``, every complete line checked; a :class:`RecordingError` naming
-    the file, the line and the field for a malformed one (a torn last line is only noted)."""
+def parse_recording(path: str | Path) -> tuple[RecordingParser, bytes]:
+    """The checks of every complete line of the recording in ``path`` (a
+    :class:`RecordingError` naming the file, the line and the field for a malformed one), and
+    the file's bytes."""
     path = Path(path)
     try:
         data = path.read_bytes()
     except OSError as error:
         raise RecordingError(f"{path}: cannot read the recording ({error.strerror})") from None
-    lines, torn = split_lines(data)
-    parser = _Parser(path)
+    lines, _ = split_lines(data)
+    parser = RecordingParser(path)
     if not lines:
         raise RecordingError(f"{path}:1: empty: not a recording (no complete header line)")
     for number, raw in enumerate(lines, 1):
@@ -262,7 +274,14 @@ def read_recording(path: str | Path) -> Recording:
         except json.JSONDecodeError as error:
             raise parser.fail(f"malformed JSON ({error.msg} at column {error.colno})") from None
         parser.add(event)
-    return parser.recording(torn)
+    return parser, data
+
+
+def read_recording(path: str | Path) -> Recording:
+    """The recording in ``path``, every complete line checked; a :class:`RecordingError` naming
+    the file, the line and the field for a malformed one (a torn last line is only noted)."""
+    parser, data = parse_recording(path)
+    return parser.recording(split_lines(data)[1])
 
 
 def recording_paths(paths: Iterable[str | Path]) -> list[Path]:
@@ -282,5 +301,5 @@ def read_recordings(paths: Iterable[str | Path]) -> list[Recording]:
     return [read_recording(path) for path in recording_paths(paths)]
 
 
-__all__ = ["RecordedEpisode", "Recording", "read_recording", "read_recordings",
-           "recording_paths", "split_lines"]
+__all__ = ["RecordedEpisode", "Recording", "RecordingParser", "parse_recording",
+           "read_recording", "read_recordings", "recording_paths", "split_lines"]

@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.errors import RecordingError
-from hrc_asp.experiments.recordings.format import FORMAT, VERSION, missing_field
-from hrc_asp.experiments.recordings.reader import read_recording
+from hrc_asp.experiments.recordings.format import FORMAT, VERSION
+from hrc_asp.experiments.recordings.reader import RecordingParser, parse_recording
 
 try:
     import fcntl
@@ -72,21 +72,25 @@ class RecordingWriter:
         """Check an existing recording and go on after its last complete line."""
         data = self.path.read_bytes()
         if b"\n" in data:
-            recording = read_recording(self.path)
-            if header is not None and header.get("participant") != recording.participant:
+            self._parser, _ = parse_recording(self.path)
+            participant = self._parser.events[0]["participant"]
+            if header is not None and header.get("participant") != participant:
                 raise RecordingError(f"{self.path}: a recording of participant "
-                                     f"{recording.participant!r}, not "
-                                     f"{header.get('participant')!r}")
-            self.header = recording.header
-            self.next_seq = len(recording.events)
+                                     f"{participant!r}, not {header.get('participant')!r}")
+            self.header = self._parser.events[0]
             keep = data.rindex(b"\n") + 1
         else:  # new, empty, or only a torn header line
             if header is None:
                 raise RecordingError(f"{self.path}: a new recording needs its participant "
                                      "header")
-            self.next_seq, keep = 0, 0
+            self._parser, keep = RecordingParser(self.path), 0
         if len(data) > keep:  # a torn tail
             self._file.truncate(keep)
+
+    @property
+    def next_seq(self) -> int:
+        """The ``seq`` of the next event."""
+        return len(self._parser.events)
 
     @property
     def participant(self) -> str:
@@ -95,20 +99,12 @@ class RecordingWriter:
 
     def write(self, event: dict[str, Any]) -> dict[str, Any]:
         """Append ``event`` (its kind in ``"event"``) with the next ``seq`` and the ``utc``
-        now, flushed (and synced); the event as it reads back (JSON data). A
-        :class:`RecordingError` for an event that lacks a field of its kind, changing
-        nothing."""
+        now, flushed (and synced); the event as it reads back (JSON data). An event the reader
+        would refuse there (a missing field, a step outside its episode, ...) raises its
+        :class:`RecordingError` instead, and nothing is written."""
         if self._file.closed:
             raise RecordingError(f"{self.path}: the writer is closed")
         kind = event.get("event")
-        missing = missing_field(event)
-        if missing is not None:
-            raise RecordingError(f"{self.path}: cannot write a {kind!r} event: "
-                                 + ("unknown kind" if missing == "event" else
-                                    f"missing field {missing!r}"))
-        if (kind == "participant") != (self.next_seq == 0):
-            raise RecordingError(f"{self.path}: the participant header is the first event, "
-                                 f"and only the first (seq {self.next_seq}, {kind!r})")
         written = {"event": kind, "seq": self.next_seq, "utc": self._now(),
                    **{k: v for k, v in event.items() if k not in ("event", "seq", "utc")}}
         try:
@@ -116,12 +112,14 @@ class RecordingWriter:
         except (TypeError, ValueError) as error:
             raise RecordingError(f"{self.path}: cannot write a {kind!r} event as JSON: "
                                  f"{error}") from None
+        read_back = json.loads(line)
+        self._parser.line = self.next_seq + 1
+        self._parser.add(read_back)  # the reader's checks, before anything is written
         self._file.write(line.encode("utf-8"))
         self._file.flush()
         if self.durable:
             os.fsync(self._file.fileno())
-        self.next_seq += 1
-        return json.loads(line)
+        return read_back
 
     def close(self) -> None:
         """Sync and close the file (again: nothing)."""
