@@ -207,7 +207,7 @@ def test_a_built_in_model_cannot_be_replaced(name, replace, own_registry):
 def test_the_built_ins_are_the_library_models():
     assert BUILT_IN == ["adaptive", "boltzmann", "boltzmann-fatigued", "fatigued",
                         "fatigued-fast", "fatigued-fast-recovery", "fatigued-slow",
-                        "fatigued-slow-recovery", "preference", "randomized"]
+                        "fatigued-slow-recovery", "fitted", "preference", "randomized"]
     assert set(BUILT_IN) <= set(human_model_names())
     assert get_human_model("fatigued") is FatiguedHuman
 

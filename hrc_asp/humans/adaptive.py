@@ -43,8 +43,10 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any, ClassVar
 
+import numpy as np
+
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.humans.base import Decision, quickest_wanted_task
+from hrc_asp.humans.base import Decision, one_hot, quickest_wanted_task
 from hrc_asp.humans.builtin import FatiguedHuman
 from hrc_asp.problem.model import AssemblyProblem
 
@@ -87,15 +89,29 @@ class AdaptiveHuman(FatiguedHuman):
         """Alpha: the probability of leaving a task the robot plans to take to the robot."""
         return self.options["adaptability"]
 
-    def choose(self, decision: Decision) -> int:
-        choice = super().choose(decision)
+    def _choices(self, decision: Decision) -> tuple[int, int | None]:
+        """The fatigued human's choice and the alternative it takes with probability alpha
+        (None: it keeps its choice)."""
+        choice = FatiguedHuman.choose(self, decision)
         plan = decision.robot_plan
         if plan is None or plan == decision.wait or plan != choice:
-            return choice  # no plan seen, the robot waits, or no conflict: nothing to adapt
-        alternative = alternative_to(self.problem, decision, choice)
+            return choice, None  # no plan seen, the robot waits, or no conflict
+        return choice, alternative_to(self.problem, decision, choice)  # None: nothing else
+
+    def choose(self, decision: Decision) -> int:
+        choice, alternative = self._choices(decision)
         if alternative is None:
-            return choice  # nothing else to do: the human takes the task
+            return choice
         alpha = self.options["adaptability"]
         if alpha == 1.0 or (alpha > 0.0 and self.rng.random() < alpha):
             return alternative
         return choice
+
+    def choice_probabilities(self, decision: Decision) -> np.ndarray:
+        choice, alternative = self._choices(decision)
+        probabilities = one_hot(decision, choice)
+        if alternative is not None:
+            alpha = self.options["adaptability"]
+            probabilities[choice] = 1.0 - alpha
+            probabilities[alternative] += alpha
+        return probabilities

@@ -118,6 +118,9 @@ class HumanModel(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
+        if "choose" in cls.__dict__ and "choice_probabilities" not in cls.__dict__:
+            # A new choice rule without its probabilities: the parent's would not describe it.
+            cls.choice_probabilities = HumanModel.choice_probabilities
         if "pruning" in cls.__dict__:
             return  # declared by the subclass itself
         parent = next(base for base in cls.__mro__[1:] if "pruning" in base.__dict__)
@@ -192,6 +195,23 @@ class HumanModel(ABC):
         :func:`~hrc_asp.policies.team.evaluate.play_team_episode`) take it without asking, so
         a model must not count on a call (or a random draw) at every team step.
         """
+
+    def choice_probabilities(self, decision: Decision) -> np.ndarray | None:
+        """The probability of each action (the ``n_tasks + 1`` of ``decision.action_mask``,
+        WAIT last) that :meth:`choose` takes it now, without drawing; None: the model does not
+        say (the default, and that of a subclass that overrides :meth:`choose` alone).
+
+        The probabilities sum to 1 and are 0 on invalid actions; a deterministic model puts
+        all of it on the action :meth:`choose` returns.
+        """
+        return None
+
+
+def one_hot(decision: Decision, action: int) -> np.ndarray:
+    """The probabilities of a deterministic choice: 1 on ``action``, 0 elsewhere."""
+    probabilities = np.zeros(len(decision.action_mask), dtype=np.float64)
+    probabilities[action] = 1.0
+    return probabilities
 
 
 def quickest_wanted_task(problem: AssemblyProblem, decision: Decision) -> int:

@@ -32,7 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hrc_asp.checks import check_number
-from hrc_asp.humans.base import Decision, HumanModel
+from hrc_asp.humans.base import Decision, HumanModel, one_hot
 from hrc_asp.humans.builtin import FatiguedHuman
 from hrc_asp.problem.model import AssemblyProblem
 
@@ -46,22 +46,38 @@ def valid_tasks(decision: Decision) -> list[int]:
     return [a for a in range(len(mask) - 1) if mask[a]]
 
 
-def choice_costs(problem: AssemblyProblem, decision: Decision, tasks: list[int],
-                 rule_penalty: float) -> np.ndarray:
-    """The human's cost ``c(a) = d(a) + rule_penalty * breaks(a)`` of each of ``tasks``."""
+def rule_breaks(problem: AssemblyProblem, decision: Decision, tasks: list[int]) -> np.ndarray:
+    """Whether doing each of ``tasks`` next breaks a preference rule (the tasks started so far
+    count as done)."""
     rules = problem.constraints
     last = decision.started[-1] if decision.started else -1
     started_mask = 0
     for a in decision.started:
         started_mask |= 1 << a
-    return np.array([decision.durations[a] + rule_penalty * rules.breaks(a, started_mask, last)
-                     for a in tasks], dtype=np.float64)
+    return np.array([rules.breaks(a, started_mask, last) for a in tasks], dtype=bool)
+
+
+def choice_costs(problem: AssemblyProblem, decision: Decision, tasks: list[int],
+                 rule_penalty: float) -> np.ndarray:
+    """The human's cost ``c(a) = d(a) + rule_penalty * breaks(a)`` of each of ``tasks``."""
+    durations = np.array([decision.durations[a] for a in tasks], dtype=np.float64)
+    return durations + rule_penalty * rule_breaks(problem, decision, tasks)
 
 
 def boltzmann_probabilities(costs: np.ndarray, beta: float) -> np.ndarray:
     """The softmax ``exp(-beta c) / sum exp(-beta c)`` (computed from ``c - min c``)."""
     weights = np.exp(-beta * (costs - costs.min()))
     return weights / weights.sum()
+
+
+def boltzmann_distribution(problem: AssemblyProblem, decision: Decision, beta: float,
+                           rule_penalty: float) -> tuple[list[int], np.ndarray]:
+    """The valid tasks (index order) and the Boltzmann probability of each (none: no task)."""
+    tasks = valid_tasks(decision)
+    if not tasks:
+        return tasks, np.zeros(0)
+    return tasks, boltzmann_probabilities(
+        choice_costs(problem, decision, tasks, rule_penalty), beta)
 
 
 def boltzmann_choice(problem: AssemblyProblem, decision: Decision, beta: float,
@@ -71,14 +87,24 @@ def boltzmann_choice(problem: AssemblyProblem, decision: Decision, beta: float,
     One uniform draw ``u`` from ``rng`` picks the first task whose cumulative probability
     exceeds ``u`` (tasks in index order).
     """
-    tasks = valid_tasks(decision)
+    tasks, probabilities = boltzmann_distribution(problem, decision, beta, rule_penalty)
     if not tasks:
         return decision.wait
-    probabilities = boltzmann_probabilities(
-        choice_costs(problem, decision, tasks, rule_penalty), beta)
     u = rng.random()
     index = int(np.searchsorted(np.cumsum(probabilities), u, side="right"))
     return tasks[min(index, len(tasks) - 1)]
+
+
+def boltzmann_action_probabilities(problem: AssemblyProblem, decision: Decision, beta: float,
+                                   rule_penalty: float) -> np.ndarray:
+    """:func:`boltzmann_choice`'s probability of each action (WAIT last: 1 when no task is
+    valid, else 0)."""
+    tasks, probabilities = boltzmann_distribution(problem, decision, beta, rule_penalty)
+    if not tasks:
+        return one_hot(decision, decision.wait)
+    result = np.zeros(len(decision.action_mask), dtype=np.float64)
+    result[tasks] = probabilities
+    return result
 
 
 def _checked_choice_options(model: str, options: dict[str, Any]) -> None:
@@ -107,6 +133,10 @@ class BoltzmannHuman(HumanModel):
         return boltzmann_choice(self.problem, decision, self.options["beta"],
                                 self.options["rule_penalty"], self.rng)
 
+    def choice_probabilities(self, decision: Decision) -> np.ndarray:
+        return boltzmann_action_probabilities(self.problem, decision, self.options["beta"],
+                                              self.options["rule_penalty"])
+
 
 class BoltzmannFatiguedHuman(FatiguedHuman):
     """The fatigued human (:class:`~hrc_asp.humans.builtin.FatiguedHuman`) choosing noisily.
@@ -121,7 +151,13 @@ class BoltzmannFatiguedHuman(FatiguedHuman):
     defaults: ClassVar[dict[str, Any]] = {**FatiguedHuman.defaults, **CHOICE_DEFAULTS}
 
     def choose(self, decision: Decision) -> int:
-        if super().choose(decision) == decision.wait:  # resting, or no task is valid
+        if FatiguedHuman.choose(self, decision) == decision.wait:  # resting, or no task
             return decision.wait
         return boltzmann_choice(self.problem, decision, self.options["beta"],
                                 self.options["rule_penalty"], self.rng)
+
+    def choice_probabilities(self, decision: Decision) -> np.ndarray:
+        if FatiguedHuman.choose(self, decision) == decision.wait:  # as choose decides
+            return one_hot(decision, decision.wait)
+        return boltzmann_action_probabilities(self.problem, decision, self.options["beta"],
+                                              self.options["rule_penalty"])

@@ -13,6 +13,7 @@ from hrc_asp.humans.base import (
     FinishedAssembly,
     HumanModel,
     Pruning,
+    one_hot,
     quickest_wanted_task,
 )
 from hrc_asp.humans.fatigue import (
@@ -33,6 +34,9 @@ class PreferenceHuman(HumanModel):
 
     def choose(self, decision: Decision) -> int:
         return quickest_wanted_task(self.problem, decision)
+
+    def choice_probabilities(self, decision: Decision) -> np.ndarray:
+        return one_hot(decision, PreferenceHuman.choose(self, decision))
 
 
 class FatiguedHuman(HumanModel):
@@ -113,3 +117,6 @@ class FatiguedHuman(HumanModel):
                 and mask[decision.wait]):
             return decision.wait
         return quickest_wanted_task(self.problem, decision)
+
+    def choice_probabilities(self, decision: Decision) -> np.ndarray:
+        return one_hot(decision, FatiguedHuman.choose(self, decision))

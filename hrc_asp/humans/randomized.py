@@ -193,5 +193,9 @@ class RandomizedHuman(HumanModel):
     def choose(self, decision: Decision) -> int:
         return self.inner.choose(decision)
 
+    def choice_probabilities(self, decision: Decision) -> np.ndarray | None:
+        """The inner model's, with this assembly's drawn options."""
+        return self.inner.choice_probabilities(decision)
+
 
 _register_builtin(RandomizedHuman)

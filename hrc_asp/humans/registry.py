@@ -1,4 +1,5 @@
-"""Finding human models by name: built-ins, an entry-point group, or ``module:Class``.
+"""Finding human models by name: built-ins, an entry-point group, ``module:Class`` or a
+fitted file.
 
 Third-party packages expose models in the ``hrc_asp.human_models`` entry-point group::
 
@@ -7,14 +8,18 @@ Third-party packages expose models in the ``hrc_asp.human_models`` entry-point g
 
 or a model is named directly as ``my_package.models:TiredOperator`` (dotted names, no relative
 module); the module is looked up as ``python -m`` would, the working folder first (for that
-import only), then the Python path. Code can also call :func:`register_human_model`; the
-built-in names cannot be replaced, and a name registered already only with ``replace=True``.
+import only), then the Python path. ``fitted:PATH`` names a file that ``hrc-asp fit-human``
+wrote (:func:`~hrc_asp.humans.fitted.load_fitted`: the fitted human with that file's
+parameters; the prefix always means a file, never a module named ``fitted``). Code can also
+call :func:`register_human_model`; the built-in names cannot be replaced, and a name
+registered already only with ``replace=True``.
 
 ``module:Class`` imports (runs) that module, so it is accepted only where the user chose it:
 the command line's ``--human-model`` and the Python API. A problem file's ``[human] model``
-may name only registered models and installed entry points; :func:`file_human` builds the
-human that table describes as every command does, so ``hrc-asp validate`` refuses what a
-command would, and imports nothing a file names.
+may name only registered models and installed entry points (not ``fitted:PATH`` either: its
+path would be read from the working folder of whoever runs the command, not beside the
+file); :func:`file_human` builds the human that table describes as every command does, so
+``hrc-asp validate`` refuses what a command would, and imports nothing a file names.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from hrc_asp.humans.adaptive import AdaptiveHuman
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
+from hrc_asp.humans.fitted import FittedHuman, is_fitted_spec, load_fitted
 from hrc_asp.humans.presets import FATIGUE_PRESETS
 from hrc_asp.problem.model import AssemblyProblem
 
@@ -98,8 +104,14 @@ def human_model_names() -> list[str]:
 
 
 def check_model_spec(spec: str) -> str:
-    """``spec`` itself if it is well formed: a name, or ``module:Class`` with a dotted module
-    path and a (dotted) attribute; a one-line ConfigurationError naming it otherwise."""
+    """``spec`` itself if it is well formed: a name, ``fitted:PATH``, or ``module:Class`` with a
+    dotted module path and a (dotted) attribute; a one-line ConfigurationError naming it
+    otherwise."""
+    if is_fitted_spec(spec):
+        if not spec.removeprefix("fitted:").strip():
+            raise ConfigurationError(f"human model {spec!r}: expected fitted:PATH, the file "
+                                     "that hrc-asp fit-human wrote")
+        return spec
     if ":" not in spec:
         if not spec.strip():
             raise ConfigurationError(f"human model {spec!r}: expected a registered name or "
@@ -150,6 +162,13 @@ def get_human_model(spec: str | type[HumanModel], *,
                                  f"HumanModel class, got {spec!r}")
     if spec in _REGISTRY:
         return _REGISTRY[spec]
+    if is_fitted_spec(spec):
+        if named_in is not None:
+            raise ConfigurationError(
+                f"{named_in} {spec!r}: a problem file may not name a fitted human file (its "
+                "path would be read from the working folder, not beside the problem file); "
+                "pass it on the command line (--human-model fitted:PATH) or to the Python API")
+        return load_fitted(check_model_spec(spec))
     found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == spec]
     if found:
         return _checked(found[0].load(), f"entry point {spec!r}")
@@ -253,6 +272,7 @@ _register_builtin(FatiguedHuman)
 _register_builtin(BoltzmannHuman)
 _register_builtin(BoltzmannFatiguedHuman)
 _register_builtin(AdaptiveHuman)
+_register_builtin(FittedHuman)
 for _preset in FATIGUE_PRESETS:
     _register_builtin(_preset)
 # ``randomized`` registers itself (hrc_asp.humans.randomized looks models up here).
