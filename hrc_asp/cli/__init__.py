@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from hrc_asp import __version__
 from hrc_asp.cli.common import data_dir_given, error, problem_help, show_warning, shown_line
 from hrc_asp.cli.evaluate_commands import add_evaluate_command
+from hrc_asp.cli.fit_commands import add_fit_commands
 from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.import_commands import add_import_command
 from hrc_asp.cli.problem_commands import add_problem_commands
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_tune_commands(commands, shared_help)
     add_evaluate_command(commands, shared_help)
     add_import_command(commands, shared_help)
+    add_fit_commands(commands, shared_help)
     return parser
 
 
