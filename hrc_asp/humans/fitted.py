@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import log_expit, logsumexp
+from scipy.special import log_expit
 
 from hrc_asp.checks import check_number
 from hrc_asp.errors import ConfigurationError
@@ -66,7 +66,9 @@ def choice_log_probabilities(durations: np.ndarray, breaks: np.ndarray, valid: n
     cost = np.where(valid, durations + rule_penalty * breaks, 0.0)
     logits = np.where(valid, -beta * cost, -np.inf)
     any_task = valid.any(axis=1)
-    norm = logsumexp(np.where(any_task[:, None], logits, 0.0), axis=1)
+    top = np.where(any_task, logits.max(axis=1), 0.0)
+    with np.errstate(divide="ignore"):  # a decision without a task: log 0, not used
+        norm = top + np.log(np.exp(logits - top[:, None]).sum(axis=1))
     z = rest_sharpness * (fatigue - rest_threshold)
     log_rest = np.where(can_rest, log_expit(z), -np.inf)
     log_go = np.where(can_rest, log_expit(-z), 0.0)
