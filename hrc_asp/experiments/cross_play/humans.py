@@ -2,8 +2,10 @@
 
 A :class:`HumanSpec` is a model name and its options; its text form reads values as numbers or
 true/false when they look like one, and commas inside parentheses belong to the value, so
-``randomized:fatigue_rate=uniform(0.01, 0.04)`` is one option. The study's default training
-and held-out humans are here too.
+``randomized:fatigue_rate=uniform(0.01, 0.04)`` is one option. A fitted file is the model
+``fitted:PATH``, its options after a colon or a comma (``fitted:human.toml:beta=0.5`` or
+``fitted:human.toml,beta=0.5``; the label writes the colon), so a PATH holds no ``=``. The
+study's default training and held-out humans are here too.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from hrc_asp.humans.registry import option_value
 
 _SPEC = re.compile(r"^(?P<model>[^=]*?)(?::(?P<options>[A-Za-z_][A-Za-z0-9_]*\s*=.*))?$",
                    re.DOTALL)
+_FITTED = re.compile(
+    r"^(?P<model>fitted:[^=]+?)(?:[:,](?P<options>[A-Za-z_][A-Za-z0-9_]*\s*=.*))?$", re.DOTALL)
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -62,7 +66,7 @@ class HumanSpec:
     @classmethod
     def parse(cls, text: str) -> HumanSpec:
         """``MODEL`` or ``MODEL:KEY=VALUE,KEY=VALUE``; a ConfigurationError naming ``text``."""
-        found = _SPEC.match(text.strip())
+        found = (_FITTED if text.strip().startswith("fitted:") else _SPEC).match(text.strip())
         model = found.group("model").strip() if found else ""
         if not model:
             raise ConfigurationError(f"human spec {text!r}: expected MODEL or "
