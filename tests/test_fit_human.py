@@ -9,12 +9,12 @@ import tomllib
 import numpy as np
 import pytest
 from problems import AIRPLANE
-from simulated_recordings import simulate
 
 from hrc_asp.cli import main
 from hrc_asp.experiments.fitting import fit_human, recorded_timelines, replay_fatigue
 from hrc_asp.experiments.fitting.compare import PRESETS, compare_models
 from hrc_asp.experiments.fitting.likelihood import fit_data, fitted_fatigue
+from hrc_asp.experiments.recordings import simulate_recordings
 from hrc_asp.humans import make_human
 from hrc_asp.humans.fitted import FittedHuman
 
@@ -35,8 +35,8 @@ EPISODES = 400
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):
     folder = tmp_path_factory.mktemp("recordings")
-    return {n: simulate("airplane", *SIMULATED, episodes=n, seed=0, out=folder,
-                        participant=f"sim{n}") for n in (50, EPISODES)}
+    return {n: simulate_recordings("airplane", *SIMULATED, episodes=n, seed=0, out=folder,
+                                   participant=f"sim{n}") for n in (50, EPISODES)}
 
 
 @pytest.fixture(scope="module")

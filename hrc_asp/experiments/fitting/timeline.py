@@ -10,7 +10,6 @@ replayed over this timeline by its own equations (:func:`replay_fatigue`).
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -20,9 +19,9 @@ from typing import Any
 import numpy as np
 
 from hrc_asp.errors import ConfigurationError
-from hrc_asp.experiments.fitting.recordings import recorded_episodes
+from hrc_asp.experiments.recordings import RecordedEpisode, problem_sha256, read_recordings
 from hrc_asp.humans.base import Decision, HumanModel
-from hrc_asp.problem.io import load_problem, problem_to_toml
+from hrc_asp.problem.io import load_problem
 from hrc_asp.problem.model import AssemblyProblem
 
 
@@ -120,7 +119,7 @@ def replay_fatigue(model: HumanModel, timeline: EpisodeTimeline) -> list[float]:
 @cache
 def _problem(name: str) -> tuple[AssemblyProblem, str]:
     problem = load_problem(name)
-    return problem, hashlib.sha256(problem_to_toml(problem).encode()).hexdigest()
+    return problem, problem_sha256(problem)
 
 
 def _field(step: dict[str, Any], key: str, where: str) -> Any:
@@ -139,10 +138,9 @@ def _index(problem: AssemblyProblem, move: Any, where: str) -> int:
     return index
 
 
-def episode_timeline(episode: Any) -> EpisodeTimeline:
-    """The timeline of one recorded episode (a :class:`RecordedEpisode`: ``participant``,
-    ``episode``, ``problem``, ``start``, ``steps``); a ConfigurationError naming the episode
-    and step if a field is missing or names no task."""
+def episode_timeline(episode: RecordedEpisode) -> EpisodeTimeline:
+    """The timeline of one recorded episode; a ConfigurationError naming the episode and step
+    if a field is missing or names no task."""
     where = f"{episode.participant} episode {episode.episode}"
     problem, digest = _problem(episode.problem)
     recorded = episode.start.get("problem_sha256")
@@ -185,12 +183,17 @@ def episode_timeline(episode: Any) -> EpisodeTimeline:
 
 
 def recorded_timelines(recordings: Iterable[str | Path]) -> list[EpisodeTimeline]:
-    """The timelines of every episode in the recordings (files or folders of ``*.jsonl``),
-    those with at least one decision; a ConfigurationError if there are none."""
-    paths = list(recordings)
+    """The timelines of every episode in the recordings (files or folders of ``*.jsonl``)
+    with at least one decision; a ConfigurationError if a path is missing or there are none."""
+    paths = [Path(p) for p in recordings]
     if not paths:
         raise ConfigurationError("no recordings given")
-    timelines = [episode_timeline(e) for e in recorded_episodes(paths)]
+    for path in paths:
+        if not path.exists():
+            raise ConfigurationError(f"{path}: no such recording file or folder")
+        if path.is_dir() and not any(path.glob("*.jsonl")):
+            raise ConfigurationError(f"{path}: no recording (*.jsonl) in this folder")
+    timelines = [episode_timeline(e) for r in read_recordings(paths) for e in r.episodes]
     timelines = [t for t in timelines if t.decisions]
     if not timelines:
         raise ConfigurationError(f"no decision of the human in the recordings "
