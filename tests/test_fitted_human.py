@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from problems import AIRPLANE
 
-from hrc_asp.cli import main
+from hrc_asp.cli import build_parser, main
 from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.cross_play import HumanSpec
 from hrc_asp.humans import make_human
@@ -259,3 +259,19 @@ def test_train_hrc_reads_the_fitted_file_before_it_trains(fitted_file, capsys, t
                  "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and "no such file" in err and "missing.toml" in err
+
+
+@pytest.mark.parametrize("argv", [["train-hrc", "robot", "--out", "o"], ["hrc-study", "--out", "o"],
+                                  ["play"], ["solve", "airplane", "--team"]])
+def test_the_team_commands_take_a_fitted_human_model(argv):
+    # A path, not a module:Class (which "fitted:human.toml" would also read as).
+    args = build_parser().parse_args([*argv, "--human-model", "fitted:study/human.toml"])
+    assert args.human_model == "fitted:study/human.toml"
+
+
+def test_cross_play_takes_fitted_training_and_held_out_humans():
+    args = build_parser().parse_args(["cross-play", "--out", "o", "--train-human",
+                                      "fitted:study/a.toml", "--heldout-human",
+                                      "fitted:study/b.toml,beta=2"])
+    assert args.train_human == [HumanSpec("fitted:study/a.toml")]
+    assert args.heldout_human == [HumanSpec.of("fitted:study/b.toml", beta=2)]

@@ -215,14 +215,11 @@ def fit_timelines(timelines: Sequence[EpisodeTimeline], *, holdout: float = 0.2,
     rng = np.random.default_rng(seed)
     starts = [np.clip(objective.point(defaults), low, high)]
     starts += [low + (high - low) * rng.random(len(free)) for _ in range(DRAWN_STARTS)]
-    best = None
-    for start in starts:
-        found = minimize(objective, start, method="L-BFGS-B", bounds=bounds,
-                         options={"maxiter": 500})
-        if best is None or found.fun < best.fun:
-            best = found
-    assert best is not None
-    p = objective.parameters(best.x)
+    found = [minimize(objective, start, method="L-BFGS-B", bounds=bounds,
+                      options={"maxiter": 500}) for start in starts]
+    best = min(found, key=lambda result: result.fun)  # the first of equals
+    fitted = objective.parameters(best.x)
+    p = {n: fitted[n] for n in defaults}  # in the model's order
     at_bound = []
     for n, (lo, hi) in zip(free, bounds, strict=True):
         value = math.log(p[n]) if BOUNDS[n][2] else p[n]
