@@ -150,9 +150,10 @@ def add_human_arguments(parser: argparse.ArgumentParser, scope: str = "") -> Non
                         help=f"{scope}a registered human model (preference, fatigued, "
                              "fatigued-fast, fatigued-slow, fatigued-slow-recovery, "
                              "fatigued-fast-recovery, boltzmann, boltzmann-fatigued, adaptive, "
-                             "randomized, or an installed plug-in) or module:Class (its module "
-                             "found in the working folder or on the Python path; default: the "
-                             "problem's [human] model)")
+                             "randomized, fitted, or an installed plug-in), fitted:PATH (a file "
+                             "that fit-human wrote) or module:Class (its module found in the "
+                             "working folder or on the Python path; default: the problem's "
+                             "[human] model)")
     parser.add_argument("--human-option", type=_option, action="append", metavar="KEY=VALUE",
                         help=f"{scope}a parameter of the human model (repeatable)")
 

@@ -6,6 +6,12 @@ a few starts (the model's defaults, then points drawn by the seed), and scores t
 the held-out episodes. A parameter the data cannot pin down is said so in
 :attr:`FitResult.notes`: one the data gives no evidence about is kept at its default, one
 whose likelihood keeps rising to a bound is left at that bound (the data gives only a limit).
+
+What each part says: the durations pin the fatigue (``fatigue_rate``, ``recovery_rate``,
+``slowdown``) and ``speed``; the choices pin ``beta``, the rest rule and, when a rule-breaking
+task is ever taken, ``rule_penalty``. In a study with people the task times are those of the
+study's body model (the simulated fatigue the page shows), so the durations recover that
+model, and the person is described by their choices under it.
 """
 
 from __future__ import annotations
