@@ -7,9 +7,6 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.cli.common import SEED_HELP, _seed, add_command
-from hrc_asp.experiments.fitting import fit_human
-from hrc_asp.experiments.fitting.compare import LAPSE, compare_models
-from hrc_asp.experiments.fitting.files import write_fitted
 from hrc_asp.output import terminal_safe
 
 
@@ -25,6 +22,10 @@ def _holdout(text: str) -> float:
 
 
 def _cmd_fit_human(args: argparse.Namespace) -> int:
+    from hrc_asp.experiments.fitting import fit_human  # SciPy, this command only
+    from hrc_asp.experiments.fitting.compare import LAPSE, compare_models
+    from hrc_asp.experiments.fitting.files import write_fitted
+
     result = fit_human(args.recordings, holdout=args.holdout, seed=args.seed)
     comparison = compare_models(result) if result.heldout else []
     write_fitted(args.out, result, args.recordings, comparison)

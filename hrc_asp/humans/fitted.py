@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import log_expit
 
 from hrc_asp.checks import check_number
 from hrc_asp.errors import ConfigurationError
@@ -70,8 +69,8 @@ def choice_log_probabilities(durations: np.ndarray, breaks: np.ndarray, valid: n
     with np.errstate(divide="ignore"):  # a decision without a task: log 0, not used
         norm = top + np.log(np.exp(logits - top[:, None]).sum(axis=1))
     z = rest_sharpness * (fatigue - rest_threshold)
-    log_rest = np.where(can_rest, log_expit(z), -np.inf)
-    log_go = np.where(can_rest, log_expit(-z), 0.0)
+    log_rest = np.where(can_rest, -np.logaddexp(0.0, -z), -np.inf)  # log logistic(z)
+    log_go = np.where(can_rest, -np.logaddexp(0.0, z), 0.0)
     tasks = np.where(any_task[:, None], logits - norm[:, None] + log_go[:, None], -np.inf)
     wait = np.where(any_task, log_rest, 0.0)  # no task to start: WAIT
     return np.concatenate([tasks, wait[:, None]], axis=1)
