@@ -151,3 +151,21 @@ def test_fit_human_refuses_a_holdout_out_of_range(recordings, tmp_path, capsys):
         main(["fit-human", str(recordings[50]), "-o", str(tmp_path / "h.toml"),
               "--holdout", "1.5"])
     assert exit_.value.code == 2 and "--holdout" in capsys.readouterr().err
+
+
+def test_a_fitted_humans_own_recordings_give_its_speed_soft_rest_and_rule_penalty_back(
+        tmp_path):
+    # The fitted human as the simulated one: quicker than eq. 18 (speed 1.2), a soft rest rule
+    # (sharpness 20) and a rule penalty it sometimes pays (3 time units). With these the data
+    # identifies every parameter but the fatigue limit; each estimate is within two of the
+    # standard errors the fit reports.
+    truth = {"beta": 1.0, "fatigue_rate": 0.04, "speed": 1.2, "rest_sharpness": 20.0,
+             "rule_penalty": 3.0}
+    path = simulate_recordings("airplane", "fitted", truth, episodes=200, seed=1, out=tmp_path,
+                               participant="p")
+    result = fit_human([path])
+    assert set(result.notes) == {"fatigue_limit"}
+    assert result.parameters["speed"] == pytest.approx(1.2, rel=0.01)
+    for name, value in {**FittedHuman.defaults, **truth}.items():
+        if name != "fatigue_limit":
+            assert abs(result.parameters[name] - value) <= 2 * result.standard_errors[name], name
