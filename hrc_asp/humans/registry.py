@@ -37,7 +37,7 @@ from hrc_asp.humans.adaptive import AdaptiveHuman
 from hrc_asp.humans.base import HumanModel
 from hrc_asp.humans.boltzmann import BoltzmannFatiguedHuman, BoltzmannHuman
 from hrc_asp.humans.builtin import FatiguedHuman, PreferenceHuman
-from hrc_asp.humans.fitted import FittedHuman, is_fitted_spec, load_fitted
+from hrc_asp.humans.fitted import SPEC_PREFIX, FittedHuman, is_fitted_spec, load_fitted
 from hrc_asp.humans.presets import FATIGUE_PRESETS
 from hrc_asp.problem.model import AssemblyProblem
 
@@ -108,7 +108,7 @@ def check_model_spec(spec: str) -> str:
     dotted module path and a (dotted) attribute; a one-line ConfigurationError naming it
     otherwise."""
     if is_fitted_spec(spec):
-        if not spec.removeprefix("fitted:").strip():
+        if not spec.removeprefix(SPEC_PREFIX).strip():
             raise ConfigurationError(f"human model {spec!r}: expected fitted:PATH, the file "
                                      "that hrc-asp fit-human wrote")
         return spec
