@@ -66,7 +66,7 @@ def create_app(study: Study, recordings_dir: Path, *, token: str) -> Starlette:
     async def form(request: Request) -> dict[str, str]:
         try:
             data = await request.form(max_files=0, max_fields=_FORM_FIELDS)
-        except HTTPException:
+        except (HTTPException, Refusal):
             raise
         except Exception:  # a body that is no form
             raise Refusal(400, "the request is not a form") from None

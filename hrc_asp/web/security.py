@@ -140,17 +140,20 @@ class GuardMiddleware:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.max_body:
-                    raise _BodyTooLarge
+                    raise BodyTooLarge(self.max_body)
             return message
 
         try:
             await self.app(scope, limited_receive, send_secured)
-        except _BodyTooLarge:
-            await _plain(send_secured, 413, "request body too large")
+        except BodyTooLarge as exc:  # raised where no handler answers it
+            await _plain(send_secured, 413, exc.message)
 
 
-class _BodyTooLarge(Exception):
-    pass
+class BodyTooLarge(Refusal):
+    """A request body over the limit, found while it streams in."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(413, f"request body too large (over {limit} bytes)")
 
 
 def _cross_site(headers: dict[str, str]) -> bool:
