@@ -145,6 +145,8 @@ def test_every_refused_request_changes_nothing(app_dir, tmp_path):
             headers={"content-type": "application/x-www-form-urlencoded"})
     refusal(client, path, 403, "/play", data={**ok, "move": newer["moves"][0]},
             headers={"origin": "http://evil.example"})
+    refusal(client, path, 403, "/play", data={**ok, "move": newer["moves"][0]},
+            headers={"sec-fetch-site": "cross-site"})
     refusal(client, path, 400, "/play", content=b"\xff\xfe", headers={"content-type":
                                                                       "text/plain"})
     stranger = TestClient(client.app)
@@ -172,6 +174,19 @@ def test_one_participant_cannot_act_for_another(app_dir):
     assert response.status_code == 403  # my token does not work with another's cookie
     assert [p.read_bytes() for p in paths] == before
     assert other.get("/admin/recordings/" + paths[0].name).status_code == 401
+
+
+def test_a_browsers_same_origin_form_is_taken(app_dir):
+    client, folder = app_dir
+    start(client)
+    form = page_form(client.get("/play").text)
+    browser = {"origin": "http://testserver", "sec-fetch-site": "same-origin"}
+    response = client.post("/play", headers=browser, data={
+        "episode": form["episode"], "step": form["step"], "csrf": form["csrf"],
+        "move": form["moves"][0]})
+    assert response.status_code == 200
+    assert page_form(response.text)["step"] == "1"
+    assert len(read_recording(only_recording(folder)).episodes[0].decisions) == 1
 
 
 def test_security_headers_and_no_caching_of_play_pages(app_dir):

@@ -117,3 +117,19 @@ def test_serve_refuses_a_bad_study_file_naming_it(tmp_path, capsys):
     assert main(["serve", "--study", str(study), "--recordings", str(tmp_path / "r")]) == 2
     assert f"{study}: order: must be one of" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_serve_prints_the_url_and_token_and_warns_off_localhost(tmp_path):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "hrc_asp.cli", "serve", "--host", "0.0.0.0", "--port", "0",
+         "--recordings", str(tmp_path / "r")], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env={**os.environ, "HRC_ASP_SERVE_TOKEN": TOKEN})
+    try:
+        lines = [process.stdout.readline() for _ in range(3)]
+    finally:
+        process.send_signal(signal.SIGKILL)
+        _, err = process.communicate()
+    assert re.match(r"serving study default at http://0\.0\.0\.0:\d+/$", lines[0])
+    assert lines[1] == f"recordings: {tmp_path / 'r'}\n"
+    assert lines[2].endswith(f"/admin?token={TOKEN}\n")
+    assert "warning: --host 0.0.0.0: the app is reachable from other machines" in err

@@ -167,6 +167,7 @@ def create_app(study: Study, recordings_dir: Path, *, token: str) -> Starlette:
         Route("/play", play),
         Route("/play", move, methods=["POST"]),
         Route("/next", next_episode, methods=["POST"]),
+        Route("/favicon.ico", lambda request: Response(status_code=204)),
         *admin.routes(participants, token, page),
         Mount("/static", StaticFiles(packages=[("hrc_asp.web", "static")]), name="static"),
     ]

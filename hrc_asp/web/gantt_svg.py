@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from html import escape
 
 COLORS = {"robot": "#4c72b0", "human": "#dd8452"}
-_LANE, _LEFT, _TOP = 34, 64, 8
+_LANE, _LEFT, _TOP = 34, 64, 22
 
 
 def gantt_svg(schedule: Mapping[str, Sequence[tuple[int, float, float]]], clock: float, *,
@@ -49,8 +49,9 @@ def gantt_svg(schedule: Mapping[str, Sequence[tuple[int, float, float]]], clock:
     parts.append(f'<line x1="{now:.1f}" y1="{_TOP}" x2="{now:.1f}" y2="{bottom}" '
                  f'stroke="#c44e52" stroke-dasharray="4 3"/>')
     parts.append(f'<text x="{_LEFT}" y="{bottom + 16}" font-size="11">0</text>')
-    parts.append(f'<text x="{min(now, _LEFT + plot - 40):.1f}" y="{bottom + 16}" '
-                 f'font-size="11" fill="#c44e52">now {clock:.1f}</text>')
+    anchor = "end" if now > _LEFT + plot / 2 else "start"
+    parts.append(f'<text x="{now:.1f}" y="{_TOP - 6}" text-anchor="{anchor}" font-size="11" '
+                 f'fill="#c44e52">now {clock:.1f}</text>')
     parts.append(f'<text x="{_LEFT + plot}" y="{bottom + 16}" text-anchor="end" '
                  f'font-size="11">{horizon:.1f} t.u.</text>')
     parts.append("</svg>")

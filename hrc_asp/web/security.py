@@ -31,7 +31,7 @@ HEADERS = {
                                "form-action 'self'; frame-ancestors 'none'; base-uri 'none'",
     "x-content-type-options": "nosniff",
     "x-frame-options": "DENY",
-    "referrer-policy": "no-referrer",
+    "referrer-policy": "same-origin",
     "cache-control": "no-store",
     "cross-origin-opener-policy": "same-origin",
 }
@@ -157,14 +157,15 @@ class BodyTooLarge(Refusal):
 
 
 def _cross_site(headers: dict[str, str]) -> bool:
-    """Whether a request says it comes from another site."""
-    if headers.get("sec-fetch-site", "same-origin") not in ("same-origin", "none"):
-        return True
+    """Whether a request says it comes from another site: its ``Sec-Fetch-Site`` (sent by
+    every current browser), else an ``Origin`` that is not this host."""
+    site = headers.get("sec-fetch-site")
+    if site is not None:
+        return site not in ("same-origin", "none")
     origin = headers.get("origin")
-    if origin is None:
+    if origin is None or origin == "null":  # no origin to compare (the CSRF token still is)
         return False
-    host = headers.get("host", "")
-    return origin.split("://", 1)[-1] != host
+    return origin.split("://", 1)[-1] != headers.get("host", "")
 
 
 async def _plain(send: Any, status: int, text: str) -> None:

@@ -55,8 +55,8 @@ _KEYS = {"name", "problem", "problems", "robot", "robots", "conditions", "order"
 
 DEFAULT_INSTRUCTIONS = (
     "You play the human beside a robot assembling a product together. At each step choose "
-    "the task you start next (the robot has already chosen its own move, shown beside "
-    "yours), or wait while a task is in progress. Try to finish the assembly quickly without "
+    "the task you start next (the robot has already chosen its own move, shown above your "
+    "choices), or wait while a task is in progress. Try to finish the assembly quickly without "
     "breaking the preference rules or passing your fatigue limit.")
 DEFAULT_CONSENT = (
     "Your choices and their times are recorded under an anonymous id, for research only. "
