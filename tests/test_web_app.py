@@ -9,11 +9,13 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from starlette.testclient import TestClient
 
 from hrc_asp.experiments.recordings import read_recording, replay_episode, validate_recording
 from hrc_asp.web.app import create_app
+from hrc_asp.web.security import csrf_token, parse_code
 from hrc_asp.web.study import default_study, load_study
 
 TOKEN = "experimenter-token"
@@ -134,7 +136,6 @@ def test_every_refused_request_changes_nothing(app_dir, tmp_path):
     assert "out of date" in refusal(client, path, 409, "/play", data=replayed).text
     future = {"episode": newer["episode"], "step": str(int(newer["step"]) + 1),
               "move": newer["moves"][0]}
-    from hrc_asp.web.security import csrf_token, parse_code
     _, secret = parse_code(client.cookies["hrc_participant"])
     future["csrf"] = csrf_token(secret, int(future["episode"]), int(future["step"]))
     refusal(client, path, 409, "/play", data=future)  # out of order: a step not yet asked
@@ -274,3 +275,37 @@ def test_counterbalanced_participants_get_the_rows_in_turn(tmp_path):
     second = client.post("/next", data={"episode": "0", "csrf": page_form(end.text)["csrf"]})
     assert 'data-testid="episode-number">2<' in second.text
     assert 'data-testid="condition">airplane-random<' in second.text
+
+
+def test_a_learning_robot_and_an_ended_episode_survive_a_restart(tmp_path):
+    """After a restart between episodes the verdict and the next button are back; after a
+    restart in the next episode the model-based robot, rebuilt by replaying the first
+    episode, believes what the robot that played on believes, and the episode goes on."""
+    study_file = tmp_path / "study.toml"
+    study_file.write_text('name = "learning"\nproblems = ["airplane"]\n'
+                          'robots = ["model-based"]\nepisodes = 2\n[show]\noptimum = false\n')
+    study, folder = load_study(study_file), tmp_path / "rec"
+    first = create_app(study, folder, token=TOKEN)
+    client = TestClient(first)
+    start(client)
+    end = play_episode(client)
+    between = TestClient(create_app(study, folder, token=TOKEN), cookies=client.cookies)
+    page = between.get("/play").text
+    assert 'data-testid="next"' in page
+    assert re.search(r'data-testid="makespan">([^<]+)<', page).group(1) == re.search(
+        r'data-testid="makespan">([^<]+)<', end.text).group(1)
+    page = client.post("/next", data={"episode": "0", "csrf": page_form(page)["csrf"]}).text
+    assert 'data-testid="episode-number">2<' in page
+    page = decide(client, page).text
+    path = only_recording(folder)
+    restarted = create_app(study, folder, token=TOKEN)
+    again = TestClient(restarted, cookies=client.cookies)
+    assert page_form(again.get("/play").text) == page_form(page)
+    code = parse_code(client.cookies["hrc_participant"])
+    played_on, rebuilt = (app.state.participants.get(*code).robots["airplane-model-based"]
+                          for app in (first, restarted))
+    weights = [robot.policy.posterior.weights for robot in (played_on, rebuilt)]
+    assert np.array_equal(*weights)
+    play_episode(again)
+    assert validate_recording(path) == []
+    assert [e.finished for e in read_recording(path).episodes] == [True, True]

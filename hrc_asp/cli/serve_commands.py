@@ -56,6 +56,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         raise ConfigurationError("--token: the experimenter token needs at least 8 characters")
     folder = args.recordings if args.recordings is not None else RECORDINGS / study.name
     app = create_app(study, folder, token=token)
+    engine = app.state.participants.engine
+    for problem in dict.fromkeys(c.problem for c in study.conditions):
+        engine.optimum(problem)  # searched now, not while the first participant waits
     sock = _bind(args.host, args.port)
     if not _is_local(sock):
         warn(f"--host {args.host}: the app is reachable from other machines; anyone who can "

@@ -46,6 +46,7 @@ class Engine:
     def __init__(self, study: Study) -> None:
         self.study = study
         self._optima: dict[str, tuple[dict[str, Any] | None, str | None]] = {}
+        self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()
 
     def new_recording(self, path: Path, participant: str, secret_sha256: str,
@@ -73,10 +74,13 @@ class Engine:
         return robots[key]
 
     def optimum(self, problem: str) -> tuple[dict[str, Any] | None, str | None]:
-        """The exact team optimum beside the study's human (None and why, or not shown)."""
+        """The exact team optimum of ``problem`` beside the study's human (None and why; None
+        and None when the study does not show it), searched once."""
         if not self.study.show["optimum"]:
             return None, None
         with self._lock:
+            lock = self._locks.setdefault(problem, threading.Lock())
+        with lock:  # one search per problem; the other problems' participants go on
             if problem not in self._optima:
                 study = self.study
                 self._optima[problem] = team_optimum(
