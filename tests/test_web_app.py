@@ -291,7 +291,7 @@ def test_a_learning_robot_and_an_ended_episode_survive_a_restart(tmp_path):
     end = play_episode(client)
     between = TestClient(create_app(study, folder, token=TOKEN), cookies=client.cookies)
     page = between.get("/play").text
-    assert 'data-testid="next"' in page
+    assert 'data-testid="next"' in page and 'data-testid="gantt"' in page
     assert re.search(r'data-testid="makespan">([^<]+)<', page).group(1) == re.search(
         r'data-testid="makespan">([^<]+)<', end.text).group(1)
     page = client.post("/next", data={"episode": "0", "csrf": page_form(page)["csrf"]}).text
@@ -309,3 +309,31 @@ def test_a_learning_robot_and_an_ended_episode_survive_a_restart(tmp_path):
     play_episode(again)
     assert validate_recording(path) == []
     assert [e.finished for e in read_recording(path).episodes] == [True, True]
+
+
+def test_a_recording_that_does_not_replay_is_refused_and_left_alone(tmp_path):
+    folder = tmp_path / "rec"
+    client = TestClient(create_app(default_study(), folder, token=TOKEN))
+    start(client)
+    page = client.get("/play")
+    decide(client, page.text)
+    path = only_recording(folder)
+    other_file = tmp_path / "other.toml"
+    other_file.write_text('name = "default"\nproblems = ["airplane"]\nepisodes = 2\n')
+    before = path.read_bytes()
+    other = TestClient(create_app(load_study(other_file), folder, token=TOKEN),
+                       cookies=client.cookies)  # the folder of another study
+    assert other.get("/play").status_code == 409
+    assert path.read_bytes() == before
+    lines = path.read_bytes().splitlines(keepends=True)
+    steps = [n for n, line in enumerate(lines) if json.loads(line)["event"] == "step"]
+    step = json.loads(lines[steps[0]])
+    step["robot"] = "wait"  # not what the robot did
+    lines[steps[0]] = (json.dumps(step) + "\n").encode()
+    path.write_bytes(b"".join(lines))
+    before = path.read_bytes()
+    restarted = TestClient(create_app(default_study(), folder, token=TOKEN),
+                           cookies=client.cookies)
+    response = restarted.get("/play")
+    assert response.status_code == 409 and "cannot be resumed" in response.text
+    assert path.read_bytes() == before

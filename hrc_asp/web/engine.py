@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hrc_asp.envs.hrc_assembly_v0 import parallel_env
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.experiments.play import PlaySession
 from hrc_asp.experiments.recordings import RecordingWriter, read_recording
 from hrc_asp.experiments.recordings.format import participant_header, sha256_text
@@ -106,26 +107,35 @@ class Engine:
     def restore(self, path: Path) -> Restored:
         """A participant rebuilt from their recording (see the module docstring)."""
         recording = read_recording(path)
-        plan = recording.header["plan"]
+        header, study = recording.header, self.study
+        if (header["study"], header["study_sha256"]) != (study.name, study.sha256):
+            raise ConfigurationError(f"{path}: a recording of study {header['study']!r} "
+                                     f"(sha256 {header['study_sha256']}), not of the one "
+                                     f"served, {study.name!r} (sha256 {study.sha256})")
+        plan = header["plan"]
         writer = RecordingWriter(path)
-        robots: dict[str, Any] = {}
-        session, last_end, step = None, None, 0
-        episodes = sorted(recording.episodes, key=lambda e: e.episode)
-        index = len([e for e in episodes if e.ended]) - 1
-        for episode in episodes:
-            entry = plan[episode.episode]
-            env = self._env(entry)
-            robot = self._robot(robots, entry, env)
-            if episode.ended:  # only replayed: a learning robot catches up
-                PlaySession.resume(env, robot, episode)
-                last_end = episode.end
-                continue
-            optimum, note = self.optimum(entry["problem"])
-            session = PlaySession.resume(env, robot, episode, writer, optimum=optimum,
-                                         optimum_note=note)
-            index, step = episode.episode, len(episode.decisions)
-            if session.over:  # the end was not written before the interruption
-                last_end = episode_end(session)
+        try:
+            robots: dict[str, Any] = {}
+            session, last_end, step = None, None, 0
+            episodes = sorted(recording.episodes, key=lambda e: e.episode)
+            index = len([e for e in episodes if e.ended]) - 1
+            for episode in episodes:
+                entry = plan[episode.episode]
+                env = self._env(entry)
+                robot = self._robot(robots, entry, env)
+                if episode.ended:  # only replayed: a learning robot catches up
+                    PlaySession.resume(env, robot, episode)
+                    last_end = episode.end
+                    continue
+                optimum, note = self.optimum(entry["problem"])
+                session = PlaySession.resume(env, robot, episode, writer, optimum=optimum,
+                                             optimum_note=note)
+                index, step = episode.episode, len(episode.decisions)
+                if session.over:  # the end was not written before the interruption
+                    last_end = episode_end(session)
+        except BaseException:
+            writer.close()
+            raise
         restored = Restored(recording.header, writer, max(index, 0), session, step, last_end,
                             robots)
         if session is None and last_end is None and plan:  # stopped before episode 0 began

@@ -8,11 +8,13 @@ the recording as it was.
 
 from __future__ import annotations
 
+import logging
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hrc_asp.errors import HrcAspError
 from hrc_asp.web.engine import Engine, episode_end, recorded_secret
 from hrc_asp.web.security import (
     Refusal,
@@ -23,6 +25,8 @@ from hrc_asp.web.security import (
     valid_id,
 )
 from hrc_asp.web.study import Study
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -147,7 +151,12 @@ class Participants:
                                        "study)")
                 if not matches(secret, recorded_secret(path)):
                     raise Refusal(403, "the resume code is not valid")
-                restored = self.engine.restore(path)
+                try:
+                    restored = self.engine.restore(path)
+                except HrcAspError as exc:  # a recording that does not replay
+                    _log.error("cannot resume %s: %s", path, exc)
+                    raise Refusal(409, "your recording cannot be resumed (the experimenter "
+                                       "can see why in the server's output)") from None
                 participant = Participant(
                     pid, restored.header["secret_sha256"], restored.header["plan"], path,
                     restored.writer, self.engine, index=restored.index,

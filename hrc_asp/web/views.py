@@ -25,8 +25,11 @@ def play_view(participant: Any, study: Study) -> dict[str, Any]:
         "last": index + 1 >= len(plan)}
     session = participant.session
     if participant.finished or participant.between or session is None:
+        end = participant.last_end
         if session is not None and study.show["gantt"]:
             view["gantt"] = Markup(gantt_svg(session.team.schedule(), session.team.clock))
+        elif end is not None and "schedule" in end and study.show["gantt"]:  # restarted
+            view["gantt"] = Markup(gantt_svg(end["schedule"], end["makespan"]))
         return view
     team, problem = session.team, session.problem
     ids = problem.task_ids
