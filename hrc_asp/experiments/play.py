@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +40,7 @@ import numpy as np
 from hrc_asp.errors import InvalidActionError, RecordingError
 from hrc_asp.experiments.recordings.format import participant_header, problem_sha256
 from hrc_asp.experiments.recordings.reader import RecordedEpisode
-from hrc_asp.experiments.recordings.replay import move_index
+from hrc_asp.experiments.recordings.replay import episode_env, move_index
 from hrc_asp.experiments.recordings.writer import RecordingWriter, utc_now
 from hrc_asp.experiments.session_robots import SessionRobot, as_session_robot
 from hrc_asp.humans.fatigue import over_limit
@@ -167,7 +167,7 @@ class PlaySession:
                  "human_model": setting.pop("human_model", human.name),
                  "human_options": dict(setting.pop("human_options", human.options)),
                  "rules": env.rules.as_dict(),
-                 "robot": setting.pop("robot", self._robot_spec(robot)), "seed": seed,
+                 "robot": setting.pop("robot", self._robot_spec()), "seed": seed,
                  "show": dict(self.show), **setting}
         self._emit(start)
         self.start = self.events[-1]
@@ -191,14 +191,13 @@ class PlaySession:
         self.steps = 0  # team steps taken
         self._recorded: deque[dict[str, Any]] | None = None  # steps to replay (resume)
         self._resume_pending = False
-        self._quiet = False  # replaying recorded steps: nothing is recorded
+        self._quiet = False  # replaying an ended episode: nothing is recorded
         self._observations, _ = env.reset(seed=seed)
         self._start = self._asked_at = clock()
 
-    @staticmethod
-    def _robot_spec(robot: Any) -> str:
-        spec = getattr(robot, "spec", None) or getattr(robot, "algorithm", None)
-        return str(spec if spec is not None else type(robot).__name__)
+    def _robot_spec(self) -> str:
+        """The robot's spec, where the setting does not give it."""
+        return str(getattr(self.robot, "spec", None) or type(self.robot).__name__)
 
     @classmethod
     def resume(cls, env: Any, robot: Policy | SessionRobot, episode: RecordedEpisode,
@@ -210,15 +209,21 @@ class PlaySession:
         then, and must make the recorded move, else a :class:`RecordingError`. A ``resume``
         event is recorded (and written to ``writer``) and the episode goes on.
 
-        An ended episode is only replayed (nothing is recorded; ``writer`` must be None): a
-        learning robot, replayed through a participant's earlier episodes in order, is where
-        it was after them."""
+        An episode the person left (``stop``) only gets its missing ``episode_end``. An ended
+        episode is only replayed (nothing is recorded; ``writer`` must be None): a learning
+        robot, replayed through a participant's earlier episodes in order, is where it was
+        after them."""
         where = f"participant {episode.participant}, episode {episode.episode}"
         if episode.ended and writer is not None:
             raise RecordingError(f"{where}: the episode has ended; there is nothing to resume")
+        if problem_sha256(env.problem) != episode.start["problem_sha256"] \
+                or env.rules.as_dict() != episode.rules:
+            raise RecordingError(f"{where}: the environment is not the one it was played in "
+                                 "(its problem or rules differ; build it with episode_env)")
         session = cls.__new__(cls)
         session._setup(env, robot, episode.seed, optimum, optimum_note, clock, writer,
                        episode.episode, episode.condition, episode.start["show"])
+        session._quiet = episode.ended
         session.start = episode.start
         session.events = list(episode.events)
         walls = [step["decision"]["wall_s"] for step in episode.decisions]
@@ -240,6 +245,13 @@ class PlaySession:
         session._recorded = None
         if episode.ended:
             session.stopped = not env.team.finished
+        elif session.over:  # its last step was recorded, its end (written now) was not
+            pass
+        elif any(event["event"] == "stop" for event in episode.events):
+            session._resume_pending = False  # left, but its end was not written: write it
+            session.stopped = True
+            session.robot_plan = None
+            session._end()
         elif session._resume_pending:
             session._resume_pending = False
             session._emit({"event": "resume", "episode": episode.episode})
@@ -379,8 +391,8 @@ class PlaySession:
         robot = self.robot_plan if asked and self.robot_plan is not None \
             else self._robot_move()
         self.robot_plan = None
-        self._quiet = bool(self._recorded)
-        if self._recorded:
+        replayed = bool(self._recorded)  # a recorded step: checked, not recorded again
+        if replayed:
             self._check_recorded(self._recorded.popleft(), human, robot, asked)
         decision = self._decision(robot) if asked else None
         clock, fatigue, done = team.clock, team.human.fatigue, team.done_mask
@@ -395,14 +407,14 @@ class PlaySession:
         if decision is not None:
             event["decision"] = decision
         self.steps += 1
-        self._emit(event)
+        if not replayed:
+            self._emit(event)
         after = TeamView.of(team)
         self.robot.observe(before, robot, after)
         if not self.env.agents:
             if team.finished:
                 self.robot.judge(after, bool(team.unwanted))
             self._end()
-        self._quiet = False
 
     def _check_recorded(self, step: dict[str, Any], human: int, robot: int,
                         asked: bool) -> None:
@@ -468,4 +480,16 @@ class PlaySession:
         return Path(path)
 
 
-__all__ = ["QUIT", "Move", "PlaySession", "Verdict", "preference_lines", "unwanted_reasons"]
+def replay_robot(robot: SessionRobot, episodes: Iterable[RecordedEpisode]) -> None:
+    """Bring a learning ``robot`` to where it was after a participant's ended ``episodes``
+    (in the order played): each is replayed beside it in its own environment, the robot
+    checked to make the recorded moves (else a :class:`RecordingError`)."""
+    for episode in episodes:
+        if not episode.ended:
+            raise RecordingError(f"participant {episode.participant}, episode "
+                                 f"{episode.episode}: unfinished; resume it instead")
+        PlaySession.resume(episode_env(episode), robot, episode)
+
+
+__all__ = ["QUIT", "Move", "PlaySession", "Verdict", "preference_lines", "replay_robot",
+           "unwanted_reasons"]
