@@ -57,6 +57,12 @@ def start(client: Any) -> Any:
     return response
 
 
+def stop(client: TestClient) -> None:
+    """The server of ``client`` stops: its recordings are closed, as a process that ends
+    closes them."""
+    client.app.state.participants.close()
+
+
 def only_recording(folder: Path) -> Path:
     (path,) = folder.glob("*.jsonl")
     return path
@@ -212,8 +218,10 @@ def test_a_participant_resumes_after_a_restart_with_the_cookie_or_the_code(tmp_p
     code = re.search(r'data-testid="resume-code">([^<]+)<', page.text).group(1)
     path = only_recording(folder)
     before = path.read_bytes()
+    stop(client)
     with_cookie = TestClient(create_app(study, folder, token=TOKEN), cookies=client.cookies)
     assert page_form(with_cookie.get("/play").text) == page_form(page.text)
+    stop(with_cookie)
     restarted = TestClient(create_app(study, folder, token=TOKEN))
     assert restarted.get("/play", follow_redirects=False).status_code == 303  # no cookie yet
     restarted.post("/resume", data={"code": code})  # the code sets the cookie
@@ -277,36 +285,46 @@ def test_counterbalanced_participants_get_the_rows_in_turn(tmp_path):
     assert 'data-testid="condition">airplane-random<' in second.text
 
 
-def test_a_learning_robot_and_an_ended_episode_survive_a_restart(tmp_path):
-    """After a restart between episodes the verdict and the next button are back; after a
-    restart in the next episode the model-based robot, rebuilt by replaying the first
-    episode, believes what the robot that played on believes, and the episode goes on."""
+def test_an_ended_episode_survives_a_restart(app_dir):
+    client, folder = app_dir
+    start(client)
+    end = play_episode(client)
+    stop(client)
+    restarted = TestClient(create_app(default_study(), folder, token=TOKEN),
+                           cookies=client.cookies)
+    page = restarted.get("/play").text
+    assert 'data-testid="next"' in page and 'data-testid="gantt"' in page
+    assert re.search(r'data-testid="makespan">([^<]+)<', page).group(1) == re.search(
+        r'data-testid="makespan">([^<]+)<', end.text).group(1)
+    thanks = restarted.post("/next", data={"episode": "0", "csrf": page_form(page)["csrf"]})
+    assert 'data-testid="thanks"' in thanks.text
+    assert validate_recording(only_recording(folder)) == []
+
+
+def test_a_learning_robot_survives_a_restart(tmp_path):
+    """After a restart in the second episode the model-based robot, rebuilt by replaying the
+    first episode, believes what the robot that played on believes, and the episode goes on."""
     study_file = tmp_path / "study.toml"
     study_file.write_text('name = "learning"\nproblems = ["airplane"]\n'
                           'robots = ["model-based"]\nepisodes = 2\n[show]\noptimum = false\n')
     study, folder = load_study(study_file), tmp_path / "rec"
-    first = create_app(study, folder, token=TOKEN)
-    client = TestClient(first)
+    client = TestClient(create_app(study, folder, token=TOKEN))
     start(client)
     end = play_episode(client)
-    between = TestClient(create_app(study, folder, token=TOKEN), cookies=client.cookies)
-    page = between.get("/play").text
-    assert 'data-testid="next"' in page and 'data-testid="gantt"' in page
-    assert re.search(r'data-testid="makespan">([^<]+)<', page).group(1) == re.search(
-        r'data-testid="makespan">([^<]+)<', end.text).group(1)
-    page = client.post("/next", data={"episode": "0", "csrf": page_form(page)["csrf"]}).text
-    assert 'data-testid="episode-number">2<' in page
-    page = decide(client, page).text
-    path = only_recording(folder)
+    page = client.post("/next", data={"episode": "0", "csrf": page_form(end.text)["csrf"]})
+    assert 'data-testid="episode-number">2<' in page.text
+    page = decide(client, page.text).text
+    code = parse_code(client.cookies["hrc_participant"])
+    played_on = client.app.state.participants.get(*code).robots["airplane-model-based"]
+    stop(client)
     restarted = create_app(study, folder, token=TOKEN)
     again = TestClient(restarted, cookies=client.cookies)
     assert page_form(again.get("/play").text) == page_form(page)
-    code = parse_code(client.cookies["hrc_participant"])
-    played_on, rebuilt = (app.state.participants.get(*code).robots["airplane-model-based"]
-                          for app in (first, restarted))
-    weights = [robot.policy.posterior.weights for robot in (played_on, rebuilt)]
-    assert np.array_equal(*weights)
+    rebuilt = restarted.state.participants.get(*code).robots["airplane-model-based"]
+    assert np.array_equal(played_on.policy.posterior.weights,
+                          rebuilt.policy.posterior.weights)
     play_episode(again)
+    path = only_recording(folder)
     assert validate_recording(path) == []
     assert [e.finished for e in read_recording(path).episodes] == [True, True]
 
@@ -318,6 +336,7 @@ def test_a_recording_that_does_not_replay_is_refused_and_left_alone(tmp_path):
     page = client.get("/play")
     decide(client, page.text)
     path = only_recording(folder)
+    stop(client)
     other_file = tmp_path / "other.toml"
     other_file.write_text('name = "default"\nproblems = ["airplane"]\nepisodes = 2\n')
     before = path.read_bytes()

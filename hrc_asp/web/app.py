@@ -14,6 +14,8 @@ next episode), and the experimenter's ``GET /admin``, ``POST /admin/login``,
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
@@ -171,8 +173,13 @@ def create_app(study: Study, recordings_dir: Path, *, token: str) -> Starlette:
         *admin.routes(participants, token, page),
         Mount("/static", StaticFiles(packages=[("hrc_asp.web", "static")]), name="static"),
     ]
-    app = Starlette(routes=routes, exception_handlers={Refusal: refused,
-                                                       HTTPException: refused})
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        yield
+        participants.close()
+
+    app = Starlette(routes=routes, lifespan=lifespan,
+                    exception_handlers={Refusal: refused, HTTPException: refused})
     app.add_middleware(GuardMiddleware)
     app.state.participants = participants
     return app

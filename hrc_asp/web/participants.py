@@ -170,3 +170,12 @@ class Participants:
     def recordings(self) -> list[Path]:
         """The study's recording files, sorted."""
         return sorted(self.folder.glob("*.jsonl"))
+
+    def close(self) -> None:
+        """Close every recording (the server stops); a later request rebuilds the
+        participant from the file."""
+        with self._lock:
+            for participant in self._known.values():
+                with participant.lock:
+                    participant.writer.close()
+            self._known.clear()
