@@ -32,9 +32,10 @@ def _bind(host: str, port: int) -> socket.socket:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind(address)
-    except OSError:
+    except OSError as exc:
         sock.close()
-        raise
+        raise ConfigurationError(f"--host {host} --port {port}: cannot listen there "
+                                 f"({exc.strerror})") from None
     sock.listen(128)
     sock.set_inheritable(True)
     return sock
@@ -55,11 +56,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if len(token) < 8:
         raise ConfigurationError("--token: the experimenter token needs at least 8 characters")
     folder = args.recordings if args.recordings is not None else RECORDINGS / study.name
+    sock = _bind(args.host, args.port)  # refused before anything is written
     app = create_app(study, folder, token=token)
     engine = app.state.participants.engine
     for problem in dict.fromkeys(c.problem for c in study.conditions):
         engine.optimum(problem)  # searched now, not while the first participant waits
-    sock = _bind(args.host, args.port)
     if not _is_local(sock):
         warn(f"--host {args.host}: the app is reachable from other machines; anyone who can "
              "reach it can take part (the experimenter pages still need the token)")
