@@ -133,3 +133,18 @@ def test_serve_prints_the_url_and_token_and_warns_off_localhost(tmp_path):
     assert lines[1] == f"recordings: {tmp_path / 'r'}\n"
     assert lines[2].endswith(f"/admin?token={TOKEN}\n")
     assert "warning: --host 0.0.0.0: the app is reachable from other machines" in err
+
+
+def test_serve_refuses_a_port_in_use_before_writing_anything(tmp_path, capsys):
+    import socket
+
+    from hrc_asp.cli import main
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        folder = tmp_path / "r"
+        assert main(["serve", "--port", str(port), "--recordings", str(folder)]) == 2
+    assert f"--port {port}: cannot listen there" in capsys.readouterr().err
+    assert not folder.exists()
