@@ -257,9 +257,14 @@ def test_the_experimenter_pages_need_the_token(app_dir):
     assert admin.get("/admin/recordings/..%2Fx.jsonl", headers=bearer).status_code == 404
     download = admin.get(f"/admin/recordings/{name}", headers=bearer)
     assert download.content == (folder / name).read_bytes()
+    linked = TestClient(client.app)
+    assert linked.get(f"/admin?token={TOKEN}").status_code == 200  # the printed link
+    assert linked.get(f"/admin/recordings/{name}").status_code == 200
     logged = TestClient(client.app)
-    assert logged.get(f"/admin?token={TOKEN}").status_code == 200  # the printed link
-    assert logged.get(f"/admin/recordings/{name}").status_code == 200
+    assert 'data-testid="login"' in logged.get("/admin/login").text
+    assert logged.post("/admin/login", data={"token": TOKEN}).status_code == 200
+    assert 'data-testid="participants"' in logged.get("/admin").text
+    assert client.get("/admin").status_code == 401  # a participant's cookie is no token
 
 
 def test_counterbalanced_participants_get_the_rows_in_turn(tmp_path):
