@@ -29,6 +29,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 from starlette.templating import Jinja2Templates
 
+from hrc_asp.errors import ConfigurationError
 from hrc_asp.web import admin
 from hrc_asp.web.participants import Participant, Participants
 from hrc_asp.web.security import (
@@ -57,7 +58,7 @@ def create_app(study: Study, recordings_dir: Path, *, token: str) -> Starlette:
     """The app serving ``study``, recording into ``recordings_dir``, its admin pages behind
     ``token``."""
     if len(token) < 8:
-        raise ValueError("the experimenter token must have at least 8 characters")
+        raise ConfigurationError("the experimenter token must have at least 8 characters")
     pages = templates()
     participants = Participants(study, Path(recordings_dir))
 
