@@ -126,6 +126,8 @@ def test_every_refused_request_changes_nothing(app_dir, tmp_path):
         ({**ok, "move": "wait"}, 409),  # nothing in progress: no waiting
         ({**ok, "move": "99"}, 400),  # no such task
         ({**ok, "move": "<script>"}, 400),  # garbage
+        ({**ok, "move": "\u0663"}, 400),  # a digit, but not an ASCII one
+        ({**ok, "move": "1" * 50}, 400),
         ({**ok, "step": "1", "move": form["moves"][0]}, 403),  # a token of another step
         ({**ok, "csrf": "0" * 40, "move": form["moves"][0]}, 403),  # forged token
         ({"episode": ok["episode"], "step": ok["step"], "move": form["moves"][0]}, 400),

@@ -144,8 +144,9 @@ class Engine:
 
 
 def episode_end(session: PlaySession) -> dict[str, Any]:
-    """The verdict of a session that ended, as its ``episode_end`` holds it."""
-    return {**session.verdict().as_dict(), "episode": session.episode}
+    """The ``episode_end`` event of a session that ended (its verdict, schedule, ...)."""
+    ends = [event for event in session.events if event["event"] == "episode_end"]
+    return ends[-1] if ends else {**session.verdict().as_dict(), "episode": session.episode}
 
 
 def recorded_secret(path: Path) -> str | None:

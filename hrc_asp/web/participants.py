@@ -39,7 +39,7 @@ class Participant:
     path: Path
     writer: Any
     engine: Engine
-    #: The plan index of the episode being played or next to play.
+    #: The plan index of the episode being played or just played.
     index: int = 0
     session: Any = None  #: the episode's PlaySession, None between episodes
     #: Decisions made so far in the episode (the step a form answers).
@@ -96,10 +96,9 @@ def _action(session: Any, move: str) -> int:
     """The task index or WAIT a form's move names; 400 for one that names nothing."""
     if move == "wait":
         return session.team.wait
-    try:
-        tid = int(move)
-    except ValueError:
-        raise Refusal(400, f"not a move: {move[:40]!r} (a task id or wait)") from None
+    if not (move.isascii() and move.isdigit() and len(move) <= 9):
+        raise Refusal(400, f"not a move: {move[:40]!r} (a task id or wait)")
+    tid = int(move)
     index = session.problem.index_of.get(tid)
     if index is None:
         raise Refusal(400, f"there is no task {tid}")
