@@ -20,7 +20,7 @@ from hrc_asp.seeding import MAX_SEED, check_seeds, spawn_seeds
 
 COMMANDS = ("validate", "stats", "solve", "generate", "problems", "reproduce", "train", "sequence",
             "plot", "scale", "train-hrc", "hrc-study", "cross-play", "hrc-compare", "play", "tune",
-            "evaluate", "import", "export")
+            "evaluate", "import", "export", "recordings")
 
 
 # ----------------------------------------------------------------------------- the package

@@ -29,6 +29,7 @@ from hrc_asp.cli.evaluate_commands import add_evaluate_command
 from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.import_commands import add_import_command
 from hrc_asp.cli.problem_commands import add_problem_commands
+from hrc_asp.cli.recordings_commands import add_recordings_commands
 from hrc_asp.cli.scale_commands import add_scale_commands
 from hrc_asp.cli.study_commands import add_study_commands
 from hrc_asp.cli.suite_commands import add_suite_commands
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_tune_commands(commands, shared_help)
     add_evaluate_command(commands, shared_help)
     add_import_command(commands, shared_help)
+    add_recordings_commands(commands, shared_help)
     return parser
 
 
