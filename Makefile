@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: run test lint bench clean wheel-check rllib-check
+.PHONY: run test browser lint bench clean wheel-check rllib-check
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -16,8 +16,24 @@ $(STAMP): pyproject.toml constraints.txt
 run: $(STAMP)
 	$(BIN)/hrc-asp reproduce --quick
 
+# The browser test (tests/test_web_browser.py) drives Debian's headless chromium through
+# Playwright (whose own browser download is not used): installed here when missing, with sudo
+# unless root. $HRC_ASP_CHROMIUM names another chromium instead.
+CHROMIUM := $(or $(HRC_ASP_CHROMIUM),/usr/bin/chromium)
+browser:
+	@if [ -x "$(CHROMIUM)" ]; then \
+		echo "chromium: $(CHROMIUM)"; \
+	elif [ -n "$$HRC_ASP_CHROMIUM" ]; then \
+		echo "HRC_ASP_CHROMIUM=$$HRC_ASP_CHROMIUM: no such program" >&2; exit 1; \
+	else \
+		sudo=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+		export DEBIAN_FRONTEND=noninteractive; \
+		$$sudo apt-get install -y --no-install-recommends chromium \
+			|| { $$sudo apt-get update && $$sudo apt-get install -y --no-install-recommends chromium; }; \
+	fi
+
 # lint-imports checks the layers contract of pyproject.toml; pytest runs on every core.
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/ruff check hrc_asp tests scripts
 	$(BIN)/lint-imports
 	$(BIN)/pytest -n auto
