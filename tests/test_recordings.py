@@ -12,7 +12,7 @@ import pytest
 
 from hrc_asp.envs import hrc_assembly_v0
 from hrc_asp.errors import HrcAspError, RecordingError
-from hrc_asp.experiments.play import PlaySession
+from hrc_asp.experiments.play import PlaySession, replay_robot
 from hrc_asp.experiments.recordings import (
     FORMAT,
     VERSION,
@@ -24,9 +24,12 @@ from hrc_asp.experiments.recordings import (
     simulate_recordings,
     validate_recording,
 )
+from hrc_asp.experiments.recordings import format as reference
 from hrc_asp.experiments.recordings.simulate import play_simulated
 from hrc_asp.experiments.session_robots import ModelBasedRobot, session_robot
 from hrc_asp.mdp.rules import TeamRules
+from hrc_asp.policies.team.ppo import RobotPPO
+from hrc_asp.problem.io import load_problem
 
 HUMAN = "boltzmann-fatigued"
 OPTIONS = {"beta": 0.4, "fatigue_rate": 0.03}
@@ -167,7 +170,8 @@ def test_each_episode_of_a_simulated_recording_replays_to_its_schedule_and_makes
         replay = replay_episode(episode)
         assert json.loads(json.dumps(replay["schedule"])) == episode.end["schedule"]
         assert replay["makespan"] == episode.end["makespan"]
-        assert replay["clocks"] == [[s["clock"], s["clock_after"]] for s in episode.steps]
+        assert replay["steps"] == [{k: s[k] for k in ("clock", "fatigue", "asked",
+                                                      "clock_after")} for s in episode.steps]
         makespans.add(episode.end["makespan"])
     assert len(makespans) > 1  # the Boltzmann human chose differently across episodes
     assert validate_recording(simulated) == []
@@ -201,6 +205,15 @@ def test_validate_finds_a_tampered_makespan_move_and_problem(simulated, tmp_path
                          for f in found)
 
     events = _lines(simulated)
+    step = next(e for e in events if e["event"] == "step" and e["episode"] == 4
+                and e["step"] == 2)
+    step["fatigue"] += 0.01
+    _rewrite(path, events)
+    assert validate_recording(path) == [
+        f"{path}: episode 4, step 2: field 'fatigue' is {step['fatigue']!r}, the replay's "
+        f"{step['fatigue'] - 0.01!r}"]
+
+    events = _lines(simulated)
     next(e for e in events if e["event"] == "episode_start")["problem_sha256"] = "0" * 64
     _rewrite(path, events)
     assert validate_recording(path) == [
@@ -222,6 +235,11 @@ def _session(robot_spec: str, path: Path, robot_seed: int = 7, writer_header: bo
                           hyperparameters=SMALL if robot_spec == "model-based" else None)
     header = participant_header("p", "s", _plan(1, robot_spec)) if writer_header else None
     return env, robot, RecordingWriter(path, header)
+
+
+def plain(event: dict) -> dict:
+    """An event without its place and time in the file."""
+    return {k: v for k, v in event.items() if k not in ("seq", "utc")}
 
 
 def _start(env, robot, writer, robot_spec: str) -> PlaySession:
@@ -264,17 +282,46 @@ def test_a_resumed_episode_goes_on_to_the_end_of_an_uninterrupted_one(tmp_path, 
     kinds = [e["event"] for e in episode.events]
     assert kinds.count("resume") == 1 and kinds[-1] == "episode_end"
 
-    def plain(event):
-        return {k: v for k, v in event.items() if k not in ("seq", "utc")}
-
     assert [plain(s) for s in episode.steps] == [plain(s) for s in played.steps]
     assert plain(episode.end) == plain(played.end)
+
+    # An episode whose last step was written, but not its end, gets its end.
+    lost = tmp_path / "lost.jsonl"
+    lost.write_text("".join(whole.read_text().splitlines(keepends=True)[:-1]))
+    env, robot, writer = _session(robot_spec, lost, writer_header=False)
+    (episode,) = read_recording(lost).episodes
+    assert PlaySession.resume(env, robot, episode, writer).over
+    writer.close()
+    (episode,) = read_recording(lost).episodes
+    assert [e["event"] for e in episode.events][-2:] == ["resume", "episode_end"]
+    assert plain(episode.end) == plain(played.end)
+
+    # An episode left (stop) whose episode_end was lost only gets its end.
+    left = tmp_path / "left.jsonl"
+    env, robot, writer = _session(robot_spec, left)
+    session = _start(env, robot, writer, robot_spec)
+    session.choose(moves[0])
+    writer.write({"event": "stop", "episode": 0})
+    writer.close()
+    env, robot, writer = _session(robot_spec, left, writer_header=False)
+    (episode,) = read_recording(left).episodes
+    assert PlaySession.resume(env, robot, episode, writer).over
+    writer.close()
+    (episode,) = read_recording(left).episodes
+    assert [e["event"] for e in episode.events][-2:] == ["stop", "episode_end"]
+    assert episode.end["verdict"] == "not finished" and validate_recording(left) == []
 
     # A robot that does not make the recorded moves cannot resume the episode.
     env, robot, writer = _session("random", tmp_path / "other.jsonl", robot_seed=8)
     with pytest.raises(RecordingError, match=r"episode 0, step .*: the robot moves .*, "
                                              r"but the recording says"):
         PlaySession.resume(env, robot, unfinished, None)
+    # Nor in an environment other than its own.
+    other_env = hrc_assembly_v0.parallel_env("airplane", human_model=HUMAN,
+                                             human_options=OPTIONS, invalid_action="raise",
+                                             rules=TeamRules(conflict_rule="wait"))
+    with pytest.raises(RecordingError, match="the environment is not the one it was played in"):
+        PlaySession.resume(other_env, robot, unfinished, None)
     # Nor is an ended episode resumed.
     with pytest.raises(RecordingError, match="the episode has ended"):
         PlaySession.resume(env, robot, played, writer)
@@ -297,16 +344,38 @@ def test_the_model_based_robot_learns_its_partner_across_episodes_deterministica
     assert not np.allclose(robot.policy.posterior.weights, prior.policy.posterior.weights)
     # Replayed through the participant's episodes in order, a new robot is where it was.
     again = session_robot("model-based", env.problem, env.rules, 4, hyperparameters=SMALL)
-    for episode in read_recording(path).episodes:
-        assert PlaySession.resume(env, again, episode).over
+    replay_robot(again, read_recording(path).episodes)
     assert again.belief() == robot.belief()
     # Two simulations of one seed write the same recording.
     paths = [simulate_recordings("airplane", HUMAN, OPTIONS, robot="model-based", episodes=3,
                                  seed=4, out=tmp_path / f"run{run}.jsonl", robot_options=SMALL)
              for run in (0, 1)]
 
-    def plain(path):
+    def untimed(path):
         return [{k: v for k, v in e.items() if k != "utc"} for e in _lines(path)]
 
-    assert plain(paths[0]) == plain(paths[1])
+    assert untimed(paths[0]) == untimed(paths[1])
     assert validate_recording(paths[0]) == []
+
+
+def test_a_saved_team_policy_is_a_session_robot(tmp_path):
+    robot = RobotPPO("airplane", seed=0, n_steps=32, batch_size=32, n_epochs=1).learn(steps=64)
+    folder = robot.policy.save(tmp_path / "robot",
+                               trained_on={"problem": "airplane", **robot.policy.trained_on})
+    path = simulate_recordings("airplane", HUMAN, OPTIONS, robot=str(folder), episodes=2,
+                               seed=0, out=tmp_path)
+    assert validate_recording(path) == []
+    assert {e.robot for e in read_recording(path).episodes} == {str(folder)}
+    with pytest.raises(HrcAspError, match="not a saved HRC policy"):
+        session_robot(str(tmp_path / "nothing"), load_problem("airplane"))
+
+
+def test_the_format_reference_documents_every_kind_and_field():
+    page = (Path(__file__).parents[1] / "docs" / "recordings-format.md").read_text()
+    for text in (reference.__doc__.replace("``", "`"), page):
+        for kind, fields in reference.FIELDS.items():
+            assert f"`{kind}`" in text
+            for name in fields:
+                assert f'`"{name}"' in text, (kind, name)
+        for name in (*reference.DECISION_FIELDS, *reference.PLAN_FIELDS):
+            assert f'"{name}"' in text, name
