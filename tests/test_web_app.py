@@ -9,11 +9,13 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from starlette.testclient import TestClient
 
 from hrc_asp.experiments.recordings import read_recording, replay_episode, validate_recording
 from hrc_asp.web.app import create_app
+from hrc_asp.web.security import csrf_token, parse_code
 from hrc_asp.web.study import default_study, load_study
 
 TOKEN = "experimenter-token"
@@ -53,6 +55,12 @@ def start(client: Any) -> Any:
     response = client.post("/start", data={"agree": "yes"}, follow_redirects=False)
     assert response.status_code == 303
     return response
+
+
+def stop(client: TestClient) -> None:
+    """The server of ``client`` stops: its recordings are closed, as a process that ends
+    closes them."""
+    client.app.state.participants.close()
 
 
 def only_recording(folder: Path) -> Path:
@@ -134,7 +142,6 @@ def test_every_refused_request_changes_nothing(app_dir, tmp_path):
     assert "out of date" in refusal(client, path, 409, "/play", data=replayed).text
     future = {"episode": newer["episode"], "step": str(int(newer["step"]) + 1),
               "move": newer["moves"][0]}
-    from hrc_asp.web.security import csrf_token, parse_code
     _, secret = parse_code(client.cookies["hrc_participant"])
     future["csrf"] = csrf_token(secret, int(future["episode"]), int(future["step"]))
     refusal(client, path, 409, "/play", data=future)  # out of order: a step not yet asked
@@ -211,8 +218,10 @@ def test_a_participant_resumes_after_a_restart_with_the_cookie_or_the_code(tmp_p
     code = re.search(r'data-testid="resume-code">([^<]+)<', page.text).group(1)
     path = only_recording(folder)
     before = path.read_bytes()
+    stop(client)
     with_cookie = TestClient(create_app(study, folder, token=TOKEN), cookies=client.cookies)
     assert page_form(with_cookie.get("/play").text) == page_form(page.text)
+    stop(with_cookie)
     restarted = TestClient(create_app(study, folder, token=TOKEN))
     assert restarted.get("/play", follow_redirects=False).status_code == 303  # no cookie yet
     restarted.post("/resume", data={"code": code})  # the code sets the cookie
@@ -274,3 +283,76 @@ def test_counterbalanced_participants_get_the_rows_in_turn(tmp_path):
     second = client.post("/next", data={"episode": "0", "csrf": page_form(end.text)["csrf"]})
     assert 'data-testid="episode-number">2<' in second.text
     assert 'data-testid="condition">airplane-random<' in second.text
+
+
+def test_an_ended_episode_survives_a_restart(app_dir):
+    client, folder = app_dir
+    start(client)
+    end = play_episode(client)
+    stop(client)
+    restarted = TestClient(create_app(default_study(), folder, token=TOKEN),
+                           cookies=client.cookies)
+    page = restarted.get("/play").text
+    assert 'data-testid="next"' in page and 'data-testid="gantt"' in page
+    assert re.search(r'data-testid="makespan">([^<]+)<', page).group(1) == re.search(
+        r'data-testid="makespan">([^<]+)<', end.text).group(1)
+    thanks = restarted.post("/next", data={"episode": "0", "csrf": page_form(page)["csrf"]})
+    assert 'data-testid="thanks"' in thanks.text
+    assert validate_recording(only_recording(folder)) == []
+
+
+def test_a_learning_robot_survives_a_restart(tmp_path):
+    """After a restart in the second episode the model-based robot, rebuilt by replaying the
+    first episode, believes what the robot that played on believes, and the episode goes on."""
+    study_file = tmp_path / "study.toml"
+    study_file.write_text('name = "learning"\nproblems = ["airplane"]\n'
+                          'robots = ["model-based"]\nepisodes = 2\n[show]\noptimum = false\n')
+    study, folder = load_study(study_file), tmp_path / "rec"
+    client = TestClient(create_app(study, folder, token=TOKEN))
+    start(client)
+    end = play_episode(client)
+    page = client.post("/next", data={"episode": "0", "csrf": page_form(end.text)["csrf"]})
+    assert 'data-testid="episode-number">2<' in page.text
+    page = decide(client, page.text).text
+    code = parse_code(client.cookies["hrc_participant"])
+    played_on = client.app.state.participants.get(*code).robots["airplane-model-based"]
+    stop(client)
+    restarted = create_app(study, folder, token=TOKEN)
+    again = TestClient(restarted, cookies=client.cookies)
+    assert page_form(again.get("/play").text) == page_form(page)
+    rebuilt = restarted.state.participants.get(*code).robots["airplane-model-based"]
+    assert np.array_equal(played_on.policy.posterior.weights,
+                          rebuilt.policy.posterior.weights)
+    play_episode(again)
+    path = only_recording(folder)
+    assert validate_recording(path) == []
+    assert [e.finished for e in read_recording(path).episodes] == [True, True]
+
+
+def test_a_recording_that_does_not_replay_is_refused_and_left_alone(tmp_path):
+    folder = tmp_path / "rec"
+    client = TestClient(create_app(default_study(), folder, token=TOKEN))
+    start(client)
+    page = client.get("/play")
+    decide(client, page.text)
+    path = only_recording(folder)
+    stop(client)
+    other_file = tmp_path / "other.toml"
+    other_file.write_text('name = "default"\nproblems = ["airplane"]\nepisodes = 2\n')
+    before = path.read_bytes()
+    other = TestClient(create_app(load_study(other_file), folder, token=TOKEN),
+                       cookies=client.cookies)  # the folder of another study
+    assert other.get("/play").status_code == 409
+    assert path.read_bytes() == before
+    lines = path.read_bytes().splitlines(keepends=True)
+    steps = [n for n, line in enumerate(lines) if json.loads(line)["event"] == "step"]
+    step = json.loads(lines[steps[0]])
+    step["robot"] = "wait"  # not what the robot did
+    lines[steps[0]] = (json.dumps(step) + "\n").encode()
+    path.write_bytes(b"".join(lines))
+    before = path.read_bytes()
+    restarted = TestClient(create_app(default_study(), folder, token=TOKEN),
+                           cookies=client.cookies)
+    response = restarted.get("/play")
+    assert response.status_code == 409 and "cannot be resumed" in response.text
+    assert path.read_bytes() == before
