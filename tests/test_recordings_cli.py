@@ -399,3 +399,25 @@ def test_unknown_table_and_grouping_are_usage_errors(
             main(["recordings", *argv])
         assert exit_.value.code == 2
         assert "invalid choice" in capsys.readouterr().err
+
+
+def test_an_episode_in_progress_is_started_but_not_finished(
+        folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lines = events(folder / "anna.jsonl")
+    assert [e["event"] for e in lines[-2:]] == ["stop", "episode_end"]
+    cut = tmp_path / "anna.jsonl"  # the server stopped before episode 2 ended
+    cut.write_text("".join(json.dumps(e) + "\n" for e in lines[:-2]), encoding="utf-8")
+    code, out, _ = run(capsys, "recordings", "validate", str(cut))
+    assert (code, out) == (0, f"note: {cut}: episode 2: unfinished (no episode_end); it can be "
+                              "resumed\n1 recording, all valid\n")
+    out_csv = tmp_path / "episodes.csv"
+    assert run(capsys, "recordings", "export", str(cut), "-o", str(out_csv), "--table",
+               "episodes")[0] == 0
+    with out_csv.open(newline="", encoding="utf-8") as handle:
+        last = list(csv.DictReader(handle))[-1]
+    assert (last["episode"], last["finished"], last["stopped"], last["verdict"],
+            last["makespan"], last["decisions"]) == ("2", "false", "false", "not finished", "",
+                                                     "1")
+    code, out, _ = run(capsys, "recordings", "summary", str(cut), "--by", "condition", "--json")
+    a = json.loads(out)["condition"][0]
+    assert (a["group"], a["episodes"], a["finished"]) == ("A", 2, 1)

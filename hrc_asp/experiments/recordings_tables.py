@@ -176,27 +176,28 @@ def _is_rest(step: dict[str, Any]) -> bool:
 def decision_row(episode: RecordedEpisode, step: dict[str, Any]) -> dict[str, Any]:
     """One row of the ``decisions`` table: an asked ``step`` of ``episode``."""
     decision = step["decision"]
-    running = (decision.get("running") or {}).get("robot") or {}
-    options = decision.get("options", [])
+    running = decision["running"].get("robot") or {}
+    options = decision["options"]
     expected = {str(option["task"]): option["expected"] for option in options}
     choice = _move(step["human"])
     return {**_key(episode), "robot": str(episode.robot), "step": step["step"],
             "clock": step["clock"], "fatigue": step["fatigue"],
-            "wall_s": decision.get("wall_s"), "decision_s": decision.get("decision_s"),
-            "done": list(decision.get("done", [])), "started": list(decision.get("started", [])),
+            "wall_s": decision["wall_s"], "decision_s": decision["decision_s"],
+            "done": list(decision["done"]), "started": list(decision["started"]),
             "robot_running": _move(running.get("task")),
             "robot_running_start": running.get("start"), "robot_running_end": running.get("end"),
-            "robot_plan": _move(decision.get("robot_plan")),
+            "robot_plan": _move(decision["robot_plan"]),
             "options": [option["task"] for option in options],
             "options_nominal": [option["nominal"] for option in options],
             "options_expected": [option["expected"] for option in options],
-            "can_wait": decision.get("can_wait"), "choice": choice,
+            "can_wait": decision["can_wait"], "choice": choice,
             "choice_expected": expected.get(choice), "robot_move": _move(step["robot"]),
             "clock_after": step["clock_after"]}
 
 
 def episode_row(episode: RecordedEpisode) -> dict[str, Any]:
-    """One row of the ``episodes`` table."""
+    """One row of the ``episodes`` table (an episode without its ``episode_end`` yet: not
+    finished, its end's columns empty)."""
     end = episode.end or {}
     decisions = episode.decisions
     seconds = [step["decision"]["decision_s"] for step in decisions]
@@ -220,7 +221,7 @@ def step_row(episode: RecordedEpisode, step: dict[str, Any]) -> dict[str, Any]:
     return {**_key(episode), "step": step["step"], "clock": step["clock"],
             "fatigue": step["fatigue"], "asked": step["asked"],
             "human_move": _move(step["human"]), "robot_move": _move(step["robot"]),
-            "clock_after": step["clock_after"], "finished": step.get("finished", [])}
+            "clock_after": step["clock_after"], "finished": step["finished"]}
 
 
 def table_rows(recordings: Iterable[Recording], table: str) -> list[dict[str, Any]]:
