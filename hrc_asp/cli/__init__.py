@@ -1,4 +1,4 @@
-"""The ``hrc-asp`` command line: one sub-command per job, in seven groups.
+"""The ``hrc-asp`` command line: one sub-command per job, in ten groups.
 
 :mod:`~hrc_asp.cli.problem_commands` (``validate``, ``stats``, ``solve``, ``generate``),
 :mod:`~hrc_asp.cli.suite_commands` (``problems``),
@@ -7,7 +7,9 @@
 (``evaluate``),
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``cross-play``, ``hrc-compare``,
 ``play``), :mod:`~hrc_asp.cli.tune_commands` (``tune``) and
-:mod:`~hrc_asp.cli.import_commands` (``import``); what they share is in
+:mod:`~hrc_asp.cli.import_commands` (``import``), :mod:`~hrc_asp.cli.fit_commands`
+(``fit-human``), :mod:`~hrc_asp.cli.recordings_commands` (``recordings``) and
+:mod:`~hrc_asp.cli.serve_commands` (``serve``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
 written, or standard output closed: by its reader, or from the start), 2 bad input, 130
 interrupted.
@@ -30,6 +32,7 @@ from hrc_asp.cli.fit_commands import add_fit_commands
 from hrc_asp.cli.hrc_commands import add_hrc_commands
 from hrc_asp.cli.import_commands import add_import_command
 from hrc_asp.cli.problem_commands import add_problem_commands
+from hrc_asp.cli.recordings_commands import add_recordings_commands
 from hrc_asp.cli.scale_commands import add_scale_commands
 from hrc_asp.cli.serve_commands import add_serve_command
 from hrc_asp.cli.study_commands import add_study_commands
@@ -56,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_evaluate_command(commands, shared_help)
     add_import_command(commands, shared_help)
     add_fit_commands(commands, shared_help)
+    add_recordings_commands(commands, shared_help)
     add_serve_command(commands, shared_help)
     return parser
 
