@@ -7,7 +7,7 @@
 (``evaluate``),
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``cross-play``, ``hrc-compare``,
 ``play``), :mod:`~hrc_asp.cli.tune_commands` (``tune``) and
-:mod:`~hrc_asp.cli.import_commands` (``import``), :mod:`~hrc_asp.cli.fit_commands`
+:mod:`~hrc_asp.cli.import_commands` (``import``, ``export``), :mod:`~hrc_asp.cli.fit_commands`
 (``fit-human``), :mod:`~hrc_asp.cli.recordings_commands` (``recordings``) and
 :mod:`~hrc_asp.cli.serve_commands` (``serve``); what they share is in
 :mod:`~hrc_asp.cli.common`. Exit status: 0 done, 1 no result (or a file that cannot be
