@@ -13,7 +13,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-import httpx
+import httpx2 as httpx
 from test_web_app import page_form
 
 from hrc_asp.experiments.recordings import read_recording, validate_recording

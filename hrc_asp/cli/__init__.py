@@ -6,7 +6,7 @@
 :mod:`~hrc_asp.cli.scale_commands` (``scale``), :mod:`~hrc_asp.cli.evaluate_commands`
 (``evaluate``),
 :mod:`~hrc_asp.cli.hrc_commands` (``train-hrc``, ``hrc-study``, ``cross-play``, ``hrc-compare``,
-``play``), :mod:`~hrc_asp.cli.tune_commands` (``tune``) and
+``play``), :mod:`~hrc_asp.cli.tune_commands` (``tune``),
 :mod:`~hrc_asp.cli.import_commands` (``import``, ``export``), :mod:`~hrc_asp.cli.fit_commands`
 (``fit-human``), :mod:`~hrc_asp.cli.recordings_commands` (``recordings``) and
 :mod:`~hrc_asp.cli.serve_commands` (``serve``); what they share is in
