@@ -4,6 +4,7 @@ and ``hrc-asp fit-human``."""
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 
 import numpy as np
@@ -68,9 +69,29 @@ def test_the_fits_quick_fatigue_is_the_fitted_humans(recordings, rate, recovery)
 def test_the_simulated_humans_parameters_are_fitted_back_within_ten_percent(fitted):
     for name, value in TRUE.items():
         assert fitted.parameters[name] == pytest.approx(value, rel=0.10), name
+    for name in ("beta", "fatigue_rate", "recovery_rate", "slowdown", "speed"):
         assert name not in fitted.notes
         assert fitted.standard_errors[name] is not None
     assert fitted.parameters["beta"] == pytest.approx(1.0, abs=2 * fitted.standard_errors["beta"])
+    # Exact simulated times pin the fatigue (the durations' error has a floor of 0.01 %).
+    for name in ("fatigue_rate", "recovery_rate", "slowdown", "speed"):
+        assert fitted.parameters[name] == pytest.approx(TRUE[name], rel=1e-3), name
+
+
+def rest_gap(note: str) -> tuple[float, float]:
+    """The interval ``(low, high]`` a step-rest note gives."""
+    found = re.search(r"threshold in \(([0-9.]+), ([0-9.]+)\]", note)
+    assert found, note
+    return float(found.group(1)), float(found.group(2))
+
+
+def test_a_hard_rest_threshold_is_given_as_the_gap_the_rests_leave(fitted):
+    # The simulated human rests at fatigue 0.3 exactly: any threshold between the highest
+    # fatigue it worked on at and the lowest it rested at explains the rests equally.
+    low, high = rest_gap(fitted.notes["rest_threshold"])
+    assert low < TRUE["rest_threshold"] <= high
+    assert fitted.parameters["rest_threshold"] == pytest.approx((low + high) / 2, abs=1e-4)
+    assert fitted.standard_errors["rest_threshold"] is None
 
 
 def test_what_the_data_cannot_identify_is_said_and_left_at_a_default_or_a_bound(fitted):
@@ -79,10 +100,11 @@ def test_what_the_data_cannot_identify_is_said_and_left_at_a_default_or_a_bound(
     # the verdict.
     assert "lower limit only" in fitted.notes["rule_penalty"]
     assert fitted.parameters["rule_penalty"] == 100.0
-    assert "at the bound 200" in fitted.notes["rest_sharpness"]
+    assert "at the bound 10000" in fitted.notes["rest_sharpness"]
     assert "not fitted" in fitted.notes["fatigue_limit"]
     assert fitted.parameters["fatigue_limit"] == FittedHuman.defaults["fatigue_limit"]
-    assert set(fitted.notes) == {"rule_penalty", "rest_sharpness", "fatigue_limit"}
+    assert set(fitted.notes) == {"rule_penalty", "rest_sharpness", "rest_threshold",
+                                 "fatigue_limit"}
 
 
 def test_the_fitted_model_predicts_held_out_choices_better_than_every_preset(fitted):

@@ -46,8 +46,14 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "beta": (1e-3, 20.0, True),
     "rule_penalty": (0.01, 100.0, True),
     "rest_threshold": (0.0, 1.0, False),
-    "rest_sharpness": (0.1, 200.0, True),
+    # A deterministic threshold (the fatigued human's rule) pushes the sharpness to its upper
+    # bound; 1e4 makes the logistic a step at a fatigue difference of about 0.001.
+    "rest_sharpness": (0.1, 1e4, True),
 }
+#: The parameters of the choice rule alone (the fatigue and the durations do not depend on
+#: them): searched once more with the others fixed, since the durations' sharp likelihood can
+#: stop a joint search before the flatter choice part has converged.
+CHOICE_PARAMETERS = ("beta", "rule_penalty", "rest_threshold", "rest_sharpness")
 #: Starts of the search: the defaults, then this many drawn by the seed.
 DRAWN_STARTS = 2
 
@@ -201,6 +207,58 @@ def _hessian_errors(objective: _Objective, p: dict[str, float],
             for n, v in zip(names, variances, strict=True)}
 
 
+def _polished_choice(objective: _Objective, p: dict[str, float],
+                     notes: dict[str, str]) -> dict[str, float]:
+    """``p`` with its choice parameters (:data:`CHOICE_PARAMETERS`) searched again with the
+    fatigue and duration parameters fixed; ``p`` itself if that finds nothing better."""
+    names = [n for n in CHOICE_PARAMETERS if n in objective.free and n not in notes]
+    if not names:
+        return p
+    fixed = {n: v for n, v in p.items() if n not in names}
+    inner = _Objective(objective.data, names, fixed)
+    bounds = [(math.log(lo), math.log(hi)) if log else (lo, hi)
+              for lo, hi, log in (BOUNDS[n] for n in names)]
+    result = minimize(inner, inner.point(p), method="L-BFGS-B", bounds=bounds,
+                      options={"maxiter": 500})
+    return inner.parameters(result.x) if result.fun < inner(inner.point(p)) else p
+
+
+def _step_rests(data: FitData, p: dict[str, float], notes: dict[str, str]) -> list[str]:
+    """Where the fitted fatigue separates the rests (the human rested at every chance above
+    some fatigue and at none below, as the fatigued human's rule does), the likelihood rises
+    with the sharpness without end and is flat in the threshold across the gap: put the
+    sharpness at its bound and the threshold in the middle of the gap, and say so (or that the
+    data gives only a limit, when it has rests or work on one side only). The parameters it
+    settles (no standard error then)."""
+    fatigue = fitted_fatigue(data, p["fatigue_rate"], p["recovery_rate"])
+    wait = data.valid.shape[1]  # WAIT's index: after the (most) tasks
+    rested = data.can_rest & (data.chosen == wait)
+    worked = data.can_rest & (data.chosen != wait)
+    high = float(fatigue[rested].min()) if rested.any() else None
+    low = float(fatigue[worked].max()) if worked.any() else None
+    if low is not None and high is not None and low < high:
+        p["rest_threshold"] = (low + high) / 2
+        p["rest_sharpness"] = BOUNDS["rest_sharpness"][1]
+        notes["rest_threshold"] = (
+            f"the rests are a step in fatigue: any threshold in ({low:.4g}, {high:.4g}] fits "
+            "them equally (the highest fatigue at which the human worked on while it could "
+            "rest, the lowest at which it rested); the middle is kept")
+        notes["rest_sharpness"] = (f"at the bound {p['rest_sharpness']:g}: the rests are a "
+                                   "step, so the likelihood rises with the sharpness without end")
+        return ["rest_threshold", "rest_sharpness"]
+    if high is not None and low is None:
+        notes["rest_threshold"] = (
+            f"an upper limit only: the human rested at every chance, the least tired at "
+            f"fatigue {high:.4g}, so the threshold is at most that")
+        return ["rest_threshold"]
+    if low is not None and high is None:
+        notes["rest_threshold"] = (
+            f"a lower limit only: the human never rested, at fatigue up to {low:.4g}, so the "
+            "threshold is above that")
+        return ["rest_threshold"]
+    return []
+
+
 def fit_timelines(timelines: Sequence[EpisodeTimeline], *, holdout: float = 0.2,
                   seed: int = 0) -> FitResult:
     """:func:`fit_human` on timelines already read."""
@@ -224,7 +282,7 @@ def fit_timelines(timelines: Sequence[EpisodeTimeline], *, holdout: float = 0.2,
     found = [minimize(objective, start, method="L-BFGS-B", bounds=bounds,
                       options={"maxiter": 500}) for start in starts]
     best = min(found, key=lambda result: result.fun)  # the first of equals
-    fitted = objective.parameters(best.x)
+    fitted = _polished_choice(objective, objective.parameters(best.x), notes)
     p = {n: fitted[n] for n in defaults}  # in the model's order
     at_bound = []
     for n, (lo, hi) in zip(free, bounds, strict=True):
@@ -234,6 +292,8 @@ def fit_timelines(timelines: Sequence[EpisodeTimeline], *, holdout: float = 0.2,
             notes[n] = (f"at the bound {edge:g}: the likelihood keeps rising towards it, so "
                         "the data gives only a limit")
             at_bound.append(n)
+    if {"rest_threshold", "rest_sharpness"} <= set(free):
+        at_bound += _step_rests(data, p, notes)
     total, choices, sigma = objective.log_likelihood(p)
     errors = _hessian_errors(objective, p, [n for n in free if n not in at_bound])
     heldout_ll = heldout_acc = None

@@ -27,9 +27,12 @@ from hrc_asp.humans.fitted import (
     fitted_duration,
 )
 
-#: The smallest standard deviation of a duration's log-normal error (1 %): deterministic task
-#: times would otherwise make the likelihood unbounded.
-SIGMA_FLOOR = 0.01
+#: The smallest standard deviation of a duration's log-normal error (0.01 %): deterministic
+#: task times would otherwise make the likelihood unbounded. It is kept small so that exact
+#: times pin the fatigue parameters: at 1 % the fatigue rate and the slowdown, which act on the
+#: durations almost only through their product, drifted to fit the rests (salbp/gunther+hrc,
+#: 50 episodes: fatigue rate +17 %, slowdown -13 %).
+SIGMA_FLOOR = 1e-4
 
 
 @dataclass(frozen=True)
