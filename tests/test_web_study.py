@@ -138,3 +138,26 @@ def test_a_policy_folder_and_a_problem_file_are_relative_to_the_study(tmp_path):
     (condition,) = study.conditions
     assert condition.problem == str(problem.resolve())
     assert condition.robot == str((tmp_path / "robot").resolve())
+
+
+def test_a_study_may_not_name_a_module_to_import(tmp_path, monkeypatch):
+    # A study file is data: "module:Class" would run the module; it is refused unimported.
+    (tmp_path / "trap.py").write_text("import pathlib\npathlib.Path('imported').touch()\n"
+                                      "class Human: pass\n")
+    monkeypatch.chdir(tmp_path)
+    path = write(tmp_path, 'name = "s"\nproblems = ["airplane"]\nhuman_model = "trap:Human"')
+    with pytest.raises(ConfigurationError, match=f"^{path}: human_model: 'trap:Human' names a "
+                                                 "module"):
+        load_study(path)
+    assert not (tmp_path / "imported").exists()
+
+
+def test_a_fitted_body_model_is_read_relative_to_the_study(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "human.toml").write_text("[model]\nbeta = 2.0\nfatigue_rate = 0.03\n")
+    path = write(folder, 'name = "s"\nproblems = ["airplane"]\n'
+                         'human_model = "fitted:human.toml"')
+    monkeypatch.chdir(tmp_path)  # not the study's folder
+    study = load_study(path)
+    assert study.human_model == f"fitted:{(folder / 'human.toml').resolve()}"

@@ -19,7 +19,8 @@ Example (``hrc_asp/data/studies/example.toml`` is a commented one)::
     order = "counterbalanced"
     episodes = 2
     seed = 0
-    human_model = "fatigued"     # the body model (default: the problem's own)
+    human_model = "fatigued"     # the body model (default: the problem's own; a registered
+                                 # model or fitted:PATH, relative to this file)
     instructions = "..."
     consent = "..."
     [human_options]              # the body model's parameters
@@ -40,6 +41,8 @@ import numpy as np
 
 from hrc_asp.errors import ConfigurationError, HrcAspError
 from hrc_asp.humans import make_human
+from hrc_asp.humans.fitted import SPEC_PREFIX, is_fitted_spec
+from hrc_asp.humans.registry import get_human_model
 from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.problem.io import load_problem
 from hrc_asp.seeding import MAX_SEED
@@ -195,7 +198,7 @@ class _StudyReader:
         seed = self.get("seed", int, 0)
         if not 0 <= seed <= MAX_SEED:
             raise self.fail("seed", f"must be from 0 to {MAX_SEED}, got {seed}")
-        human_model = self.get("human_model", str, None)
+        human_model = self.human_model()
         human_options = self.get("human_options", dict, {})
         try:
             rules = TeamRules(**self.get("rules", dict, {}))
@@ -218,6 +221,25 @@ class _StudyReader:
                      seed=seed, human_model=human_model, human_options=human_options,
                      rules=rules, instructions=self.text("instructions", DEFAULT_INSTRUCTIONS),
                      consent=self.text("consent", DEFAULT_CONSENT), show=show, sha256=sha256)
+
+    def human_model(self) -> str | None:
+        """The body model: a registered name, or ``fitted:PATH`` (relative to the study file),
+        resolved; never ``module:Class``, which would import and run a module a data file
+        names."""
+        spec = self.get("human_model", str, None)
+        if spec is None:
+            return None
+        if is_fitted_spec(spec):
+            path = Path(spec.removeprefix(SPEC_PREFIX).strip())
+            if not path.is_absolute():
+                path = self.path.parent / path
+            return f"{SPEC_PREFIX}{path.resolve()}"
+        if ":" in spec:
+            raise self.fail("human_model", f"{spec!r} names a module to import and run; a study "
+                                           "file may name only a registered human model or "
+                                           f"{SPEC_PREFIX}PATH")
+        get_human_model(spec, named_in=f"{self.path}: human_model")  # an unknown name
+        return spec
 
     def text(self, key: str, default: str) -> str:
         value = self.get(key, str, default).strip()
