@@ -14,6 +14,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from cli_run import one_error_line, run
 
 import hrc_asp
 import hrc_asp.errors
@@ -21,12 +22,6 @@ from hrc_asp.cli import main, problem_commands
 from hrc_asp.cli.common import MAX_SEED, MAX_SEEDS, _seeds
 from hrc_asp.output import terminal_safe
 from hrc_asp.problem.validation import MAX_TASKS
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def usage_error(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
@@ -41,14 +36,6 @@ def usage_error(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
     errors = [line for line in lines if ": error: " in line]
     assert len(errors) == 1 and errors[0] == lines[-1], err
     return errors[0]
-
-
-def one_error_line(err: str) -> str:
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("hrc-asp: error: ")
-    return lines[0]
 
 
 # ----------------------------------------------------------------------------- seeds

@@ -7,24 +7,10 @@ import re
 from pathlib import Path
 
 import pytest
+from cli_run import one_error_line, run
 
-from hrc_asp.cli import main
 from hrc_asp.problem.importers import import_problem
 from hrc_asp.problem.io import load_problem
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error_line(err: str) -> str:
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("hrc-asp: error: ")
-    return lines[0]
 
 
 def test_import_writes_a_valid_problem_file_and_says_what_it_holds(

@@ -13,6 +13,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from cli_run import one_error_line, run
 
 from hrc_asp.cli import main
 from hrc_asp.envs import hrc_assembly_v0
@@ -26,20 +27,6 @@ from hrc_asp.experiments.recordings import (
 )
 from hrc_asp.experiments.recordings_tables import table_columns, table_rows
 from hrc_asp.experiments.session_robots import session_robot
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error_line(err: str) -> str:
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("hrc-asp: error: ")
-    return lines[0]
 
 
 def events(path: Path) -> list[dict[str, Any]]:

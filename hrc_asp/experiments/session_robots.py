@@ -20,11 +20,12 @@ from hrc_asp.mdp.rules import TeamRules
 from hrc_asp.mdp.team import TeamAssembly
 from hrc_asp.policies.base import Policy
 from hrc_asp.policies.team.evaluate import robot_policy
-from hrc_asp.policies.team.model_based import ModelBasedRobotPolicy, RobotModelBased
-from hrc_asp.policies.team.model_based_family import partner
-from hrc_asp.policies.team.model_based_planner import Planner
-from hrc_asp.policies.team.model_based_posterior import PartnerPosterior
-from hrc_asp.policies.team.model_based_sim import TeamSimulator, TeamView
+from hrc_asp.policies.team.model_based import (
+    ModelBasedRobotPolicy,
+    RobotModelBased,
+    prior_policy,
+)
+from hrc_asp.policies.team.model_based_sim import TeamView
 from hrc_asp.problem.model import AssemblyProblem
 from hrc_asp.seeding import trial_seeds
 
@@ -113,14 +114,7 @@ def model_based_policy(problem: AssemblyProblem, rules: TeamRules | None, seed: 
                                  "assembly) is for training; a play session plans beside the "
                                  "whole posterior")
     rules = TeamRules() if rules is None else rules
-    rng = np.random.default_rng(trial_seeds(seed).learner)
-    posterior = PartnerPosterior(problem, rules, int(hp["particles"]), rng,
-                                 noise=hp["noise"], duration_error=hp["duration_error"],
-                                 fatigue_error=hp["fatigue_error"])
-    sim = TeamSimulator(problem, rules, partner(problem, posterior.values[0], 0))
-    planner = Planner(sim, unwanted_price=hp["unwanted_price"],
-                      search_tasks=hp["search_tasks"], max_waits=hp["max_waits"])
-    return ModelBasedRobotPolicy(problem, rules, posterior, planner, int(hp["partners"]), rng)
+    return prior_policy(problem, rules, hp, np.random.default_rng(trial_seeds(seed).learner))
 
 
 def session_robot(spec: str, problem: AssemblyProblem, rules: TeamRules | None = None,

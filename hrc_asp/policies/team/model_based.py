@@ -140,6 +140,21 @@ def view_from_observation(problem: AssemblyProblem, vector: np.ndarray) -> TeamV
     return TeamView(clock, sum(1 << a for a in done), tuple(works), fatigue, fatigue, setups)
 
 
+def prior_policy(problem: AssemblyProblem, rules: TeamRules, hyperparameters: dict[str, Any],
+                 rng: np.random.Generator) -> ModelBasedRobotPolicy:
+    """The model-based robot before it has seen its partner: a posterior at the family's prior
+    and its planner (``hyperparameters``: every one of :attr:`RobotModelBased.defaults`)."""
+    hp = hyperparameters
+    posterior = PartnerPosterior(problem, rules, int(hp["particles"]), rng,
+                                 noise=hp["noise"], duration_error=hp["duration_error"],
+                                 fatigue_error=hp["fatigue_error"])
+    # The simulator's template holds a particle; each copy gets its own partner.
+    sim = TeamSimulator(problem, rules, partner(problem, posterior.values[0], 0))
+    planner = Planner(sim, unwanted_price=hp["unwanted_price"],
+                      search_tasks=hp["search_tasks"], max_waits=hp["max_waits"])
+    return ModelBasedRobotPolicy(problem, rules, posterior, planner, int(hp["partners"]), rng)
+
+
 class RobotModelBased(TeamLearner):
     """The model-based robot on ``RobotAssist-v0``: a posterior over its partner from what it
     observes, and a plan against partners drawn from it (module docstring).
@@ -174,19 +189,8 @@ class RobotModelBased(TeamLearner):
         return robot_env(cls.name, problem, cls.invalid_action, **env_kwargs)
 
     def _policy(self, env: gym.Env) -> ModelBasedRobotPolicy:
-        hp = self.hyperparameters
-        team = env.unwrapped.team
-        problem, rules = env.unwrapped.problem, team.rules
-        rng = np.random.default_rng(self.seeds.learner)
-        posterior = PartnerPosterior(problem, rules, int(hp["particles"]), rng,
-                                     noise=hp["noise"], duration_error=hp["duration_error"],
-                                     fatigue_error=hp["fatigue_error"])
-        # The simulator's template holds a particle; each copy gets its own partner.
-        sim = TeamSimulator(problem, rules, partner(problem, posterior.values[0], 0))
-        planner = Planner(sim, unwanted_price=hp["unwanted_price"],
-                          search_tasks=hp["search_tasks"], max_waits=hp["max_waits"])
-        return ModelBasedRobotPolicy(problem, rules, posterior, planner, int(hp["partners"]),
-                                     rng)
+        return prior_policy(env.unwrapped.problem, env.unwrapped.team.rules,
+                            self.hyperparameters, np.random.default_rng(self.seeds.learner))
 
     def _learn(self, budget: int, progress: Progress | None,
                telemetry: Telemetry | None) -> TrainResult:
